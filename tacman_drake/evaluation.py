@@ -1,0 +1,156 @@
+"""Episode runner: builds the station, plugs a method in, simulates, judges by ground truth.
+
+Ground truth (the object's joint position, pad-vs-handle slip) is read here, by the evaluator,
+and never handed to a controller.
+"""
+
+import sys
+import time
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from tacman_drake.baselines import GraspForceRamp, PreplannedController
+from tacman_drake.objects import joint_name, joint_type, make_object_sdf, success_threshold
+from tacman_drake.scenario import Scenario
+from tacman_drake.station import MakeTacManStation
+
+METHODS = ("preplanned",)
+CONTACT_EPSILON = 0.25e-3  # m; the paper's simulated contact threshold (Table A1) for reporting
+
+
+class ObjectKinematicModel:
+    """A kinematic model of the object: X_WH(s), the handle pose at joint position s.
+
+    This is the *prior* a model-based method is given (here built from the true object
+    description); Tac-Man never sees it.
+    """
+
+    def __init__(self, scenario: Scenario):
+        self._plant = MultibodyPlant(0.0)
+        Parser(self._plant).AddModelsFromString(make_object_sdf(scenario.object), "sdf")
+        self._plant.Finalize()
+        self._context = self._plant.CreateDefaultContext()
+        self._joint = self._plant.GetJointByName(joint_name(scenario.object.kind))
+        self._handle = self._plant.GetFrameByName("handle_frame")
+
+    def X_WH(self, s: float) -> RigidTransform:
+        self._plant.SetPositions(self._context, [s])
+        return self._handle.CalcPoseInWorld(self._context)
+
+
+def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
+    grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
+    t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
+    if method == "preplanned":
+        model = ObjectKinematicModel(scenario)
+        X_HG = model.X_WH(0.0).inverse() @ X_WG0
+        target = success_threshold(scenario.object.kind)
+        if joint_type(scenario.object.kind) == "prismatic":
+            s_end, speed = min(1.1 * target, scenario.object.travel), scenario.run.pull_speed
+        else:
+            radius = abs(scenario.object.front_width / 2)
+            s_end, speed = 1.1 * target, scenario.run.pull_speed / radius
+        return PreplannedController(lambda s: model.X_WH(s) @ X_HG, s_end, speed, t_start, grasp)
+    raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+
+
+def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | None = None,
+                simulation_time: float | None = None, progress=None) -> dict:
+    """Runs one episode and returns the result record (see README "Result record")."""
+    seed = scenario.run.seed if seed is None else seed
+    T = scenario.run.simulation_time if simulation_time is None else simulation_time
+    station, info = MakeTacManStation(scenario, return_info=True)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("station", station)
+    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
+    builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
+    builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
+    diagram = builder.Build()
+    diagram.set_name("tacman_episode")
+
+    context = diagram.CreateDefaultContext()
+    station_context = station.GetMyContextFromRoot(context)
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    joint = plant.GetJointByName(joint_name(scenario.object.kind), info.object_instance)
+    pad = plant.GetBodyByName("left_pad", info.gripper)
+    handle = plant.GetBodyByName("handle", info.object_instance)
+    target = success_threshold(scenario.object.kind)
+
+    simulator = Simulator(diagram, context)
+    simulator.set_target_realtime_rate(0.0)
+    simulator.Initialize()
+    wall0 = time.perf_counter()
+    t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
+    finish = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else T
+    t_end = min(T, finish)
+    initial_contact = None
+    p_PH_ref = None
+    max_slip = 0.0
+    time_to_success = None
+    dt = 0.05
+    t = 0.0
+    while t < t_end - 1e-9:
+        t = min(t + dt, t_end)
+        simulator.AdvanceTo(t)
+        q = joint.GetOnePosition(plant_context)
+        if time_to_success is None and q >= target:
+            time_to_success = t
+        X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
+            plant_context, handle)
+        if initial_contact is None and t >= t_settled - 1e-9:
+            ml = station.GetOutputPort("markers_left").Eval(station_context).reshape(-1, 3)
+            mr = station.GetOutputPort("markers_right").Eval(station_context).reshape(-1, 3)
+            initial_contact = {
+                "n_markers_left": int(np.sum(ml[:, 0] >= CONTACT_EPSILON)),
+                "n_markers_right": int(np.sum(mr[:, 0] >= CONTACT_EPSILON)),
+                "dN_max_mm": round(1e3 * float(max(ml[:, 0].max(), mr[:, 0].max())), 4),
+            }
+            p_PH_ref = X_PH.translation()
+        if p_PH_ref is not None:
+            max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
+        if progress is not None:
+            progress(t, t_end, q)
+    wall = time.perf_counter() - wall0
+    q = joint.GetOnePosition(plant_context)
+    success = bool(q >= target)
+    termination = "completed" if finish <= T else "timeout"
+    return {
+        "scenario": scenario.name,
+        "method": method,
+        "seed": int(seed),
+        "success": success,
+        "sr_w": round(float(min(max(q, 0.0), target) / target), 4),
+        "progress": round(float(q), 5),
+        "target": round(float(target), 5),
+        "joint_type": joint_type(scenario.object.kind),
+        "sim_time_s": round(t, 4),
+        "wall_time_s": round(wall, 3),
+        "rtf": round(t / wall, 3) if wall > 0 else None,
+        "time_to_success_s": None if time_to_success is None else round(time_to_success, 3),
+        "termination": termination,
+        "max_slip_mm": round(1e3 * max_slip, 4),
+        "initial_contact": initial_contact,
+        "time_step": scenario.plant_config.time_step,
+    }
+
+
+def stderr_progress(prefix: str):
+    """A one-line progress display on stderr: sim time and joint position."""
+    last = [0.0]
+
+    def report(t, t_end, q):
+        if t - last[0] >= 0.5 or t >= t_end - 1e-9:
+            last[0] = t
+            bar = int(30 * t / t_end)
+            sys.stderr.write(f"\r{prefix} [{'#' * bar}{'.' * (30 - bar)}] t={t:5.2f}/{t_end:.2f} s  q={q:+.4f}")
+            if t >= t_end - 1e-9:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    return report

@@ -1,0 +1,607 @@
+"""Procedural SDFormat (1.9) articulated objects: a drawer and hinged doors.
+
+Every object is one SDF ``<model>`` named after its kind, made of three links:
+
+``carcass``
+    The cabinet body behind the front: five thin *visual-only* boxes (back,
+    two sides, top, bottom). It is welded to the world inside the SDF
+    (``<joint type="fixed"><parent>world</parent>...``), so the file can be
+    added to a plant as is.
+``drawer`` / ``door``
+    The moving part. It carries the front panel visual (and, for the drawer,
+    an open-topped box visual) and the mass/inertia of the moving part. It has
+    no collision geometry.
+``handle``
+    A straight bar, welded to the moving link, with the only collision
+    geometry of the model: a rigid-hydroelastic box. Two visual-only posts
+    join the bar to the front.
+
+World convention: z up; the robot stands at the origin looking along +x;
+"left" is +y from the robot's view. The front's *outer* face (the face that
+looks at the robot) is the plane x = ``x_front``; the carcass is behind it
+(larger x). The handle is centred on the front and stands off it towards the
+robot (−x).
+
+All link frames are parallel to the world frame in the closed state (q = 0):
+
+* ``carcass`` and the moving link have their origin at the centre of the
+  front's outer face, (x_front, y_center, z_center).
+* ``handle`` has its origin at the bar centre,
+  (x_front − standoff, y_center, z_center); the named frame ``handle_frame``
+  (attached to ``handle``) coincides with it.
+
+Joint conventions (positive q always = opening, limits [0, upper]):
+
+* ``drawer``: prismatic ``drawer_joint`` along world −x (towards the robot),
+  upper limit ``travel`` [m].
+* ``cabinet_left``: revolute ``door_joint`` about a vertical axis through the
+  front's left (+y) edge, in the outer face plane; axis −z.
+* ``cabinet_right``: same on the right (−y) edge; axis +z.
+* ``cabinet_bottom``: horizontal axis along y through the front's bottom
+  edge, in the outer face plane (an oven door); axis −y.
+
+Revolute upper limit is ``max_angle`` [rad]. The joints are passive: the SDF
+sets ``<effort>0</effort>`` so Drake creates no actuator for them.
+
+The only thing that differs between the revolute kinds is the hinge
+placement, see :data:`_HINGES`.
+"""
+
+
+from typing import Optional
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+__all__ = [
+    "OBJECT_KINDS",
+    "HandleParams",
+    "ObjectParams",
+    "joint_name",
+    "joint_type",
+    "make_object_sdf",
+    "moving_link_name",
+    "success_threshold",
+    "write_default_sdfs",
+]
+
+#: Every supported object kind.
+OBJECT_KINDS = ("drawer", "cabinet_left", "cabinet_right", "cabinet_bottom")
+
+# Revolute kinds: the hinge line in the moving link frame (origin at the
+# centre of the front's outer face, axes parallel to world at q = 0) is
+#   point = (0, sy * front_width / 2, sz * front_height / 2),  axis = axis.
+# The axis sign is chosen so that positive q swings the free edge towards the
+# robot (−x). Check for cabinet_left: the free edge relative to the hinge is
+# r = (0, −w, 0); rotating by +q about −z gives (−w sin q, −w cos q, 0), whose
+# x component is negative, i.e. towards the robot. Likewise right: r=(0, w, 0)
+# about +z -> (−w sin q, w cos q, 0); bottom: r = (0, 0, h) about −y ->
+# (−h sin q, 0, h cos q).
+# A new hinged kind only needs a new entry here (and in OBJECT_KINDS).
+_HINGES = {
+    #               (sy, sz, axis)
+    "cabinet_left": (+1.0, 0.0, (0.0, 0.0, -1.0)),
+    "cabinet_right": (-1.0, 0.0, (0.0, 0.0, +1.0)),
+    "cabinet_bottom": (0.0, -1.0, (0.0, -1.0, 0.0)),
+}
+
+# Purely cosmetic dimensions of the visual-only geometry [m].
+_CARCASS_WALL = 0.012  # thickness of the carcass walls
+_DRAWER_WALL = 0.008  # thickness of the drawer box walls
+_DRAWER_GAP = 0.004  # clearance between drawer box and carcass walls
+_POST_SIDE = 0.008  # square cross-section of the handle posts
+_POST_INSET = 0.015  # post centre distance from each bar end
+
+_HANDLE_MASS = 0.05  # [kg] mass of the handle link (bar + posts)
+_CARCASS_MASS = 1.0  # [kg] irrelevant: the carcass is welded to the world
+
+_COLOR_CARCASS = "0.55 0.42 0.30 1"
+_COLOR_FRONT = "0.80 0.70 0.55 1"
+_COLOR_DRAWER_BOX = "0.70 0.60 0.45 1"
+_COLOR_HANDLE = "0.25 0.25 0.28 1"
+
+
+def _check_finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return float(value)
+
+
+def _check_positive(name: str, value: object) -> None:
+    if _check_finite(name, value) <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _check_nonnegative(name: str, value: object) -> None:
+    if _check_finite(name, value) < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+@dataclass
+class HandleParams:
+    """A straight bar handle: one rigid box plus two visual-only posts.
+
+    Attributes:
+        length: bar length along the front's width (world y) [m].
+        depth: bar size along world x, the direction the robot pulls [m].
+        height: bar size along world z [m]; the dimension a parallel gripper
+            pinches from above and below.
+        standoff: distance from the front's outer face to the bar centre,
+            along −x [m]. Must exceed ``depth / 2`` so the bar clears the
+            front (the gap is bridged by the visual posts).
+        mu: Coulomb friction coefficient of the bar, used as both static and
+            dynamic friction [-]. Drake combines it with the other body's
+            coefficient as 2·mu1·mu2 / (mu1 + mu2).
+        mesh_resolution_hint: ``drake:mesh_resolution_hint`` [m]. Drake needs
+            it for rigid hydroelastic curved shapes; for a box it is accepted
+            but ignored (a box's rigid mesh is exact). Kept so that the bar
+            could be swapped for a cylinder/capsule.
+        hunt_crossley_dissipation: ``drake:hunt_crossley_dissipation`` [s/m].
+            Drake combines dissipations weighted by stiffness, so against a
+            compliant-hydroelastic finger pad the pad's value dominates and
+            this one barely matters; it matters for point-contact fallback
+            (rigid vs rigid). 10 s/m is a damped, non-bouncy choice.
+        relaxation_time: SAP's ``drake:relaxation_time`` of the bar [s]. SAP
+            adds the two bodies' values, so the handle's own must be small as
+            well: Drake's default (0.1 s) makes a grasp creep for seconds.
+    """
+
+    length: float = 0.12
+    depth: float = 0.015
+    height: float = 0.020
+    standoff: float = 0.040
+    mu: float = 0.8
+    mesh_resolution_hint: float = 0.001
+    hunt_crossley_dissipation: float = 10.0
+    relaxation_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        """Raises ValueError naming the offending field."""
+        for name in ("length", "depth", "height", "standoff",
+                     "mesh_resolution_hint"):
+            _check_positive(prefix + name, getattr(self, name))
+        _check_nonnegative(prefix + "mu", self.mu)
+        _check_nonnegative(prefix + "hunt_crossley_dissipation",
+                           self.hunt_crossley_dissipation)
+        _check_nonnegative(prefix + "relaxation_time", self.relaxation_time)
+        if self.standoff <= self.depth / 2:
+            raise ValueError(
+                f"{prefix}standoff ({self.standoff}) must exceed "
+                f"{prefix}depth / 2 ({self.depth / 2}) so the bar clears the "
+                "front")
+
+
+@dataclass
+class ObjectParams:
+    """Parameters of one articulated object (see module docstring).
+
+    Attributes:
+        kind: one of :data:`OBJECT_KINDS`.
+        front_width: front panel size along world y [m].
+        front_height: front panel size along world z [m].
+        front_thickness: front panel size along world x [m]; the panel
+            occupies x in [x_front, x_front + front_thickness] when closed.
+        x_front: world x of the front's outer face (towards the robot) [m].
+        y_center: world y of the front centre [m].
+        z_center: world z of the front centre [m]. The handle sits at the
+            centre of the front.
+        carcass_depth: depth of the carcass behind the front, along +x [m].
+            Sets the visuals and the drawer's inertia envelope.
+        moving_mass: mass of the drawer/door link [kg]. ``None`` = kind
+            default: 2.0 (drawer) or 1.5 (door). Resolved value:
+            :attr:`resolved_moving_mass`. The handle adds 0.05 kg.
+        joint_damping: viscous damping of the joint, N·s/m (prismatic) or
+            N·m·s/rad (revolute). ``None`` = kind default: 2.0 (drawer) or
+            0.2 (door). Resolved value: :attr:`resolved_joint_damping`.
+        travel: prismatic upper limit [m] (drawer only).
+        max_angle: revolute upper limit [rad] (doors only), in (0, pi].
+        handle: the handle parameters.
+
+    Coulomb joint friction is deliberately absent: Drake's SDF parser does
+    not support ``<dynamics><friction>``.
+    """
+
+    kind: str = "drawer"
+    front_width: float = 0.40
+    front_height: float = 0.30
+    front_thickness: float = 0.02
+    x_front: float = 0.75
+    y_center: float = 0.0
+    z_center: float = 0.35
+    carcass_depth: float = 0.40
+    moving_mass: Optional[float] = None
+    joint_damping: Optional[float] = None
+    travel: float = 0.35
+    max_angle: float = 1.92
+    handle: HandleParams = field(default_factory=HandleParams)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def is_prismatic(self) -> bool:
+        return joint_type(self.kind) == "prismatic"
+
+    @property
+    def resolved_moving_mass(self) -> float:
+        """Mass of the moving link [kg], with the kind default applied."""
+        if self.moving_mass is not None:
+            return float(self.moving_mass)
+        return 2.0 if self.is_prismatic else 1.5
+
+    @property
+    def resolved_joint_damping(self) -> float:
+        """Joint damping (N·s/m or N·m·s/rad), kind default applied."""
+        if self.joint_damping is not None:
+            return float(self.joint_damping)
+        return 2.0 if self.is_prismatic else 0.2
+
+    @property
+    def joint_upper_limit(self) -> float:
+        """``travel`` [m] for the drawer, ``max_angle`` [rad] for doors."""
+        return self.travel if self.is_prismatic else self.max_angle
+
+    def validate(self) -> None:
+        """Raises ValueError naming the offending field."""
+        if self.kind not in OBJECT_KINDS:
+            raise ValueError(
+                f"kind must be one of {OBJECT_KINDS}, got {self.kind!r}")
+        for name in ("front_width", "front_height", "front_thickness",
+                     "carcass_depth", "travel", "max_angle"):
+            _check_positive(name, getattr(self, name))
+        for name in ("x_front", "y_center", "z_center"):
+            _check_finite(name, getattr(self, name))
+        if self.moving_mass is not None:
+            _check_positive("moving_mass", self.moving_mass)
+        if self.joint_damping is not None:
+            _check_nonnegative("joint_damping", self.joint_damping)
+        if self.max_angle > math.pi:
+            raise ValueError(
+                f"max_angle must be <= pi rad, got {self.max_angle!r}")
+        if self.carcass_depth <= 2 * _CARCASS_WALL + _DRAWER_GAP \
+                + 2 * _DRAWER_WALL:
+            raise ValueError(
+                f"carcass_depth ({self.carcass_depth}) too small for the "
+                "carcass walls")
+        if min(self.front_width, self.front_height) <= 2 * (
+                _CARCASS_WALL + _DRAWER_GAP + _DRAWER_WALL):
+            raise ValueError(
+                "front_width and front_height must exceed "
+                f"{2 * (_CARCASS_WALL + _DRAWER_GAP + _DRAWER_WALL)} m "
+                "(carcass and drawer walls)")
+        if not isinstance(self.handle, HandleParams):
+            raise ValueError(
+                f"handle must be a HandleParams, got {type(self.handle)}")
+        self.handle.validate(prefix="handle.")
+        if self.handle.length > self.front_width:
+            raise ValueError(
+                f"handle.length ({self.handle.length}) must not exceed "
+                f"front_width ({self.front_width})")
+        if self.handle.height > self.front_height:
+            raise ValueError(
+                f"handle.height ({self.handle.height}) must not exceed "
+                f"front_height ({self.front_height})")
+
+
+def _validate_kind(kind: str) -> None:
+    if kind not in OBJECT_KINDS:
+        raise ValueError(f"kind must be one of {OBJECT_KINDS}, got {kind!r}")
+
+
+def joint_type(kind: str) -> str:
+    """``"prismatic"`` for the drawer, ``"revolute"`` for the doors."""
+    _validate_kind(kind)
+    return "prismatic" if kind == "drawer" else "revolute"
+
+
+def joint_name(kind: str) -> str:
+    """``"drawer_joint"`` or ``"door_joint"``."""
+    return "drawer_joint" if joint_type(kind) == "prismatic" else "door_joint"
+
+
+def moving_link_name(kind: str) -> str:
+    """``"drawer"`` or ``"door"``: the link the joint moves."""
+    return "drawer" if joint_type(kind) == "prismatic" else "door"
+
+
+def success_threshold(kind: str) -> float:
+    """Opening that counts as success: 0.25 m (prismatic), 60° (revolute)."""
+    return 0.25 if joint_type(kind) == "prismatic" else math.radians(60.0)
+
+
+# ----------------------------------------------------------------------------
+# SDF text helpers.
+
+
+def _f(value: float) -> str:
+    """Deterministic compact float formatting (12 significant digits)."""
+    text = format(float(value), ".12g")
+    return "0" if text in ("-0", "0") else text
+
+
+def _vec(*values: float) -> str:
+    return " ".join(_f(v) for v in values)
+
+
+def _box_inertia(mass: float, lx: float, ly: float, lz: float):
+    """Solid box about its centroid: I = m/12 * (sum of the other two sides²).
+
+    Ixx = m (ly² + lz²) / 12,  Iyy = m (lx² + lz²) / 12,
+    Izz = m (lx² + ly²) / 12.  Always satisfies the triangle inequality.
+    """
+    return (mass * (ly ** 2 + lz ** 2) / 12.0,
+            mass * (lx ** 2 + lz ** 2) / 12.0,
+            mass * (lx ** 2 + ly ** 2) / 12.0)
+
+
+def _inertial(mass: float, com: tuple, dims: tuple, note: str,
+              indent: str) -> str:
+    ixx, iyy, izz = _box_inertia(mass, *dims)
+    lx, ly, lz = dims
+    return (
+        f"{indent}<!-- {note}\n"
+        f"{indent}     solid box m = {_f(mass)} kg, "
+        f"(lx, ly, lz) = ({_f(lx)}, {_f(ly)}, {_f(lz)}) m:\n"
+        f"{indent}     Ixx = m (ly^2 + lz^2) / 12 = {_f(ixx)} kg m^2\n"
+        f"{indent}     Iyy = m (lx^2 + lz^2) / 12 = {_f(iyy)} kg m^2\n"
+        f"{indent}     Izz = m (lx^2 + ly^2) / 12 = {_f(izz)} kg m^2 -->\n"
+        f"{indent}<inertial>\n"
+        f"{indent}  <pose>{_vec(*com)} 0 0 0</pose>\n"
+        f"{indent}  <mass>{_f(mass)}</mass>\n"
+        f"{indent}  <inertia>\n"
+        f"{indent}    <ixx>{_f(ixx)}</ixx><iyy>{_f(iyy)}</iyy>"
+        f"<izz>{_f(izz)}</izz>\n"
+        f"{indent}    <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz>\n"
+        f"{indent}  </inertia>\n"
+        f"{indent}</inertial>\n")
+
+
+def _box_visual(name: str, center: tuple, size: tuple, color: str,
+                indent: str) -> str:
+    return (
+        f"{indent}<visual name=\"{name}\">\n"
+        f"{indent}  <pose>{_vec(*center)} 0 0 0</pose>\n"
+        f"{indent}  <geometry><box><size>{_vec(*size)}</size></box>"
+        f"</geometry>\n"
+        f"{indent}  <material><diffuse>{color}</diffuse></material>\n"
+        f"{indent}</visual>\n")
+
+
+# ----------------------------------------------------------------------------
+# Links. All coordinates below are in the link's own frame; link frames are
+# parallel to world at q = 0. The carcass and moving link origin O is the
+# centre of the front's outer face; +x points into the cabinet.
+
+
+def _carcass_link(p: ObjectParams) -> str:
+    w, h, t, d = (p.front_width, p.front_height, p.front_thickness,
+                  p.carcass_depth)
+    c = _CARCASS_WALL
+    x0 = t  # the carcass starts right behind the (overlay) front panel
+    xm = x0 + d / 2  # mid-depth of the carcass
+    ind = "      "
+    vis = "".join([
+        _box_visual("back", (x0 + d - c / 2, 0, 0), (c, w, h),
+                    _COLOR_CARCASS, ind),
+        _box_visual("side_left", (xm, w / 2 - c / 2, 0), (d, c, h),
+                    _COLOR_CARCASS, ind),
+        _box_visual("side_right", (xm, -w / 2 + c / 2, 0), (d, c, h),
+                    _COLOR_CARCASS, ind),
+        _box_visual("top", (xm, 0, h / 2 - c / 2), (d, w - 2 * c, c),
+                    _COLOR_CARCASS, ind),
+        _box_visual("bottom", (xm, 0, -h / 2 + c / 2), (d, w - 2 * c, c),
+                    _COLOR_CARCASS, ind),
+    ])
+    inertial = _inertial(
+        _CARCASS_MASS, (xm, 0, 0), (d, w, h),
+        "Carcass inertia is irrelevant (welded to world); nominal values.",
+        ind)
+    return (
+        "    <link name=\"carcass\">\n"
+        "      <!-- Origin: centre of the front's outer face (closed). "
+        "Visual only, no collision. -->\n"
+        f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
+        f"{inertial}{vis}"
+        "    </link>\n")
+
+
+def _drawer_box(p: ObjectParams):
+    """Outer dimensions (lx, ly, lz) and centre of the drawer box visual."""
+    w, h, t = p.front_width, p.front_height, p.front_thickness
+    c, g = _CARCASS_WALL, _DRAWER_GAP
+    lx = p.carcass_depth - c - g
+    ly = w - 2 * (c + g)
+    lz = h - 2 * (c + g)
+    center = (t + lx / 2, 0.0, 0.0)
+    return (lx, ly, lz), center
+
+
+def _moving_link(p: ObjectParams) -> str:
+    name = moving_link_name(p.kind)
+    w, h, t = p.front_width, p.front_height, p.front_thickness
+    m = p.resolved_moving_mass
+    ind = "      "
+    vis = _box_visual("front", (t / 2, 0, 0), (t, w, h), _COLOR_FRONT, ind)
+    if p.is_prismatic:
+        (bx, by, bz), (cx, _, _) = _drawer_box(p)
+        dw = _DRAWER_WALL
+        vis += "".join([
+            _box_visual("box_back", (t + bx - dw / 2, 0, 0), (dw, by, bz),
+                        _COLOR_DRAWER_BOX, ind),
+            _box_visual("box_left", (cx, by / 2 - dw / 2, 0), (bx, dw, bz),
+                        _COLOR_DRAWER_BOX, ind),
+            _box_visual("box_right", (cx, -by / 2 + dw / 2, 0), (bx, dw, bz),
+                        _COLOR_DRAWER_BOX, ind),
+            _box_visual("box_bottom", (cx, 0, -bz / 2 + dw / 2),
+                        (bx, by - 2 * dw, dw), _COLOR_DRAWER_BOX, ind),
+        ])
+        # Envelope of front panel + drawer box, x in [0, t + bx].
+        lx = t + bx
+        inertial = _inertial(
+            m, (lx / 2, 0, 0), (lx, w, h),
+            "Drawer: solid box over the envelope of front + box. Only the "
+            "mass matters\n" + ind + "     to the dynamics (the prismatic "
+            "joint forbids rotation).", ind)
+    else:
+        inertial = _inertial(
+            m, (t / 2, 0, 0), (t, w, h),
+            "Door: solid box of the front panel, centroid at the panel "
+            "centre.", ind)
+    return (
+        f"    <link name=\"{name}\">\n"
+        "      <!-- Origin: centre of the front's outer face (closed). "
+        "No collision. -->\n"
+        f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
+        f"{inertial}{vis}"
+        "    </link>\n")
+
+
+def _handle_link(p: ObjectParams) -> str:
+    hp = p.handle
+    ind = "      "
+    bar = (hp.depth, hp.length, hp.height)
+    # Posts: from the bar's back face (x = depth/2) to the front face
+    # (x = standoff), in the handle frame (origin at the bar centre).
+    post_len = hp.standoff - hp.depth / 2
+    post_x = (hp.standoff + hp.depth / 2) / 2
+    post_y = max(hp.length / 2 - min(_POST_INSET, hp.length / 4), 0.0)
+    post_side_z = min(_POST_SIDE, hp.height)
+    post_side_y = min(_POST_SIDE, hp.length / 4)
+    post = (post_len, post_side_y, post_side_z)
+    vis = "".join([
+        _box_visual("bar", (0, 0, 0), bar, _COLOR_HANDLE, ind),
+        _box_visual("post_left", (post_x, post_y, 0), post, _COLOR_HANDLE,
+                    ind),
+        _box_visual("post_right", (post_x, -post_y, 0), post, _COLOR_HANDLE,
+                    ind),
+    ])
+    inertial = _inertial(
+        _HANDLE_MASS, (0, 0, 0), bar,
+        "Handle: solid box of the bar (posts neglected).", ind)
+    collision = (
+        f"{ind}<collision name=\"bar_collision\">\n"
+        f"{ind}  <!-- The only collision geometry of the model. -->\n"
+        f"{ind}  <pose>0 0 0 0 0 0</pose>\n"
+        f"{ind}  <geometry><box><size>{_vec(*bar)}</size></box></geometry>\n"
+        f"{ind}  <drake:proximity_properties>\n"
+        f"{ind}    <drake:rigid_hydroelastic/>\n"
+        f"{ind}    <drake:mesh_resolution_hint>{_f(hp.mesh_resolution_hint)}"
+        f"</drake:mesh_resolution_hint>\n"
+        f"{ind}    <drake:mu_dynamic>{_f(hp.mu)}</drake:mu_dynamic>\n"
+        f"{ind}    <drake:mu_static>{_f(hp.mu)}</drake:mu_static>\n"
+        f"{ind}    <drake:hunt_crossley_dissipation>"
+        f"{_f(hp.hunt_crossley_dissipation)}"
+        f"</drake:hunt_crossley_dissipation>\n"
+        f"{ind}    <drake:relaxation_time>{_f(hp.relaxation_time)}"
+        f"</drake:relaxation_time>\n"
+        f"{ind}  </drake:proximity_properties>\n"
+        f"{ind}</collision>\n")
+    x = p.x_front - hp.standoff
+    return (
+        "    <link name=\"handle\">\n"
+        "      <!-- Origin: bar centre; axes parallel to world when closed. "
+        "-->\n"
+        f"      <pose>{_vec(x, p.y_center, p.z_center)} 0 0 0</pose>\n"
+        f"{inertial}{vis}{collision}"
+        "    </link>\n")
+
+
+def _main_joint(p: ObjectParams) -> str:
+    name = joint_name(p.kind)
+    child = moving_link_name(p.kind)
+    if p.is_prismatic:
+        origin = (0.0, 0.0, 0.0)
+        axis = (-1.0, 0.0, 0.0)
+        comment = ("Prismatic along world -x: q > 0 pulls the drawer out "
+                   "towards the robot.")
+        units = "N s/m"
+    else:
+        sy, sz, axis = _HINGES[p.kind]
+        origin = (0.0, sy * p.front_width / 2, sz * p.front_height / 2)
+        comment = (f"Revolute hinge ({p.kind}) in the front's outer face "
+                   "plane; q > 0 swings the free edge towards the robot.")
+        units = "N m s/rad"
+    return (
+        f"    <joint name=\"{name}\" type=\"{joint_type(p.kind)}\">\n"
+        f"      <!-- {comment} -->\n"
+        f"      <parent>carcass</parent>\n"
+        f"      <child>{child}</child>\n"
+        f"      <pose relative_to=\"{child}\">{_vec(*origin)} 0 0 0</pose>\n"
+        "      <axis>\n"
+        f"        <xyz expressed_in=\"__model__\">{_vec(*axis)}</xyz>\n"
+        "        <limit>\n"
+        "          <lower>0</lower>\n"
+        f"          <upper>{_f(p.joint_upper_limit)}</upper>\n"
+        "          <!-- effort 0: passive joint, Drake adds no actuator. -->\n"
+        "          <effort>0</effort>\n"
+        "        </limit>\n"
+        "        <dynamics>\n"
+        f"          <damping>{_f(p.resolved_joint_damping)}</damping>"
+        f"  <!-- {units} -->\n"
+        "        </dynamics>\n"
+        "      </axis>\n"
+        "    </joint>\n")
+
+
+def make_object_sdf(params: ObjectParams) -> str:
+    """Returns the SDFormat 1.9 text of one model named ``params.kind``."""
+    if not isinstance(params, ObjectParams):
+        raise TypeError(f"expected ObjectParams, got {type(params)}")
+    params.validate()
+    p = params
+    child = moving_link_name(p.kind)
+    header_lines = [
+        f"Generated by tacman_drake.objects.make_object_sdf (kind={p.kind!r})."
+        " Do not edit by hand.",
+        "Parameters: " + ", ".join(
+            f"{f.name}={getattr(p, f.name)!r}" for f in fields(p)
+            if f.name != "handle"),
+        "Handle: " + ", ".join(
+            f"{f.name}={getattr(p.handle, f.name)!r}"
+            for f in fields(p.handle)),
+    ]
+    header = "".join(f"  <!-- {line} -->\n" for line in header_lines)
+    return (
+        "<?xml version=\"1.0\"?>\n"
+        "<sdf version=\"1.9\" xmlns:drake=\"http://drake.mit.edu\">\n"
+        f"{header}"
+        f"  <model name=\"{p.kind}\">\n"
+        f"{_carcass_link(p)}"
+        f"{_moving_link(p)}"
+        f"{_handle_link(p)}"
+        "    <frame name=\"handle_frame\" attached_to=\"handle\">\n"
+        "      <pose relative_to=\"handle\">0 0 0 0 0 0</pose>\n"
+        "    </frame>\n"
+        "    <joint name=\"carcass_weld\" type=\"fixed\">\n"
+        "      <parent>world</parent>\n"
+        "      <child>carcass</child>\n"
+        "    </joint>\n"
+        f"{_main_joint(p)}"
+        "    <joint name=\"handle_weld\" type=\"fixed\">\n"
+        f"      <parent>{child}</parent>\n"
+        "      <child>handle</child>\n"
+        "    </joint>\n"
+        "  </model>\n"
+        "</sdf>\n")
+
+
+#: Kinds whose default SDF is committed under models/objects/.
+DEFAULT_SDF_KINDS = ("drawer", "cabinet_left")
+
+
+def write_default_sdfs(directory: str | Path,
+                       kinds: tuple = DEFAULT_SDF_KINDS) -> list:
+    """Writes ``<kind>.sdf`` for the default parameters; returns the paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind in kinds:
+        path = directory / f"{kind}.sdf"
+        path.write_text(make_object_sdf(ObjectParams(kind=kind)))
+        paths.append(path)
+    return paths

@@ -1,0 +1,256 @@
+"""Scenarios: everything a run needs, as typed dataclasses loaded with ``yaml_load_typed``.
+
+A scenario is one YAML document whose keys mirror :class:`Scenario`. Every omitted field takes
+its default (the paper's values, see DESIGN.md); an unknown or ill-typed field is an error that
+names it. Built-in scenarios live in ``tacman_drake/scenarios/*.yaml`` and are picked by name::
+
+    scenario = load_scenario("drawer")            # built-in
+    scenario = load_scenario("my_scene.yaml")     # any path
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import List, Optional
+
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+from tacman_drake.gripper import GelParams, GripperParams
+from tacman_drake.objects import ObjectParams
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+
+def _default_plant_config() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(
+        time_step=0.002,  # s; SAP with implicit PD shear joints is stable and accurate here
+        discrete_contact_approximation="sap",
+        contact_model="hydroelastic_with_fallback",
+        contact_surface_representation="polygon",
+    )
+
+
+@dataclass
+class ArmParams:
+    """The 7-DoF arm and its Cartesian command path."""
+
+    base_xyz: List[float] = field(default_factory=lambda: [-0.2, 0.15, 0.0])
+    """World position of the arm's base_link, m. With the default objects (front at x = 0.75 m)
+    this keeps the whole drawer stroke (0.35 m) and a door swing to ≈ 70° inside the arm's
+    joint limits."""
+    base_yaw: float = 0.3
+    """Rotation of the base about world z, rad."""
+    q_nominal: List[float] = field(
+        default_factory=lambda: [0.0, 0.6, math.pi, -1.9, 0.0, -0.9, math.pi / 2])
+    """Seed and centering posture for IK, rad (elbow up, wrist forward)."""
+    diff_ik_period: float = 0.005
+    """Differential IK integration period, s."""
+    joint_velocity_limit: float = 0.87
+    """Joint speed limit used by differential IK, rad/s (Gen3 actuator spec)."""
+    joint_centering_gain: float = 0.05
+    """Null-space pull towards q_nominal in differential IK, 1/s."""
+
+
+@dataclass
+class SensorParams:
+    """GelSightSensor sampling and noise."""
+
+    period: float = 0.01
+    """Sampling period, s (100 Hz)."""
+    noise_std: float = 0.0
+    """Standard deviation ζ of the Gaussian noise on every marker coordinate, m."""
+    seed: int = 0
+
+
+@dataclass
+class GraspParams:
+    """How the gripper starts and squeezes."""
+
+    force: float = 18.0
+    """Squeezing force of each pad on the handle, N (gives ΔN ≈ e_n/2 ≈ 1 mm on the default bar)."""
+    ramp_time: float = 0.2
+    """Time to ramp the grasp force from 0, s."""
+    clearance: float = 0.0015
+    """Initial gap between each pad face and the handle, m."""
+    settle_time: float = 0.4
+    """Time after the ramp before the grasp counts as settled, s."""
+    offset_G: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Offset of the grasp point from the handle centre, in the gripper frame G, m."""
+
+
+@dataclass
+class RunParams:
+    simulation_time: float = 12.0
+    """Simulated duration cap, s."""
+    pull_speed: float = 0.04
+    """Speed of the pre-planned baseline along its path, m/s (or m/s at the handle for doors)."""
+    seed: int = 0
+
+
+@dataclass
+class Scenario:
+    """One episode's world: plant settings, robot, gel, object, sensor and run parameters."""
+
+    name: str = "drawer"
+    plant_config: MultibodyPlantConfig = field(default_factory=_default_plant_config)
+    arm: ArmParams = field(default_factory=ArmParams)
+    gripper: GripperParams = field(default_factory=GripperParams)
+    object: ObjectParams = field(default_factory=ObjectParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    grasp: GraspParams = field(default_factory=GraspParams)
+    run: RunParams = field(default_factory=RunParams)
+
+    @property
+    def gel(self) -> GelParams:
+        return self.gripper.gel
+
+    def validate(self) -> None:
+        cfg = self.plant_config
+        if not cfg.time_step > 0:
+            raise ValueError("plant_config.time_step must be > 0 (a discrete plant is required)")
+        if cfg.discrete_contact_approximation not in ("sap", "similar", "lagged"):
+            raise ValueError("plant_config.discrete_contact_approximation must be sap, similar or "
+                             f"lagged (PD shear joints and the finger coupler need SAP), got "
+                             f"{cfg.discrete_contact_approximation!r}")
+        self.gripper.validate()
+        try:
+            self.object.validate()
+        except ValueError as e:
+            raise ValueError(f"object.{e}") from None
+        if len(self.arm.base_xyz) != 3:
+            raise ValueError("arm.base_xyz must have 3 entries")
+        if len(self.arm.q_nominal) != 7:
+            raise ValueError("arm.q_nominal must have 7 entries")
+        if len(self.grasp.offset_G) != 3:
+            raise ValueError("grasp.offset_G must have 3 entries")
+        if not self.sensor.period > 0:
+            raise ValueError("sensor.period must be > 0")
+        if self.sensor.noise_std < 0:
+            raise ValueError("sensor.noise_std must be >= 0")
+        if not 0 < self.grasp.force <= self.gripper.max_force:
+            raise ValueError(f"grasp.force must be in (0, gripper.max_force={self.gripper.max_force}] N")
+        for name in ("ramp_time", "settle_time", "clearance"):
+            if not getattr(self.grasp, name) >= 0:
+                raise ValueError(f"grasp.{name} must be >= 0")
+        if not self.run.simulation_time > 0:
+            raise ValueError("run.simulation_time must be > 0")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or name that cannot be loaded; the message names the file and field."""
+
+
+def builtin_scenarios() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def _resolve(name_or_path: str) -> Path:
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        if not path.exists():
+            raise ScenarioError(f"scenario file not found: {path}")
+        return path
+    builtin = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if not builtin.exists():
+        raise ScenarioError(f"unknown scenario {name_or_path!r}; built-ins: {', '.join(builtin_scenarios())}")
+    return builtin
+
+
+def _schema_fields(schema) -> dict:
+    if dataclasses.is_dataclass(schema):
+        import typing
+
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
+    fields = getattr(schema, "__fields__", None)  # pydrake config structs
+    if fields:
+        return {f.name: f.type for f in fields}
+    return {}
+
+
+def _check_tree(data, schema, path: str) -> None:
+    """Names the dotted path of the first unknown field or ill-typed scalar in ``data``."""
+    import typing
+
+    origin = typing.get_origin(schema)
+    if origin is typing.Union:
+        args = [a for a in typing.get_args(schema) if a is not type(None)]
+        if data is None:
+            return
+        schema = args[0]
+        origin = typing.get_origin(schema)
+    if origin in (list, List):
+        if not isinstance(data, list):
+            raise ScenarioError(f"{path}: expected a list, got {data!r}")
+        (item,) = typing.get_args(schema) or (None,)
+        for k, x in enumerate(data):
+            if item is not None:
+                _check_tree(x, item, f"{path}[{k}]")
+        return
+    fields = _schema_fields(schema)
+    if fields:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{path or 'scenario'}: expected a mapping, got {data!r}")
+        for key, value in data.items():
+            if key not in fields:
+                where = f"{path}.{key}" if path else key
+                raise ScenarioError(f"unknown field {where!r} (known: {', '.join(fields)})")
+            _check_tree(value, fields[key], f"{path}.{key}" if path else key)
+        return
+    if schema is float and (isinstance(data, bool) or not isinstance(data, (int, float))):
+        raise ScenarioError(f"{path}: expected a number, got {data!r}")
+    if schema is int and (isinstance(data, bool) or not isinstance(data, int)):
+        raise ScenarioError(f"{path}: expected an integer, got {data!r}")
+    if schema is str and not isinstance(data, str):
+        raise ScenarioError(f"{path}: expected a string, got {data!r}")
+    if schema is bool and not isinstance(data, bool):
+        raise ScenarioError(f"{path}: expected true/false, got {data!r}")
+
+
+def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -> Scenario:
+    """Loads a built-in scenario by name, a YAML file by path, or YAML ``text``.
+
+    Raises ScenarioError naming the file and the offending field for malformed input.
+    """
+    import yaml
+
+    source = "<text>" if text is not None else str(_resolve(name_or_path))
+    try:
+        raw = yaml.safe_load(text if text is not None else Path(source).read_text())
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{source}: malformed YAML: {e}") from None
+    try:
+        _check_tree({} if raw is None else raw, Scenario, "")
+    except ScenarioError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    try:
+        if text is not None:
+            scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
+        else:
+            scenario = yaml_load_typed(schema=Scenario, filename=source, defaults=Scenario())
+    except (RuntimeError, TypeError, ValueError) as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    try:
+        scenario.validate()
+    except ValueError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    return scenario
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    """Plain-dict view (for logs and JSON); Drake config structs become their fields."""
+
+    def conv(obj):
+        if dataclasses.is_dataclass(obj):
+            return {f.name: conv(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        if isinstance(obj, MultibodyPlantConfig):
+            return {k: getattr(obj, k) for k in dir(obj) if not k.startswith("_")
+                    and not callable(getattr(obj, k))}
+        if isinstance(obj, (list, tuple)):
+            return [conv(x) for x in obj]
+        return obj
+
+    return conv(scenario)

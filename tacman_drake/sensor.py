@@ -1,0 +1,250 @@
+"""GelSightSensor: a vision-based tactile sensor whose markers are moved by Drake's physics.
+
+The pad is a rigid body hung from the finger by compliant joints (see :mod:`tacman_drake.gripper`);
+its collision geometry is a compliant-hydroelastic box. Each marker M sits on the gel face. The
+sensor reports, in the pad's sensor frame S (x along the inward normal):
+
+- **normal deformation ΔN** (``p_SM.x``): how far the contact surface lies below the gel face along
+  the marker's normal line. Drake's hydroelastic model says the compliant gel conforms to the rigid
+  surface inside it, so this is the depth of the contact surface under the marker; the marker's
+  pressure is read from the same surface's pressure field (for a box pad p = E·ΔN/H, H the gel
+  thickness, wherever the face is the nearest boundary).
+- **shear and twist** (``p_SM.y``, ``p_SM.z``): the pad body's pose in S, X_SP, applied to the
+  marker's rest position p_PM. X_SP is the deflection of the pad's compliant shear joints, which
+  SAP integrates implicitly; friction at the contact is what shears it, and slip is whatever the
+  contact solver decides.
+
+Nothing is pinned to the handle and nothing is scripted: every number comes from the plant's
+contact results and body poses.
+
+Cost: one call (both inputs evaluated, per pad) is O(contact polygons × markers) in numpy; see
+``tacman-drake bench`` for the measured time per call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from tacman_drake.gripper import GelParams
+
+_BARY_TOL = 1e-9  # m², slack on the point-in-triangle test (edges shared by two faces)
+
+
+def _transform_to_array(X: RigidTransform) -> np.ndarray:
+    return np.concatenate([X.rotation().matrix().ravel(), X.translation()])
+
+
+def _array_to_transform(a: np.ndarray) -> RigidTransform:
+    return RigidTransform(RotationMatrix(np.asarray(a[:9]).reshape(3, 3)), np.asarray(a[9:12]))
+
+
+def contact_surface_in_pad(surface, X_PW: RigidTransform) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fan-triangulates a ContactSurface into the pad frame P.
+
+    Returns (p_PV: (nv, 3) vertex positions in P, pressure: (nv,) Pa, tris: (nt, 3) int indices).
+    """
+    if surface.is_triangle():
+        mesh, field = surface.tri_mesh_W(), surface.tri_e_MN()
+        tris = np.array([[t.vertex(0), t.vertex(1), t.vertex(2)] for t in mesh.triangles()], dtype=int)
+    else:
+        mesh, field = surface.poly_mesh_W(), surface.poly_e_MN()
+        data = list(mesh.face_data())
+        tris_list = []
+        i = 0
+        while i < len(data):
+            n = data[i]
+            v0 = data[i + 1]
+            tris_list.extend((v0, data[i + k], data[i + k + 1]) for k in range(2, n))
+            i += n + 1
+        tris = np.array(tris_list, dtype=int).reshape(-1, 3)
+    nv = mesh.num_vertices()
+    p_WV = np.array(list(map(mesh.vertex, range(nv)))).reshape(nv, 3)
+    pressure = np.fromiter(map(field.EvaluateAtVertex, range(nv)), float, nv)
+    p_PV = p_WV @ X_PW.rotation().matrix().T + X_PW.translation()
+    return p_PV, pressure, tris
+
+
+def depth_under_markers(p_PV: np.ndarray, pressure: np.ndarray, tris: np.ndarray,
+                        yz_markers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth (x in P, m) and pressure (Pa) of the surface under each marker's normal line.
+
+    Each triangle is projected onto the pad's y-z plane; a marker inside a projected triangle
+    takes the barycentric interpolation of that triangle's vertex depths and pressures. Where
+    several triangles cover a marker the deepest wins (the surface that displaced the gel there);
+    a marker covered by none reads 0.
+    """
+    m = len(yz_markers)
+    depth = np.zeros(m)
+    press = np.zeros(m)
+    if len(tris) == 0:
+        return depth, press
+    a, b, c = p_PV[tris[:, 0]], p_PV[tris[:, 1]], p_PV[tris[:, 2]]
+    e1 = b[:, 1:] - a[:, 1:]
+    e2 = c[:, 1:] - a[:, 1:]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]  # twice the projected signed area
+    # Drop faces seen edge-on (walls parallel to the normal) and faces off the marker grid.
+    lo, hi = yz_markers.min(axis=0), yz_markers.max(axis=0)
+    tri_lo = np.minimum(np.minimum(a[:, 1:], b[:, 1:]), c[:, 1:])
+    tri_hi = np.maximum(np.maximum(a[:, 1:], b[:, 1:]), c[:, 1:])
+    keep = (np.abs(det) > 1e-12) & np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1)
+    if not np.any(keep):
+        return depth, press
+    a, b, c, e1, e2, det, tk = a[keep], b[keep], c[keep], e1[keep], e2[keep], det[keep], tris[keep]
+    dy = yz_markers[:, 0:1] - a[None, :, 1]  # (m, nt)
+    dz = yz_markers[:, 1:2] - a[None, :, 2]
+    inv = 1.0 / det
+    l1 = (dy * e2[:, 1] - dz * e2[:, 0]) * inv
+    l2 = (e1[:, 0] * dz - e1[:, 1] * dy) * inv
+    l0 = 1.0 - l1 - l2
+    tol = _BARY_TOL * np.abs(inv)
+    inside = (l0 >= -tol) & (l1 >= -tol) & (l2 >= -tol)
+    x = np.where(inside, l0 * a[:, 0] + l1 * b[:, 0] + l2 * c[:, 0], -np.inf)
+    best = np.argmax(x, axis=1)
+    rows = np.arange(m)
+    x_best = x[rows, best]
+    hit = np.isfinite(x_best)
+    if np.any(hit):
+        pv = pressure[tk[best[hit]]]  # (h, 3)
+        w = np.stack([l0[rows[hit], best[hit]], l1[rows[hit], best[hit]], l2[rows[hit], best[hit]]], axis=1)
+        depth[hit] = np.maximum(x_best[hit], 0.0)
+        press[hit] = np.maximum(np.sum(w * pv, axis=1), 0.0)
+    return depth, press
+
+
+class GelSightSensor(LeafSystem):
+    """A GelSight-type tactile pad with a labelled marker grid, read from the plant's physics.
+
+    .. pydrake_system::
+
+        name: GelSightSensor
+        input_ports:
+        - contact_results
+        - body_poses
+        output_ports:
+        - markers
+        - pressure
+        - X_GS
+
+    - ``contact_results``: the plant's ContactResults (hydroelastic surfaces with pressure fields).
+    - ``body_poses``: the plant's body poses (``std::vector<RigidTransform>``).
+    - ``markers``: p_SM of the rows·cols markers, flattened marker-major (x, y, z per marker),
+      metres, in the sensor frame S; marker k = row·cols + col (row along +z of S, col along +y).
+      x is the normal deformation ΔN (≥ 0 pressed in); an undeformed marker reads (0, y0, z0).
+    - ``pressure``: hydroelastic pressure under each marker, Pa.
+    - ``X_GS``: pose of S in the gripper frame G (changes with the finger opening), from the
+      finger's measured position — proprioception, as on the real gripper.
+
+    All outputs are state (sampled every ``period`` seconds, and at initialization), so the
+    sensor adds no direct feedthrough. Gaussian noise N(0, noise_std²) is added to every marker
+    coordinate, reproducibly from ``seed`` and the sample index.
+    """
+
+    def __init__(self, plant: MultibodyPlant, side: str, gel: GelParams, *, period: float = 0.01,
+                 noise_std: float = 0.0, seed: int = 0, gripper_instance=None):
+        super().__init__()
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        if noise_std < 0:
+            raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
+        self._side = side
+        self._period = float(period)
+        self._noise_std = float(noise_std)
+        self._seed = int(seed)
+        self._pad = plant.GetBodyByName(f"{side}_pad", **kw)
+        finger = plant.GetBodyByName(f"{side}_finger", **kw)
+        base = plant.GetBodyByName("gripper_base", **kw)
+        self._pad_index = int(self._pad.index())
+        self._finger_index = int(finger.index())
+        self._base_index = int(base.index())
+        self._X_FS = plant.GetFrameByName(f"{side}_sensor_frame", **kw).GetFixedPoseInBodyFrame()
+        self._X_BG = plant.GetFrameByName("grasp_frame", **kw).GetFixedPoseInBodyFrame()
+        self._pad_geometries = set(plant.GetCollisionGeometriesForBody(self._pad))
+        if not self._pad_geometries:
+            raise ValueError(f"{side}_pad has no collision geometry")
+        self._p_PM = gel.marker_positions()
+        self._n = len(self._p_PM)
+
+        self._contact_port = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
+        self._poses_port = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
+        n = self._n
+        x0 = np.concatenate([self._p_PM.ravel(), np.zeros(n), _transform_to_array(RigidTransform())])
+        self._state = self.DeclareDiscreteState(x0)
+        self._markers_port = self.DeclareVectorOutputPort(
+            "markers", 3 * n, lambda ctx, out: out.SetFromVector(
+                ctx.get_discrete_state(self._state).value()[: 3 * n]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self._pressure_port = self.DeclareVectorOutputPort(
+            "pressure", n, lambda ctx, out: out.SetFromVector(
+                ctx.get_discrete_state(self._state).value()[3 * n : 4 * n]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self._X_GS_port = self.DeclareAbstractOutputPort(
+            "X_GS", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_GS,
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+
+    # Convenience accessors in the Drake style.
+    def get_contact_results_input_port(self):
+        return self._contact_port
+
+    def get_body_poses_input_port(self):
+        return self._poses_port
+
+    def get_markers_output_port(self):
+        return self._markers_port
+
+    def get_pressure_output_port(self):
+        return self._pressure_port
+
+    def get_X_GS_output_port(self):
+        return self._X_GS_port
+
+    @property
+    def marker_rest_positions(self) -> np.ndarray:
+        """p_SM of the undeformed markers, (n, 3), m."""
+        return self._p_PM.copy()
+
+    def _calc_X_GS(self, context, output):
+        a = context.get_discrete_state(self._state).value()[4 * self._n :]
+        output.set_value(_array_to_transform(a))
+
+    def read(self, contact_results: ContactResults, body_poses) -> tuple[np.ndarray, np.ndarray, RigidTransform]:
+        """The noise-free reading: (p_SM (n, 3), pressure (n,), X_GS) for the given physics."""
+        X_WP = body_poses[self._pad_index]
+        X_WS = body_poses[self._finger_index] @ self._X_FS
+        X_WG = body_poses[self._base_index] @ self._X_BG
+        X_SP = X_WS.inverse() @ X_WP
+        X_PW = X_WP.inverse()
+        depth = np.zeros(self._n)
+        press = np.zeros(self._n)
+        yz = self._p_PM[:, 1:]
+        for k in range(contact_results.num_hydroelastic_contacts()):
+            surface = contact_results.hydroelastic_contact_info(k).contact_surface()
+            if surface.id_M() not in self._pad_geometries and surface.id_N() not in self._pad_geometries:
+                continue
+            d, p = depth_under_markers(*contact_surface_in_pad(surface, X_PW), yz)
+            deeper = d > depth
+            depth[deeper] = d[deeper]
+            press[deeper] = p[deeper]
+        p_SM = self._p_PM @ X_SP.rotation().matrix().T + X_SP.translation()
+        p_SM[:, 0] = depth
+        return p_SM, press, X_WG.inverse() @ X_WS
+
+    def _update(self, context, discrete_state):
+        p_SM, press, X_GS = self.read(self._contact_port.Eval(context), self._poses_port.Eval(context))
+        if self._noise_std > 0:
+            tick = int(round(context.get_time() / self._period))
+            side = 0 if self._side == "left" else 1
+            rng = np.random.default_rng([self._seed, side, tick])
+            p_SM = p_SM + rng.normal(0.0, self._noise_std, p_SM.shape)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            np.concatenate([p_SM.ravel(), press, _transform_to_array(X_GS)]))

@@ -1,0 +1,325 @@
+"""The Tac-Man station: arm + gel gripper + articulated object + two GelSight sensors.
+
+``MakeTacManStation(scenario)`` returns one Diagram named ``station``. It holds no task
+controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_drake.baselines``).
+
+.. pydrake_system::
+
+    name: station
+    input_ports:
+    - X_WG_command
+    - grasp_force
+    output_ports:
+    - markers_left
+    - markers_right
+    - pressure_left
+    - pressure_right
+    - X_GS_left
+    - X_GS_right
+    - X_WG_measured
+    - arm_state
+    - gripper_opening
+    - contact_results
+    - body_poses
+    - plant_state
+    - query_object
+
+Command path: ``X_WG_command`` (abstract RigidTransform, the desired pose of the grasp frame G in
+world) → ``ArmPoseCommander`` (Drake's differential-IK QP on its own arm-only plant) → the arm's PD
+actuators (desired state), plus
+gravity compensation from ``InverseDynamics`` on the same arm-only plant (gripper lumped on the
+flange). ``grasp_force`` (N, ≥ 0 closes) is the squeeze of each pad. The pad shear joints get a
+zero desired state: their PD gains are the gel's stiffness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsParameters,
+    DifferentialInverseKinematicsStatus,
+    DoDifferentialInverseKinematics,
+    InverseKinematics,
+)
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia
+from pydrake.solvers import Solve
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
+
+from tacman_drake.gripper import SIDES, make_gripper_sdf
+from tacman_drake.objects import joint_name, make_object_sdf
+from tacman_drake.scenario import Scenario
+from tacman_drake.sensor import GelSightSensor
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+GEN3_SDF = MODELS_DIR / "gen3" / "gen3.sdf"
+# Grasp frame G in the gripper's approach convention: fingers close along world z (left finger
+# on top), approach along world +x. Columns are G's axes in W.
+R_WG_FRONTAL = RotationMatrix(np.column_stack([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]))
+
+
+def _gen3_path() -> Path:
+    if not GEN3_SDF.exists():
+        raise FileNotFoundError(f"arm model not found at {GEN3_SDF}; install tacman-drake from its "
+                                "source tree (pip install -e .)")
+    return GEN3_SDF
+
+
+def _X_WBase(scenario: Scenario) -> RigidTransform:
+    return RigidTransform(RollPitchYaw(0, 0, scenario.arm.base_yaw), scenario.arm.base_xyz)
+
+
+def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario):
+    """Adds the arm (welded at its base) and the gel gripper (welded to the flange)."""
+    arm = Parser(plant, "arm").AddModels(str(_gen3_path()))[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", arm), _X_WBase(scenario))
+    gripper = Parser(plant, "gripper").AddModelsFromString(make_gripper_sdf(scenario.gripper), "sdf")[0]
+    plant.WeldFrames(plant.GetFrameByName("tool_frame", arm), plant.GetFrameByName("gripper_base", gripper))
+    return arm, gripper
+
+
+def gripper_total_mass(scenario: Scenario) -> float:
+    g = scenario.gripper
+    return g.base_mass + 2 * (g.finger_mass + 0.002 + g.gel.pad_mass)
+
+
+def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
+    """Arm-only plant for differential IK and gravity compensation.
+
+    The gripper is lumped as one rigid body on the flange (its total mass, centred halfway to G)
+    and G is a fixed frame ``grasp_frame`` on the flange: exactly the robot's own kinematic model.
+    """
+    plant = MultibodyPlant(0.0)
+    arm = Parser(plant, "arm").AddModels(str(_gen3_path()))[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", arm), _X_WBase(scenario))
+    tool = plant.GetFrameByName("tool_frame", arm)
+    L = scenario.gripper.finger_length
+    lump = plant.AddRigidBody("gripper_lumped", arm, SpatialInertia.SolidBoxWithMass(
+        gripper_total_mass(scenario), 0.09, 0.06, L))
+    plant.WeldFrames(tool, lump.body_frame(), RigidTransform([0, 0, L / 2]))
+    plant.AddFrame(FixedOffsetFrame("grasp_frame", tool, RigidTransform([0, 0, L])))
+    plant.Finalize()
+    return plant
+
+
+def handle_pose(scenario: Scenario, q: float = 0.0) -> RigidTransform:
+    """Ground-truth X_WH of the handle frame at joint position q (for placement / evaluation only)."""
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModelsFromString(make_object_sdf(scenario.object), "sdf")
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    plant.GetJointByName(joint_name(scenario.object.kind)).set_default_positions([q])
+    ctx = plant.CreateDefaultContext()
+    return plant.GetFrameByName("handle_frame").CalcPoseInWorld(ctx)
+
+
+def initial_grasp_pose(scenario: Scenario) -> RigidTransform:
+    """X_WG1: the manually configured initial grasp (§III-B), centred on the closed handle."""
+    X_WH = handle_pose(scenario, 0.0)
+    X_WG = RigidTransform(R_WG_FRONTAL, X_WH.translation())
+    return X_WG @ RigidTransform(scenario.grasp.offset_G)
+
+
+def solve_arm_ik(control_plant: MultibodyPlant, X_WG: RigidTransform, q_seed) -> np.ndarray:
+    """Joint positions putting G at X_WG (1e-6 m, 1e-5 rad), near q_seed."""
+    ik = InverseKinematics(control_plant)
+    G = control_plant.GetFrameByName("grasp_frame")
+    ik.AddPositionConstraint(G, [0, 0, 0], control_plant.world_frame(), X_WG.translation() - 1e-6,
+                             X_WG.translation() + 1e-6)
+    ik.AddOrientationConstraint(G, RotationMatrix(), control_plant.world_frame(), X_WG.rotation(), 1e-5)
+    q = ik.q()
+    prog = ik.get_mutable_prog()
+    prog.AddQuadraticErrorCost(np.eye(len(q_seed)), np.asarray(q_seed), q)
+    prog.SetInitialGuess(q, q_seed)
+    result = Solve(prog)
+    if not result.is_success():
+        raise RuntimeError(f"no arm configuration reaches the grasp pose {X_WG.translation()} "
+                           "(move the object or the arm base)")
+    return result.GetSolution(q)
+
+
+class ArmPoseCommander(LeafSystem):
+    """Differential IK from a desired grasp-frame pose to the arm's PD desired state.
+
+    Each period it solves Drake's ``DoDifferentialInverseKinematics`` QP (joint position,
+    velocity limits and null-space centering from ``ArmParams``) on the robot's own kinematic
+    model, integrates the commanded joint positions and emits ``[q_d, v_d]``. Unlike
+    ``DifferentialInverseKinematicsIntegrator``, its default state is the station's start
+    configuration, so a fresh context needs no manual ``SetPositions``.
+
+    .. pydrake_system::
+
+        name: ArmPoseCommander
+        input_ports:
+        - X_WG_desired
+        output_ports:
+        - desired_state
+    """
+
+    def __init__(self, control_plant: MultibodyPlant, scenario: Scenario, q0: np.ndarray):
+        super().__init__()
+        self._plant = control_plant
+        self._plant_context = control_plant.CreateDefaultContext()
+        self._frame_G = control_plant.GetFrameByName("grasp_frame")
+        self._dt = scenario.arm.diff_ik_period
+        n = control_plant.num_positions()
+        p = DifferentialInverseKinematicsParameters(n, n)
+        p.set_time_step(self._dt)
+        vmax = scenario.arm.joint_velocity_limit * np.ones(n)
+        p.set_joint_velocity_limits((-vmax, vmax))
+        p.set_joint_position_limits((control_plant.GetPositionLowerLimits(),
+                                     control_plant.GetPositionUpperLimits()))
+        p.set_nominal_joint_position(np.asarray(scenario.arm.q_nominal))
+        p.set_joint_centering_gain(scenario.arm.joint_centering_gain * np.eye(n))
+        self._params = p
+        self._n = n
+        X0 = control_plant.CalcRelativeTransform(
+            self._context_at(q0), control_plant.world_frame(), self._frame_G)
+        self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(X0))
+        self._state = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(n)]))
+        self.DeclareStateOutputPort("desired_state", self._state)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+
+    def _context_at(self, q):
+        self._plant.SetPositions(self._plant_context, q)
+        return self._plant_context
+
+    def _update(self, context, discrete_state):
+        x = context.get_discrete_state(self._state).value()
+        q, v = x[: self._n], x[self._n :]
+        X_WG_desired = self.get_input_port().Eval(context)
+        ctx = self._context_at(q)
+        self._plant.SetVelocities(ctx, v)
+        result = DoDifferentialInverseKinematics(
+            self._plant, ctx, X_WG_desired, self._frame_G, self._params)
+        if result.status == DifferentialInverseKinematicsStatus.kSolutionFound:
+            v_next = np.asarray(result.joint_velocities).ravel()
+        else:
+            v_next = np.zeros(self._n)  # hold: no feasible motion towards the command
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            np.concatenate([q + self._dt * v_next, v_next]))
+
+
+class GraspFramePose(LeafSystem):
+    """X_WG from body poses: the robot's forward kinematics of its measured joints.
+
+    .. pydrake_system::
+
+        name: GraspFramePose
+        input_ports:
+        - body_poses
+        output_ports:
+        - X_WG
+    """
+
+    def __init__(self, plant: MultibodyPlant, gripper_instance):
+        super().__init__()
+        self._base = int(plant.GetBodyByName("gripper_base", gripper_instance).index())
+        self._X_BG = plant.GetFrameByName("grasp_frame", gripper_instance).GetFixedPoseInBodyFrame()
+        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
+        self.DeclareAbstractOutputPort("X_WG", lambda: AbstractValue.Make(RigidTransform()), self._calc)
+
+    def _calc(self, context, output):
+        poses = self.get_input_port().Eval(context)
+        output.set_value(poses[self._base] @ self._X_BG)
+
+
+@dataclass
+class StationInfo:
+    """What a caller needs besides the diagram: model instances and the start state."""
+
+    arm: object
+    gripper: object
+    object_instance: object
+    q_arm0: np.ndarray
+    X_WG0: RigidTransform
+    finger_q0: float
+
+
+def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, return_info: bool = False):
+    """Builds the station Diagram (named ``station``) for ``scenario``.
+
+    Default state: the arm holds G at the initial grasp pose X_WG1 with the fingers open by
+    ``grasp.clearance`` around the handle; command ``X_WG_command`` = X_WG1 and a ramped
+    ``grasp_force`` to grasp.
+    """
+    scenario.validate()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    arm, gripper = add_arm_and_gripper(plant, scenario)
+    obj = Parser(plant, "object").AddModelsFromString(make_object_sdf(scenario.object), "sdf")[0]
+    plant.Finalize()
+
+    # Start state: IK for the initial grasp, fingers open around the handle.
+    control_plant = make_arm_control_plant(scenario)
+    X_WG0 = initial_grasp_pose(scenario)
+    q_arm0 = solve_arm_ik(control_plant, X_WG0, scenario.arm.q_nominal)
+    plant.SetDefaultPositions(arm, q_arm0)
+    finger_q0 = scenario.object.handle.height / 2 + scenario.grasp.clearance
+    for side in SIDES:
+        plant.GetJointByName(f"{side}_finger_joint", gripper).set_default_translation(finger_q0)
+
+    # Arm command path.
+    diff_ik = builder.AddNamedSystem("diff_ik", ArmPoseCommander(control_plant, scenario, q_arm0))
+    builder.Connect(diff_ik.get_output_port(), plant.get_desired_state_input_port(arm))
+    gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
+        control_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
+    builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(arm))
+    builder.ExportInput(diff_ik.get_input_port(), "X_WG_command")
+
+    # Gripper: grasp force → finger actuators (closing is −q); pads get a zero PD target.
+    n_u = plant.num_actuated_dofs(gripper)
+    B = np.zeros((n_u, 1))
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(gripper)]
+    for k, actuator in enumerate(actuators):
+        if actuator.joint().name().endswith("_finger_joint"):
+            B[k, 0] = -1.0
+    force = builder.AddNamedSystem("grasp_force_to_actuation", MatrixGain(B))
+    builder.Connect(force.get_output_port(), plant.get_actuation_input_port(gripper))
+    builder.ExportInput(force.get_input_port(), "grasp_force")
+    zero = builder.AddNamedSystem("gel_rest_state", ConstantVectorSource(
+        np.zeros(plant.get_desired_state_input_port(gripper).size())))
+    builder.Connect(zero.get_output_port(), plant.get_desired_state_input_port(gripper))
+
+    # Sensors.
+    s = scenario.sensor
+    for k, side in enumerate(SIDES):
+        sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
+            plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
+            gripper_instance=gripper))
+        builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
+        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        builder.ExportOutput(sensor.get_markers_output_port(), f"markers_{side}")
+        builder.ExportOutput(sensor.get_pressure_output_port(), f"pressure_{side}")
+        builder.ExportOutput(sensor.get_X_GS_output_port(), f"X_GS_{side}")
+
+    pose = builder.AddNamedSystem("grasp_frame_pose", GraspFramePose(plant, gripper))
+    builder.Connect(plant.get_body_poses_output_port(), pose.get_input_port())
+    builder.ExportOutput(pose.get_output_port(), "X_WG_measured")
+    builder.ExportOutput(plant.get_state_output_port(arm), "arm_state")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                       MeshcatVisualizerParams(role=Role.kIllustration))
+
+    diagram = builder.Build()
+    diagram.set_name("station")
+    if return_info:
+        return diagram, StationInfo(arm, gripper, obj, q_arm0, X_WG0, finger_q0)
+    return diagram
