@@ -243,3 +243,12 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
             parent = child
     out += ["</model>", "</sdf>", ""]
     return "\n".join(out)
+
+
+def write_default_sdf(directory) -> "Path":
+    """Writes ``gripper.sdf`` for the default parameters into ``directory``; returns its path."""
+    from pathlib import Path
+
+    path = Path(directory) / "gripper.sdf"
+    path.write_text(make_gripper_sdf(GripperParams()))
+    return path

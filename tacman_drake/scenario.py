@@ -26,7 +26,7 @@ SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
 def _default_plant_config() -> MultibodyPlantConfig:
     return MultibodyPlantConfig(
-        time_step=0.002,  # s; SAP with implicit PD shear joints is stable and accurate here
+        time_step=0.003,  # s; SAP with implicit PD shear joints: stable, ΔN within 1 % of 2 ms, RTF ≥ 1
         discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
         contact_surface_representation="polygon",
@@ -46,8 +46,9 @@ class ArmParams:
     q_nominal: List[float] = field(
         default_factory=lambda: [0.0, 0.6, math.pi, -1.9, 0.0, -0.9, math.pi / 2])
     """Seed and centering posture for IK, rad (elbow up, wrist forward)."""
-    diff_ik_period: float = 0.005
-    """Differential IK integration period, s."""
+    diff_ik_period: float = 0.01
+    """Differential IK integration period, s (100 Hz Cartesian command, as on the Gen3's
+    high-level API; the joint PD loop itself is the plant's implicit PD at every step)."""
     joint_velocity_limit: float = 0.87
     """Joint speed limit used by differential IK, rad/s (Gen3 actuator spec)."""
     joint_centering_gain: float = 0.05

@@ -42,10 +42,11 @@ def _array_to_transform(a: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.asarray(a[:9]).reshape(3, 3)), np.asarray(a[9:12]))
 
 
-def contact_surface_in_pad(surface, X_PW: RigidTransform) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def contact_surface_in_pad(surface, X_PW: RigidTransform):
     """Fan-triangulates a ContactSurface into the pad frame P.
 
-    Returns (p_PV: (nv, 3) vertex positions in P, pressure: (nv,) Pa, tris: (nt, 3) int indices).
+    Returns (p_PV: (nv, 3) vertex positions in P, pressure: callable(vertex indices) → Pa,
+    tris: (nt, 3) int indices). Pressure is evaluated lazily, only at the vertices that matter.
     """
     if surface.is_triangle():
         mesh, field = surface.tri_mesh_W(), surface.tri_e_MN()
@@ -63,55 +64,64 @@ def contact_surface_in_pad(surface, X_PW: RigidTransform) -> tuple[np.ndarray, n
         tris = np.array(tris_list, dtype=int).reshape(-1, 3)
     nv = mesh.num_vertices()
     p_WV = np.array(list(map(mesh.vertex, range(nv)))).reshape(nv, 3)
-    pressure = np.fromiter(map(field.EvaluateAtVertex, range(nv)), float, nv)
     p_PV = p_WV @ X_PW.rotation().matrix().T + X_PW.translation()
+
+    def pressure(vertices: np.ndarray) -> np.ndarray:
+        unique, inverse = np.unique(vertices, return_inverse=True)
+        values = np.fromiter(map(field.EvaluateAtVertex, unique.tolist()), float, len(unique))
+        return values[inverse].reshape(vertices.shape)
+
     return p_PV, pressure, tris
 
 
-def depth_under_markers(p_PV: np.ndarray, pressure: np.ndarray, tris: np.ndarray,
+def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
                         yz_markers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Depth (x in P, m) and pressure (Pa) of the surface under each marker's normal line.
 
     Each triangle is projected onto the pad's y-z plane; a marker inside a projected triangle
     takes the barycentric interpolation of that triangle's vertex depths and pressures. Where
     several triangles cover a marker the deepest wins (the surface that displaced the gel there);
-    a marker covered by none reads 0.
+    a marker covered by none reads 0. ``pressure`` is either per-vertex values (nv,) or a callable
+    mapping an int array of vertex indices to their pressures.
     """
+    if not callable(pressure):
+        values = np.asarray(pressure, dtype=float)
+        pressure = values.__getitem__
     m = len(yz_markers)
     depth = np.zeros(m)
     press = np.zeros(m)
     if len(tris) == 0:
         return depth, press
-    a, b, c = p_PV[tris[:, 0]], p_PV[tris[:, 1]], p_PV[tris[:, 2]]
-    e1 = b[:, 1:] - a[:, 1:]
-    e2 = c[:, 1:] - a[:, 1:]
+    corners = p_PV[tris]  # (nt, 3 corners, xyz)
+    yz = corners[:, :, 1:]
+    # Keep faces that cover some area in the y-z plane (walls parallel to the normal are seen
+    # edge-on) and whose bounding box meets the marker grid.
+    e1 = yz[:, 1] - yz[:, 0]
+    e2 = yz[:, 2] - yz[:, 0]
     det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]  # twice the projected signed area
-    # Drop faces seen edge-on (walls parallel to the normal) and faces off the marker grid.
     lo, hi = yz_markers.min(axis=0), yz_markers.max(axis=0)
-    tri_lo = np.minimum(np.minimum(a[:, 1:], b[:, 1:]), c[:, 1:])
-    tri_hi = np.maximum(np.maximum(a[:, 1:], b[:, 1:]), c[:, 1:])
-    keep = (np.abs(det) > 1e-12) & np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1)
+    keep = ((np.abs(det) > 1e-12) & np.all(yz.max(axis=1) >= lo, axis=1)
+            & np.all(yz.min(axis=1) <= hi, axis=1))
     if not np.any(keep):
         return depth, press
-    a, b, c, e1, e2, det, tk = a[keep], b[keep], c[keep], e1[keep], e2[keep], det[keep], tris[keep]
-    dy = yz_markers[:, 0:1] - a[None, :, 1]  # (m, nt)
-    dz = yz_markers[:, 1:2] - a[None, :, 2]
-    inv = 1.0 / det
-    l1 = (dy * e2[:, 1] - dz * e2[:, 0]) * inv
-    l2 = (e1[:, 0] * dz - e1[:, 1] * dy) * inv
-    l0 = 1.0 - l1 - l2
-    tol = _BARY_TOL * np.abs(inv)
-    inside = (l0 >= -tol) & (l1 >= -tol) & (l2 >= -tol)
-    x = np.where(inside, l0 * a[:, 0] + l1 * b[:, 0] + l2 * c[:, 0], -np.inf)
+    corners, tk, det = corners[keep], tris[keep], det[keep]
+    # Barycentric coordinates of every marker in every face: l = A⁻¹·[1, y, z], A's columns
+    # being [1, y_k, z_k] of the face's corners.
+    A = np.ones((len(tk), 3, 3))
+    A[:, 1:, :] = np.transpose(corners[:, :, 1:], (0, 2, 1))
+    nt = len(tk)
+    Q = np.column_stack([np.ones(m), yz_markers])
+    L = (Q @ np.linalg.inv(A).reshape(3 * nt, 3).T).reshape(m, nt, 3)
+    tol = (_BARY_TOL / np.abs(det))[None, :]
+    x = np.where(L.min(axis=2) >= -tol, (L * corners[None, :, :, 0]).sum(axis=2), -np.inf)
     best = np.argmax(x, axis=1)
     rows = np.arange(m)
     x_best = x[rows, best]
     hit = np.isfinite(x_best)
     if np.any(hit):
-        pv = pressure[tk[best[hit]]]  # (h, 3)
-        w = np.stack([l0[rows[hit], best[hit]], l1[rows[hit], best[hit]], l2[rows[hit], best[hit]]], axis=1)
+        weights = L[rows[hit], best[hit]]  # (h, 3)
         depth[hit] = np.maximum(x_best[hit], 0.0)
-        press[hit] = np.maximum(np.sum(w * pv, axis=1), 0.0)
+        press[hit] = np.maximum(np.sum(weights * pressure(tk[best[hit]]), axis=1), 0.0)
     return depth, press
 
 

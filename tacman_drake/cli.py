@@ -1,0 +1,118 @@
+"""Command line: ``tacman-drake run|scenarios|bench``."""
+
+import argparse
+import json
+import sys
+import time
+
+
+def _cmd_scenarios(args) -> int:
+    from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
+
+    for name in builtin_scenarios():
+        s = load_scenario(name)
+        print(f"{name:16s} object={s.object.kind:14s} {SCENARIO_DIR / (name + '.yaml')}")
+    return 0
+
+
+def _load(args):
+    from tacman_drake.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.time_step is not None:
+        scenario.plant_config.time_step = args.time_step
+    if args.seed is not None:
+        scenario.run.seed = args.seed
+        scenario.sensor.seed = args.seed
+    scenario.validate()
+    return scenario
+
+
+def _cmd_run(args) -> int:
+    from tacman_drake.evaluation import run_episode, stderr_progress
+
+    scenario = _load(args)
+    progress = None if args.quiet else stderr_progress(f"{scenario.name}/{args.method}")
+    record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress)
+    if args.json:
+        print(json.dumps(record))
+    else:
+        for key, value in record.items():
+            print(f"{key:20s} {value}")
+    return 0 if record["success"] else 1
+
+
+def _cmd_bench(args) -> int:
+    """Sensor cost per call on a settled grasp, and the drawer run's real-time factor."""
+    from pydrake.systems.analysis import Simulator
+
+    from tacman_drake.evaluation import run_episode
+    from tacman_drake.station import MakeTacManStation
+
+    scenario = _load(args)
+    station, info = MakeTacManStation(scenario, return_info=True)
+    context = station.CreateDefaultContext()
+    station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
+    station.GetInputPort("grasp_force").FixValue(context, [scenario.grasp.force])
+    sim = Simulator(station, context)
+    sim.AdvanceTo(scenario.grasp.ramp_time + scenario.grasp.settle_time)
+    contact = station.GetOutputPort("contact_results").Eval(context)
+    poses = station.GetOutputPort("body_poses").Eval(context)
+    sensor = station.GetSubsystemByName("gelsight_left")
+    n = args.calls
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sensor.read(contact, poses)
+    per_call_ms = 1e3 * (time.perf_counter() - t0) / n
+    n_faces = [contact.hydroelastic_contact_info(k).contact_surface().num_faces()
+               for k in range(contact.num_hydroelastic_contacts())]
+    out = {"bench": "sensor_read", "scenario": scenario.name, "per_call_ms": round(per_call_ms, 4),
+           "calls": n, "contact_faces": n_faces}
+    print(json.dumps(out))
+    if not args.sensor_only:
+        record = run_episode(scenario, "preplanned", simulation_time=args.simulation_time)
+        print(json.dumps({"bench": "episode", "scenario": scenario.name, "method": "preplanned",
+                          "time_step": scenario.plant_config.time_step, "sim_time_s": record["sim_time_s"],
+                          "wall_time_s": record["wall_time_s"], "rtf": record["rtf"],
+                          "success": record["success"]}))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p):
+        p.add_argument("scenario", nargs="?", default="drawer",
+                       help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path")
+        p.add_argument("--time_step", type=float, default=None, help="override plant time step, s")
+        p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed")
+        p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
+
+    p = sub.add_parser("run", help="run one episode and report the result")
+    common(p)
+    p.add_argument("--method", default="preplanned", choices=["preplanned"],
+                   help="preplanned: follow the true kinematic model (prior-based baseline)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser("bench", help="measure the sensor's cost per call and the episode real-time factor")
+    common(p)
+    p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
+    p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
+    p.set_defaults(func=_cmd_bench)
+
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:  # ScenarioError and bad parameters: one clear line, no traceback
+        print(f"tacman-drake: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
