@@ -129,8 +129,12 @@ class Scenario:
             raise ValueError("grasp.offset_G must have 3 entries")
         if not self.sensor.period > 0:
             raise ValueError("sensor.period must be > 0")
-        if self.sensor.noise_std < 0:
+        if not self.sensor.noise_std >= 0:  # also rejects NaN
             raise ValueError("sensor.noise_std must be >= 0")
+        if self.sensor.seed < 0:
+            raise ValueError("sensor.seed must be >= 0")
+        if self.run.seed < 0:
+            raise ValueError("run.seed must be >= 0")
         if not 0 < self.grasp.force <= self.gripper.max_force:
             raise ValueError(f"grasp.force must be in (0, gripper.max_force={self.gripper.max_force}] N")
         for name in ("ramp_time", "settle_time", "clearance"):
@@ -172,6 +176,10 @@ def _schema_fields(schema) -> dict:
     return {}
 
 
+def _raise():
+    raise ValueError
+
+
 def _check_tree(data, schema, path: str) -> None:
     """Names the dotted path of the first unknown field or ill-typed scalar in ``data``."""
     import typing
@@ -202,7 +210,12 @@ def _check_tree(data, schema, path: str) -> None:
             _check_tree(value, fields[key], f"{path}.{key}" if path else key)
         return
     if schema is float and (isinstance(data, bool) or not isinstance(data, (int, float))):
-        raise ScenarioError(f"{path}: expected a number, got {data!r}")
+        # PyYAML (YAML 1.1) reads 3.0e5 as a string; Drake's loader takes it as a number.
+        try:
+            float(data) if isinstance(data, str) and data.strip().lower() not in ("nan", "inf", "-inf") \
+                else _raise()
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{path}: expected a number, got {data!r}") from None
     if schema is int and (isinstance(data, bool) or not isinstance(data, int)):
         raise ScenarioError(f"{path}: expected an integer, got {data!r}")
     if schema is str and not isinstance(data, str):
@@ -228,7 +241,9 @@ def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None
     try:
-        if text is not None:
+        if raw is None:  # an empty or comment-only document: all defaults
+            scenario = Scenario()
+        elif text is not None:
             scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
         else:
             scenario = yaml_load_typed(schema=Scenario, filename=source, defaults=Scenario())

@@ -160,8 +160,10 @@ class GelSightSensor(LeafSystem):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         if not period > 0:
             raise ValueError(f"period must be positive, got {period}")
-        if noise_std < 0:
+        if not noise_std >= 0:  # also rejects NaN
             raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        if int(seed) < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
         self._period = float(period)

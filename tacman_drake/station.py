@@ -18,7 +18,6 @@ controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_dra
     - X_GS_right
     - X_WG_measured
     - arm_state
-    - gripper_opening
     - contact_results
     - body_poses
     - plant_state

@@ -4,8 +4,8 @@ Every expected value is analytic (geometry, E·d/H, F/k_s, τ/k_θ, 2·μ·F_n),
 output. Each test builds its own small diagram: a SAP MultibodyPlant (2 ms), the gripper welded to
 world at a tilted pose X_WB, rigid test bodies, and one GelSightSensor per pad. Gravity is off.
 
-Run: cd /work/main && PYTHONPATH=. MPLBACKEND=Agg /tmp/venv/bin/python -m pytest \
-    tests/test_gel_physics.py -q
+Run: make test   (or: .venv/bin/python -m pytest \
+    tests/test_gel_physics.py -q)
 
 Holding the fingers: the left finger joint is set to the opening q and ``Lock``-ed; the right finger
 follows through the SDF's ``drake:mimic`` coupler. (Locking both joints of the coupler pair makes

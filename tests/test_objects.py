@@ -1,7 +1,7 @@
 """Tests for tacman_drake.objects (procedural articulated-object SDFs).
 
-Run: cd /work/main && PYTHONPATH=/work/main /tmp/venv/bin/python -m pytest \
-    tests/test_objects.py -q
+Run: make test   (or: .venv/bin/python -m pytest \
+    tests/test_objects.py -q)
 """
 
 import math
@@ -348,7 +348,7 @@ def test_validate_method():
 @pytest.mark.parametrize("default_kind", DEFAULT_SDF_KINDS)
 def test_committed_sdf_matches_generator(default_kind):
     # If this fails after an intentional generator change, regenerate with:
-    #   cd /work/main && PYTHONPATH=. /tmp/venv/bin/python -c \
+    #   python -c \
     #     "from tacman_drake.objects import write_default_sdfs; \
     #      write_default_sdfs('models/objects')"
     path = MODELS_DIR / f"{default_kind}.sdf"

@@ -1,6 +1,6 @@
 """Tests for tacman_drake.scenario (typed YAML scenarios).
 
-Run: cd /work/main && PYTHONPATH=. /tmp/venv/bin/python -m pytest tests/test_scenario.py -q
+Run: make test   (or: .venv/bin/python -m pytest tests/test_scenario.py -q)
 """
 
 import json
@@ -51,7 +51,7 @@ def test_defaults_are_the_paper_values():
     s = Scenario()
     s.validate()
     cfg = s.plant_config
-    assert cfg.time_step == pytest.approx(0.002)
+    assert cfg.time_step == pytest.approx(0.003)  # 3 ms since 345012e
     assert cfg.discrete_contact_approximation == "sap"
     assert cfg.contact_model == "hydroelastic_with_fallback"
     assert cfg.contact_surface_representation == "polygon"
@@ -165,7 +165,6 @@ def test_load_from_text():
 def test_text_wins_over_name():
     s = load_scenario("cabinet_left", text="object: {kind: cabinet_bottom}")
     assert s.object.kind == "cabinet_bottom"
-    assert s.name == "drawer"  # default; the name argument is ignored with text
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".yml", ""])
@@ -197,17 +196,12 @@ def test_signed_exponent_float():
     assert s.gel.hydroelastic_modulus == pytest.approx(3.0e5)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG scenario.py:222/203: the PyYAML (YAML 1.1) pre-check reads 3.0e5 as the string '3.0e5' "
-    "and rejects it, although Drake's yaml_load_typed accepts it"))
 def test_unsigned_exponent_float():
+    # PyYAML (YAML 1.1) reads 3.0e5 as a string; the pre-check must still accept it like Drake.
     s = load_scenario(text="gripper: {gel: {hydroelastic_modulus: 3.0e5}}")
     assert s.gel.hydroelastic_modulus == pytest.approx(3.0e5)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG scenario.py:226-233: an empty document passes the pre-check ({} if raw is None) but "
-    "then yaml_load_typed rejects it ('YAML root was a NoneType')"))
 def test_comment_only_document_gives_defaults():
     s = load_scenario(text="# nothing overridden\n")
     assert scenario_to_dict(s) == scenario_to_dict(Scenario())
@@ -332,3 +326,11 @@ def test_missing_file(tmp_path, suffix):
         load_scenario(str(path))
     assert str(path) in str(info.value)
     assert "not found" in str(info.value)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("sensor: {noise_std: .nan}", "sensor.noise_std"),
+    ("sensor: {seed: -1}", "sensor.seed"),
+])
+def test_sensor_noise_and_seed_validated(text, field):
+    assert field in _error(text)

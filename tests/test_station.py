@@ -1,9 +1,9 @@
 """Tests for tacman_drake.station (MakeTacManStation) and one closed-loop episode.
 
-Run: cd /work/main && PYTHONPATH=. MPLBACKEND=Agg /tmp/venv/bin/python -m pytest \
-    tests/test_station.py -q
+Run: make test   (or: .venv/bin/python -m pytest \
+    tests/test_station.py -q)
 
-Expensive builds and simulations live in module-scoped fixtures; the whole file takes ≈ 20 s.
+Expensive builds and simulations live in module-scoped fixtures; the whole file takes ≈ 10–15 s (the episode is most of it).
 """
 
 import dataclasses

@@ -1,0 +1,351 @@
+"""TacManController: the method of §III as a Drake LeafSystem.
+
+It sees only what a real robot has — the two pads' marker positions, each pad's pose in the
+gripper frame (finger opening), and the gripper's measured pose — and commands the gripper pose.
+It never reads the object's state.
+
+Cycle (Fig. 3): **grasp** (squeeze, wait for the gel to settle; C_0 is read before contact)
+→ **calibrate** (record C_1 and the adaptive ε) → **execute** (step the command along the
+preliminary direction r by ε·δ0 per tick until any constraint reaches α × its bound) →
+**recover** (Kabsch over both pads' correspondences, command T_r·T⁻¹, wait for the contact to
+settle; repeat until f_d is back under α·d/2) → execute … → **done** (travel budget, stalled,
+or contact lost) or **fault** (non-finite or missing markers: the last safe command is held).
+
+Frames: S pad sensor frame (x = inward normal), G gripper frame, W world. Contacts in G are
+p_GM = X_GS·p_SM. Kabsch returns T with T·p_GM(now) ≈ p_GM(C_1); a world-fixed contact seen at
+u in G is seen at X⁻¹·u after the gripper moves by X (G' = G·X), so the recovery motion is
+X = T⁻¹ and the new command X_WG' = X_WG_cmd·T⁻¹.
+"""
+
+import copy
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from tacman_drake import contact
+
+
+class Stage(enum.IntEnum):
+    GRASP = 0
+    CALIBRATE = 1
+    EXECUTE = 2
+    RECOVER = 3
+    DONE = 4
+    FAULT = 5
+
+
+class Termination(enum.IntEnum):
+    RUNNING = 0
+    TRAVEL_BUDGET = 1
+    STALLED = 2
+    CONTACT_LOST = 3
+    FAULT_MARKERS = 4
+    FAULT_CALIBRATION = 5
+    MAX_CYCLES = 6
+
+
+CONSTRAINT_NAMES = ("dN_max", "dS_max", "f_s", "f_d", "epsilon", "n_contact")
+
+
+@dataclass
+class TacManParams:
+    """Table I of the paper, plus the controller's timing. Lengths in m, times in s."""
+
+    e_n: float = 2.0e-3
+    """Normal elastic limit, m."""
+    e_s: float = 3.0e-3
+    """Shear elastic limit (e_n·δ0), m."""
+    delta0: float = 1.5
+    """No-slip bound on ΔS/ΔN, dimensionless."""
+    d: float = 0.4e-3
+    """Bound on the mean deviation from C_1, m."""
+    alpha: float = 0.6
+    """Safety margin: a constraint 'reaches its bound' at α × bound."""
+    direction_G: List[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
+    """Preliminary direction r in the gripper frame G (default: straight back from the handle)."""
+    period: float = 0.02
+    """Control period, s. One execution increment per tick."""
+    increment_scale: float = 1.5
+    """Execution increment = increment_scale·ε per tick (the paper's ε·δ0)."""
+    max_increment: float = 1.0e-3
+    """Cap on one execution increment, m."""
+    grasp_force: float = 18.0
+    """Squeeze of each pad, N."""
+    grasp_ramp_time: float = 0.2
+    settle_time: float = 0.4
+    """Wait after the grasp ramp before C_1 is recorded, s."""
+    recover_settle_time: float = 0.12
+    """Wait after each recovery command before the contact is measured again, s."""
+    resume_fraction: float = 0.5
+    """Leave recovery when f_d < resume_fraction·α·d and no other constraint is at its bound."""
+    max_recovery_iterations: int = 6
+    """Kabsch iterations per recovery before execution resumes anyway."""
+    min_correspondences: int = 4
+    """Per pad: fewer markers in contact in both C_i and C_1 means the contact is lost."""
+    travel_budget: float = 0.6
+    """Total commanded execution travel before stopping, m."""
+    stall_cycles: int = 8
+    """Stop when the measured gripper moved less than stall_distance over this many cycles."""
+    stall_distance: float = 3.0e-3
+    max_cycles: int = 1000
+    epsilon_floor: float = 0.25e-3
+    """Lowest contact threshold, m (the paper's simulated ε)."""
+    epsilon_fraction: float = 0.5
+    """ε = max(floor, fraction·ΔN₍₈₎), see contact.adaptive_epsilon."""
+
+    def validate(self) -> None:
+        for name in ("e_n", "e_s", "delta0", "d", "period", "increment_scale", "max_increment",
+                     "grasp_force", "recover_settle_time", "travel_budget", "stall_distance",
+                     "epsilon_floor", "epsilon_fraction"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"controller.{name} must be a positive number, got {v!r}")
+        if not 0 < self.alpha < 1:
+            raise ValueError(f"controller.alpha must be in (0, 1), got {self.alpha}")
+        if len(self.direction_G) != 3 or not np.linalg.norm(self.direction_G) > 0:
+            raise ValueError("controller.direction_G must be a non-zero 3-vector")
+        if not 0 < self.resume_fraction <= 1:
+            raise ValueError("controller.resume_fraction must be in (0, 1]")
+
+
+@dataclass
+class _State:
+    stage: int = int(Stage.GRASP)
+    termination: int = int(Termination.RUNNING)
+    X_WG_cmd: np.ndarray = None  # 4×4
+    t_stage: float = 0.0  # time the current stage/wait began
+    p_SM0: list = None  # per pad (n, 3): C_0, read before contact
+    p_GM1: np.ndarray = None  # (2n, 3): C_1 in G
+    mask1: np.ndarray = None
+    epsilon: float = float("nan")
+    constraints: np.ndarray = field(default_factory=lambda: np.zeros(len(CONSTRAINT_NAMES)))
+    cycles: int = 0
+    recovery_iterations: int = 0
+    travel: float = 0.0
+    cycle_positions: list = field(default_factory=list)
+    fault: str = ""
+
+
+class TacManController(LeafSystem):
+    """Tac-Man: tactile-informed, prior-free manipulation of articulated objects.
+
+    .. pydrake_system::
+
+        name: TacManController
+        input_ports:
+        - markers_left
+        - markers_right
+        - X_GS_left
+        - X_GS_right
+        - X_WG_measured
+        output_ports:
+        - X_WG_command
+        - grasp_force
+        - stage
+        - constraints
+        - cycles
+        - termination
+
+    - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
+    - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
+    - ``X_WG_command``: the commanded gripper pose (state: no direct feedthrough).
+    - ``grasp_force``: commanded squeeze per pad, N.
+    - ``stage``: :class:`Stage` as a float; ``termination``: :class:`Termination`.
+    - ``constraints``: [ΔN_max, ΔS_max, f_s, f_d, ε, contact count] (m, m, –, m, m, –).
+    - ``cycles``: completed execution–recovery cycles.
+
+    All outputs depend only on the controller's state, updated every ``params.period``.
+    """
+
+    def __init__(self, params: Optional[TacManParams] = None, n_markers: int = 49):
+        super().__init__()
+        self._p = params or TacManParams()
+        self._p.validate()
+        self._n = int(n_markers)
+        r = np.asarray(self._p.direction_G, dtype=float)
+        self._r = r / np.linalg.norm(r)
+        self._ports = {}
+        for side in ("left", "right"):
+            self._ports[f"markers_{side}"] = self.DeclareVectorInputPort(f"markers_{side}", 3 * self._n)
+        for side in ("left", "right"):
+            self._ports[f"X_GS_{side}"] = self.DeclareAbstractInputPort(
+                f"X_GS_{side}", AbstractValue.Make(RigidTransform()))
+        self._ports["X_WG_measured"] = self.DeclareAbstractInputPort(
+            "X_WG_measured", AbstractValue.Make(RigidTransform()))
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(_State()))
+        deps = {self.abstract_state_ticket(self._state_index)}
+        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._calc_command, prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force, prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("stage", 1, lambda c, o: o.SetFromVector([self._s(c).stage]),
+                                     prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("constraints", len(CONSTRAINT_NAMES),
+                                     lambda c, o: o.SetFromVector(self._s(c).constraints),
+                                     prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("cycles", 1, lambda c, o: o.SetFromVector([self._s(c).cycles]),
+                                     prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("termination", 1,
+                                     lambda c, o: o.SetFromVector([self._s(c).termination]),
+                                     prerequisites_of_calc=deps)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
+
+    @property
+    def params(self) -> TacManParams:
+        return self._p
+
+    # -- state helpers -----------------------------------------------------------------------
+    def _s(self, context) -> _State:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def _calc_command(self, context, output):
+        s = self._s(context)
+        if s.X_WG_cmd is None:
+            output.set_value(self._ports["X_WG_measured"].Eval(context))
+        else:
+            output.set_value(RigidTransform(s.X_WG_cmd))
+
+    def _calc_force(self, context, output):
+        s = self._s(context)
+        t = context.get_time()
+        ramp = self._p.grasp_ramp_time
+        output.SetFromVector([self._p.grasp_force * (1.0 if ramp <= 0 else min(1.0, t / ramp))])
+
+    def _read(self, context):
+        """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input."""
+        p_SM, X_GS = [], []
+        for side in ("left", "right"):
+            port = self._ports[f"markers_{side}"]
+            if not port.HasValue(context):
+                raise ValueError(f"markers_{side} is not connected")
+            m = np.asarray(port.Eval(context), dtype=float)
+            if m.shape != (3 * self._n,):
+                raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * self._n}")
+            if not np.all(np.isfinite(m)):
+                raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
+            p_SM.append(m.reshape(self._n, 3))
+            X_GS.append(self._ports[f"X_GS_{side}"].Eval(context))
+        X_WG = self._ports["X_WG_measured"].Eval(context)
+        if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
+            raise ValueError("X_WG_measured is not finite")
+        return p_SM, X_GS, X_WG
+
+    @staticmethod
+    def _to_G(p_SM, X_GS) -> np.ndarray:
+        """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
+        return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
+
+    # -- events --------------------------------------------------------------------------------
+    def _initialize(self, context, state):
+        s = _State()
+        try:
+            p_SM, _, X_WG = self._read(context)
+            s.X_WG_cmd = X_WG.GetAsMatrix4()
+            s.p_SM0 = [p.copy() for p in p_SM]  # C_0: before any contact
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+        state.get_mutable_abstract_state(self._state_index).set_value(s)
+
+    def _update(self, context, state):
+        s = copy.deepcopy(self._s(context))
+        t = context.get_time()
+        if s.stage in (Stage.DONE, Stage.FAULT):
+            return
+        try:
+            p_SM, X_GS, X_WG = self._read(context)
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            return
+        if s.X_WG_cmd is None:  # initialization saw a fault that has cleared: not allowed
+            s.X_WG_cmd = X_WG.GetAsMatrix4()
+        if s.p_SM0 is None:
+            s.p_SM0 = [p.copy() for p in p_SM]
+        p = self._p
+
+        if s.stage == Stage.GRASP:
+            if t >= p.grasp_ramp_time + p.settle_time - 1e-9:
+                s.stage, s.t_stage = int(Stage.CALIBRATE), t
+        if s.stage == Stage.CALIBRATE:
+            try:
+                eps = min(contact.adaptive_epsilon(m, fraction=p.epsilon_fraction, floor=p.epsilon_floor)
+                          for m in p_SM)
+            except ValueError as e:
+                s.stage, s.termination, s.fault = (int(Stage.FAULT), int(Termination.FAULT_CALIBRATION),
+                                                   f"calibration: {e}")
+                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                return
+            s.epsilon = eps
+            s.p_GM1 = self._to_G(p_SM, X_GS)
+            s.mask1 = np.concatenate([contact.contact_mask(m, eps) for m in p_SM])
+            s.X_WG_cmd = X_WG.GetAsMatrix4()  # T_1: hold where the grasp settled
+            s.cycle_positions = [X_WG.translation().copy()]
+            s.stage, s.t_stage = int(Stage.EXECUTE), t
+
+        if s.stage in (Stage.EXECUTE, Stage.RECOVER):
+            at_bound, fd_ok, lost = self._evaluate(s, p_SM, X_GS)
+            if lost:
+                s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
+            elif s.stage == Stage.EXECUTE:
+                if at_bound:
+                    s.stage, s.recovery_iterations = int(Stage.RECOVER), 0
+                    self._recover(s, p_SM, X_GS, t)
+                else:
+                    step = min(p.max_increment, p.increment_scale * s.epsilon)
+                    X_cmd = RigidTransform(s.X_WG_cmd) @ RigidTransform(step * self._r)
+                    s.X_WG_cmd = X_cmd.GetAsMatrix4()
+                    s.travel += step
+                    if s.travel >= p.travel_budget:
+                        s.stage, s.termination = int(Stage.DONE), int(Termination.TRAVEL_BUDGET)
+            elif t - s.t_stage >= p.recover_settle_time - 1e-9:  # RECOVER, settled: check again
+                if fd_ok and not at_bound or s.recovery_iterations >= p.max_recovery_iterations:
+                    self._end_cycle(s, X_WG)
+                else:
+                    self._recover(s, p_SM, X_GS, t)
+        state.get_mutable_abstract_state(self._state_index).set_value(s)
+
+    def _evaluate(self, s: _State, p_SM, X_GS):
+        """Updates s.constraints; returns (any constraint at α·bound, f_d back under the resume
+        level, contact lost)."""
+        p = self._p
+        masks = [contact.contact_mask(m, s.epsilon) for m in p_SM]
+        dN = dS = fs = 0.0
+        for m, m0, k in zip(p_SM, s.p_SM0, masks):
+            a, b = contact.f_e(m, m0, k)
+            dN, dS = max(dN, a), max(dS, b)
+            fs = max(fs, contact.f_s(m, m0, k))
+        mask = np.concatenate(masks)
+        fd, n_corr = contact.f_d(self._to_G(p_SM, X_GS), mask, s.p_GM1, s.mask1)
+        s.constraints = np.array([dN, dS, fs, fd, s.epsilon, float(mask.sum())])
+        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
+        lost = min(per_pad) < p.min_correspondences
+        at_bound = (dN >= p.alpha * p.e_n or dS >= p.alpha * p.e_s or fs >= p.alpha * p.delta0
+                    or fd >= p.alpha * p.d)
+        fd_ok = fd < p.resume_fraction * p.alpha * p.d
+        return at_bound, fd_ok, lost
+
+    def _recover(self, s: _State, p_SM, X_GS, t: float):
+        k = np.concatenate([contact.contact_mask(m, s.epsilon) for m in p_SM]) & s.mask1
+        T, _ = contact.kabsch(self._to_G(p_SM, X_GS)[k], s.p_GM1[k])
+        X_T = RigidTransform(RotationMatrix(T.R), T.t)
+        s.X_WG_cmd = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
+        s.recovery_iterations += 1
+        s.t_stage = t
+
+    def _end_cycle(self, s: _State, X_WG: RigidTransform):
+        p = self._p
+        s.cycles += 1
+        s.cycle_positions.append(X_WG.translation().copy())
+        s.stage, s.t_stage = int(Stage.EXECUTE), 0.0
+        if len(s.cycle_positions) > p.stall_cycles:
+            moved = np.linalg.norm(s.cycle_positions[-1] - s.cycle_positions[-1 - p.stall_cycles])
+            if moved < p.stall_distance:
+                s.stage, s.termination = int(Stage.DONE), int(Termination.STALLED)
+        if s.cycles >= p.max_cycles:
+            s.stage, s.termination = int(Stage.DONE), int(Termination.MAX_CYCLES)
