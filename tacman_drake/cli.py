@@ -91,8 +91,9 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("run", help="run one episode and report the result")
     common(p)
-    p.add_argument("--method", default="preplanned", choices=["preplanned"],
-                   help="preplanned: follow the true kinematic model (prior-based baseline)")
+    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"],
+                   help="tacman: the tactile controller (default); preplanned: follow the true "
+                        "kinematic model (prior-based baseline)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_cmd_run)

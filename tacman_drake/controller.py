@@ -6,9 +6,9 @@ It never reads the object's state.
 
 Cycle (Fig. 3): **grasp** (squeeze, wait for the gel to settle; C_0 is read before contact)
 → **calibrate** (record C_1 and the adaptive ε) → **execute** (step the command along the
-preliminary direction r by ε·δ0 per tick until any constraint reaches α × its bound) →
-**recover** (Kabsch over both pads' correspondences, command T_r·T⁻¹, wait for the contact to
-settle; repeat until f_d is back under α·d/2) → execute … → **done** (travel budget, stalled,
+preliminary direction r by ε·δ0 per tick, capped by a speed limit, until any constraint reaches
+α × its bound) → **recover** (hold and let the contact settle; while it is still off, Kabsch over
+both pads' correspondences, command T_r·T⁻¹ and settle again; until f_d is back under α·d/2) → execute … → **done** (travel budget, stalled,
 or contact lost) or **fault** (non-finite or missing markers: the last safe command is held).
 
 Frames: S pad sensor frame (x = inward normal), G gripper frame, W world. Contacts in G are
@@ -25,6 +25,7 @@ from typing import List, Optional
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
@@ -73,13 +74,14 @@ class TacManParams:
     """Control period, s. One execution increment per tick."""
     increment_scale: float = 1.5
     """Execution increment = increment_scale·ε per tick (the paper's ε·δ0)."""
-    max_increment: float = 1.0e-3
-    """Cap on one execution increment, m."""
-    grasp_force: float = 18.0
-    """Squeeze of each pad, N."""
-    grasp_ramp_time: float = 0.2
-    settle_time: float = 0.4
-    """Wait after the grasp ramp before C_1 is recorded, s."""
+    max_speed: float = 0.0125
+    """Cap on the execution speed, m/s: the increment per tick is min(ε·δ0, max_speed·period).
+    The method is quasi-static; a faster pull makes the gel's dynamic lag (handle inertia on the
+    shear stiffness) read as deviation."""
+    recovery_speed: float = 0.01
+    """Translational speed limit of the recovery motion, m/s (the command glides to T_r·T⁻¹)."""
+    recovery_angular_speed: float = 0.15
+    """Rotational speed limit of the recovery motion, rad/s."""
     recover_settle_time: float = 0.12
     """Wait after each recovery command before the contact is measured again, s."""
     resume_fraction: float = 0.5
@@ -100,8 +102,8 @@ class TacManParams:
     """ε = max(floor, fraction·ΔN₍₈₎), see contact.adaptive_epsilon."""
 
     def validate(self) -> None:
-        for name in ("e_n", "e_s", "delta0", "d", "period", "increment_scale", "max_increment",
-                     "grasp_force", "recover_settle_time", "travel_budget", "stall_distance",
+        for name in ("e_n", "e_s", "delta0", "d", "period", "increment_scale", "max_speed",
+                     "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
                      "epsilon_floor", "epsilon_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -118,7 +120,8 @@ class TacManParams:
 class _State:
     stage: int = int(Stage.GRASP)
     termination: int = int(Termination.RUNNING)
-    X_WG_cmd: np.ndarray = None  # 4×4
+    X_WG_cmd: np.ndarray = None  # 4×4, the emitted command
+    X_WG_goal: np.ndarray = None  # 4×4, where the current recovery motion is heading
     t_stage: float = 0.0  # time the current stage/wait began
     p_SM0: list = None  # per pad (n, 3): C_0, read before contact
     p_GM1: np.ndarray = None  # (2n, 3): C_1 in G
@@ -161,12 +164,20 @@ class TacManController(LeafSystem):
     - ``cycles``: completed execution–recovery cycles.
 
     All outputs depend only on the controller's state, updated every ``params.period``.
+    The grasp: ``grasp_force`` (N per pad) ramps in over ``ramp_time`` (s); C_1 is recorded
+    ``settle_time`` (s) after the ramp.
     """
 
-    def __init__(self, params: Optional[TacManParams] = None, n_markers: int = 49):
+    def __init__(self, params: Optional[TacManParams] = None, *, grasp_force: float = 18.0,
+                 ramp_time: float = 0.2, settle_time: float = 0.4, n_markers: int = 49):
         super().__init__()
         self._p = params or TacManParams()
         self._p.validate()
+        if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
+            raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
+        self._grasp_force = float(grasp_force)
+        self._ramp_time = float(ramp_time)
+        self._settle_time = float(settle_time)
         self._n = int(n_markers)
         r = np.asarray(self._p.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
@@ -212,10 +223,9 @@ class TacManController(LeafSystem):
             output.set_value(RigidTransform(s.X_WG_cmd))
 
     def _calc_force(self, context, output):
-        s = self._s(context)
         t = context.get_time()
-        ramp = self._p.grasp_ramp_time
-        output.SetFromVector([self._p.grasp_force * (1.0 if ramp <= 0 else min(1.0, t / ramp))])
+        ramp = self._ramp_time
+        output.SetFromVector([self._grasp_force * (1.0 if ramp <= 0 else min(1.0, t / ramp))])
 
     def _read(self, context):
         """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input."""
@@ -270,7 +280,7 @@ class TacManController(LeafSystem):
         p = self._p
 
         if s.stage == Stage.GRASP:
-            if t >= p.grasp_ramp_time + p.settle_time - 1e-9:
+            if t >= self._ramp_time + self._settle_time - 1e-9:
                 s.stage, s.t_stage = int(Stage.CALIBRATE), t
         if s.stage == Stage.CALIBRATE:
             try:
@@ -293,16 +303,18 @@ class TacManController(LeafSystem):
             if lost:
                 s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
             elif s.stage == Stage.EXECUTE:
-                if at_bound:
-                    s.stage, s.recovery_iterations = int(Stage.RECOVER), 0
-                    self._recover(s, p_SM, X_GS, t)
+                if at_bound:  # stop, let the contact settle, then measure again before Kabsch
+                    s.stage, s.recovery_iterations, s.t_stage = int(Stage.RECOVER), 0, t
                 else:
-                    step = min(p.max_increment, p.increment_scale * s.epsilon)
+                    step = min(p.max_speed * p.period, p.increment_scale * s.epsilon)
                     X_cmd = RigidTransform(s.X_WG_cmd) @ RigidTransform(step * self._r)
                     s.X_WG_cmd = X_cmd.GetAsMatrix4()
                     s.travel += step
                     if s.travel >= p.travel_budget:
                         s.stage, s.termination = int(Stage.DONE), int(Termination.TRAVEL_BUDGET)
+            elif s.X_WG_goal is not None:  # RECOVER, gliding to the Kabsch pose
+                if self._glide(s):
+                    s.X_WG_goal, s.t_stage = None, t
             elif t - s.t_stage >= p.recover_settle_time - 1e-9:  # RECOVER, settled: check again
                 if fd_ok and not at_bound or s.recovery_iterations >= p.max_recovery_iterations:
                     self._end_cycle(s, X_WG)
@@ -334,9 +346,30 @@ class TacManController(LeafSystem):
         k = np.concatenate([contact.contact_mask(m, s.epsilon) for m in p_SM]) & s.mask1
         T, _ = contact.kabsch(self._to_G(p_SM, X_GS)[k], s.p_GM1[k])
         X_T = RigidTransform(RotationMatrix(T.R), T.t)
-        s.X_WG_cmd = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
+        s.X_WG_goal = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
         s.recovery_iterations += 1
         s.t_stage = t
+        if self._glide(s):
+            s.X_WG_goal = None
+
+    def _glide(self, s: _State) -> bool:
+        """Moves the command one tick towards s.X_WG_goal within the recovery speed limits;
+        True once it is there."""
+        p = self._p
+        X = RigidTransform(s.X_WG_cmd)
+        X_delta = X.inverse() @ RigidTransform(s.X_WG_goal)
+        dist = np.linalg.norm(X_delta.translation())
+        angle = abs(X_delta.rotation().ToAngleAxis().angle())
+        frac = min(1.0, p.recovery_speed * p.period / max(dist, 1e-12),
+                   p.recovery_angular_speed * p.period / max(angle, 1e-12))
+        if frac >= 1.0:
+            s.X_WG_cmd = s.X_WG_goal.copy()
+            return True
+        aa = X_delta.rotation().ToAngleAxis()
+        step = RigidTransform(RotationMatrix(AngleAxis(frac * aa.angle(), aa.axis())),
+                              frac * X_delta.translation())
+        s.X_WG_cmd = (X @ step).GetAsMatrix4()
+        return False
 
     def _end_cycle(self, s: _State, X_WG: RigidTransform):
         p = self._p

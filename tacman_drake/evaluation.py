@@ -6,6 +6,7 @@ and never handed to a controller.
 
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -15,11 +16,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
+from tacman_drake.controller import Stage, TacManController, Termination
 from tacman_drake.objects import joint_name, joint_type, make_object_sdf, success_threshold
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
 
-METHODS = ("preplanned",)
+METHODS = ("tacman", "preplanned")
 CONTACT_EPSILON = 0.25e-3  # m; the paper's simulated contact threshold (Table A1) for reporting
 
 
@@ -46,6 +48,10 @@ class ObjectKinematicModel:
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
     t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
+    if method == "tacman":
+        return TacManController(scenario.controller, grasp_force=scenario.grasp.force,
+                                ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
+                                n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
     if method == "preplanned":
         model = ObjectKinematicModel(scenario)
         X_HG = model.X_WH(0.0).inverse() @ X_WG0
@@ -59,8 +65,9 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
 
 
-def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | None = None,
-                simulation_time: float | None = None, progress=None) -> dict:
+def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[int] = None,
+                simulation_time: Optional[float] = None, progress=None,
+                stop_on_success: bool = False) -> dict:
     """Runs one episode and returns the result record (see README "Result record")."""
     seed = scenario.run.seed if seed is None else seed
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
@@ -70,6 +77,10 @@ def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | N
     controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
+    is_tacman = isinstance(controller, TacManController)
+    if is_tacman:
+        for name in ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"):
+            builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     diagram = builder.Build()
     diagram.set_name("tacman_episode")
 
@@ -82,6 +93,7 @@ def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | N
     handle = plant.GetBodyByName("handle", info.object_instance)
     target = success_threshold(scenario.object.kind)
 
+    controller_context = controller.GetMyContextFromRoot(context)
     simulator = Simulator(diagram, context)
     simulator.set_target_realtime_rate(0.0)
     simulator.Initialize()
@@ -116,10 +128,25 @@ def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | N
             max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
         if progress is not None:
             progress(t, t_end, q)
+        if stop_on_success and time_to_success is not None:
+            break
+        if is_tacman:
+            stage = int(controller.GetOutputPort("stage").Eval(controller_context)[0])
+            if stage in (Stage.DONE, Stage.FAULT):
+                break
     wall = time.perf_counter() - wall0
     q = joint.GetOnePosition(plant_context)
     success = bool(q >= target)
-    termination = "completed" if finish <= T else "timeout"
+    cycles = None
+    if is_tacman:
+        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
+        termination = Termination(code).name.lower() if code else (
+            "success" if stop_on_success and success else "timeout")
+        cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
+    elif stop_on_success and success:
+        termination = "success"
+    else:
+        termination = "completed" if finish <= T else "timeout"
     return {
         "scenario": scenario.name,
         "method": method,
@@ -134,6 +161,7 @@ def run_episode(scenario: Scenario, method: str = "preplanned", *, seed: int | N
         "rtf": round(t / wall, 3) if wall > 0 else None,
         "time_to_success_s": None if time_to_success is None else round(time_to_success, 3),
         "termination": termination,
+        "cycles": cycles,
         "max_slip_mm": round(1e3 * max_slip, 4),
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,

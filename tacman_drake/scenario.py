@@ -18,6 +18,7 @@ from typing import List, Optional
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from tacman_drake.controller import TacManParams
 from tacman_drake.gripper import GelParams, GripperParams
 from tacman_drake.objects import ObjectParams
 
@@ -84,7 +85,7 @@ class GraspParams:
 
 @dataclass
 class RunParams:
-    simulation_time: float = 12.0
+    simulation_time: float = 40.0
     """Simulated duration cap, s."""
     pull_speed: float = 0.04
     """Speed of the pre-planned baseline along its path, m/s (or m/s at the handle for doors)."""
@@ -103,6 +104,7 @@ class Scenario:
     sensor: SensorParams = field(default_factory=SensorParams)
     grasp: GraspParams = field(default_factory=GraspParams)
     run: RunParams = field(default_factory=RunParams)
+    controller: TacManParams = field(default_factory=TacManParams)
 
     @property
     def gel(self) -> GelParams:
@@ -140,6 +142,7 @@ class Scenario:
         for name in ("ramp_time", "settle_time", "clearance"):
             if not getattr(self.grasp, name) >= 0:
                 raise ValueError(f"grasp.{name} must be >= 0")
+        self.controller.validate()
         if not self.run.simulation_time > 0:
             raise ValueError("run.simulation_time must be > 0")
 
