@@ -72,17 +72,24 @@ class TacManParams:
     """Preliminary direction r in the gripper frame G (default: straight back from the handle)."""
     period: float = 0.02
     """Control period, s. One execution increment per tick."""
+    direction_adaptation: float = 0.5
+    """Beyond the paper (0 = the paper's fixed r; default 0.5): after each cycle, blend r towards the
+    direction the gripper actually travelled over that cycle (proprioception, expressed in G) with
+    this gain in [0, 1]. The travelled chord includes the recovery's correction, so r converges to
+    the handle's local path tangent."""
     increment_scale: float = 1.5
     """Execution increment = increment_scale·ε per tick (the paper's ε·δ0)."""
-    max_speed: float = 0.0125
+    max_speed: float = 0.02
     """Cap on the execution speed, m/s: the increment per tick is min(ε·δ0, max_speed·period).
     The method is quasi-static; a faster pull makes the gel's dynamic lag (handle inertia on the
     shear stiffness) read as deviation."""
+    speed_ramp_time: float = 0.25
+    """Execution starts from rest: the speed ramps linearly to max_speed over this time, s."""
     recovery_speed: float = 0.01
     """Translational speed limit of the recovery motion, m/s (the command glides to T_r·T⁻¹)."""
     recovery_angular_speed: float = 0.15
     """Rotational speed limit of the recovery motion, rad/s."""
-    recover_settle_time: float = 0.12
+    recover_settle_time: float = 0.06
     """Wait after each recovery command before the contact is measured again, s."""
     resume_fraction: float = 0.5
     """Leave recovery when f_d < resume_fraction·α·d and no other constraint is at its bound."""
@@ -112,6 +119,8 @@ class TacManParams:
             raise ValueError(f"controller.alpha must be in (0, 1), got {self.alpha}")
         if len(self.direction_G) != 3 or not np.linalg.norm(self.direction_G) > 0:
             raise ValueError("controller.direction_G must be a non-zero 3-vector")
+        if not 0 <= self.direction_adaptation <= 1:
+            raise ValueError("controller.direction_adaptation must be in [0, 1]")
         if not 0 < self.resume_fraction <= 1:
             raise ValueError("controller.resume_fraction must be in (0, 1]")
 
@@ -132,6 +141,7 @@ class _State:
     recovery_iterations: int = 0
     travel: float = 0.0
     cycle_positions: list = field(default_factory=list)
+    r_G: np.ndarray = None  # current execution direction in G (unit)
     fault: str = ""
 
 
@@ -296,6 +306,7 @@ class TacManController(LeafSystem):
             s.mask1 = np.concatenate([contact.contact_mask(m, eps) for m in p_SM])
             s.X_WG_cmd = X_WG.GetAsMatrix4()  # T_1: hold where the grasp settled
             s.cycle_positions = [X_WG.translation().copy()]
+            s.r_G = self._r.copy()
             s.stage, s.t_stage = int(Stage.EXECUTE), t
 
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
@@ -306,8 +317,10 @@ class TacManController(LeafSystem):
                 if at_bound:  # stop, let the contact settle, then measure again before Kabsch
                     s.stage, s.recovery_iterations, s.t_stage = int(Stage.RECOVER), 0, t
                 else:
-                    step = min(p.max_speed * p.period, p.increment_scale * s.epsilon)
-                    X_cmd = RigidTransform(s.X_WG_cmd) @ RigidTransform(step * self._r)
+                    ramp = min(1.0, (t - s.t_stage + p.period) / p.speed_ramp_time) \
+                        if p.speed_ramp_time > 0 else 1.0
+                    step = ramp * min(p.max_speed * p.period, p.increment_scale * s.epsilon)
+                    X_cmd = RigidTransform(s.X_WG_cmd) @ RigidTransform(step * s.r_G)
                     s.X_WG_cmd = X_cmd.GetAsMatrix4()
                     s.travel += step
                     if s.travel >= p.travel_budget:
@@ -317,7 +330,7 @@ class TacManController(LeafSystem):
                     s.X_WG_goal, s.t_stage = None, t
             elif t - s.t_stage >= p.recover_settle_time - 1e-9:  # RECOVER, settled: check again
                 if fd_ok and not at_bound or s.recovery_iterations >= p.max_recovery_iterations:
-                    self._end_cycle(s, X_WG)
+                    self._end_cycle(s, X_WG, t)
                 else:
                     self._recover(s, p_SM, X_GS, t)
         state.get_mutable_abstract_state(self._state_index).set_value(s)
@@ -371,11 +384,17 @@ class TacManController(LeafSystem):
         s.X_WG_cmd = (X @ step).GetAsMatrix4()
         return False
 
-    def _end_cycle(self, s: _State, X_WG: RigidTransform):
+    def _end_cycle(self, s: _State, X_WG: RigidTransform, t: float):
         p = self._p
         s.cycles += 1
         s.cycle_positions.append(X_WG.translation().copy())
-        s.stage, s.t_stage = int(Stage.EXECUTE), 0.0
+        if p.direction_adaptation > 0:
+            chord_W = s.cycle_positions[-1] - s.cycle_positions[-2]
+            if np.linalg.norm(chord_W) > 0.5e-3:
+                chord_G = X_WG.rotation().inverse().multiply(chord_W / np.linalg.norm(chord_W))
+                r = (1 - p.direction_adaptation) * s.r_G + p.direction_adaptation * chord_G
+                s.r_G = r / np.linalg.norm(r)
+        s.stage, s.t_stage = int(Stage.EXECUTE), t
         if len(s.cycle_positions) > p.stall_cycles:
             moved = np.linalg.norm(s.cycle_positions[-1] - s.cycle_positions[-1 - p.stall_cycles])
             if moved < p.stall_distance:

@@ -31,7 +31,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from tacman_drake.gripper import GelParams
 
-_BARY_TOL = 1e-9  # m², slack on the point-in-triangle test (edges shared by two faces)
+_BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
+_MIN_FACING = 0.2  # faces whose normal is within ~78° of the pad plane are walls seen edge-on
 
 
 def _transform_to_array(X: RigidTransform) -> np.ndarray:
@@ -94,17 +95,16 @@ def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
         return depth, press
     corners = p_PV[tris]  # (nt, 3 corners, xyz)
     yz = corners[:, :, 1:]
-    # Keep faces that cover some area in the y-z plane (walls parallel to the normal are seen
-    # edge-on) and whose bounding box meets the marker grid.
-    e1 = yz[:, 1] - yz[:, 0]
-    e2 = yz[:, 2] - yz[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]  # twice the projected signed area
+    # Keep faces that face the pad (walls parallel to the normal, seen edge-on, would smear a
+    # depth over a sliver) and whose bounding box meets the marker grid.
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    det = n[:, 0]  # twice the signed area projected on the y-z plane
     lo, hi = yz_markers.min(axis=0), yz_markers.max(axis=0)
-    keep = ((np.abs(det) > 1e-12) & np.all(yz.max(axis=1) >= lo, axis=1)
-            & np.all(yz.min(axis=1) <= hi, axis=1))
+    keep = ((np.abs(det) > _MIN_FACING * np.linalg.norm(n, axis=1)) & (np.abs(det) > 1e-14)
+            & np.all(yz.max(axis=1) >= lo, axis=1) & np.all(yz.min(axis=1) <= hi, axis=1))
     if not np.any(keep):
         return depth, press
-    corners, tk, det = corners[keep], tris[keep], det[keep]
+    corners, tk = corners[keep], tris[keep]
     # Barycentric coordinates of every marker in every face: l = A⁻¹·[1, y, z], A's columns
     # being [1, y_k, z_k] of the face's corners.
     A = np.ones((len(tk), 3, 3))
@@ -112,8 +112,7 @@ def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
     nt = len(tk)
     Q = np.column_stack([np.ones(m), yz_markers])
     L = (Q @ np.linalg.inv(A).reshape(3 * nt, 3).T).reshape(m, nt, 3)
-    tol = (_BARY_TOL / np.abs(det))[None, :]
-    x = np.where(L.min(axis=2) >= -tol, (L * corners[None, :, :, 0]).sum(axis=2), -np.inf)
+    x = np.where(L.min(axis=2) >= -_BARY_TOL, (L * corners[None, :, :, 0]).sum(axis=2), -np.inf)
     best = np.argmax(x, axis=1)
     rows = np.arange(m)
     x_best = x[rows, best]

@@ -75,7 +75,7 @@ def test_defaults_are_the_paper_values():
 
     assert s.sensor.period == pytest.approx(0.01)
     assert s.sensor.noise_std == 0.0
-    assert s.run.simulation_time == pytest.approx(12.0)
+    assert s.run.simulation_time == pytest.approx(60.0)
     assert s.run.pull_speed == pytest.approx(0.04)
     assert s.object.kind == "drawer"
     assert len(s.arm.base_xyz) == 3 and len(s.arm.q_nominal) == 7
