@@ -1,0 +1,290 @@
+"""TacManController as a system: fixed inputs, periodic updates, stage by stage.
+
+No plant here: the marker ports are fixed by hand, so each test states exactly which contact
+the controller sees and checks what it commands.
+"""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from tacman_drake.controller import Stage, TacManController, TacManParams, Termination
+from tacman_drake.gripper import GelParams
+
+REST = GelParams().marker_positions()
+Q = 0.0088  # half opening, m
+X_GS = {"left": RigidTransform([Q, 0, 0]),
+        "right": RigidTransform(RotationMatrix.MakeZRotation(np.pi), [-Q, 0, 0])}
+X_WG0 = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.7, 0.05, 0.35])
+GRASP_DONE = 0.6  # ramp 0.2 s + settle 0.4 s
+
+
+def pressed(depth=1.0e-3):
+    """A flat bar across the middle five rows (|z| ≤ 6 mm) at the given depth."""
+    p = REST.copy()
+    p[np.abs(REST[:, 2]) <= 0.0061, 0] = depth
+    return p
+
+
+class Rig:
+    def __init__(self, params=None):
+        self.c = TacManController(params or TacManParams(), grasp_force=18.0, ramp_time=0.2,
+                                  settle_time=0.4)
+        self.ctx = self.c.CreateDefaultContext()
+        self.set_markers(REST, REST)
+        for side in ("left", "right"):
+            self.c.GetInputPort(f"X_GS_{side}").FixValue(self.ctx, X_GS[side])
+        self.c.GetInputPort("X_WG_measured").FixValue(self.ctx, X_WG0)
+        self.sim = Simulator(self.c, self.ctx)
+        self.sim.Initialize()
+
+    def set_markers(self, left, right):
+        self.c.GetInputPort("markers_left").FixValue(self.ctx, np.asarray(left).ravel())
+        self.c.GetInputPort("markers_right").FixValue(self.ctx, np.asarray(right).ravel())
+
+    def advance(self, t):
+        self.sim.AdvanceTo(t)
+
+    def stage(self):
+        return Stage(int(self.c.GetOutputPort("stage").Eval(self.ctx)[0]))
+
+    def termination(self):
+        return Termination(int(self.c.GetOutputPort("termination").Eval(self.ctx)[0]))
+
+    def command(self):
+        # Copy: Eval returns the cached value, which the next evaluation overwrites.
+        return RigidTransform(self.c.GetOutputPort("X_WG_command").Eval(self.ctx))
+
+    def constraints(self):
+        return self.c.GetOutputPort("constraints").Eval(self.ctx)
+
+    def calibrated(self, depth=1.0e-3):
+        self.set_markers(pressed(depth), pressed(depth))
+        self.advance(GRASP_DONE + 1e-6)
+        assert self.stage() == Stage.EXECUTE
+        return self
+
+
+def _close(X, Y, tol=1e-9):
+    return np.allclose(X.GetAsMatrix4(), Y.GetAsMatrix4(), atol=tol)
+
+
+def test_grasp_holds_the_start_pose_and_ramps_the_force():
+    rig = Rig()
+    rig.set_markers(pressed(), pressed())
+    rig.advance(0.1)
+    assert rig.stage() == Stage.GRASP
+    assert _close(rig.command(), X_WG0)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(9.0)
+    rig.advance(0.3)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(18.0)
+
+
+def test_calibration_records_epsilon_and_contact():
+    rig = Rig().calibrated()
+    dN, dS, fs, fd, eps, n = rig.constraints()
+    assert eps == pytest.approx(0.5e-3)  # 0.5 × ΔN₍₈₎ on a flat 1 mm press
+    assert n == 70  # 5 rows × 7 markers × 2 pads
+    assert dN == pytest.approx(1e-3) and dS == 0 and fd == 0
+
+
+def test_execution_advances_along_r_by_the_increment():
+    p = TacManParams(speed_ramp_time=0.0)
+    rig = Rig(p).calibrated()
+    X0 = rig.command()
+    ticks = 5
+    rig.advance(GRASP_DONE + ticks * p.period + 1e-6)
+    step = min(p.max_speed * p.period, p.increment_scale * 0.5e-3)
+    expected = X0 @ RigidTransform(ticks * step * np.array(p.direction_G))
+    assert _close(rig.command(), expected)
+    assert rig.stage() == Stage.EXECUTE
+
+
+def _trip(params, left, right):
+    rig = Rig(params).calibrated()
+    rig.advance(GRASP_DONE + 2 * rig.c.params.period + 1e-6)
+    X_before = rig.command()
+    rig.set_markers(left, right)
+    rig.advance(GRASP_DONE + 3 * rig.c.params.period + 1e-6)
+    return rig, X_before
+
+
+def test_normal_deformation_bound_stops_execution():
+    rig, X = _trip(TacManParams(), pressed(1.25e-3), pressed(1.0e-3))  # ≥ α·e_n = 1.2 mm
+    assert rig.stage() == Stage.RECOVER
+    assert _close(rig.command(), X)  # stopped: no increment on the tripping tick
+    assert rig.constraints()[0] == pytest.approx(1.25e-3)
+
+
+def test_shear_bound_stops_execution():
+    # Shear-only trip: with δ0 large, only ΔS ≥ α·e_s can fire.
+    params = TacManParams(e_s=1.0e-3, delta0=10.0, d=10e-3)
+    left = pressed()
+    left[np.abs(REST[:, 2]) <= 0.0061, 1] += 0.65e-3  # ΔS = 0.65 mm ≥ 0.6 mm
+    rig, X = _trip(params, left, pressed())
+    assert rig.stage() == Stage.RECOVER
+    c = rig.constraints()
+    assert c[1] == pytest.approx(0.65e-3) and c[2] < 0.6 * 10.0 and c[3] < 0.6 * 10e-3
+
+
+def test_slip_ratio_bound_stops_execution():
+    params = TacManParams(e_s=10e-3, d=10e-3)
+    left = pressed(0.5e-3)
+    left[np.abs(REST[:, 2]) <= 0.0061, 2] += 0.46e-3  # ΔS/ΔN = 0.92 ≥ α·δ0 = 0.9
+    rig, X = _trip(params, left, pressed())
+    assert rig.stage() == Stage.RECOVER
+    assert rig.constraints()[2] == pytest.approx(0.92)
+
+
+def test_deviation_bound_stops_execution():
+    params = TacManParams(e_s=10e-3, delta0=10.0)
+    shifted = [m.copy() for m in (pressed(), pressed())]
+    for m in shifted:
+        m[np.abs(REST[:, 2]) <= 0.0061, 2] += 0.25e-3  # f_d = 0.25 mm ≥ α·d = 0.24 mm
+    rig, X = _trip(params, *shifted)
+    assert rig.stage() == Stage.RECOVER
+    assert rig.constraints()[3] == pytest.approx(0.25e-3)
+
+
+def test_recovery_commands_the_kabsch_pose():
+    # Fast glide limits so the whole Kabsch motion fits in one tick (the glide is tested below).
+    params = TacManParams(speed_ramp_time=0.0, recovery_speed=1.0, recovery_angular_speed=10.0)
+    rig = Rig(params).calibrated()
+    # The handle turned 20 mrad about G's x axis and slid 0.3 mm along G y, relative to the
+    # gripper: every contact marker in G moved by D.
+    D = RigidTransform(RotationMatrix.MakeXRotation(0.02), [0, 0.3e-3, 0])
+    markers = []
+    for side in ("left", "right"):
+        p_G = pressed() @ X_GS[side].rotation().matrix().T + X_GS[side].translation()
+        p_G = p_G @ D.rotation().matrix().T + D.translation()
+        X_SG = X_GS[side].inverse()
+        markers.append(p_G @ X_SG.rotation().matrix().T + X_SG.translation())
+    t_trip = GRASP_DONE + params.period + 1e-6
+    rig.advance(t_trip - params.period)
+    rig.set_markers(*markers)
+    rig.advance(t_trip)
+    X_trip = rig.command()
+    assert rig.stage() == Stage.RECOVER
+    # Hold while the contact settles, then Kabsch: T = D⁻¹, command X_trip·T⁻¹ = X_trip·D.
+    settle_ticks = int(round(params.recover_settle_time / params.period))
+    rig.advance(t_trip + (settle_ticks - 1) * params.period)
+    assert _close(rig.command(), X_trip)
+    rig.advance(t_trip + settle_ticks * params.period)
+    assert _close(rig.command(), X_trip @ D, tol=1e-9)
+    assert int(rig.c.GetOutputPort("cycles").Eval(rig.ctx)[0]) == 0
+    # Contact restored: recovery ends, one cycle counted, execution resumes.
+    rig.set_markers(pressed(), pressed())
+    rig.advance(t_trip + (2 * settle_ticks + 2) * params.period)
+    assert rig.stage() == Stage.EXECUTE
+    assert int(rig.c.GetOutputPort("cycles").Eval(rig.ctx)[0]) == 1
+
+
+def test_recovery_glides_within_its_speed_limits():
+    params = TacManParams(speed_ramp_time=0.0)
+    rig = Rig(params).calibrated()
+    shifted = [m.copy() for m in (pressed(), pressed())]
+    for m, sign in zip(shifted, (1, -1)):  # 1 mm along G y (S y is −G y on the right pad)
+        m[np.abs(REST[:, 2]) <= 0.0061, 1] += sign * 1e-3
+    rig.advance(GRASP_DONE + params.period + 1e-6)
+    rig.set_markers(*shifted)
+    t = GRASP_DONE + 2 * params.period + 1e-6
+    rig.advance(t)
+    X_trip = rig.command()
+    settle_ticks = int(round(params.recover_settle_time / params.period))
+    path = []
+    for k in range(settle_ticks, settle_ticks + 8):
+        rig.advance(t + k * params.period)
+        path.append(rig.command().translation() - X_trip.translation())
+    steps = np.linalg.norm(np.diff(np.array(path), axis=0), axis=1)
+    assert np.all(steps <= params.recovery_speed * params.period + 1e-12)
+    # 1 mm at 0.2 mm per tick: the goal X_trip·translation(+1 mm G y) is reached after 5 ticks.
+    goal = X_trip @ RigidTransform([0, 1e-3, 0])
+    np.testing.assert_allclose(path[-1], goal.translation() - X_trip.translation(), atol=1e-12)
+
+
+@pytest.mark.parametrize("where", ["left", "right"])
+def test_nan_markers_fault_and_hold(where):
+    rig = Rig().calibrated()
+    rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
+    X_hold = rig.command()
+    bad = pressed()
+    bad[7, 1] = np.nan
+    rig.set_markers(bad if where == "left" else pressed(), bad if where == "right" else pressed())
+    rig.advance(GRASP_DONE + 10 * 0.02)
+    assert rig.stage() == Stage.FAULT
+    assert rig.termination() == Termination.FAULT_MARKERS
+    assert _close(rig.command(), X_hold)
+    assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
+    # A fault latches: good markers do not restart the controller.
+    rig.set_markers(pressed(), pressed())
+    rig.advance(GRASP_DONE + 20 * 0.02)
+    assert rig.stage() == Stage.FAULT and _close(rig.command(), X_hold)
+
+
+def test_missing_marker_input_faults_at_start():
+    c = TacManController()
+    ctx = c.CreateDefaultContext()
+    c.GetInputPort("markers_left").FixValue(ctx, REST.ravel())
+    for side in ("left", "right"):
+        c.GetInputPort(f"X_GS_{side}").FixValue(ctx, X_GS[side])
+    c.GetInputPort("X_WG_measured").FixValue(ctx, X_WG0)
+    sim = Simulator(c, ctx)
+    sim.Initialize()
+    assert int(c.GetOutputPort("stage").Eval(ctx)[0]) == Stage.FAULT
+    sim.AdvanceTo(0.1)
+    assert int(c.GetOutputPort("termination").Eval(ctx)[0]) == Termination.FAULT_MARKERS
+
+
+def test_wrong_size_markers_are_rejected_at_the_port():
+    c = TacManController()
+    ctx = c.CreateDefaultContext()
+    with pytest.raises(RuntimeError):
+        c.GetInputPort("markers_left").FixValue(ctx, np.zeros(3 * 48))
+
+
+def test_too_few_correspondences_is_contact_lost():
+    rig = Rig().calibrated()
+    rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
+    X_hold = rig.command()
+    lifted = REST.copy()
+    lifted[[23, 24, 25], 0] = 1e-3  # 3 < min_correspondences = 4 markers left on the left pad
+    rig.set_markers(lifted, pressed())
+    rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
+    assert rig.stage() == Stage.DONE
+    assert rig.termination() == Termination.CONTACT_LOST
+    assert _close(rig.command(), X_hold)
+
+
+def test_calibration_without_contact_faults():
+    rig = Rig()
+    rig.set_markers(REST, pressed())  # the left pad never touched
+    rig.advance(GRASP_DONE + 1e-6)
+    assert rig.stage() == Stage.FAULT
+    assert rig.termination() == Termination.FAULT_CALIBRATION
+    assert _close(rig.command(), X_WG0)
+
+
+def test_travel_budget_ends_the_run():
+    params = TacManParams(speed_ramp_time=0.0, travel_budget=0.002)
+    rig = Rig(params).calibrated()
+    rig.advance(GRASP_DONE + 10 * params.period)
+    assert rig.stage() == Stage.DONE and rig.termination() == Termination.TRAVEL_BUDGET
+    moved = np.linalg.norm(rig.command().translation() - X_WG0.translation())
+    step = min(params.max_speed * params.period, params.increment_scale * 0.5e-3)
+    assert moved == pytest.approx(np.ceil(0.002 / step - 1e-9) * step)
+
+
+def test_outputs_have_no_direct_feedthrough():
+    c = TacManController()
+    for i in range(c.num_output_ports()):
+        for j in range(c.num_input_ports()):
+            assert not c.HasDirectFeedthrough(j, i), (c.get_input_port(j).get_name(),
+                                                      c.get_output_port(i).get_name())
+
+
+@pytest.mark.parametrize("field, value", [("alpha", 1.5), ("d", -1.0), ("direction_G", [0, 0, 0]),
+                                          ("direction_adaptation", 2.0)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"controller.{field}"):
+        TacManController(TacManParams(**{field: value}))
