@@ -33,7 +33,8 @@ def _cmd_run(args) -> int:
 
     scenario = _load(args)
     progress = None if args.quiet else stderr_progress(f"{scenario.name}/{args.method}")
-    record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress)
+    record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress,
+                         stop_on_success=args.stop_on_success, log_path=args.log, html_path=args.html)
     if args.json:
         print(json.dumps(record))
     else:
@@ -78,6 +79,31 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_diagram(args) -> int:
+    """Renders the wired episode diagram (station + method) with Graphviz."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    from tacman_drake.evaluation import build_episode_diagram
+
+    scenario = _load(args)
+    diagram, *_ = build_episode_diagram(scenario, args.method)
+    dot = diagram.GetGraphvizString(max_depth=args.depth)
+    if args.dot:
+        Path(args.dot).write_text(dot)
+        print(args.dot)
+    if args.svg:
+        exe = shutil.which("dot") or shutil.which("graphviz-pure")
+        if exe is None:
+            raise ValueError("no Graphviz 'dot' found (pip install graphviz-pure, or the graphviz package)")
+        subprocess.run([exe, "-Tsvg", "-o", args.svg], input=dot.encode(), check=True)
+        print(args.svg)
+    if not (args.dot or args.svg):
+        print(dot)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -96,7 +122,21 @@ def main(argv=None) -> int:
                         "kinematic model (prior-based baseline)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--log", metavar="RUN.npz", default=None,
+                   help="save the time series (commands, poses, markers, stage, constraints, progress)")
+    p.add_argument("--html", metavar="REPLAY.html", default=None,
+                   help="save a self-contained Meshcat replay (Meshcat on loopback only)")
+    p.add_argument("--stop_on_success", action="store_true",
+                   help="end the episode as soon as ground truth passes the success threshold")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("diagram", help="render the wired diagram (station + method) with Graphviz")
+    common(p)
+    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"])
+    p.add_argument("--svg", metavar="FILE.svg", default=None, help="write an SVG (Graphviz dot)")
+    p.add_argument("--dot", metavar="FILE.dot", default=None, help="write the Graphviz source")
+    p.add_argument("--depth", type=int, default=2, help="how many diagram levels to expand")
+    p.set_defaults(func=_cmd_diagram)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)

@@ -4,6 +4,7 @@ Ground truth (the object's joint position, pad-vs-handle slip) is read here, by 
 and never handed to a controller.
 """
 
+import dataclasses
 import sys
 import time
 from typing import Optional
@@ -65,24 +66,82 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
 
 
-def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[int] = None,
-                simulation_time: Optional[float] = None, progress=None,
-                stop_on_success: bool = False) -> dict:
-    """Runs one episode and returns the result record (see README "Result record")."""
-    seed = scenario.run.seed if seed is None else seed
-    T = scenario.run.simulation_time if simulation_time is None else simulation_time
-    station, info = MakeTacManStation(scenario, return_info=True)
+class EpisodeLog:
+    """Time series of one episode, sampled every ``period`` s; saved as one .npz file.
+
+    Arrays (T samples): ``t`` [s]; ``q_object`` (ground truth, m or rad — evaluator only);
+    ``stage``, ``cycles`` (controller; −1 for methods without them); ``constraints`` (T, 6):
+    ΔN_max, ΔS_max, f_s, f_d, ε, contact count; ``X_WG_command``, ``X_WG_measured`` (T, 4, 4);
+    ``markers_left``, ``markers_right`` (T, n, 3) p_SM [m]; ``grasp_force`` [N]. Constants:
+    ``markers_rest`` (n, 3); ``bounds``: α·(e_n, e_s, δ0, d); ``meta``: JSON text.
+    """
+
+    KEYS = ("t", "q_object", "stage", "cycles", "constraints", "X_WG_command", "X_WG_measured",
+            "markers_left", "markers_right", "grasp_force")
+
+    def __init__(self, period: float = 0.05):
+        self.period = float(period)
+        self.rows = {k: [] for k in self.KEYS}
+
+    def append(self, **values):
+        for k in self.KEYS:
+            self.rows[k].append(np.array(values[k], dtype=float))
+
+    def save(self, path, *, markers_rest, bounds, meta: dict):
+        """Writes atomically (temporary file + rename): an interrupted run never leaves half a file."""
+        import json
+        import os
+        from pathlib import Path
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {k: np.array(v) for k, v in self.rows.items()}
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, markers_rest=np.asarray(markers_rest), bounds=np.asarray(bounds),
+                                meta=np.array(json.dumps(meta)), **arrays)
+        os.replace(tmp, path)
+
+
+def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
+    """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
+
+    The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
+    """
+    station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
-    is_tacman = isinstance(controller, TacManController)
-    if is_tacman:
+    if isinstance(controller, TacManController):
         for name in ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"):
             builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     diagram = builder.Build()
     diagram.set_name("tacman_episode")
+    return diagram, station, controller, info
+
+
+def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[int] = None,
+                simulation_time: Optional[float] = None, progress=None,
+                stop_on_success: bool = False, log_path=None, html_path=None) -> dict:
+    """Runs one episode and returns the result record (see README "Result record").
+
+    ``log_path``: save an :class:`EpisodeLog` (.npz). ``html_path``: save a self-contained
+    Meshcat replay (Meshcat served on loopback only).
+    """
+    if seed is not None:  # one seed drives the episode and the sensor noise
+        scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
+                                       sensor=dataclasses.replace(scenario.sensor, seed=seed))
+    seed = scenario.run.seed
+    T = scenario.run.simulation_time if simulation_time is None else simulation_time
+    meshcat = None
+    if html_path is not None:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
+    is_tacman = isinstance(controller, TacManController)
 
     context = diagram.CreateDefaultContext()
     station_context = station.GetMyContextFromRoot(context)
@@ -96,7 +155,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     controller_context = controller.GetMyContextFromRoot(context)
     simulator = Simulator(diagram, context)
     simulator.set_target_realtime_rate(0.0)
+    if meshcat is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=False)
     simulator.Initialize()
+    log = EpisodeLog() if log_path is not None else None
     wall0 = time.perf_counter()
     t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
     finish = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else T
@@ -126,6 +188,9 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             p_PH_ref = X_PH.translation()
         if p_PH_ref is not None:
             max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
+        if log is not None:
+            log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
+                                 t, q))
         if progress is not None:
             progress(t, t_end, q)
         if stop_on_success and time_to_success is not None:
@@ -135,6 +200,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             if stage in (Stage.DONE, Stage.FAULT):
                 break
     wall = time.perf_counter() - wall0
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        _write_atomic(html_path, meshcat.StaticHtml())
     q = joint.GetOnePosition(plant_context)
     success = bool(q >= target)
     cycles = None
@@ -147,7 +216,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         termination = "success"
     else:
         termination = "completed" if finish <= T else "timeout"
-    return {
+    record = {
         "scenario": scenario.name,
         "method": method,
         "seed": int(seed),
@@ -166,6 +235,40 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
     }
+    if log is not None:
+        p = scenario.controller
+        log.save(log_path, markers_rest=scenario.gel.marker_positions(),
+                 bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
+    return record
+
+
+def _sample(station, station_context, controller, controller_context, is_tacman, t, q) -> dict:
+    def out(name):
+        return controller.GetOutputPort(name).Eval(controller_context)
+
+    n = station.GetOutputPort("markers_left").size() // 3
+    return dict(
+        t=t, q_object=q,
+        stage=out("stage")[0] if is_tacman else -1,
+        cycles=out("cycles")[0] if is_tacman else -1,
+        constraints=out("constraints") if is_tacman else np.full(6, np.nan),
+        X_WG_command=out("X_WG_command").GetAsMatrix4(),
+        X_WG_measured=station.GetOutputPort("X_WG_measured").Eval(station_context).GetAsMatrix4(),
+        markers_left=station.GetOutputPort("markers_left").Eval(station_context).reshape(n, 3),
+        markers_right=station.GetOutputPort("markers_right").Eval(station_context).reshape(n, 3),
+        grasp_force=out("grasp_force")[0],
+    )
+
+
+def _write_atomic(path, text: str):
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def stderr_progress(prefix: str):
