@@ -93,32 +93,40 @@ def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
     press = np.zeros(m)
     if len(tris) == 0:
         return depth, press
-    corners = p_PV[tris]  # (nt, 3 corners, xyz)
-    yz = corners[:, :, 1:]
+    a, b, c = p_PV[tris[:, 0]], p_PV[tris[:, 1]], p_PV[tris[:, 2]]  # corners, (nt, 3) each
     # Keep faces that face the pad (walls parallel to the normal, seen edge-on, would smear a
-    # depth over a sliver) and whose bounding box meets the marker grid.
-    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    det = n[:, 0]  # twice the signed area projected on the y-z plane
+    # depth over a sliver) and whose bounding box meets the marker grid. (Reductions over the
+    # three corners are spelled out: numpy is slow at reducing a length-3 inner axis.)
+    ab, ac = b - a, c - a
+    n_x = ab[:, 1] * ac[:, 2] - ab[:, 2] * ac[:, 1]  # twice the area projected on the y-z plane
+    n_y = ab[:, 2] * ac[:, 0] - ab[:, 0] * ac[:, 2]
+    n_z = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
+    facing = n_x * n_x > (_MIN_FACING**2) * (n_x * n_x + n_y * n_y + n_z * n_z)
     lo, hi = yz_markers.min(axis=0), yz_markers.max(axis=0)
-    keep = ((np.abs(det) > _MIN_FACING * np.linalg.norm(n, axis=1)) & (np.abs(det) > 1e-14)
-            & np.all(yz.max(axis=1) >= lo, axis=1) & np.all(yz.min(axis=1) <= hi, axis=1))
+    tri_hi = np.maximum(np.maximum(a[:, 1:], b[:, 1:]), c[:, 1:])
+    tri_lo = np.minimum(np.minimum(a[:, 1:], b[:, 1:]), c[:, 1:])
+    keep = (facing & (np.abs(n_x) > 1e-14) & (tri_hi[:, 0] >= lo[0]) & (tri_hi[:, 1] >= lo[1])
+            & (tri_lo[:, 0] <= hi[0]) & (tri_lo[:, 1] <= hi[1]))
     if not np.any(keep):
         return depth, press
-    corners, tk = corners[keep], tris[keep]
-    # Barycentric coordinates of every marker in every face: l = A⁻¹·[1, y, z], A's columns
-    # being [1, y_k, z_k] of the face's corners.
-    A = np.ones((len(tk), 3, 3))
-    A[:, 1:, :] = np.transpose(corners[:, :, 1:], (0, 2, 1))
-    nt = len(tk)
-    Q = np.column_stack([np.ones(m), yz_markers])
-    L = (Q @ np.linalg.inv(A).reshape(3 * nt, 3).T).reshape(m, nt, 3)
-    x = np.where(L.min(axis=2) >= -_BARY_TOL, (L * corners[None, :, :, 0]).sum(axis=2), -np.inf)
+    a, b, c, tk, det = a[keep], b[keep], c[keep], tris[keep], n_x[keep]
+    # Barycentric coordinates of every marker in every face (2-D, closed form).
+    e1, e2 = b[:, 1:] - a[:, 1:], c[:, 1:] - a[:, 1:]
+    dy = yz_markers[:, 0:1] - a[None, :, 1]  # (m, nt)
+    dz = yz_markers[:, 1:2] - a[None, :, 2]
+    inv = 1.0 / det
+    l1 = (dy * e2[:, 1] - dz * e2[:, 0]) * inv
+    l2 = (dz * e1[:, 0] - dy * e1[:, 1]) * inv
+    l0 = 1.0 - l1 - l2
+    inside = (l0 >= -_BARY_TOL) & (l1 >= -_BARY_TOL) & (l2 >= -_BARY_TOL)
+    x = np.where(inside, l0 * a[:, 0] + l1 * b[:, 0] + l2 * c[:, 0], -np.inf)
     best = np.argmax(x, axis=1)
     rows = np.arange(m)
     x_best = x[rows, best]
     hit = np.isfinite(x_best)
     if np.any(hit):
-        weights = L[rows[hit], best[hit]]  # (h, 3)
+        r, k = rows[hit], best[hit]
+        weights = np.stack([l0[r, k], l1[r, k], l2[r, k]], axis=1)  # (h, 3)
         depth[hit] = np.maximum(x_best[hit], 0.0)
         press[hit] = np.maximum(np.sum(weights * pressure(tk[best[hit]]), axis=1), 0.0)
     return depth, press
