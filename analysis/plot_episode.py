@@ -32,6 +32,7 @@ are named) or an empty log stop with a message and exit status 1.
 """
 
 import argparse
+import io
 import json
 import math
 import os
@@ -170,15 +171,30 @@ def choose_moments(log, n: int):
         picks[int(active[0])] = "start of execution" if has_controller(log) else "grasp closed"
         picks.setdefault(int(active[-1]), "end of log")
     slots = n - len(picks)
-    for r in sorted(recoveries(log), key=lambda r: -r["severity"]):
-        if slots <= 0:
-            break
-        if r["trigger"] not in picks:
+    t_lo, t_hi = t[active[0]], t[active[-1]]
+    min_sep = (t_hi - t_lo) / (2 * n)  # keep recovery pairs apart from the other moments
+
+    def uncrowded(i):
+        return all(abs(t[i] - t[j]) >= min_sep for j in picks)
+
+    by_severity = sorted(recoveries(log), key=lambda r: -r["severity"])
+    for relaxed in (False, True):
+        for r in by_severity:
+            if slots <= 0:
+                break
+            if r["trigger"] in picks or not (relaxed or uncrowded(r["trigger"])):
+                continue
             picks[r["trigger"]] = f"recovery {r['number']} triggered ({r['cause']} at bound)"
             slots -= 1
-        if slots > 0 and r["resume"] is not None and r["resume"] not in picks:
-            picks[r["resume"]] = f"recovery {r['number']} done"
-            slots -= 1
+            if slots > 0 and r["resume"] is not None and r["resume"] not in picks:
+                picks[r["resume"]] = f"recovery {r['number']} done"
+                slots -= 1
+    if slots > 0 and len(picks) <= 2:  # no recovery shown: spread the moments evenly in time
+        for tq in np.linspace(t_lo, t_hi, n)[1:-1]:
+            free = np.array([i for i in active if int(i) not in picks])
+            if free.size:
+                i = int(free[np.argmin(np.abs(t[free] - tq))])
+                picks[i] = _stage_name(log["stage"][i])
     if n == 1 and not picks:
         picks[int(active[-1])] = "end of log"
     while len(picks) < min(n, active.size):  # fill evenly: bisect the largest gap in time
@@ -218,7 +234,7 @@ def epsilon_at(log, i: int) -> float:
 def _shade_stages(ax, log, *, label=False, recover_only=False):
     t, stage = log["t"], log["stage"]
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.05
-    spans = [((stage == RECOVER), COLOUR["recover"], 0.55, "recover")]
+    spans = [((stage == RECOVER), COLOUR["recover"], 0.3 if recover_only else 0.55, "recover")]
     if not recover_only:
         spans += [((stage == EXECUTE), COLOUR["execute"], 0.6, "execute"),
                   (((stage == GRASP) | (stage == CALIBRATE)), COLOUR["grasp"], 0.6, "grasp / calibrate")]
@@ -267,7 +283,7 @@ def draw_progress(ax, log, moments):
                   if meta.get("scenario") else f"progress ({unit})")
     ax.grid(alpha=0.3, lw=0.5)
 
-    if has_controller(log) and np.any(log["cycles"] >= 0):
+    if has_controller(log) and np.any(log["cycles"] > 0):
         ax2 = ax.twinx()
         c = np.where(log["cycles"] >= 0, log["cycles"], np.nan)
         (cl,) = ax2.step(t, c, where="post", color=COLOUR["cycles"], lw=1.0, alpha=0.8,
@@ -285,9 +301,11 @@ def draw_progress(ax, log, moments):
                 ax.annotate(str(r["number"]), (t[r["trigger"]], 0.985), xycoords=("data", "axes fraction"),
                             ha="left", va="top", fontsize=7, color="#9a4a00")
         if rec:
-            handles.append(Patch(color=COLOUR["recover"], alpha=0.55,
-                                 label=f"recovery n (numbered{'' if every == 1 else f', every {every}th'})"))
-            handles = [h for h in handles if h.get_label() != "recover"]
+            for h in handles:
+                if h.get_label() == "recover":
+                    h.set_label("recover (recovery number at the top)")
+    elif has_controller(log):
+        hs.append(Line2D([], [], ls="", label="no recovery: 0 cycles"))
     else:
         ax.text(0.01, 0.97, "baseline: no controller stages or cycles logged", transform=ax.transAxes,
                 ha="left", va="top", fontsize=8, color="#555555")
@@ -295,11 +313,11 @@ def draw_progress(ax, log, moments):
               ncol=2, framealpha=0.9)
 
 
-CONSTRAINT_PANELS = (  # column, bound index, title, unit scale, unit label
-    (0, 0, "ΔN_max (max normal deformation)", 1e3, "mm", "α·e_n"),
-    (1, 1, "ΔS_max (max shear vs rest)", 1e3, "mm", "α·e_s"),
-    (2, 2, "f_s = max ΔS/ΔN (slip)", 1.0, "–", "α·δ0"),
-    (3, 3, "f_d (mean drift from C₁)", 1e3, "mm", "α·d"),
+CONSTRAINT_PANELS = (  # column, bound index, title, unit scale, unit label, bound name
+    (0, 0, "ΔN_max: max normal deformation", 1e3, "mm", "α·e_n"),
+    (1, 1, "ΔS_max: max shear vs rest", 1e3, "mm", "α·e_s"),
+    (2, 2, "f_s = max ΔS/ΔN: slip ratio", 1.0, "–", "α·δ0"),
+    (3, 3, "f_d: mean drift from C₁", 1e3, "mm", "α·d"),
 )
 
 
@@ -322,18 +340,17 @@ def draw_constraints(subfig, log, moments):
         ax.plot(t, y, color=COLOUR["signal"], lw=1.1)
         bound = k * log["bounds"][b]
         ax.axhline(bound, color=COLOUR["bound"], ls="--", lw=1.1)
-        ax.text(0.99, bound, f"{bname} = {bound:.3g} {unit}", transform=ax.get_yaxis_transform(),
-                ha="right", va="bottom", fontsize=7, color=COLOUR["bound"])
         if col == 0:
             eps = np.where(live, c[:, 4], np.nan) * k
             if np.any(np.isfinite(eps)):
                 ax.plot(t, eps, color="#777777", ls=":", lw=1.0)
                 e = float(np.nanmax(eps))
-                ax.text(0.01, e, f"ε = {e:.2f} mm", transform=ax.get_yaxis_transform(),
-                        ha="left", va="bottom", fontsize=7, color="#666666")
+                ax.text(0.98, e, f"contact threshold ε = {e:.2f} mm", transform=ax.get_yaxis_transform(),
+                        ha="right", va="bottom", fontsize=7, color="#666666")
         ymax = np.nanmax(y) if np.any(np.isfinite(y)) else 0.0
         ax.set_ylim(0, 1.18 * max(bound, ymax, 1e-12))
-        ax.set_title(title, fontsize=9)
+        ax.set_title(f"{title}\nbound {bname} = {bound:.3g}{'' if unit == '–' else ' ' + unit}",
+                     fontsize=8.5)
         ax.set_ylabel(unit if unit != "–" else "ratio (–)", fontsize=8)
         ax.set_xlabel("time (s)", fontsize=8)
         ax.tick_params(labelsize=7.5)
@@ -373,16 +390,16 @@ def draw_markers(subfig, log, moments, scale: float):
             yz = m[i, :, 1:] * 1e3
             tip = rest + scale * (yz - rest)
             on = dn >= eps
-            ax.scatter(rest[:, 0], rest[:, 1], s=34, facecolors="none", edgecolors=COLOUR["rest"],
+            ax.scatter(rest[:, 0], rest[:, 1], s=40, facecolors="none", edgecolors=COLOUR["rest"],
                        linewidths=0.9, zorder=2)
-            ax.scatter(tip[~on, 0], tip[~on, 1], s=7, color=COLOUR["inactive"], zorder=3)
+            ax.scatter(tip[~on, 0], tip[~on, 1], s=6, color=COLOUR["inactive"], zorder=3)
             if on.any():
                 d = tip[on] - rest[on]
+                sc = ax.scatter(tip[on, 0], tip[on, 1], s=14, c=dn[on] * 1e3, cmap=CMAP, norm=norm,
+                                edgecolors="none", zorder=4)
                 ax.quiver(rest[on, 0], rest[on, 1], d[:, 0], d[:, 1], angles="xy", scale_units="xy",
-                          scale=1.0, color=COLOUR["arrow"], width=0.006, headwidth=3.5,
-                          headlength=4, headaxislength=3.5, zorder=4)
-                sc = ax.scatter(tip[on, 0], tip[on, 1], s=22, c=dn[on] * 1e3, cmap=CMAP, norm=norm,
-                                edgecolors="k", linewidths=0.3, zorder=5)
+                          scale=1.0, color=COLOUR["arrow"], width=0.0075, headwidth=3.2,
+                          headlength=3.6, headaxislength=3.2, zorder=5)
             ds = np.linalg.norm(yz - rest, axis=1)
             ds_max = float(ds[on].max()) if on.any() else 0.0
             ax.text(0.02, 0.02, f"{int(on.sum())}/{len(on)} in contact · ΔS_max {ds_max:.2f} mm",
@@ -409,8 +426,7 @@ def draw_markers(subfig, log, moments, scale: float):
                      label=f"current, displacement ×{scale:g}, colour = ΔN"),
               Line2D([], [], marker="o", ls="", color=COLOUR["inactive"], ms=3.5, label="not in contact (|ΔN| < ε)"),
               Line2D([], [], color=COLOUR["arrow"], lw=1.5, label=f"displacement ×{scale:g}")]
-    subfig.legend(handles=legend, loc="lower center", ncol=4, fontsize=8, frameon=False,
-                  bbox_to_anchor=(0.5, -0.005))
+    subfig.legend(handles=legend, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
 
 
 def _pitch(rest: np.ndarray) -> float:
@@ -427,7 +443,7 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
     moments = choose_moments(log, n_moments)
     n_m = max(1, len(moments))
     width = max(13.0, 3.1 * n_m + 1.6)
-    marker_h = 2 * (width - 1.6) / n_m + 1.3
+    marker_h = 2 * 0.9 * (width - 2.2) / n_m + 1.5
     fig = plt.figure(figsize=(width, 1.0 + 3.3 + 2.5 + marker_h), layout="constrained")
     top, mid, bot = fig.subfigures(3, 1, height_ratios=[3.3, 2.5, marker_h], hspace=0.02)
 
@@ -467,13 +483,22 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
 
 
 def save_atomic(fig, out: Path, dpi: float):
-    """Renders to a temporary file in the destination folder, then renames it over ``out``."""
+    """Renders the PNG (quantised to a 256-colour palette: about a third of the size of the RGBA
+    PNG, visually the same for a plot) to a temporary file in the destination folder, then
+    renames it over ``out``."""
+    from PIL import Image  # a matplotlib dependency
+
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
+    buf.seek(0)
+    with Image.open(buf) as im:
+        small = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        small.save(tmp, format="PNG", optimize=True)
         os.chmod(tmp, 0o644)
         os.replace(tmp, out)
     except BaseException:

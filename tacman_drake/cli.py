@@ -5,6 +5,8 @@ import json
 import sys
 import time
 
+import numpy as np
+
 
 def _cmd_scenarios(args) -> int:
     from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
@@ -61,18 +63,22 @@ def _cmd_bench(args) -> int:
     poses = station.GetOutputPort("body_poses").Eval(context)
     sensor = station.GetSubsystemByName("gelsight_left")
     n = args.calls
-    t0 = time.perf_counter()
-    for _ in range(n):
-        sensor.read(contact, poses)
-    per_call_ms = 1e3 * (time.perf_counter() - t0) / n
+    blocks = []
+    for _ in range(5):  # five timed blocks: the median is robust to a noisy shared machine
+        t0 = time.perf_counter()
+        for _ in range(n):
+            sensor.read(contact, poses)
+        blocks.append(1e3 * (time.perf_counter() - t0) / n)
+    per_call_ms = float(np.median(blocks))
     n_faces = [contact.hydroelastic_contact_info(k).contact_surface().num_faces()
                for k in range(contact.num_hydroelastic_contacts())]
     out = {"bench": "sensor_read", "scenario": scenario.name, "per_call_ms": round(per_call_ms, 4),
-           "calls": n, "contact_faces": n_faces}
+           "min_block_ms": round(min(blocks), 4), "calls": 5 * n, "contact_faces": n_faces}
     print(json.dumps(out))
     if not args.sensor_only:
-        record = run_episode(scenario, "preplanned", simulation_time=args.simulation_time)
-        print(json.dumps({"bench": "episode", "scenario": scenario.name, "method": "preplanned",
+        record = run_episode(scenario, args.method, simulation_time=args.simulation_time,
+                             stop_on_success=True)
+        print(json.dumps({"bench": "episode", "scenario": scenario.name, "method": args.method,
                           "time_step": scenario.plant_config.time_step, "sim_time_s": record["sim_time_s"],
                           "wall_time_s": record["wall_time_s"], "rtf": record["rtf"],
                           "success": record["success"]}))
@@ -145,6 +151,8 @@ def main(argv=None) -> int:
     common(p)
     p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
     p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
+    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"],
+                   help="method of the timed episode (run until success)")
     p.set_defaults(func=_cmd_bench)
 
     args = parser.parse_args(argv)

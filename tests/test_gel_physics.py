@@ -42,9 +42,12 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
+from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
-DT = 0.002
+# The station's own time step: the physics is checked where it is used (3 ms passes every
+# tolerance here; at 4 ms the shear before slip onset misses μF_n/k_s by more than 10 %).
+DT = Scenario().plant_config.time_step
 # A deliberately generic pose of the gripper base in world: nothing may assume world-aligned axes.
 X_WB = RigidTransform(RollPitchYaw(0.3, -0.2, 0.5), [0.1, -0.2, 0.4])
 
