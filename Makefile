@@ -1,5 +1,7 @@
 # `make demo` and `make test` each create .venv, install the package and run.
 PYTHON ?= python3
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
@@ -14,8 +16,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# Tac-Man on the drawer: result JSON (last line), time series, Meshcat replay, plot.
 demo: $(STAMP)
-	$(BIN)/tacman-drake run drawer --method preplanned --json
+	mkdir -p results
+	$(BIN)/tacman-drake run drawer --json --log results/drawer.npz --html results/drawer.html \
+		| tee results/drawer.json
+	MPLBACKEND=Agg $(BIN)/python analysis/plot_episode.py results/drawer.npz -o results/drawer.png
+	@echo "results/: drawer.json drawer.npz drawer.html drawer.png"
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q

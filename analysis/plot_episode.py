@@ -483,9 +483,10 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
 
 
 def save_atomic(fig, out: Path, dpi: float):
-    """Renders the PNG (quantised to a 256-colour palette: about a third of the size of the RGBA
-    PNG, visually the same for a plot) to a temporary file in the destination folder, then
-    renames it over ``out``."""
+    """Renders the PNG, reduces it to a 256-colour palette (192 colours fitted to the image plus
+    64 of the ΔN colour map, so the colour bar stays smooth; about a third of the size of the
+    RGBA PNG and visually the same), writes it to a temporary file in the destination folder and
+    renames that over ``out``."""
     from PIL import Image  # a matplotlib dependency
 
     out = Path(out)
@@ -494,7 +495,12 @@ def save_atomic(fig, out: Path, dpi: float):
     fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
     buf.seek(0)
     with Image.open(buf) as im:
-        small = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        rgb = im.convert("RGB")
+    fitted = rgb.quantize(192, method=Image.Quantize.MAXCOVERAGE, kmeans=3)
+    ramp = np.asarray(plt.get_cmap(CMAP)(np.linspace(0, 1, 64)))[:, :3]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(fitted.getpalette()[:192 * 3] + np.round(255 * ramp).astype(int).ravel().tolist())
+    small = rgb.quantize(palette=palette, dither=Image.Dither.NONE)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     os.close(fd)
     try:

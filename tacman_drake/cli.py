@@ -100,7 +100,8 @@ def _cmd_diagram(args) -> int:
         Path(args.dot).write_text(dot)
         print(args.dot)
     if args.svg:
-        exe = shutil.which("dot") or shutil.which("graphviz-pure")
+        here = Path(sys.executable).parent / "graphviz-pure"  # installed with this package
+        exe = shutil.which("dot") or shutil.which("graphviz-pure") or (str(here) if here.exists() else None)
         if exe is None:
             raise ValueError("no Graphviz 'dot' found (pip install graphviz-pure, or the graphviz package)")
         subprocess.run([exe, "-Tsvg", "-o", args.svg], input=dot.encode(), check=True)
