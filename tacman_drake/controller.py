@@ -178,7 +178,7 @@ class TacManController(LeafSystem):
     ``settle_time`` (s) after the ramp.
     """
 
-    def __init__(self, params: Optional[TacManParams] = None, *, grasp_force: float = 18.0,
+    def __init__(self, params: Optional[TacManParams] = None, *, grasp_force: float = 16.0,
                  ramp_time: float = 0.2, settle_time: float = 0.4, n_markers: int = 49):
         super().__init__()
         self._p = params or TacManParams()

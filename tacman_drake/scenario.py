@@ -71,8 +71,10 @@ class SensorParams:
 class GraspParams:
     """How the gripper starts and squeezes."""
 
-    force: float = 18.0
-    """Squeezing force of each pad on the handle, N (gives ΔN ≈ e_n/2 ≈ 1 mm on the default bar)."""
+    force: float = 16.0
+    """Squeezing force of each pad on the handle, N: ΔN ≈ 0.95 mm ≈ e_n/2 on the default bar, as
+    the paper grasps. (18 N gave 1.07 mm, close enough to α·e_n = 1.2 mm that the slow rise of ΔN
+    during a long door opening tripped the normal bound for good at 37°.)"""
     ramp_time: float = 0.2
     """Time to ramp the grasp force from 0, s."""
     clearance: float = 0.0015

@@ -29,7 +29,7 @@ def pressed(depth=1.0e-3):
 
 class Rig:
     def __init__(self, params=None):
-        self.c = TacManController(params or TacManParams(), grasp_force=18.0, ramp_time=0.2,
+        self.c = TacManController(params or TacManParams(), grasp_force=16.0, ramp_time=0.2,
                                   settle_time=0.4)
         self.ctx = self.c.CreateDefaultContext()
         self.set_markers(REST, REST)
@@ -76,9 +76,9 @@ def test_grasp_holds_the_start_pose_and_ramps_the_force():
     rig.advance(0.1)
     assert rig.stage() == Stage.GRASP
     assert _close(rig.command(), X_WG0)
-    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(9.0)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(8.0)
     rig.advance(0.3)
-    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(18.0)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0)
 
 
 def test_calibration_records_epsilon_and_contact():

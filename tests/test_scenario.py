@@ -67,7 +67,7 @@ def test_defaults_are_the_paper_values():
     assert gel.marker_spacing == pytest.approx(0.003)
     assert gel.torsional_stiffness is None
 
-    assert s.grasp.force == pytest.approx(18.0)
+    assert s.grasp.force == pytest.approx(16.0)
     assert s.grasp.ramp_time == pytest.approx(0.2)
     assert s.grasp.settle_time == pytest.approx(0.4)
     assert s.grasp.clearance == pytest.approx(0.0015)
