@@ -16,14 +16,16 @@ Reads the log only (never re-simulates) and draws, top to bottom:
    mm); markers not in contact (|ΔN| < ε at that moment: constraints[:, 4] if finite and > 0,
    else 0.25 mm) are small grey dots without an arrow. Sensor frame S, axes in mm, equal aspect.
 
-Choice of moments (N = ``--moments``): the "active" part of the episode is the execute/recover
-samples (stage 2 or 3; for a baseline, the samples with the grasp force ≥ 95 % of its maximum).
-With N ≥ 2 the first and the last active sample are always shown. If the controller recovered,
-the remaining slots go to the most severe recoveries (largest max_k constraint_k/bound_k when
-recovery triggered), each shown as a pair: the sample at which a constraint hit its bound
-("recovery triggered", the contact that made the controller stop) and the first sample after the
-recovery ended ("recovered", the contact restored by the Kabsch correction). Any slots left over
-(no or too few recoveries) are filled evenly in time, by bisecting the largest gaps.
+Choice of moments (N = ``--moments``): the "active" part of the episode is its execute/recover
+samples, plus a final done/fault sample (for a baseline: the samples with the grasp force at
+≥ 95 % of its maximum). With N ≥ 2 the first and the last active sample are always shown. If
+the controller recovered, the other slots go to recoveries, most severe first (severity = the
+largest constraint/bound ratio when recovery triggered), skipping recoveries closer than
+span/(2N) to a moment already chosen (so a start-up transient does not crowd the start): each
+is shown as a pair, the sample at which a constraint reached its bound ("recovery k triggered",
+the contact that made the controller stop) and the first sample after the recovery ("recovery k
+done", the contact restored by the Kabsch correction). Without recoveries the moments are
+evenly spaced in time; slots still left are filled by bisecting the largest gaps.
 
 Usage:  python analysis/plot_episode.py RUN.npz -o RUN.png [--moments 4] [--scale 5] [--dpi 110]
 
@@ -77,6 +79,15 @@ def load_log(path) -> dict:
         raise SystemExit(f"error: {path}: no such file")
     if not path.is_file():
         raise SystemExit(f"error: {path}: not a file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as e:
+        raise SystemExit(f"error: {path}: cannot read: {e}")
+    if head[:2] != b"PK":
+        what = "a single .npy array" if head == b"\x93NUM" else "not a zip/.npz archive"
+        raise SystemExit(f"error: {path}: not an episode log ({what}; expected the .npz written by "
+                         "EpisodeLog.save)")
     try:
         npz = np.load(path, allow_pickle=False)
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
@@ -134,10 +145,11 @@ def has_controller(log) -> bool:
 
 
 def active_indices(log) -> np.ndarray:
-    """Samples of the execution/recovery part (for a baseline: grasp force ≥ 95 % of its max)."""
+    """Samples of the execution/recovery part, including a final done/fault sample (for a
+    baseline: grasp force ≥ 95 % of its max)."""
     stage = log["stage"]
     if has_controller(log):
-        idx = np.flatnonzero((stage == EXECUTE) | (stage == RECOVER))
+        idx = np.flatnonzero(np.isin(stage, (EXECUTE, RECOVER, DONE, FAULT)))
     else:
         f = log["grasp_force"]
         idx = np.flatnonzero(f >= 0.95 * np.nanmax(f)) if np.nanmax(f) > 0 else np.array([], int)
@@ -194,7 +206,7 @@ def choose_moments(log, n: int):
             free = np.array([i for i in active if int(i) not in picks])
             if free.size:
                 i = int(free[np.argmin(np.abs(t[free] - tq))])
-                picks[i] = _stage_name(log["stage"][i])
+                picks[i] = "evenly spaced"
     if n == 1 and not picks:
         picks[int(active[-1])] = "end of log"
     while len(picks) < min(n, active.size):  # fill evenly: bisect the largest gap in time
@@ -214,7 +226,7 @@ def choose_moments(log, n: int):
             if not rest:
                 break
             best = rest[0]
-        picks[best] = _stage_name(log["stage"][best])
+        picks[best] = "gap filler"
     return sorted(picks.items())
 
 
@@ -326,13 +338,13 @@ def draw_constraints(subfig, log, moments):
     if not np.any(np.isfinite(c[:, :4])):
         ax = subfig.subplots()
         ax.axis("off")
-        ax.text(0.5, 0.5, "Constraints: not logged for this method (baseline without a Tac-Man "
-                          "controller state; constraints are NaN) — panel skipped.",
+        ax.text(0.5, 0.5, "Constraints vs α-bounds: skipped — not logged for this method (a baseline "
+                          "without a Tac-Man controller state: constraints are all NaN).",
                 ha="center", va="center", fontsize=10, color="#555555", transform=ax.transAxes)
         return
     axes = subfig.subplots(1, 4, sharex=True)
     t = log["t"]
-    live = np.isin(log["stage"], (EXECUTE, RECOVER, DONE)) if has_controller(log) else np.ones(len(t), bool)
+    live = np.isin(log["stage"], (EXECUTE, RECOVER, DONE, FAULT)) if has_controller(log) else np.ones(len(t), bool)
     for ax, (col, b, title, k, unit, bname) in zip(axes, CONSTRAINT_PANELS):
         y = np.where(live, c[:, col], np.nan) * k
         _shade_stages(ax, log, recover_only=True)
@@ -377,7 +389,8 @@ def draw_markers(subfig, log, moments, scale: float):
     vmax = float(dn_all.max()) if dn_all.size else vmin + 1.0
     norm = Normalize(vmin=vmin, vmax=max(vmax, vmin + 1e-3))
     tips = np.concatenate(tips)
-    lo, hi = tips.min(axis=0), tips.max(axis=0)
+    tips = tips[np.all(np.isfinite(tips), axis=1)]
+    lo, hi = (tips.min(axis=0), tips.max(axis=0)) if len(tips) else (np.zeros(2), np.ones(2))
     pitch = _pitch(rest)
     centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 0.7 * pitch
 
@@ -411,8 +424,8 @@ def draw_markers(subfig, log, moments, scale: float):
             ax.tick_params(labelsize=7.5)
             ax.set_facecolor("#f4f4f4")
             if row == 0:
-                ax.set_title(f"{chr(ord('A') + colm)}  t = {log['t'][i]:.2f} s  [{_stage_name(log['stage'][i])}]"
-                             f"\n{label}", fontsize=8.5)
+                tag = f"  [{_stage_name(log['stage'][i])}]" if has_controller(log) else ""
+                ax.set_title(f"{chr(ord('A') + colm)}  t = {log['t'][i]:.2f} s{tag}\n{label}", fontsize=8.5)
             if row == 1:
                 ax.set_xlabel("y_S (mm)", fontsize=8)
             if colm == 0:
@@ -444,13 +457,15 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
     n_m = max(1, len(moments))
     width = max(13.0, 3.1 * n_m + 1.6)
     marker_h = 2 * 0.9 * (width - 2.2) / n_m + 1.5
-    fig = plt.figure(figsize=(width, 1.0 + 3.3 + 2.5 + marker_h), layout="constrained")
-    top, mid, bot = fig.subfigures(3, 1, height_ratios=[3.3, 2.5, marker_h], hspace=0.02)
+    constraints_h = 2.5 if np.any(np.isfinite(log["constraints"][:, :4])) else 0.45
+    fig = plt.figure(figsize=(width, 1.0 + 3.3 + constraints_h + marker_h), layout="constrained")
+    top, mid, bot = fig.subfigures(3, 1, height_ratios=[3.3, constraints_h, marker_h], hspace=0.02)
 
     draw_progress(top.subplots(), log, moments)
     draw_constraints(mid, log, moments)
-    mid.suptitle("Stable-contact constraints vs their α-bounds (dashed); recoveries shaded",
-                 fontsize=10, x=0.01, ha="left")
+    if constraints_h > 1:
+        mid.suptitle("Stable-contact constraints vs their α-bounds (dashed); recoveries shaded",
+                     fontsize=10, x=0.01, ha="left")
     if moments:
         draw_markers(bot, log, moments, scale)
         bot.suptitle(f"Marker displacement in each pad's sensor frame (as in Fig. 13), tangential "
@@ -469,7 +484,7 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
         if meta.get("progress") is not None and meta.get("target") is not None:
             bits.append(f"{meta['joint_type']} joint: {k * meta['progress']:.1f}{u} of {k * meta['target']:.0f}{u}")
     if meta.get("cycles") is not None:
-        bits.append(f"{meta['cycles']} cycles")
+        bits.append(f"{meta['cycles']} cycle{'' if meta['cycles'] == 1 else 's'}")
     if meta.get("termination"):
         bits.append(f"termination: {meta['termination']}")
     if meta.get("max_slip_mm") is not None:
@@ -483,24 +498,14 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
 
 
 def save_atomic(fig, out: Path, dpi: float):
-    """Renders the PNG, reduces it to a 256-colour palette (192 colours fitted to the image plus
-    64 of the ΔN colour map, so the colour bar stays smooth; about a third of the size of the
-    RGBA PNG and visually the same), writes it to a temporary file in the destination folder and
+    """Renders the PNG, reduces it to a 256-colour palette (about a third of the size of the
+    RGBA PNG, visually the same), writes it to a temporary file in the destination folder and
     renames that over ``out``."""
-    from PIL import Image  # a matplotlib dependency
-
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
-    buf.seek(0)
-    with Image.open(buf) as im:
-        rgb = im.convert("RGB")
-    fitted = rgb.quantize(192, method=Image.Quantize.MAXCOVERAGE, kmeans=3)
-    ramp = np.asarray(plt.get_cmap(CMAP)(np.linspace(0, 1, 64)))[:, :3]
-    palette = Image.new("P", (1, 1))
-    palette.putpalette(fitted.getpalette()[:192 * 3] + np.round(255 * ramp).astype(int).ravel().tolist())
-    small = rgb.quantize(palette=palette, dither=Image.Dither.NONE)
+    small = _palette_png(buf)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     os.close(fd)
     try:
@@ -511,6 +516,24 @@ def save_atomic(fig, out: Path, dpi: float):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _palette_png(buf):
+    """256-colour version of a rendered PNG: the 96 most frequent colours (flat areas stay
+    exact), 96 colours fitted to the rest (anti-aliasing, markers) and 64 of the ΔN colour map
+    (a smooth colour bar)."""
+    from PIL import Image  # a matplotlib dependency
+
+    buf.seek(0)
+    with Image.open(buf) as im:
+        rgb = im.convert("RGB")
+    counts = sorted(rgb.getcolors(maxcolors=rgb.width * rgb.height), key=lambda c: -c[0])
+    frequent = [v for _, colour in counts[:96] for v in colour]
+    fitted = rgb.quantize(96, method=Image.Quantize.MAXCOVERAGE).getpalette()[:96 * 3]
+    ramp = np.round(255 * np.asarray(plt.get_cmap(CMAP)(np.linspace(0, 1, 64)))[:, :3]).astype(int)
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(frequent + fitted + ramp.ravel().tolist())
+    return rgb.quantize(palette=palette, dither=Image.Dither.NONE)
 
 
 def parse_args(argv=None):
