@@ -11,39 +11,17 @@ from typing import Optional
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
-from tacman_drake.objects import joint_name, joint_type, make_object_sdf, success_threshold
+from tacman_drake.objects import ObjectKinematics, joint_name, joint_type, success_threshold
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
 
 METHODS = ("tacman", "preplanned")
 CONTACT_EPSILON = 0.25e-3  # m; the paper's simulated contact threshold (Table A1) for reporting
-
-
-class ObjectKinematicModel:
-    """A kinematic model of the object: X_WH(s), the handle pose at joint position s.
-
-    This is the *prior* a model-based method is given (here built from the true object
-    description); Tac-Man never sees it.
-    """
-
-    def __init__(self, scenario: Scenario):
-        self._plant = MultibodyPlant(0.0)
-        Parser(self._plant).AddModelsFromString(make_object_sdf(scenario.object), "sdf")
-        self._plant.Finalize()
-        self._context = self._plant.CreateDefaultContext()
-        self._joint = self._plant.GetJointByName(joint_name(scenario.object.kind))
-        self._handle = self._plant.GetFrameByName("handle_frame")
-
-    def X_WH(self, s: float) -> RigidTransform:
-        self._plant.SetPositions(self._context, [s])
-        return self._handle.CalcPoseInWorld(self._context)
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
@@ -54,7 +32,7 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
                                 ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
                                 n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
     if method == "preplanned":
-        model = ObjectKinematicModel(scenario)
+        model = ObjectKinematics(scenario.object)  # the prior: here the true model
         X_HG = model.X_WH(0.0).inverse() @ X_WG0
         target = success_threshold(scenario.object.kind)
         if joint_type(scenario.object.kind) == "prismatic":

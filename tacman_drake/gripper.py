@@ -211,7 +211,7 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
                  ("shear_z", "prismatic", "0 0 1", ks, cs, 100.0),
                  ("twist", "revolute", "1 0 0", kt, ct, 10.0)]
         parent = f"{side}_finger"
-        for i, (name, jtype, axis, kp, kd, effort) in enumerate(chain):
+        for name, jtype, axis, kp, kd, effort in chain:
             child = f"{side}_pad" if name == "twist" else f"{side}_{name}_link"
             inertial = pad_inertia if name == "twist" else chain_inertia
             body = [f'  <link name="{child}">', f'    <pose relative_to="{side}_sensor_frame"/>', f"    {inertial}"]
@@ -245,7 +245,7 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
     return "\n".join(out)
 
 
-def write_default_sdf(directory) -> "Path":
+def write_default_sdf(directory):
     """Writes ``gripper.sdf`` for the default parameters into ``directory``; returns its path."""
     from pathlib import Path
 

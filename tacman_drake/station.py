@@ -47,15 +47,15 @@ from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
 )
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from tacman_drake.gripper import SIDES, make_gripper_sdf
-from tacman_drake.objects import joint_name, make_object_sdf
+from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
@@ -110,20 +110,9 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     return plant
 
 
-def handle_pose(scenario: Scenario, q: float = 0.0) -> RigidTransform:
-    """Ground-truth X_WH of the handle frame at joint position q (for placement / evaluation only)."""
-    plant = MultibodyPlant(0.0)
-    Parser(plant).AddModelsFromString(make_object_sdf(scenario.object), "sdf")
-    plant.Finalize()
-    ctx = plant.CreateDefaultContext()
-    plant.GetJointByName(joint_name(scenario.object.kind)).set_default_positions([q])
-    ctx = plant.CreateDefaultContext()
-    return plant.GetFrameByName("handle_frame").CalcPoseInWorld(ctx)
-
-
 def initial_grasp_pose(scenario: Scenario) -> RigidTransform:
     """X_WG1: the manually configured initial grasp (§III-B), centred on the closed handle."""
-    X_WH = handle_pose(scenario, 0.0)
+    X_WH = ObjectKinematics(scenario.object).X_WH(0.0)
     X_WG = RigidTransform(R_WG_FRONTAL, X_WH.translation())
     return X_WG @ RigidTransform(scenario.grasp.offset_G)
 

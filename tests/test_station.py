@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 from pydrake.geometry import QueryObject
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem

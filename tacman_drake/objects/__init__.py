@@ -11,10 +11,12 @@ from tacman_drake.objects.articulated import (
     success_threshold,
     write_default_sdfs,
 )
+from tacman_drake.objects.kinematics import ObjectKinematics
 
 __all__ = [
     "OBJECT_KINDS",
     "HandleParams",
+    "ObjectKinematics",
     "ObjectParams",
     "joint_name",
     "joint_type",
