@@ -144,6 +144,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     initial_contact = None
     p_PH_ref = None
     max_slip = 0.0
+    max_dN = max_dS = 0.0
+    markers_rest = scenario.gel.marker_positions()
     time_to_success = None
     dt = 0.05
     t = 0.0
@@ -166,6 +168,13 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             p_PH_ref = X_PH.translation()
         if p_PH_ref is not None:
             max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
+            for side in ("left", "right"):  # what the sensors saw, after the grasp settled
+                m = station.GetOutputPort(f"markers_{side}").Eval(station_context).reshape(-1, 3)
+                touching = m[:, 0] >= CONTACT_EPSILON
+                max_dN = max(max_dN, float(m[:, 0].max()))
+                if np.any(touching):
+                    dS = np.linalg.norm(m[touching, 1:] - markers_rest[touching, 1:], axis=1)
+                    max_dS = max(max_dS, float(dS.max()))
         if log is not None:
             log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
                                  t, q))
@@ -210,6 +219,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "termination": termination,
         "cycles": cycles,
         "max_slip_mm": round(1e3 * max_slip, 4),
+        "max_dN_mm": round(1e3 * max_dN, 4),
+        "max_dS_mm": round(1e3 * max_dS, 4),
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
     }
