@@ -111,6 +111,32 @@ def _cmd_diagram(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    """A cartesian grid of scenario overrides, resumable, in a spawn process pool; markdown table."""
+    from tacman_drake.sweep import SweepError, parse_seeds, parse_set, run_sweep, table_from_jsonl
+
+    if args.table_only:
+        if args.scenario is not None or args.set:
+            raise SweepError("--table-only FILE.jsonl takes no SCENARIO or --set")
+        table, summary = table_from_jsonl(args.table_only, args.table)
+        print(table)
+        print(summary)
+        return 0
+    if args.scenario is None:
+        raise SweepError("sweep needs a SCENARIO (or --table-only FILE.jsonl)")
+    sets = [parse_set(s) for s in args.set]
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    try:
+        result = run_sweep(args.scenario, sets, method=args.method, seeds=seeds, workers=args.workers,
+                           out=args.out, table=args.table, simulation_time=args.simulation_time,
+                           stop_on_success=args.stop_on_success, progress=not args.quiet)
+    except KeyboardInterrupt:  # finished cells are on disk; the same command resumes
+        return 130
+    print(result.table)
+    print(result.summary)
+    return 0 if result.complete else 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -155,6 +181,29 @@ def main(argv=None) -> int:
     p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"],
                    help="method of the timed episode (run until success)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("sweep", help="run a grid of scenario overrides (resumable) and tabulate it")
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="built-in scenario name or a YAML path (omit with --table-only)")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=v1,v2,...",
+                   help="sweep a dotted Scenario field over these values (gel.X = gripper.gel.X; "
+                        "null/none for an Optional field; lists as [a,b,c]); repeat for a grid")
+    p.add_argument("--seeds", default=None, metavar="0,1,...", help="extra grid axis: episode seeds")
+    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"])
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel worker processes (default: os.cpu_count(); 1 = in-process)")
+    p.add_argument("--out", metavar="SWEEP.jsonl", default=None,
+                   help="results, one line per cell; cells already in it are skipped "
+                        "(default: results/sweep_<scenario>.jsonl)")
+    p.add_argument("--table", metavar="SWEEP.md", default=None,
+                   help="markdown table (default: the --out path with .md)")
+    p.add_argument("--table-only", metavar="SWEEP.jsonl", default=None,
+                   help="only write the table of an existing sweep file")
+    p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
+    p.add_argument("--stop_on_success", action="store_true",
+                   help="end each episode as soon as ground truth passes the success threshold")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_cmd_sweep)
 
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,703 @@
+"""Parameter sweeps: a cartesian grid of scenario overrides, run in a process pool, resumable.
+
+::
+
+    tacman-drake sweep drawer --set grasp.force=12,16 --set gel.mu=0.6,0.8 --workers 2
+
+Each ``--set PATH=v1,v2,...`` names one field of :class:`~tacman_drake.scenario.Scenario` by its
+dotted path (``gel.X`` is short for ``gripper.gel.X``) and the values it takes; the grid is the
+cartesian product (times ``--seeds``, if given). Every cell is checked — path, value types and
+``Scenario.validate()`` — before anything runs. A cell runs as its own episode
+(:func:`~tacman_drake.evaluation.run_episode`) in a ``spawn`` worker process that rebuilds the
+scenario from its name and the cell's assignments (no Drake object crosses a process boundary).
+
+The parent process alone appends each finished cell to the JSONL file as one line — the run
+record plus ``cell`` ({path: value}) and ``key`` — in one write, flushed and fsynced, so an
+interrupted sweep loses only the cells in flight; rerunning the same command skips every cell
+whose key is already in the file. A cell whose episode raised is recorded with ``error`` and
+``termination: "error"`` and is retried on the next run. The markdown table
+(:func:`write_table`) is written atomically after the grid, or from a JSONL alone
+(``tacman-drake sweep --table-only FILE.jsonl``).
+
+The pure pieces — :func:`parse_set`, :func:`apply`, :func:`grid`, :func:`cell_key` — and
+:func:`run_sweep` (with an injectable ``runner``) are usable and testable on their own.
+"""
+
+import copy
+import dataclasses
+import itertools
+import json
+import math
+import os
+import sys
+import time
+import typing
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+from tacman_drake.scenario import Scenario, _schema_fields, load_scenario
+
+SHORTHANDS = {"gel": "gripper.gel"}
+"""Path prefixes accepted as shorthand (``Scenario.gel`` is ``Scenario.gripper.gel``)."""
+
+_NULLS = ("null", "none", "~")
+_TRUE = ("true", "yes", "on", "1")
+_FALSE = ("false", "no", "off", "0")
+
+
+class SweepError(ValueError):
+    """Bad sweep input (path, value, grid cell or file); the message names what is wrong."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Paths and values
+
+
+def canonical_path(path: str) -> str:
+    """Expands a shorthand prefix: ``gel.mu`` → ``gripper.gel.mu``."""
+    head, _, rest = path.partition(".")
+    if head in SHORTHANDS:
+        return SHORTHANDS[head] + ("." + rest if rest else "")
+    return path
+
+
+def _unwrap_optional(tp):
+    """(inner type, optional?) for ``Optional[X]``; (tp, False) otherwise."""
+    if typing.get_origin(tp) is typing.Union:
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) == 1 and len(args) < len(typing.get_args(tp)):
+            return args[0], True
+    return tp, False
+
+
+def _type_name(tp) -> str:
+    inner, optional = _unwrap_optional(tp)
+    if typing.get_origin(inner) is list:
+        (item,) = typing.get_args(inner) or (Any,)
+        name = f"list of {getattr(item, '__name__', item)}"
+    else:
+        name = getattr(inner, "__name__", str(inner))
+    return f"{name} or null" if optional else name
+
+
+def field_type(path: str):
+    """The declared type of the leaf field at dotted ``path`` (shorthand accepted).
+
+    Raises SweepError for an unknown field (naming it and the fields known at that level), for a
+    path that continues past a leaf, and for a path to a nested group of fields (not a leaf).
+    """
+    full = canonical_path(path.strip())
+    if not full:
+        raise SweepError("empty field path")
+    names = full.split(".")
+    schema = Scenario
+    for depth, name in enumerate(names):
+        where = ".".join(names[: depth + 1])
+        fields = _schema_fields(_unwrap_optional(schema)[0])
+        if not fields:
+            parent = ".".join(names[:depth])
+            raise SweepError(f"{parent!r} is a {_type_name(schema)} field, it has no field {name!r}")
+        if name not in fields:
+            raise SweepError(f"unknown field {where!r} (known: {', '.join(fields)})")
+        schema = fields[name]
+    sub = _schema_fields(_unwrap_optional(schema)[0])
+    if sub:
+        raise SweepError(f"{full!r} is a group of fields, not a value; sweep one of its fields: "
+                         f"{', '.join(full + '.' + k for k in sub)}")
+    return schema
+
+
+def parse_value(path: str, tp, text: str):
+    """Parses one command-line value for a field of type ``tp``; SweepError names path and value."""
+    raw = text.strip()
+    inner, optional = _unwrap_optional(tp)
+
+    def bad(why: str):
+        return SweepError(f"{path}={raw!r}: {why} (field type: {_type_name(tp)})")
+
+    if raw.lower() in _NULLS:
+        if optional:
+            return None
+        if inner is not str:
+            raise bad("null is not allowed here")
+    if typing.get_origin(inner) is list:
+        (item,) = typing.get_args(inner) or (float,)
+        if not (raw.startswith("[") and raw.endswith("]")):
+            raise bad("expected a list in brackets, e.g. [0, 0, -1]")
+        body = raw[1:-1].strip()
+        parts = _split_top_level(body) if body else []
+        try:
+            return [parse_value(f"{path}[{k}]", item, p) for k, p in enumerate(parts)]
+        except SweepError as e:
+            raise bad(str(e)) from None
+    if inner is bool:
+        if raw.lower() in _TRUE:
+            return True
+        if raw.lower() in _FALSE:
+            return False
+        raise bad("expected true or false")
+    if inner is int:
+        try:
+            return int(raw)
+        except ValueError:
+            raise bad("expected an integer") from None
+    if inner is float:
+        try:
+            return float(raw)
+        except ValueError:
+            raise bad("expected a number") from None
+    if inner is str:
+        if not raw:
+            raise bad("expected a non-empty string")
+        return raw
+    raise bad("fields of this type cannot be swept")
+
+
+def _split_top_level(text: str) -> list:
+    """Splits on commas outside brackets: ``1,[0,0,-1],2`` → ``['1', '[0,0,-1]', '2']``."""
+    parts, depth, start = [], 0, 0
+    for k, ch in enumerate(text):
+        if ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+            if depth < 0:
+                raise SweepError(f"unbalanced ']' in {text!r}")
+        elif ch == "," and depth == 0:
+            parts.append(text[start:k])
+            start = k + 1
+    if depth:
+        raise SweepError(f"unbalanced '[' in {text!r}")
+    parts.append(text[start:])
+    return parts
+
+
+def parse_set(arg: str) -> tuple:
+    """``"PATH=v1,v2,..."`` → ``(canonical path, [typed values])``.
+
+    Raises SweepError (naming the argument) for a missing ``=``, an unknown or non-leaf path, a
+    value that does not parse for the field's type, no values, or a repeated value.
+    """
+    if "=" not in arg:
+        raise SweepError(f"--set {arg!r}: expected PATH=v1,v2,... (e.g. grasp.force=12,16)")
+    raw_path, _, raw_values = arg.partition("=")
+    raw_path = raw_path.strip()
+    try:
+        tp = field_type(raw_path)
+        path = canonical_path(raw_path)
+        if not raw_values.strip():
+            raise SweepError(f"{path}: no values given")
+        values = [parse_value(path, tp, v) for v in _split_top_level(raw_values)]
+    except SweepError as e:
+        raise SweepError(f"--set {arg}: {e}") from None
+    seen = set()
+    for v in values:
+        token = json.dumps(v)
+        if token in seen:
+            raise SweepError(f"--set {arg}: value {format_value(v)} given twice")
+        seen.add(token)
+    return path, values
+
+
+def apply(scenario: Scenario, path: str, value) -> Scenario:
+    """A deep copy of ``scenario`` with the field at ``path`` set to ``value`` (not validated)."""
+    out = copy.deepcopy(scenario)
+    _set(out, path, value)
+    return out
+
+
+def _set(scenario: Scenario, path: str, value) -> None:
+    field_type(path)  # the same errors as parse_set for a bad path
+    names = canonical_path(path).split(".")
+    target = scenario
+    for name in names[:-1]:
+        target = getattr(target, name)
+    setattr(target, names[-1], copy.deepcopy(value))
+
+
+def cell_scenario(base: Scenario, cell: dict, *, label: Optional[str] = None) -> Scenario:
+    """A validated deep copy of ``base`` with every assignment of ``cell`` applied.
+
+    ``Scenario.validate()``'s ValueError becomes a SweepError naming the cell.
+    """
+    scenario = copy.deepcopy(base)
+    for path, value in cell.items():
+        _set(scenario, path, value)
+    try:
+        scenario.validate()
+    except ValueError as e:
+        raise SweepError(f"cell {label or format_cell(cell)}: {e}") from None
+    return scenario
+
+
+def grid(sets) -> list:
+    """Cartesian product of ``[(path, [values]), ...]`` → ``[{path: value, ...}, ...]``.
+
+    The first path varies slowest. Repeated paths (after shorthand expansion) are an error.
+    """
+    sets = list(sets)
+    paths = [canonical_path(p) for p, _ in sets]
+    for p in paths:
+        if paths.count(p) > 1:
+            raise SweepError(f"field {p!r} is swept twice (one --set per field)")
+    return [dict(zip(paths, combo)) for combo in itertools.product(*(list(v) for _, v in sets))]
+
+
+def cell_key(scenario: str, cell: dict, *, method: str = "tacman", seed: Optional[int] = None,
+             simulation_time: Optional[float] = None, stop_on_success: bool = False) -> str:
+    """Stable identity of one grid cell: compact JSON of everything that decides its result."""
+    return json.dumps({"scenario": scenario, "cell": dict(sorted(cell.items())), "method": method,
+                       "seed": seed, "simulation_time": simulation_time,
+                       "stop_on_success": bool(stop_on_success)},
+                      sort_keys=True, separators=(",", ":"))
+
+
+def format_value(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
+    return str(value)
+
+
+def format_cell(cell: dict, seed: Optional[int] = None) -> str:
+    text = " ".join(f"{p}={format_value(v)}" for p, v in cell.items())
+    if seed is not None:
+        text += f" seed={seed}"
+    return text or "(defaults)"
+
+
+def parse_seeds(text: str) -> list:
+    try:
+        seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        raise SweepError(f"--seeds {text!r}: expected comma-separated integers, e.g. 0,1,2") from None
+    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise SweepError(f"--seeds {text!r}: seeds must be distinct and >= 0")
+    return seeds
+
+
+def default_out(scenario: str) -> Path:
+    return Path("results") / f"sweep_{Path(scenario).stem}.jsonl"
+
+
+# ---------------------------------------------------------------------------------------------
+# The JSONL file
+
+
+def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], None]] = None) -> list:
+    """The records in a sweep JSONL file, in file order.
+
+    A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
+    warning and, with ``repair``, cut off the file (a complete last line that only lacks its
+    newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
+    warning.
+    """
+    warn = warn or (lambda msg: print(f"tacman-drake sweep: warning: {msg}", file=sys.stderr))
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    records, offset = [], 0
+    lines = data.split(b"\n")
+    if lines and lines[-1] == b"":
+        lines.pop()
+    for number, line in enumerate(lines, start=1):
+        start, offset = offset, offset + len(line) + 1
+        if not line.strip():
+            continue
+        last = number == len(lines)
+        try:
+            record = json.loads(line)
+            if not isinstance(record, dict):
+                raise ValueError
+        except ValueError:
+            if last:
+                warn(f"{path}: ignored a partial last line ({len(line)} bytes, an interrupted write)"
+                     + ("; removed it" if repair else ""))
+                if repair:
+                    os.truncate(path, start)
+            else:
+                warn(f"{path}:{number}: not a JSON record, ignored")
+            continue
+        if "key" not in record:
+            warn(f"{path}:{number}: no 'key' (not a sweep record), ignored")
+            continue
+        records.append(record)
+        if last and repair and not data.endswith(b"\n"):
+            with open(path, "ab") as f:
+                f.write(b"\n")
+    return records
+
+
+def _append_line(fh, record: dict) -> None:
+    fh.write((json.dumps(record) + "\n").encode())  # one write of the whole line
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def _lock(fh, path) -> None:
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no protection against two sweeps on one file
+        return
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        raise SweepError(f"{path}: another sweep is writing this file") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+
+
+def run_cell(spec: dict) -> dict:
+    """Runs one grid cell (in a worker process or in-process) and returns its run record.
+
+    ``spec`` holds only plain data: ``scenario`` (name or path), ``cell``, ``method``, ``seed``,
+    ``simulation_time``, ``stop_on_success``; the scenario and the Drake diagram are rebuilt here.
+    """
+    from tacman_drake.evaluation import run_episode
+
+    scenario = cell_scenario(load_scenario(spec["scenario"]), spec["cell"])
+    return run_episode(scenario, spec["method"], seed=spec["seed"],
+                       simulation_time=spec["simulation_time"],
+                       stop_on_success=spec["stop_on_success"])
+
+
+def _worker_init():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+
+
+class _Progress:
+    """``sweep [#####.....] 3/8  elapsed 0:42  ETA 1:10`` on stderr; one line per cell above it."""
+
+    def __init__(self, total: int, done: int, stream=None, enabled: bool = True):
+        self.total, self.done, self.start_done = total, done, done
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.monotonic()
+
+    @staticmethod
+    def _clock(seconds: float) -> str:
+        seconds = round(seconds)
+        h, rem = divmod(seconds, 3600)
+        m, s = divmod(rem, 60)
+        return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+    def bar(self) -> str:
+        elapsed = time.monotonic() - self.t0
+        ran = self.done - self.start_done
+        left = self.total - self.done
+        eta = self._clock(elapsed / ran * left) if ran else "?"
+        n = int(30 * self.done / self.total) if self.total else 30
+        return (f"sweep [{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total}  "
+                f"elapsed {self._clock(elapsed)}  ETA {eta}")
+
+    def draw(self) -> None:
+        if self.tty:
+            self.stream.write("\r\x1b[K" + self.bar())
+            self.stream.flush()
+
+    def cell(self, text: str) -> None:
+        if not self.enabled:
+            return
+        self.done += 1
+        if self.tty:
+            self.stream.write("\r\x1b[K" + text + "\n" + self.bar())
+        else:
+            self.stream.write(text + "  | " + self.bar() + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _cell_line(spec: dict, record: dict, index: int, total: int) -> str:
+    label = format_cell(spec["cell"], spec["seed"])
+    if "error" in record:
+        return f"[{index}/{total}] {label}: ERROR {record['error']}"
+    tts = record.get("time_to_success_s")
+    return (f"[{index}/{total}] {label}: {'success' if record.get('success') else 'failure'} "
+            f"sr_w={record.get('sr_w')} {record.get('termination')}"
+            + (f" at {tts} s" if tts is not None else "") + f" ({record.get('wall_time_s')} s wall)")
+
+
+def _error_record(spec: dict, exc: BaseException) -> dict:
+    return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
+            "success": False, "termination": "error", "error": f"{type(exc).__name__}: {exc}"}
+
+
+@dataclasses.dataclass
+class SweepResult:
+    out: Path
+    table: Optional[Path]
+    total: int  # cells in the grid
+    skipped: int  # already in the file
+    ran: int  # finished in this run (including errors)
+    errors: int  # cells whose latest record is an error
+    missing: int  # cells with no record (interrupted)
+    successes: int
+    records: list  # the latest record of every cell, grid order (None where missing)
+    summary: str
+
+    @property
+    def complete(self) -> bool:
+        return self.errors == 0 and self.missing == 0
+
+
+def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, workers: Optional[int] = None,
+              out=None, table=None, simulation_time: Optional[float] = None,
+              stop_on_success: bool = False, runner: Optional[Callable[[dict], dict]] = None,
+              progress: bool = True, stream=None) -> SweepResult:
+    """Runs the grid of ``sets`` (``[(path, [values])]`` or ``["PATH=v1,v2"]``) on ``scenario``.
+
+    Validates every cell first (SweepError on bad input, before anything runs), skips cells whose
+    key is already in ``out``, runs the rest (``workers`` > 1: a spawn process pool; 1: in-process)
+    with ``runner(spec) -> record`` (default :func:`run_cell`; must be a picklable top-level
+    function for a pool), appends each finished cell to ``out`` and writes the table to ``table``.
+    """
+    from tacman_drake.evaluation import METHODS
+
+    if method not in METHODS:
+        raise SweepError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    sets = [parse_set(s) if isinstance(s, str) else (canonical_path(s[0]), list(s[1])) for s in sets]
+    for path, _ in sets:
+        field_type(path)
+    seeds = list(seeds) if seeds is not None else None
+    if not sets and not seeds:
+        raise SweepError("nothing to sweep: give at least one --set PATH=v1,v2,... (or --seeds)")
+    if simulation_time is not None and not simulation_time > 0:
+        raise SweepError(f"--simulation_time must be > 0, got {simulation_time}")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers < 1:
+        raise SweepError(f"--workers must be >= 1, got {workers}")
+    base = load_scenario(scenario)
+    cells = grid(sets)
+    specs = []
+    source = str(Path(scenario).resolve()) if (Path(scenario).suffix in (".yaml", ".yml")
+                                              or Path(scenario).exists()) else scenario
+    for cell in cells:
+        cell_scenario(base, cell)  # every cell checked before anything runs
+        for seed in (seeds if seeds is not None else [None]):
+            specs.append({"scenario": source, "cell": cell, "method": method, "seed": seed,
+                          "simulation_time": simulation_time, "stop_on_success": bool(stop_on_success),
+                          "key": cell_key(scenario, cell, method=method, seed=seed,
+                                          simulation_time=simulation_time,
+                                          stop_on_success=stop_on_success)})
+
+    out = Path(out) if out is not None else default_out(scenario)
+    table = Path(table) if table is not None else out.with_suffix(".md")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    runner = runner or run_cell
+    stream = stream or sys.stderr
+
+    with open(out, "ab") as fh:
+        _lock(fh, out)
+        latest = {}
+        for record in read_jsonl(out, repair=True,
+                                 warn=lambda m: print(f"tacman-drake sweep: warning: {m}", file=stream)):
+            latest[record["key"]] = record
+        todo = [s for s in specs if s["key"] not in latest or "error" in latest[s["key"]]]
+        skipped = len(specs) - len(todo)
+        if skipped:
+            print(f"sweep: {skipped} of {len(specs)} cells already in {out}, skipped", file=stream)
+        bar = _Progress(len(specs), skipped, stream=stream, enabled=progress)
+        bar.draw()
+
+        def finish(spec, record):
+            record = {**record, "cell": spec["cell"], "key": spec["key"]}
+            _append_line(fh, record)
+            latest[spec["key"]] = record
+            bar.cell(_cell_line(spec, record, bar.done + 1, len(specs)))
+
+        try:
+            if todo and min(workers, len(todo)) == 1:
+                for spec in todo:
+                    try:
+                        record = runner(_plain(spec))
+                    except Exception as e:  # the cell's outcome; retried on the next run
+                        record = _error_record(spec, e)
+                    finish(spec, record)
+            elif todo:
+                _run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream)
+        except KeyboardInterrupt:
+            bar.close()
+            done_now = sum(1 for s in specs if s["key"] in latest) - skipped
+            print(f"sweep: interrupted; {done_now} new cells saved in {out} — rerun the same command "
+                  "to resume", file=stream)
+            raise
+        bar.close()
+
+    rows = [latest.get(s["key"]) for s in specs]
+    paths = [p for p, _ in sets] + (["seed"] if seeds is not None else [])
+    title = (f"Sweep of `{scenario}` ({method}"
+             + (f", {simulation_time:g} s" if simulation_time is not None else "")
+             + (", stop on success" if stop_on_success else "") + f"), from `{out.name}`")
+    write_table([r for r in rows if r is not None], table, paths=paths, title=title)
+    errors = sum(1 for r in rows if r is not None and "error" in r)
+    missing = sum(1 for r in rows if r is None)
+    successes = sum(1 for r in rows if r is not None and r.get("success"))
+    ran = len(specs) - skipped - missing
+    summary = (f"sweep {scenario}: {len(specs)} cells ({ran} run now, {skipped} from {out}); "
+               f"{successes}/{len(specs)} success"
+               + (f", {errors} errors (retried on rerun)" if errors else "")
+               + (f", {missing} missing" if missing else "") + f"; table {table}")
+    return SweepResult(out=out, table=table, total=len(specs), skipped=skipped, ran=ran, errors=errors,
+                       missing=missing, successes=successes, records=rows, summary=summary)
+
+
+def _plain(spec: dict) -> dict:
+    return {k: v for k, v in spec.items() if k != "key"}
+
+
+def _run_pool(todo, runner, workers, finish, bar, stream) -> None:
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init)
+    try:
+        futures = {executor.submit(runner, _plain(spec)): spec for spec in todo}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+            for future in done:
+                spec = futures[future]
+                try:
+                    record = future.result()
+                except BrokenProcessPool as e:  # a worker died (not the cell's doing): not saved
+                    print(f"\nsweep: worker process died ({e}); {format_cell(spec['cell'], spec['seed'])} "
+                          "not saved — rerun to resume", file=stream)
+                    continue
+                except Exception as e:
+                    record = _error_record(spec, e)
+                finish(spec, record)
+            bar.draw()
+    except BaseException:
+        for process in list(getattr(executor, "_processes", {}).values()):  # our own workers only
+            process.terminate()
+        executor.shutdown(wait=True, cancel_futures=True)
+        raise
+    executor.shutdown(wait=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# The table
+
+COLUMNS = ("success", "SR_W", "cycles", "t success (s)", "wall (s)", "RTF", "max ΔN (mm)",
+           "max ΔS (mm)", "max slip (mm)", "termination")
+
+
+def _num(value, fmt: str = "{:g}") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return fmt.format(value)
+
+
+def _cell_md(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def table_markdown(records, *, paths=None, title: Optional[str] = None) -> str:
+    """Markdown table, one row per record: swept values, then the result columns.
+
+    ``paths``: the swept columns (default: every path in the records' ``cell``, in first-seen
+    order, plus ``seed`` if the records' seeds differ). Later records with the same ``key``
+    replace earlier ones (a retried cell).
+    """
+    by_key = {}
+    for r in records:
+        by_key[r.get("key", id(r))] = r
+    rows = list(by_key.values())
+    if paths is None:
+        paths = []
+        for r in rows:
+            for p in r.get("cell", {}):
+                if p not in paths:
+                    paths.append(p)
+        if len({r.get("seed") for r in rows}) > 1:
+            paths.append("seed")
+        if len({r.get("method") for r in rows}) > 1:
+            paths.append("method")
+    lines = []
+    if title:
+        lines += [f"### {title}", ""]
+    header = list(paths) + list(COLUMNS)
+    lines.append("| " + " | ".join(_cell_md(h) for h in header) + " |")
+    left = set(range(len(paths))) | {len(paths), len(header) - 1}  # swept values, success, termination
+    lines.append("|" + "|".join("---" if k in left else "---:" for k in range(len(header))) + "|")
+    for r in rows:
+        swept = []
+        for p in paths:
+            if p in ("seed", "method"):
+                swept.append(_num(r.get(p), "{}"))
+            else:
+                cell = r.get("cell", {})
+                swept.append(format_value(cell[p]) if p in cell else "—")
+        if "error" in r:
+            results = ["error"] + ["—"] * (len(COLUMNS) - 2) + [f"error: {r['error']}"]
+        else:
+            results = [
+                "yes" if r.get("success") else "no",
+                _num(r.get("sr_w"), "{:.3f}"),
+                _num(r.get("cycles"), "{}"),
+                _num(r.get("time_to_success_s"), "{:.2f}"),
+                _num(r.get("wall_time_s"), "{:.1f}"),
+                _num(r.get("rtf"), "{:.2f}"),
+                _num(r.get("max_dN_mm"), "{:.3f}"),
+                _num(r.get("max_dS_mm"), "{:.3f}"),
+                _num(r.get("max_slip_mm"), "{:.3f}"),
+                _num(r.get("termination"), "{}"),
+            ]
+        lines.append("| " + " | ".join(_cell_md(x) for x in swept + results) + " |")
+    lines += ["", summarize(rows)]
+    return "\n".join(lines) + "\n"
+
+
+def summarize(records) -> str:
+    """One line: cells, successes, errors, mean SR_W, total wall time."""
+    ok = [r for r in records if "error" not in r]
+    n_err = len(records) - len(ok)
+    sr = [r["sr_w"] for r in ok if r.get("sr_w") is not None]
+    wall = sum(r.get("wall_time_s") or 0.0 for r in ok)
+    return (f"{len(records)} cells: {sum(1 for r in ok if r.get('success'))} success, "
+            f"{sum(1 for r in ok if not r.get('success'))} failure"
+            + (f", {n_err} error" if n_err else "")
+            + (f"; mean SR_W {sum(sr) / len(sr):.3f}" if sr else "") + f"; {wall:.1f} s wall in episodes")
+
+
+def write_table(records, path, *, paths=None, title: Optional[str] = None) -> Path:
+    """Writes :func:`table_markdown` to ``path`` atomically (temporary file + os.replace)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(table_markdown(records, paths=paths, title=title))
+    os.replace(tmp, path)
+    return path
+
+
+def table_from_jsonl(jsonl, table=None) -> tuple:
+    """Writes the table of an existing sweep JSONL (default: same stem, ``.md``); returns
+    ``(table path, one-line summary)``. The file itself is not modified."""
+    jsonl = Path(jsonl)
+    if not jsonl.exists():
+        raise SweepError(f"sweep file not found: {jsonl}")
+    records = read_jsonl(jsonl)
+    if not records:
+        raise SweepError(f"{jsonl}: no sweep records in it")
+    table = Path(table) if table is not None else jsonl.with_suffix(".md")
+    by_key = {r["key"]: r for r in records}
+    scenarios = sorted({str(r.get("scenario")) for r in by_key.values()})
+    write_table(records, table, title=f"Sweep of {', '.join(scenarios)}, from `{jsonl.name}`")
+    return table, summarize(list(by_key.values()))
