@@ -129,7 +129,7 @@ class TacManParams:
 class _State:
     stage: int = int(Stage.GRASP)
     termination: int = int(Termination.RUNNING)
-    X_WG_cmd: np.ndarray = None  # 4×4, the emitted command
+    X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))  # 4×4, the emitted command
     X_WG_goal: np.ndarray = None  # 4×4, where the current recovery motion is heading
     t_stage: float = 0.0  # time the current stage/wait began
     p_SM0: list = None  # per pad (n, 3): C_0, read before contact
@@ -226,11 +226,7 @@ class TacManController(LeafSystem):
         return context.get_abstract_state(self._state_index).get_value()
 
     def _calc_command(self, context, output):
-        s = self._s(context)
-        if s.X_WG_cmd is None:
-            output.set_value(self._ports["X_WG_measured"].Eval(context))
-        else:
-            output.set_value(RigidTransform(s.X_WG_cmd))
+        output.set_value(RigidTransform(self._s(context).X_WG_cmd))
 
     def _calc_force(self, context, output):
         t = context.get_time()
@@ -264,9 +260,12 @@ class TacManController(LeafSystem):
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
         s = _State()
+        port = self._ports["X_WG_measured"]
+        if not port.HasValue(context):  # a wiring error, not a sensor fault: nothing to hold
+            raise RuntimeError("TacManController: X_WG_measured is not connected")
+        s.X_WG_cmd = port.Eval(context).GetAsMatrix4()  # hold where the gripper is
         try:
-            p_SM, _, X_WG = self._read(context)
-            s.X_WG_cmd = X_WG.GetAsMatrix4()
+            p_SM, _, _ = self._read(context)
             s.p_SM0 = [p.copy() for p in p_SM]  # C_0: before any contact
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
@@ -283,10 +282,6 @@ class TacManController(LeafSystem):
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
-        if s.X_WG_cmd is None:  # initialization saw a fault that has cleared: not allowed
-            s.X_WG_cmd = X_WG.GetAsMatrix4()
-        if s.p_SM0 is None:
-            s.p_SM0 = [p.copy() for p in p_SM]
         p = self._p
 
         if s.stage == Stage.GRASP:

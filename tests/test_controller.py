@@ -288,3 +288,12 @@ def test_outputs_have_no_direct_feedthrough():
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"controller.{field}"):
         TacManController(TacManParams(**{field: value}))
+
+
+def test_unconnected_pose_input_is_a_wiring_error():
+    c = TacManController()
+    ctx = c.CreateDefaultContext()
+    c.GetInputPort("markers_left").FixValue(ctx, REST.ravel())
+    c.GetInputPort("markers_right").FixValue(ctx, REST.ravel())
+    with pytest.raises(RuntimeError, match="X_WG_measured is not connected"):
+        Simulator(c, ctx).Initialize()
