@@ -33,7 +33,7 @@ class GelParams:
     """Physical parameters of one gel pad (both pads share them).
 
     The defaults make the paper's operating point: with the default grasp force on the default
-    bar handle (12 mm deep contact strip) the gel indents ΔN ≈ 1 mm ≈ e_n/2, and the slip ratio
+    bar handle (15 mm deep contact strip) the gel indents ΔN ≈ 0.95 mm ≈ e_n/2, and the slip ratio
     the physics gives, ΔS/ΔN at incipient slip = μ·k_n/k_s, sits above the paper's δ0 = 1.5 so
     that δ0 is a safe lower bound (see ``slip_ratio``).
     """
@@ -83,9 +83,15 @@ class GelParams:
         """Effective normal stiffness k_n = E·A/H of a flat contact of area A (m²), N/m."""
         return self.hydroelastic_modulus * contact_area / self.thickness
 
-    def slip_ratio(self, contact_area: float) -> float:
-        """ΔS/ΔN at incipient slip for a flat contact of area A: μ·k_n/k_s (dimensionless)."""
-        return self.mu * self.normal_stiffness(contact_area) / self.shear_stiffness
+    def slip_ratio(self, contact_area: float, mu: Optional[float] = None) -> float:
+        """ΔS/ΔN at incipient slip for a flat contact of area A (m²): μ·k_n/k_s (dimensionless).
+
+        ``mu`` is the *combined* friction of the contact (Drake: 2μ₁μ₂/(μ₁+μ₂)); by default the
+        gel's own μ, which is the combined value against a material of the same μ (the default
+        handle). For other materials see ``tacman_drake.slip.predicted_delta0``.
+        """
+        mu = self.mu if mu is None else mu
+        return mu * self.normal_stiffness(contact_area) / self.shear_stiffness
 
     def validate(self) -> None:
         for name in ("width", "length", "thickness", "hydroelastic_modulus", "mu",
