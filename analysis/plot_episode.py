@@ -37,9 +37,7 @@ import argparse
 import io
 import json
 import math
-import os
 import sys
-import tempfile
 import zipfile
 from pathlib import Path
 
@@ -51,6 +49,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
+from tacman_drake.io import atomic_output  # noqa: E402
 
 # Controller stage codes (tacman_drake.controller.Stage; kept literal so this script needs no
 # pydrake import — tests/test_plot_episode.py checks they stay in sync).
@@ -506,16 +505,8 @@ def save_atomic(fig, out: Path, dpi: float):
     buf = io.BytesIO()
     fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
     small = _palette_png(buf)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    try:
+    with atomic_output(out) as tmp:
         small.save(tmp, format="PNG", optimize=True)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _palette_png(buf):

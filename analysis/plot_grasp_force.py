@@ -13,7 +13,6 @@ to the PNG. Never re-simulates.
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -21,6 +20,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+from tacman_drake.io import atomic_output, write_text_atomic  # noqa: E402
 
 E_N_MM = 2.0  # Table I: normal elastic limit
 ALPHA = 0.6  # Table I: safety margin
@@ -91,11 +92,9 @@ def plot(runs, out: Path, dpi: int):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Grasping-force study (cf. Fig. 16): Tac-Man on the drawer and the door")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=dpi)
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
     plt.close(fig)
-    os.replace(tmp, out)
 
 
 def main(argv=None) -> int:
@@ -107,10 +106,7 @@ def main(argv=None) -> int:
     runs = load(args.jsonl)
     out = Path(args.out)
     plot(runs, out, args.dpi)
-    md = out.with_suffix(".md")
-    tmp = md.with_name(md.name + ".tmp")
-    tmp.write_text(table(runs))
-    os.replace(tmp, md)
+    md = write_text_atomic(out.with_suffix(".md"), table(runs))
     print(f"wrote {out} and {md}")
     return 0
 

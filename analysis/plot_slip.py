@@ -22,9 +22,7 @@ keys are named) stops with a message and exit status 1.
 import argparse
 import io
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -32,6 +30,7 @@ import numpy as np
 
 matplotlib.use("Agg")  # before pyplot: never needs a display
 import matplotlib.pyplot as plt
+from tacman_drake.io import write_bytes_atomic  # noqa: E402
 
 PAPER_DELTA0 = 1.5  # tacman_drake.slip.PAPER_DELTA0 (kept literal: this script needs no pydrake)
 TRIAL_KEYS = ("grasp_force", "t", "t_pull", "dN", "dS", "slip", "onset_index", "contact", "time_step",
@@ -177,17 +176,7 @@ def save_png_atomic(fig, path: Path, dpi: int) -> int:
     fig.savefig(buf, format="png", dpi=dpi)
     data = buf.getvalue()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; a plain file is what users expect
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(path, data)
     return len(data)
 
 

@@ -28,9 +28,7 @@ Examples:
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -39,6 +37,7 @@ import numpy as np
 from tacman_drake.gripper import GelParams
 from tacman_drake.scenario import Scenario
 from tacman_drake.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
+from tacman_drake.io import atomic_output
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces
 # (deterministically, e.g. 7 N and 16 N on μ 0.4 with a 1 mm gap); closing from 1.1 mm instead
@@ -65,18 +64,8 @@ def positive(text: str) -> float:
 
 def save_npz_atomic(path: Path, arrays: dict) -> None:
     """Writes ``arrays`` to ``path`` via a temporary file in the same directory + os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def main(argv=None) -> int:

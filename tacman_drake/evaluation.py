@@ -16,6 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
+from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_name, joint_type, success_threshold
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
@@ -68,17 +69,11 @@ class EpisodeLog:
     def save(self, path, *, markers_rest, bounds, meta: dict):
         """Writes atomically (temporary file + rename): an interrupted run never leaves half a file."""
         import json
-        import os
-        from pathlib import Path
 
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: np.array(v) for k, v in self.rows.items()}
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as f:
+        with atomic_output(path) as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, markers_rest=np.asarray(markers_rest), bounds=np.asarray(bounds),
                                 meta=np.array(json.dumps(meta)), **arrays)
-        os.replace(tmp, path)
 
 
 def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
@@ -190,7 +185,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-        _write_atomic(html_path, meshcat.StaticHtml())
+        write_text_atomic(html_path, meshcat.StaticHtml())
     q = joint.GetOnePosition(plant_context)
     success = bool(q >= target)
     cycles = None
@@ -247,17 +242,6 @@ def _sample(station, station_context, controller, controller_context, is_tacman,
         markers_right=station.GetOutputPort("markers_right").Eval(station_context).reshape(n, 3),
         grasp_force=out("grasp_force")[0],
     )
-
-
-def _write_atomic(path, text: str):
-    import os
-    from pathlib import Path
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def stderr_progress(prefix: str):

@@ -35,6 +35,7 @@ import typing
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+from tacman_drake.io import write_text_atomic
 from tacman_drake.scenario import Scenario, _schema_fields, load_scenario
 
 SHORTHANDS = {"gel": "gripper.gel"}
@@ -678,13 +679,8 @@ def summarize(records) -> str:
 
 
 def write_table(records, path, *, paths=None, title: Optional[str] = None) -> Path:
-    """Writes :func:`table_markdown` to ``path`` atomically (temporary file + os.replace)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(table_markdown(records, paths=paths, title=title))
-    os.replace(tmp, path)
-    return path
+    """Writes :func:`table_markdown` to ``path`` atomically."""
+    return write_text_atomic(path, table_markdown(records, paths=paths, title=title))
 
 
 def table_from_jsonl(jsonl, table=None) -> tuple:
