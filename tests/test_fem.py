@@ -1,0 +1,205 @@
+"""The FEM cross-check (tacman_drake/fem.py, diagrams/fem_crosscheck.py, analysis/plot_fem.py).
+
+Mesh tests are pure geometry (expected values from the block's dimensions); the smoke test runs
+the real script with ``--smoke`` (4×4×1 cells, 30 ms per load) and checks the outputs are finite
+and complete, not that the physics is converged (README "FEM cross-check" has the real run).
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tacman_drake.fem import (
+    LOADS,
+    LoadParams,
+    covered_mask,
+    make_gel_mesh,
+    summarize,
+)
+from tacman_drake.gripper import GelParams
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "diagrams" / "fem_crosscheck.py"
+PLOT = ROOT / "analysis" / "plot_fem.py"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _faces(tets):
+    f = np.concatenate([tets[:, [0, 1, 2]], tets[:, [0, 1, 3]], tets[:, [0, 2, 3]], tets[:, [1, 2, 3]]])
+    return np.unique(np.sort(f, axis=1), axis=0, return_counts=True)
+
+
+@pytest.mark.parametrize("resolution", [(12, 12, 3), (8, 8, 2), (4, 5, 1), (3, 2, 2)])
+@pytest.mark.parametrize("split", ["mirrored", "kuhn"])
+def test_mesh_counts_volumes_and_faces(resolution, split):
+    gel = GelParams()
+    ny, nz, nx = resolution
+    mesh = make_gel_mesh(gel, resolution, split)
+    assert mesh.tets.shape == (6 * ny * nz * nx, 4)
+    assert mesh.vertices.shape == ((ny + 1) * (nz + 1) * (nx + 1), 3)
+    assert mesh.tets.min() == 0 and mesh.tets.max() == len(mesh.vertices) - 1
+    # Every tetrahedron positive (Drake's orientation) and the block's volume exactly filled.
+    cell = (gel.width / ny) * (gel.length / nz) * (gel.thickness / nx)
+    vol = mesh.volumes()
+    np.testing.assert_allclose(vol, cell / 6.0, rtol=1e-9)
+    assert math.isclose(vol.sum(), gel.width * gel.length * gel.thickness, rel_tol=1e-12)
+    # Bounding box: 0 ≤ x ≤ H (front face at S x = 0), centred in y and z.
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    np.testing.assert_allclose(lo, [0.0, -gel.width / 2, -gel.length / 2], atol=1e-15)
+    np.testing.assert_allclose(hi, [gel.thickness, gel.width / 2, gel.length / 2], atol=1e-15)
+    # Conforming: interior faces shared by exactly two tetrahedra, boundary faces lie on the box.
+    faces, counts = _faces(mesh.tets)
+    assert set(np.unique(counts)) <= {1, 2}
+    boundary = mesh.vertices[faces[counts == 1]]  # (f, 3 corners, 3)
+    on_box = np.zeros(len(boundary), bool)
+    for axis, bounds in ((0, (0.0, gel.thickness)), (1, (-gel.width / 2, gel.width / 2)),
+                         (2, (-gel.length / 2, gel.length / 2))):
+        for b in bounds:
+            on_box |= np.all(np.isclose(boundary[:, :, axis], b, atol=1e-12), axis=1)
+    assert on_box.all()
+    expected_boundary = 2 * 2 * (ny * nz + ny * nx + nz * nx)  # two triangles per cell face
+    assert len(boundary) == expected_boundary
+
+
+def test_back_and_front_face_vertex_sets():
+    gel = GelParams()
+    mesh = make_gel_mesh(gel, (12, 12, 3))
+    n_face = 13 * 13
+    assert len(mesh.back) == n_face and len(mesh.front) == n_face
+    np.testing.assert_array_equal(mesh.back, np.nonzero(np.isclose(mesh.vertices[:, 0], gel.thickness))[0])
+    np.testing.assert_array_equal(mesh.front, np.nonzero(mesh.vertices[:, 0] == 0.0)[0])
+    assert not set(mesh.back) & set(mesh.front)
+    # The fixed-constraint slab (0.2 mm thick around x = H) selects exactly the back face:
+    # the next layer of vertices is a whole cell (1.33 mm) away.
+    in_slab = np.nonzero(np.abs(mesh.vertices[:, 0] - gel.thickness) < 0.1e-3)[0]
+    np.testing.assert_array_equal(in_slab, mesh.back)
+    # The back face's vertices span the full 24 × 24 mm grid.
+    yz = mesh.vertices[mesh.back, 1:]
+    np.testing.assert_allclose(np.sort(np.unique(np.round(yz[:, 0], 12))),
+                               np.linspace(-gel.width / 2, gel.width / 2, 13), atol=1e-12)
+
+
+def test_drake_accepts_the_mesh():
+    mesh = make_gel_mesh(GelParams(), (4, 4, 2))
+    vm = mesh.to_volume_mesh()
+    assert vm.num_elements() == len(mesh.tets) and vm.num_vertices() == len(mesh.vertices)
+    assert min(vm.CalcTetrahedronVolume(e) for e in range(vm.num_elements())) > 0
+    assert math.isclose(vm.CalcVolume(), 0.024 * 0.024 * 0.004, rel_tol=1e-12)
+    text = mesh.vtk_text()
+    assert f"POINTS {len(mesh.vertices)} double" in text
+    assert f"CELLS {len(mesh.tets)} {5 * len(mesh.tets)}" in text
+    assert text.count("\n10") == len(mesh.tets)
+
+
+@pytest.mark.parametrize("resolution", [(12, 12, 3), (8, 8, 2), (5, 7, 1)])
+def test_markers_interpolate_on_the_front_face(resolution):
+    gel = GelParams()
+    mesh = make_gel_mesh(gel, resolution)
+    rest = gel.marker_positions()
+    tet, w = mesh.barycentric(rest)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0)
+    assert np.all(w >= 0)
+    p = np.einsum("kj,kjd->kd", w, mesh.vertices[mesh.tets[tet]])
+    np.testing.assert_allclose(p, rest, atol=1e-12)
+    # Only front-face vertices carry weight: a marker moves with the surface, not the interior.
+    carried = mesh.tets[tet][w > 1e-12]
+    assert set(carried.tolist()) <= set(mesh.front.tolist())
+    with pytest.raises(ValueError):
+        mesh.barycentric([[-1e-3, 0.0, 0.0]])
+
+
+def test_summary_of_a_rigid_motion():
+    """A rigid shift + twist of the marker grid: Kabsch recovers it, ΔS is uniform for a shift."""
+    gel = GelParams()
+    lp = LoadParams()
+    rest = gel.marker_positions()
+    theta, shift = 0.01, np.array([0.5e-3, 0.2e-3, -0.1e-3])
+    c, s = math.cos(theta), math.sin(theta)
+    R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    loaded = rest @ R.T + shift
+    run = {"markers": loaded, "rest": rest, "loader_q": np.array([0.5e-3, 0, 0, theta]),
+           "loader_force": np.array([4.0, 0.0, 0.0, 0.002])}
+    out = summarize(run, "twist", gel, lp)
+    np.testing.assert_allclose(out["kabsch_t"], shift, atol=1e-12)
+    assert math.isclose(out["kabsch_rot_deg"], math.degrees(theta), rel_tol=1e-9)
+    assert math.isclose(out["kabsch_rotvec_deg"][0], math.degrees(theta), rel_tol=1e-9)
+    assert out["kabsch_rms"] < 1e-12
+    assert math.isclose(out["k_twist"], 0.002 / theta, rel_tol=1e-9)
+    assert abs(out["slip"]) < 1e-12
+    assert math.isclose(out["dN_mean"], shift[0], rel_tol=1e-12)
+    # Covered markers: the 5 × 5 under the 15 mm plate; the press covers rows 4..6.
+    assert covered_mask("shear", gel, lp).sum() == 25
+    assert covered_mask("press", gel, lp).sum() == 21
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fem") / "fem.npz"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    wall = time.perf_counter() - t0
+    return proc, out, wall
+
+
+def test_smoke_run_is_fast_finite_and_complete(smoke):
+    proc, out, wall = smoke
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    print(f"\nsmoke run: {wall:.1f} s")
+    assert wall < 30.0
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(summary["fem_crosscheck"]) == set(LOADS)
+    assert summary["fem_real_time_factor"] > 0
+    for load in LOADS:
+        row = summary["fem_crosscheck"][load]
+        assert row["errors"] == {}
+        for model in ("fem", "hydro"):
+            for key in ("dN_max", "dN_mean", "dS_max", "dS_mean", "dS_centre", "dS_edge",
+                        "kabsch_t", "kabsch_rot_deg", "normal_force", "real_time_factor"):
+                assert np.all(np.isfinite(row[model][key])), (load, model, key)
+        assert np.isfinite(row["compare"]["rms_dN_diff"])
+    for load in LOADS:
+        assert f"[{load}]" in proc.stdout
+    assert "FEM real-time factor" in proc.stdout
+    with np.load(out) as d:
+        assert list(d["loads"]) == list(LOADS)
+        assert d["rest"].shape == (49, 3)
+        for load in LOADS:
+            for model in ("fem", "hydro"):
+                m = d[f"{load}_{model}_markers"]
+                assert m.shape == (49, 3) and np.all(np.isfinite(m))
+                assert np.all(np.isfinite(d[f"{load}_{model}_series"]))
+            assert np.all(np.isfinite(d[f"{load}_fem_vertices"]))
+        assert d["mesh_tets"].shape == (6 * 4 * 4 * 1, 4)
+    assert not list(out.parent.glob(".*.tmp"))  # atomic write left no temporary behind
+
+
+def test_plot_fem_draws_the_smoke_run(smoke, tmp_path):
+    proc, out, _ = smoke
+    assert proc.returncode == 0
+    png = tmp_path / "fem.png"
+    r = subprocess.run([sys.executable, str(PLOT), str(out), "-o", str(png)], capture_output=True,
+                       text=True, timeout=120, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"))
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, x=np.zeros(3))
+    r = subprocess.run([sys.executable, str(PLOT), str(bad), "-o", str(tmp_path / "b.png")],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 1 and "missing" in r.stderr
+    assert not (tmp_path / "b.png").exists()
+
+
+def test_cli_rejects_bad_arguments():
+    for args in (["--loads", "press,poke"], ["--resolution", "12x12"], ["--resolution", "0x4x4"]):
+        r = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
+                           timeout=60, cwd=ROOT)
+        assert r.returncode == 2, (args, r.stderr)
