@@ -40,8 +40,8 @@ from tacman_drake.fem import (  # noqa: E402
     LoadParams,
     run_crosscheck,
 )
-from tacman_drake.gripper import GripperParams  # noqa: E402
 from tacman_drake.io import atomic_output
+from tacman_drake.scenario import load_scenario
 
 SMOKE_RESOLUTION = (4, 4, 1)
 SMOKE_TIME = 0.03
@@ -90,6 +90,8 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--torque", type=float, default=LoadParams.torque, help="N·m")
     parser.add_argument("--plate_size", type=float, default=LoadParams.plate_size, help="m")
     parser.add_argument("--out", type=Path, default=Path("results/fem.npz"))
+    parser.add_argument("--scenario", default="drawer",
+                        help="built-in scenario or YAML path whose gripper (gel) parameters are tested")
     parser.add_argument("--smoke", action="store_true",
                         help="tiny fast version: 4x4x1 cells, 30 ms per load (for tests)")
     return parser
@@ -249,7 +251,12 @@ def main(argv=None) -> int:
     lp = LoadParams(press_depth=args.press_depth, normal_force=args.normal_force,
                     shear_force=args.shear_force, torque=args.torque, plate_size=args.plate_size)
     t0 = time.perf_counter()
-    results = run_crosscheck(args.loads, gripper=GripperParams(), fem=fem, lp=lp,
+    try:
+        gripper = load_scenario(args.scenario).gripper
+    except ValueError as e:
+        print(f"fem_crosscheck: {e}", file=sys.stderr)
+        return 2
+    results = run_crosscheck(args.loads, gripper=gripper, fem=fem, lp=lp,
                              simulation_time=T, samples=3 if args.smoke else 20,
                              log=lambda s: print(s, flush=True))
     wall = time.perf_counter() - t0

@@ -34,8 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tacman_drake.gripper import GelParams
-from tacman_drake.scenario import Scenario
+from tacman_drake.scenario import Scenario, load_scenario
 from tacman_drake.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
 from tacman_drake.io import atomic_output
 
@@ -84,11 +83,16 @@ def main(argv=None) -> int:
                         help="plant time step, s (default the station's)")
     parser.add_argument("--pull_speed", type=positive, default=0.005, help="pull speed, m/s (default 0.005)")
     parser.add_argument("--quiet", action="store_true", help="print only the JSON line")
+    parser.add_argument("--scenario", default="drawer",
+                        help="built-in scenario or YAML path whose gel parameters are tested")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.block_mu) and args.block_mu >= 0):
         parser.error(f"--block_mu must be >= 0, got {args.block_mu}")
 
-    gel = GelParams()
+    try:
+        gel = load_scenario(args.scenario).gel
+    except ValueError as e:
+        parser.error(str(e))
     say = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, flush=True))
     say(f"δ0 slip test: block μ {args.block_mu} on gel μ {gel.mu}, forces {args.forces} N, "
         f"pull {args.pull_speed * 1e3:g} mm/s, time step {args.time_step * 1e3:g} ms")
