@@ -1,4 +1,4 @@
-"""Command line: ``tacman-drake run|scenarios|bench``."""
+"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep`` (see README, "Command line")."""
 
 import argparse
 import json
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as e:  # ScenarioError and bad parameters: one clear line, no traceback
+    except (ValueError, FileNotFoundError) as e:  # bad scenario/parameters/paths: one clear line
         print(f"tacman-drake: error: {e}", file=sys.stderr)
         return 2
 

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 MIN_CONTACT_MARKERS = 8  # Table I: "at least 8 contact points" (more than the 7 of a grid line)
+SIM_EPSILON = 0.25e-3  # m: the paper's simulated contact threshold (Table A1), our ε floor
 
 
 def contact_mask(p_SM: np.ndarray, epsilon: float) -> np.ndarray:
@@ -32,7 +33,7 @@ def is_non_collinear(points_yz: np.ndarray, tol: float = 1e-4) -> bool:
 
 
 def adaptive_epsilon(p_SM: np.ndarray, *, min_markers: int = MIN_CONTACT_MARKERS,
-                     fraction: float = 0.5, floor: float = 0.25e-3, collinear_tol: float = 1e-4) -> float:
+                     fraction: float = 0.5, floor: float = SIM_EPSILON, collinear_tol: float = 1e-4) -> float:
     """The contact threshold ε for one pad (Table I, "adaptive").
 
     The paper takes ε as the smallest ΔN that still leaves ≥ 8 contact markers. We take

@@ -33,6 +33,9 @@ from tacman_drake import contact
 
 
 class Stage(enum.IntEnum):
+    """Controller stages. CALIBRATE lasts no time: C_1 and ε are taken in the tick that ends the
+    grasp, which then executes (or faults), so logs go GRASP → EXECUTE."""
+
     GRASP = 0
     CALIBRATE = 1
     EXECUTE = 2
@@ -77,8 +80,8 @@ class TacManParams:
     direction the gripper actually travelled over that cycle (proprioception, expressed in G) with
     this gain in [0, 1]. The travelled chord includes the recovery's correction, so r converges to
     the handle's local path tangent."""
-    increment_scale: float = 1.5
-    """Execution increment = increment_scale·ε per tick (the paper's ε·δ0)."""
+    increment_scale: Optional[float] = None
+    """Execution increment = increment_scale·ε per tick; None: δ0, the paper's ε·δ0."""
     max_speed: float = 0.02
     """Cap on the execution speed, m/s: the increment per tick is min(ε·δ0, max_speed·period).
     The method is quasi-static; a faster pull makes the gel's dynamic lag (handle inertia on the
@@ -103,13 +106,15 @@ class TacManParams:
     """Stop when the measured gripper moved less than stall_distance over this many cycles."""
     stall_distance: float = 3.0e-3
     max_cycles: int = 1000
-    epsilon_floor: float = 0.25e-3
+    epsilon_floor: float = contact.SIM_EPSILON
     """Lowest contact threshold, m (the paper's simulated ε)."""
     epsilon_fraction: float = 0.5
     """ε = max(floor, fraction·ΔN₍₈₎), see contact.adaptive_epsilon."""
 
     def validate(self) -> None:
-        for name in ("e_n", "e_s", "delta0", "d", "period", "increment_scale", "max_speed",
+        if self.increment_scale is not None and not self.increment_scale > 0:
+            raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
+        for name in ("e_n", "e_s", "delta0", "d", "period", "max_speed",
                      "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
                      "epsilon_floor", "epsilon_fraction"):
             v = getattr(self, name)
@@ -246,7 +251,13 @@ class TacManController(LeafSystem):
             if not np.all(np.isfinite(m)):
                 raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
             p_SM.append(m.reshape(self._n, 3))
-            X_GS.append(self._ports[f"X_GS_{side}"].Eval(context))
+            port = self._ports[f"X_GS_{side}"]
+            if not port.HasValue(context):
+                raise ValueError(f"X_GS_{side} is not connected")
+            X = port.Eval(context)
+            if not np.all(np.isfinite(X.GetAsMatrix4())):
+                raise ValueError(f"X_GS_{side} is not finite")
+            X_GS.append(X)
         X_WG = self._ports["X_WG_measured"].Eval(context)
         if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
             raise ValueError("X_WG_measured is not finite")
@@ -272,10 +283,10 @@ class TacManController(LeafSystem):
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
+        if self._s(context).stage in (Stage.DONE, Stage.FAULT):
+            return  # latched: the held command stays
         s = copy.deepcopy(self._s(context))
         t = context.get_time()
-        if s.stage in (Stage.DONE, Stage.FAULT):
-            return
         try:
             p_SM, X_GS, X_WG = self._read(context)
         except ValueError as e:
@@ -314,7 +325,8 @@ class TacManController(LeafSystem):
                 else:
                     ramp = min(1.0, (t - s.t_stage + p.period) / p.speed_ramp_time) \
                         if p.speed_ramp_time > 0 else 1.0
-                    step = ramp * min(p.max_speed * p.period, p.increment_scale * s.epsilon)
+                    scale = p.delta0 if p.increment_scale is None else p.increment_scale
+                    step = ramp * min(p.max_speed * p.period, scale * s.epsilon)
                     X_cmd = RigidTransform(s.X_WG_cmd) @ RigidTransform(step * s.r_G)
                     s.X_WG_cmd = X_cmd.GetAsMatrix4()
                     s.travel += step
@@ -367,13 +379,13 @@ class TacManController(LeafSystem):
         X = RigidTransform(s.X_WG_cmd)
         X_delta = X.inverse() @ RigidTransform(s.X_WG_goal)
         dist = np.linalg.norm(X_delta.translation())
-        angle = abs(X_delta.rotation().ToAngleAxis().angle())
+        aa = X_delta.rotation().ToAngleAxis()
+        angle = abs(aa.angle())
         frac = min(1.0, p.recovery_speed * p.period / max(dist, 1e-12),
                    p.recovery_angular_speed * p.period / max(angle, 1e-12))
         if frac >= 1.0:
             s.X_WG_cmd = s.X_WG_goal.copy()
             return True
-        aa = X_delta.rotation().ToAngleAxis()
         step = RigidTransform(RotationMatrix(AngleAxis(frac * aa.angle(), aa.axis())),
                               frac * X_delta.translation())
         s.X_WG_cmd = (X @ step).GetAsMatrix4()

@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
 from tacman_drake.io import atomic_output, write_text_atomic
@@ -22,7 +23,8 @@ from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
 
 METHODS = ("tacman", "preplanned")
-CONTACT_EPSILON = 0.25e-3  # m; the paper's simulated contact threshold (Table A1) for reporting
+CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
+MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
@@ -38,15 +40,16 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
         target = success_threshold(scenario.object.kind)
         if joint_type(scenario.object.kind) == "prismatic":
             s_end, speed = min(1.1 * target, scenario.object.travel), scenario.run.pull_speed
-        else:
-            radius = abs(scenario.object.front_width / 2)
+        else:  # the handle's distance from the hinge axis, from the model: |dp/dθ| at θ = 0
+            h = 1e-4
+            radius = np.linalg.norm(model.X_WH(h).translation() - model.X_WH(0.0).translation()) / h
             s_end, speed = 1.1 * target, scenario.run.pull_speed / radius
         return PreplannedController(lambda s: model.X_WH(s) @ X_HG, s_end, speed, t_start, grasp)
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
 
 
 class EpisodeLog:
-    """Time series of one episode, sampled every ``period`` s; saved as one .npz file.
+    """Time series of one episode, sampled every MONITOR_PERIOD s; saved as one .npz file.
 
     Arrays (T samples): ``t`` [s]; ``q_object`` (ground truth, m or rad — evaluator only);
     ``stage``, ``cycles`` (controller; −1 for methods without them); ``constraints`` (T, 6):
@@ -58,8 +61,7 @@ class EpisodeLog:
     KEYS = ("t", "q_object", "stage", "cycles", "constraints", "X_WG_command", "X_WG_measured",
             "markers_left", "markers_right", "grasp_force")
 
-    def __init__(self, period: float = 0.05):
-        self.period = float(period)
+    def __init__(self):
         self.rows = {k: [] for k in self.KEYS}
 
     def append(self, **values):
@@ -108,6 +110,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
                                        sensor=dataclasses.replace(scenario.sensor, seed=seed))
     seed = scenario.run.seed
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
+    if not T > 0:
+        raise ValueError(f"simulation_time must be > 0 s, got {T}")
     meshcat = None
     if html_path is not None:
         from pydrake.geometry import Meshcat, MeshcatParams
@@ -131,6 +135,12 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     if meshcat is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
     simulator.Initialize()
+    marker_ports = [station.GetOutputPort(f"markers_{side}") for side in ("left", "right")]
+
+    def markers():
+        return [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
+
+    C_0 = [m.copy() for m in markers()]  # before any contact, as the controller's reference
     log = EpisodeLog() if log_path is not None else None
     wall0 = time.perf_counter()
     t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
@@ -140,21 +150,19 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     p_PH_ref = None
     max_slip = 0.0
     max_dN = max_dS = 0.0
-    markers_rest = scenario.gel.marker_positions()
     time_to_success = None
-    dt = 0.05
     t = 0.0
     while t < t_end - 1e-9:
-        t = min(t + dt, t_end)
+        t = min(t + MONITOR_PERIOD, t_end)
         simulator.AdvanceTo(t)
         q = joint.GetOnePosition(plant_context)
         if time_to_success is None and q >= target:
             time_to_success = t
         X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
             plant_context, handle)
+        m_now = markers()
         if initial_contact is None and t >= t_settled - 1e-9:
-            ml = station.GetOutputPort("markers_left").Eval(station_context).reshape(-1, 3)
-            mr = station.GetOutputPort("markers_right").Eval(station_context).reshape(-1, 3)
+            ml, mr = m_now
             initial_contact = {
                 "n_markers_left": int(np.sum(ml[:, 0] >= CONTACT_EPSILON)),
                 "n_markers_right": int(np.sum(mr[:, 0] >= CONTACT_EPSILON)),
@@ -163,16 +171,14 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             p_PH_ref = X_PH.translation()
         if p_PH_ref is not None:
             max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
-            for side in ("left", "right"):  # what the sensors saw, after the grasp settled
-                m = station.GetOutputPort(f"markers_{side}").Eval(station_context).reshape(-1, 3)
-                touching = m[:, 0] >= CONTACT_EPSILON
+            for m, m0 in zip(m_now, C_0):  # what the sensors saw, after the grasp settled
+                touching = contact.contact_mask(m, CONTACT_EPSILON)
                 max_dN = max(max_dN, float(m[:, 0].max()))
                 if np.any(touching):
-                    dS = np.linalg.norm(m[touching, 1:] - markers_rest[touching, 1:], axis=1)
-                    max_dS = max(max_dS, float(dS.max()))
+                    max_dS = max(max_dS, float(contact.shear(m, m0)[touching].max()))
         if log is not None:
             log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
-                                 t, q))
+                                 t, q, m_now))
         if progress is not None:
             progress(t, t_end, q)
         if stop_on_success and time_to_success is not None:
@@ -226,11 +232,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     return record
 
 
-def _sample(station, station_context, controller, controller_context, is_tacman, t, q) -> dict:
+def _sample(station, station_context, controller, controller_context, is_tacman, t, q, m_now) -> dict:
     def out(name):
         return controller.GetOutputPort(name).Eval(controller_context)
 
-    n = station.GetOutputPort("markers_left").size() // 3
     return dict(
         t=t, q_object=q,
         stage=out("stage")[0] if is_tacman else -1,
@@ -238,8 +243,8 @@ def _sample(station, station_context, controller, controller_context, is_tacman,
         constraints=out("constraints") if is_tacman else np.full(6, np.nan),
         X_WG_command=out("X_WG_command").GetAsMatrix4(),
         X_WG_measured=station.GetOutputPort("X_WG_measured").Eval(station_context).GetAsMatrix4(),
-        markers_left=station.GetOutputPort("markers_left").Eval(station_context).reshape(n, 3),
-        markers_right=station.GetOutputPort("markers_right").Eval(station_context).reshape(n, 3),
+        markers_left=m_now[0],
+        markers_right=m_now[1],
         grasp_force=out("grasp_force")[0],
     )
 

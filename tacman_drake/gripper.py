@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 SIDES = ("left", "right")
+CHAIN_LINK_MASS = 0.001  # kg: each of the two small links of a pad's shear chain (y, then z)
 
 
 @dataclass
@@ -142,6 +143,10 @@ class GripperParams:
     """Rigid backing (acrylic + finger) behind the gel, m."""
     gel: GelParams = field(default_factory=GelParams)
 
+    def total_mass(self) -> float:
+        """Everything the arm carries, kg: body, fingers, shear-chain links and pads."""
+        return self.base_mass + 2 * (self.finger_mass + 2 * CHAIN_LINK_MASS + self.gel.pad_mass)
+
     def validate(self) -> None:
         for name in ("finger_length", "stroke", "finger_mass", "base_mass", "finger_damping",
                      "max_force", "backing_thickness"):
@@ -171,7 +176,7 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
     ks, cs = g.shear_stiffness, g.shear_damping()
     kt, ct = g.k_theta(), g.torsional_damping()
     # Tiny links of the shear chain: 1 g, 1 cm cube inertia (they only carry the pad).
-    chain_inertia = _box_inertia(0.001, 0.01, 0.01, 0.01)
+    chain_inertia = _box_inertia(CHAIN_LINK_MASS, 0.01, 0.01, 0.01)
     pad_inertia = _box_inertia(g.pad_mass, 2 * H, g.width, g.length)
     out = [
         '<?xml version="1.0"?>',

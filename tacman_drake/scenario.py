@@ -89,7 +89,6 @@ class GraspParams:
 class RunParams:
     simulation_time: float = 60.0
     """Cap on simulated time, s (the door opens 60° in ≈ 30 s)."""
-    """Simulated duration cap, s."""
     pull_speed: float = 0.04
     """Speed of the pre-planned baseline along its path, m/s (or m/s at the handle for doors)."""
     seed: int = 0

@@ -32,7 +32,7 @@ from pydrake.systems.framework import LeafSystem
 from tacman_drake.gripper import GelParams
 
 _BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
-_MIN_FACING = 0.2  # faces whose normal is within ~78° of the pad plane are walls seen edge-on
+_MIN_FACING = 0.2  # |n·x̂| ≤ 0.2: a face tilted > 78.5° from the pad normal is a wall seen edge-on
 
 
 def _transform_to_array(X: RigidTransform) -> np.ndarray:

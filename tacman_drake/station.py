@@ -86,11 +86,6 @@ def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario):
     return arm, gripper
 
 
-def gripper_total_mass(scenario: Scenario) -> float:
-    g = scenario.gripper
-    return g.base_mass + 2 * (g.finger_mass + 0.002 + g.gel.pad_mass)
-
-
 def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     """Arm-only plant for differential IK and gravity compensation.
 
@@ -103,7 +98,7 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     tool = plant.GetFrameByName("tool_frame", arm)
     L = scenario.gripper.finger_length
     lump = plant.AddRigidBody("gripper_lumped", arm, SpatialInertia.SolidBoxWithMass(
-        gripper_total_mass(scenario), 0.09, 0.06, L))
+        scenario.gripper.total_mass(), 0.09, 0.06, L))
     plant.WeldFrames(tool, lump.body_frame(), RigidTransform([0, 0, L / 2]))
     plant.AddFrame(FixedOffsetFrame("grasp_frame", tool, RigidTransform([0, 0, L])))
     plant.Finalize()
@@ -130,8 +125,8 @@ def solve_arm_ik(control_plant: MultibodyPlant, X_WG: RigidTransform, q_seed) ->
     prog.SetInitialGuess(q, q_seed)
     result = Solve(prog)
     if not result.is_success():
-        raise RuntimeError(f"no arm configuration reaches the grasp pose {X_WG.translation()} "
-                           "(move the object or the arm base)")
+        raise ValueError(f"no arm configuration reaches the grasp pose {X_WG.translation()} m "
+                         "(move the object or arm.base_xyz)")
     return result.GetSolution(q)
 
 

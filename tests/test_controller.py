@@ -95,7 +95,7 @@ def test_execution_advances_along_r_by_the_increment():
     X0 = rig.command()
     ticks = 5
     rig.advance(GRASP_DONE + ticks * p.period + 1e-6)
-    step = min(p.max_speed * p.period, p.increment_scale * 0.5e-3)
+    step = min(p.max_speed * p.period, p.delta0 * 0.5e-3)  # the paper's ε·δ0, under the speed cap
     expected = X0 @ RigidTransform(ticks * step * np.array(p.direction_G))
     assert _close(rig.command(), expected)
     assert rig.stage() == Stage.EXECUTE
@@ -271,7 +271,7 @@ def test_travel_budget_ends_the_run():
     rig.advance(GRASP_DONE + 10 * params.period)
     assert rig.stage() == Stage.DONE and rig.termination() == Termination.TRAVEL_BUDGET
     moved = np.linalg.norm(rig.command().translation() - X_WG0.translation())
-    step = min(params.max_speed * params.period, params.increment_scale * 0.5e-3)
+    step = min(params.max_speed * params.period, params.delta0 * 0.5e-3)
     assert moved == pytest.approx(np.ceil(0.002 / step - 1e-9) * step)
 
 
@@ -297,3 +297,23 @@ def test_unconnected_pose_input_is_a_wiring_error():
     c.GetInputPort("markers_right").FixValue(ctx, REST.ravel())
     with pytest.raises(RuntimeError, match="X_WG_measured is not connected"):
         Simulator(c, ctx).Initialize()
+
+
+def test_increment_follows_delta0():
+    # ε·δ0 with δ0 = 0.5 and ε = 0.5 mm: 0.25 mm per tick, below the 0.4 mm speed cap.
+    params = TacManParams(speed_ramp_time=0.0, delta0=0.5)
+    rig = Rig(params).calibrated()
+    X0 = rig.command()
+    rig.advance(GRASP_DONE + 4 * params.period + 1e-6)
+    expected = X0 @ RigidTransform(4 * 0.25e-3 * np.array(params.direction_G))
+    assert _close(rig.command(), expected)
+
+
+def test_non_finite_pad_pose_faults_and_holds():
+    rig = Rig().calibrated()
+    rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
+    X_hold = rig.command()
+    rig.c.GetInputPort("X_GS_left").FixValue(rig.ctx, RigidTransform([np.nan, 0, 0]))
+    rig.advance(GRASP_DONE + 4 * 0.02)
+    assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_MARKERS
+    assert _close(rig.command(), X_hold)
