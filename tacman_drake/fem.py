@@ -57,7 +57,6 @@ import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.geometry import (
     AddContactMaterial,
-    AddRigidHydroelasticProperties,
     Box,
     GeometryInstance,
     InMemoryMesh,
@@ -85,6 +84,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from tacman_drake.contact import kabsch
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
 from tacman_drake.sensor import GelSightSensor
+from tacman_drake.proximity import rigid_hydroelastic_properties
 
 LOADS = ("press", "shear", "twist")
 HYDRO_TIME_STEP = 0.003  # s, the station's plant step (tacman_drake.scenario)
@@ -358,15 +358,6 @@ def _loader_shape(load: str, gel: GelParams, lp: LoadParams):
     return Box(t, lp.plate_size, lp.plate_size), RigidTransform([-t / 2, 0.0, 0.0])
 
 
-def _rigid_props(mu: float, resolution_hint: float = 0.001) -> ProximityProperties:
-    """Rigid hydroelastic (the resolution hint also tessellates it for deformable contact)."""
-    props = ProximityProperties()
-    AddRigidHydroelasticProperties(resolution_hint, props)
-    AddContactMaterial(dissipation=5.0, friction=CoulombFriction(mu, mu), properties=props)
-    props.AddProperty("material", "relaxation_time", 0.0)
-    return props
-
-
 class _Loader:
     """The rigid loading plate on its x → y → z → θx chain, based at X_WS."""
 
@@ -383,7 +374,7 @@ class _Loader:
         self.plate = plant.AddRigidBody("plate", self.instance, SpatialInertia.SolidBoxWithMass(
             lp.plate_mass, *size))
         plant.RegisterCollisionGeometry(self.plate, X_PG, shape, "plate",
-                                        _rigid_props(gel.mu, resolution_hint))
+                                        rigid_hydroelastic_properties(gel.mu, resolution_hint=resolution_hint))
         plant.RegisterVisualGeometry(self.plate, X_PG, shape, "plate", [0.3, 0.3, 0.8, 0.5])
         parents = [base] + [b.body_frame() for b in links]
         children = [b.body_frame() for b in links] + [self.plate.body_frame()]

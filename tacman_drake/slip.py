@@ -376,15 +376,10 @@ def run_slip_trial(
     """
     import time
 
-    from pydrake.geometry import (
-        AddContactMaterial,
-        AddRigidHydroelasticProperties,
-        Box,
-        ProximityProperties,
-    )
+    from pydrake.geometry import Box
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
+    from pydrake.multibody.plant import AddMultibodyPlant
     from pydrake.multibody.tree import (
         FixedOffsetFrame,
         PdControllerGains,
@@ -393,6 +388,8 @@ def run_slip_trial(
     )
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
+
+    from tacman_drake.proximity import rigid_hydroelastic_properties
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
@@ -442,11 +439,7 @@ def run_slip_trial(
     # Box axes: x = closing axis (height, pinched), y = width, z = depth along the pull.
     block = plant.AddRigidBody("block", block_inst, SpatialInertia.SolidBoxWithMass(
         block_mass, height, width, depth))
-    props = ProximityProperties()
-    AddRigidHydroelasticProperties(0.001, props)
-    AddContactMaterial(dissipation=10.0, friction=CoulombFriction(block_mu, block_mu),
-                       properties=props)
-    props.AddProperty("material", "relaxation_time", 0.0)  # SAP adds the pad's 0.01 s
+    props = rigid_hydroelastic_properties(block_mu, dissipation=10.0)  # SAP adds the pad's 0.01 s
     plant.RegisterCollisionGeometry(block, RigidTransform(), Box(height, width, depth), "block", props)
     rail_frame = plant.AddFrame(FixedOffsetFrame("block_rail", plant.world_frame(), X_WG))
     rail = plant.AddJoint(PrismaticJoint("block_pull", rail_frame, block.body_frame(), z_W))

@@ -17,17 +17,13 @@ import math
 import numpy as np
 import pytest
 from pydrake.geometry import (
-    AddContactMaterial,
-    AddRigidHydroelasticProperties,
     Box,
-    ProximityProperties,
 )
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
-    CoulombFriction,
     ExternallyAppliedSpatialForce,
     MultibodyPlantConfig,
 )
@@ -44,6 +40,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
+from tacman_drake.proximity import rigid_hydroelastic_properties
 
 # The station's own time step: the physics is checked where it is used (3 ms passes every
 # tolerance here; at 4 ms the shear before slip onset misses μF_n/k_s by more than 10 %).
@@ -77,14 +74,6 @@ def _X_BS(side: str, q: float, L: float) -> RigidTransform:
 def _k_theta(gel: GelParams) -> float:
     """Torsion of a uniform shear layer of stiffness k_s over a w × l pad."""
     return gel.shear_stiffness * (gel.width**2 + gel.length**2) / 12.0
-
-
-def _rigid_props(mu: float, resolution_hint: float = 0.001) -> ProximityProperties:
-    props = ProximityProperties()
-    AddRigidHydroelasticProperties(resolution_hint, props)
-    AddContactMaterial(dissipation=5.0, friction=CoulombFriction(mu, mu), properties=props)
-    props.AddProperty("material", "relaxation_time", 0.0)
-    return props
 
 
 # ----------------------------------------------------------------------------------------------
@@ -196,7 +185,7 @@ def test_press_reads_depth_and_pressure(side, d, cover):
     def add_indenter(rig):
         X_WI = rig.X_WS(side, Q_PRESS) @ X_SI
         rig.plant.RegisterCollisionGeometry(rig.plant.world_body(), X_WI, shape, "indenter",
-                                            _rigid_props(gel.mu))
+                                            rigid_hydroelastic_properties(gel.mu))
 
     rig = Rig(params, add_indenter).build()
     rig.hold_fingers(Q_PRESS)
@@ -302,7 +291,7 @@ def test_slip_onset_matches_coulomb_limit():
         body = plant.AddRigidBody("block", inst, SpatialInertia.SolidBoxWithMass(
             0.2, thickness, 0.04, block_len))
         plant.RegisterCollisionGeometry(body, RigidTransform(), Box(thickness, 0.04, block_len),
-                                        "block", _rigid_props(mu))
+                                        "block", rigid_hydroelastic_properties(mu))
         # Block frame = G (centred between the pads), sliding along G z = S z.
         frame = plant.AddFrame(FixedOffsetFrame("block_rail", plant.world_frame(),
                                                 X_WB @ RigidTransform([0, 0, L])))
