@@ -19,7 +19,6 @@ X = T⁻¹ and the new command X_WG' = X_WG_cmd·T⁻¹.
 
 import copy
 import enum
-import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -30,6 +29,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from tacman_drake import contact
+from tacman_drake.validation import check_positive
 
 
 class Stage(enum.IntEnum):
@@ -114,12 +114,9 @@ class TacManParams:
     def validate(self) -> None:
         if self.increment_scale is not None and not self.increment_scale > 0:
             raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
-        for name in ("e_n", "e_s", "delta0", "d", "period", "max_speed",
+        check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
                      "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"controller.{name} must be a positive number, got {v!r}")
+                     "epsilon_floor", "epsilon_fraction"))
         if not 0 < self.alpha < 1:
             raise ValueError(f"controller.alpha must be in (0, 1), got {self.alpha}")
         if len(self.direction_G) != 3 or not np.linalg.norm(self.direction_G) > 0:

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tacman_drake.validation import check_positive
+
 SIDES = ("left", "right")
 CHAIN_LINK_MASS = 0.001  # kg: each of the two small links of a pad's shear chain (y, then z)
 
@@ -95,11 +97,8 @@ class GelParams:
         return mu * self.normal_stiffness(contact_area) / self.shear_stiffness
 
     def validate(self) -> None:
-        for name in ("width", "length", "thickness", "hydroelastic_modulus", "mu",
-                     "relaxation_time", "shear_stiffness", "pad_mass", "marker_spacing"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"gripper.gel.{name} must be a positive number, got {value!r}")
+        check_positive(self, "gripper.gel.", ("width", "length", "thickness", "hydroelastic_modulus", "mu",
+                     "relaxation_time", "shear_stiffness", "pad_mass", "marker_spacing"))
         if self.hunt_crossley_dissipation < 0:
             raise ValueError("gripper.gel.hunt_crossley_dissipation must be >= 0")
         if self.torsional_stiffness is not None and not self.torsional_stiffness > 0:
@@ -148,11 +147,8 @@ class GripperParams:
         return self.base_mass + 2 * (self.finger_mass + 2 * CHAIN_LINK_MASS + self.gel.pad_mass)
 
     def validate(self) -> None:
-        for name in ("finger_length", "stroke", "finger_mass", "base_mass", "finger_damping",
-                     "max_force", "backing_thickness"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"gripper.{name} must be a positive number, got {value!r}")
+        check_positive(self, "gripper.", ("finger_length", "stroke", "finger_mass", "base_mass", "finger_damping",
+                     "max_force", "backing_thickness"))
         self.gel.validate()
 
 
