@@ -29,6 +29,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from tacman_drake import contact
+from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.validation import check_positive
 
 
@@ -187,8 +188,7 @@ class TacManController(LeafSystem):
         self._p.validate()
         if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
             raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
-        self._grasp_force = float(grasp_force)
-        self._ramp_time = float(ramp_time)
+        self._grasp = GraspForceRamp(grasp_force, ramp_time)
         self._settle_time = float(settle_time)
         self._n = int(n_markers)
         r = np.asarray(self._p.direction_G, dtype=float)
@@ -231,9 +231,7 @@ class TacManController(LeafSystem):
         output.set_value(RigidTransform(self._s(context).X_WG_cmd))
 
     def _calc_force(self, context, output):
-        t = context.get_time()
-        ramp = self._ramp_time
-        output.SetFromVector([self._grasp_force * (1.0 if ramp <= 0 else min(1.0, t / ramp))])
+        output.SetFromVector([self._grasp(context.get_time())])
 
     def _read(self, context):
         """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input."""
@@ -293,7 +291,7 @@ class TacManController(LeafSystem):
         p = self._p
 
         if s.stage == Stage.GRASP:
-            if t >= self._ramp_time + self._settle_time - 1e-9:
+            if t >= self._grasp.ramp_time + self._settle_time - 1e-9:
                 s.stage, s.t_stage = int(Stage.CALIBRATE), t
         if s.stage == Stage.CALIBRATE:
             try:
