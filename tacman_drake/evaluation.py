@@ -18,16 +18,24 @@ from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
 from tacman_drake.io import atomic_output, write_text_atomic
-from tacman_drake.objects import ObjectKinematics, joint_name, joint_type, success_threshold
+from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
+from tacman_drake.impedance import impedance_scenario, make_impedance_pull
+from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
 
-METHODS = ("tacman", "preplanned")
+METHODS = ("tacman", "preplanned", "impedance")
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
 MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
+    """The controller system of ``method`` for ``scenario``, starting from the grasp X_WG0.
+
+    ``preplanned`` follows :func:`tacman_drake.priors.make_prior` of the object, corrupted by
+    ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed``) and
+    ``run.prior_radius_scale``.
+    """
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
     t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
     if method == "tacman":
@@ -35,17 +43,27 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
                                 ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
                                 n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
     if method == "preplanned":
-        model = ObjectKinematics(scenario.object)  # the prior: here the true model
-        X_HG = model.X_WH(0.0).inverse() @ X_WG0
-        target = success_threshold(scenario.object.kind)
-        if joint_type(scenario.object.kind) == "prismatic":
-            s_end, speed = min(1.1 * target, scenario.object.travel), scenario.run.pull_speed
-        else:  # the handle's distance from the hinge axis, from the model: |dp/dθ| at θ = 0
-            h = 1e-4
-            radius = np.linalg.norm(model.X_WH(h).translation() - model.X_WH(0.0).translation()) / h
-            s_end, speed = 1.1 * target, scenario.run.pull_speed / radius
-        return PreplannedController(lambda s: model.X_WH(s) @ X_HG, s_end, speed, t_start, grasp)
+        run = scenario.run
+        prior = make_prior(scenario.object, xi_std=run.prior_xi_std,
+                           radius_scale=run.prior_radius_scale,
+                           rng=np.random.default_rng([run.seed, 104729]))
+        X_HG = prior.X_WH(0.0).inverse() @ X_WG0
+        return PreplannedController(lambda s: prior.X_WH(s) @ X_HG, prior.s_end,
+                                    run.pull_speed / prior.handle_speed, t_start, grasp)
+    if method == "impedance":
+        # How far the equilibrium travels is the harness's choice, not the method's knowledge:
+        # 1.2 × the length of the handle's true path to the target (≥ 0.3 m), so a straight pull
+        # is never cut short of what the object needs.
+        return make_impedance_pull(scenario, X_WG0, distance=max(0.3, 1.2 * handle_path_length(
+            ObjectKinematics(scenario.object))))
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+
+
+def handle_path_length(kinematics: ObjectKinematics, n: int = 200) -> float:
+    """Length of the handle's true path from closed to the target, m (a polyline of n pieces)."""
+    s = np.linspace(0.0, kinematics.target, n + 1)
+    p = np.array([kinematics.X_WH(si).translation() for si in s])
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
 class EpisodeLog:
@@ -83,6 +101,8 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
 
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
     """
+    if method == "impedance":  # the same station with a torque-controlled arm
+        scenario = impedance_scenario(scenario)
     station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
@@ -124,10 +144,14 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     station_context = station.GetMyContextFromRoot(context)
     plant = station.GetSubsystemByName("plant")
     plant_context = plant.GetMyContextFromRoot(context)
-    joint = plant.GetJointByName(joint_name(scenario.object.kind), info.object_instance)
+    kinematics = ObjectKinematics(scenario.object)  # ground truth → progress, evaluator only
+
+    def object_progress() -> float:
+        return kinematics.progress(plant.GetPositions(plant_context, info.object_instance))
+
     pad = plant.GetBodyByName("left_pad", info.gripper)
     handle = plant.GetBodyByName("handle", info.object_instance)
-    target = success_threshold(scenario.object.kind)
+    target = kinematics.target
 
     controller_context = controller.GetMyContextFromRoot(context)
     simulator = Simulator(diagram, context)
@@ -155,7 +179,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     while t < t_end - 1e-9:
         t = min(t + MONITOR_PERIOD, t_end)
         simulator.AdvanceTo(t)
-        q = joint.GetOnePosition(plant_context)
+        q = object_progress()
         if time_to_success is None and q >= target:
             time_to_success = t
         X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
@@ -192,7 +216,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         meshcat.StopRecording()
         meshcat.PublishRecording()
         write_text_atomic(html_path, meshcat.StaticHtml())
-    q = joint.GetOnePosition(plant_context)
+    q = object_progress()
     success = bool(q >= target)
     cycles = None
     if is_tacman:
@@ -213,6 +237,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "progress": round(float(q), 5),
         "target": round(float(target), 5),
         "joint_type": joint_type(scenario.object.kind),
+        "unit": progress_unit(scenario.object.kind),
         "sim_time_s": round(t, 4),
         "wall_time_s": round(wall, 3),
         "rtf": round(t / wall, 3) if wall > 0 else None,

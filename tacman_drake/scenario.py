@@ -54,6 +54,49 @@ class ArmParams:
     """Joint speed limit used by differential IK, rad/s (Gen3 actuator spec)."""
     joint_centering_gain: float = 0.05
     """Null-space pull towards q_nominal in differential IK, 1/s."""
+    control: str = "position"
+    """How the arm follows ``X_WG_command``: ``position`` (differential IK → the joints' stiff
+    implicit PD, gains in models/gen3/gen3.sdf, + gravity feed-forward) or ``impedance``
+    (torque control, the joint PD gains removed: τ = J_Gᵀ·F + g(q) + null-space posture torque, with
+    F = K·e − D·V_WG the Cartesian impedance wrench at the grasp frame G about the commanded
+    pose; see tacman_drake.impedance). The ``impedance_*`` fields apply only to ``impedance``."""
+    impedance_translational_stiffness: float = 800.0
+    """K_t, N/m, isotropic. A soft-to-medium Cartesian spring for a 7-DoF arm of this class
+    (torque-controlled arms run ≈ 200–3000 N/m): 1 cm of deflection per 8 N, so a 25 N grip
+    friction limit is reached ≈ 3 cm off the equilibrium."""
+    impedance_rotational_stiffness: float = 30.0
+    """K_r, N·m/rad, isotropic about G. 1° of twist per 0.52 N·m. The torque is explicit in the
+    3 ms plant step: the stiffest mode (roll about the approach axis, ≈ 1.0e-3 kg·m² effective
+    inertia) has ω·h ≈ 0.52, inside the one-mode bound ω·h < 0.83 at ζ = 1; the linearised loop
+    at the start pose goes unstable above K_r ≈ 96 (K_t ≈ 3.2e4, ζ ≈ 2.1). The station rejects
+    gains whose linearised loop is unstable."""
+    impedance_damping_ratio: float = 1.0
+    """ζ, dimensionless. The 6×6 Cartesian damping is D(q) = 2ζ·Λ^½-weighted √K (double
+    diagonalisation on the operational-space inertia Λ(q)): every Cartesian mode gets ratio ζ
+    (D ≈ 2ζ√(K·m) per mode, N·s/m and N·m·s/rad). Isotropic scalar dampers cannot: Λ's
+    rotational part spans 1.0e-3 to 0.17 kg·m², so one scalar is either unstable (explicit) on
+    the roll or ≈ 10× underdamped on the other axes."""
+    impedance_nullspace_stiffness: float = 2.0
+    """K_n, N·m/rad: joint-space pull towards the start configuration (the IK solution of the
+    initial grasp), projected into the dynamically consistent null space of J_G so it never
+    moves G. It only keeps the redundant elbow from drifting."""
+    impedance_nullspace_damping: float = 1.0
+    """D_n, N·m·s/rad: joint-space damping of the self-motion, projected like K_n (explicit
+    too: unstable above ≈ 11 at 3 ms)."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the offending ``arm.`` field."""
+        if self.control not in ("position", "impedance"):
+            raise ValueError(f"arm.control must be position or impedance, got {self.control!r}")
+        for name in ("impedance_translational_stiffness", "impedance_rotational_stiffness",
+                     "impedance_damping_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"arm.{name} must be a positive number, got {value!r}")
+        for name in ("impedance_nullspace_stiffness", "impedance_nullspace_damping"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"arm.{name} must be a number >= 0, got {value!r}")
 
 
 @dataclass
@@ -90,8 +133,14 @@ class RunParams:
     simulation_time: float = 60.0
     """Cap on simulated time, s (the door opens 60° in ≈ 30 s)."""
     pull_speed: float = 0.04
-    """Speed of the pre-planned baseline along its path, m/s (or m/s at the handle for doors)."""
+    """Speed of the pre-planned baseline's handle along its path at the start, m/s."""
     seed: int = 0
+    prior_xi_std: float = 0.0
+    """Standard deviation σ of the noise ξ ~ N(0, σ²) on the pre-planned baseline's model, in
+    the model's units (revolute radius m, prismatic direction rad, Bézier control points m;
+    see tacman_drake.priors). The paper's §V-B uses variance 0.01, i.e. σ = 0.1."""
+    prior_radius_scale: float = 1.0
+    """Factor on the pre-planned baseline's revolute radius (Fig. 8's imperfect prior: 1.1)."""
 
 
 @dataclass
@@ -121,6 +170,7 @@ class Scenario:
                              f"lagged (PD shear joints and the finger coupler need SAP), got "
                              f"{cfg.discrete_contact_approximation!r}")
         self.gripper.validate()
+        self.arm.validate()
         try:
             self.object.validate()
         except ValueError as e:
@@ -139,6 +189,10 @@ class Scenario:
             raise ValueError("sensor.seed must be >= 0")
         if self.run.seed < 0:
             raise ValueError("run.seed must be >= 0")
+        if not self.run.prior_xi_std >= 0:
+            raise ValueError("run.prior_xi_std must be >= 0")
+        if not self.run.prior_radius_scale > 0:
+            raise ValueError("run.prior_radius_scale must be > 0")
         if not 0 < self.grasp.force <= self.gripper.max_force:
             raise ValueError(f"grasp.force must be in (0, gripper.max_force={self.gripper.max_force}] N")
         for name in ("ramp_time", "settle_time", "clearance"):
@@ -165,7 +219,9 @@ def _resolve(name_or_path: str) -> Path:
         return path
     builtin = SCENARIO_DIR / f"{name_or_path}.yaml"
     if not builtin.exists():
-        raise ScenarioError(f"unknown scenario {name_or_path!r}; built-ins: {', '.join(builtin_scenarios())}")
+        raise ScenarioError(f"unknown scenario {name_or_path!r}; built-ins: {', '.join(builtin_scenarios())}"
+                            "; library objects: prismatic_K, revolute_K (K < 25 in the suites), "
+                            "pb{2..5}_SEED")
     return builtin
 
 
@@ -236,6 +292,15 @@ def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -
     """
     import yaml
 
+    if text is None and not Path(str(name_or_path)).exists() and \
+            not (SCENARIO_DIR / f"{name_or_path}.yaml").exists():
+        from tacman_drake.objects import library
+
+        if library.is_library_name(str(name_or_path)):  # prismatic_K, revolute_K, pbN_SEED
+            try:
+                return library.make_scenario(str(name_or_path))
+            except ValueError as e:
+                raise ScenarioError(str(e)) from None
     source = "<text>" if text is not None else str(_resolve(name_or_path))
     try:
         raw = yaml.safe_load(text if text is not None else Path(source).read_text())

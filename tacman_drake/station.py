@@ -23,11 +23,18 @@ controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_dra
     - plant_state
     - query_object
 
-Command path: ``X_WG_command`` (abstract RigidTransform, the desired pose of the grasp frame G in
-world) → ``ArmPoseCommander`` (Drake's differential-IK QP on its own arm-only plant) → the arm's PD
-actuators (desired state), plus
-gravity compensation from ``InverseDynamics`` on the same arm-only plant (gripper lumped on the
-flange). ``grasp_force`` (N, ≥ 0 closes) is the squeeze of each pad. The pad shear joints get a
+Command path (``scenario.arm.control``): ``X_WG_command`` is an abstract RigidTransform, the
+desired pose of the grasp frame G in world.
+
+* ``position`` (default): → ``ArmPoseCommander`` (Drake's differential-IK QP on its own arm-only
+  plant) → the arm's PD actuators (desired state), plus gravity compensation from
+  ``InverseDynamics`` on the same arm-only plant (gripper lumped on the flange).
+* ``impedance``: ``X_WG_command`` is the equilibrium pose of a Cartesian spring-damper at G.
+  ``CartesianImpedanceController`` (subsystem ``arm_impedance``, tacman_drake.impedance) turns
+  the arm state into torques τ = J_Gᵀ·F + g(q) + null-space posture torque on the actuation
+  port; the arm's joint PD gains are removed (zero gains) before Finalize.
+
+``grasp_force`` (N, ≥ 0 closes) is the squeeze of each pad. The pad shear joints get a
 zero desired state: their PD gains are the gel's stiffness.
 """
 
@@ -48,13 +55,14 @@ from pydrake.multibody.inverse_kinematics import (
 )
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
-from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia
+from pydrake.multibody.tree import FixedOffsetFrame, JointActuatorIndex, PdControllerGains, SpatialInertia
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from tacman_drake.gripper import SIDES, make_gripper_sdf
+from tacman_drake.impedance import CartesianImpedanceController
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
@@ -86,20 +94,27 @@ def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario):
     return arm, gripper
 
 
-def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
+def make_arm_control_plant(scenario: Scenario, payload: SpatialInertia | None = None) -> MultibodyPlant:
     """Arm-only plant for differential IK and gravity compensation.
 
-    The gripper is lumped as one rigid body on the flange (its total mass, centred halfway to G)
-    and G is a fixed frame ``grasp_frame`` on the flange: exactly the robot's own kinematic model.
+    The gripper is lumped as one rigid body on the flange and G is a fixed frame ``grasp_frame``
+    on the flange: exactly the robot's own kinematic model. ``payload``: the gripper's spatial
+    inertia about the flange (``tool_frame``), expressed in it, as a torque-controlled arm's
+    payload setting; None (the position path): a box of the gripper's total mass centred halfway
+    to G (the real gripper's centre of mass is nearer the flange).
     """
     plant = MultibodyPlant(0.0)
     arm = Parser(plant, "arm").AddModels(str(_gen3_path()))[0]
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", arm), _X_WBase(scenario))
     tool = plant.GetFrameByName("tool_frame", arm)
     L = scenario.gripper.finger_length
-    lump = plant.AddRigidBody("gripper_lumped", arm, SpatialInertia.SolidBoxWithMass(
-        scenario.gripper.total_mass(), 0.09, 0.06, L))
-    plant.WeldFrames(tool, lump.body_frame(), RigidTransform([0, 0, L / 2]))
+    if payload is None:
+        lump = plant.AddRigidBody("gripper_lumped", arm, SpatialInertia.SolidBoxWithMass(
+            scenario.gripper.total_mass(), 0.09, 0.06, L))
+        plant.WeldFrames(tool, lump.body_frame(), RigidTransform([0, 0, L / 2]))
+    else:
+        lump = plant.AddRigidBody("gripper_lumped", arm, payload)
+        plant.WeldFrames(tool, lump.body_frame(), RigidTransform())
     plant.AddFrame(FixedOffsetFrame("grasp_frame", tool, RigidTransform([0, 0, L])))
     plant.Finalize()
     return plant
@@ -108,7 +123,9 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
 def initial_grasp_pose(scenario: Scenario) -> RigidTransform:
     """X_WG1: the manually configured initial grasp (§III-B), centred on the closed handle."""
     X_WH = ObjectKinematics(scenario.object).X_WH(0.0)
-    X_WG = RigidTransform(R_WG_FRONTAL, X_WH.translation())
+    # The handle frame's x points into the object and its z across the bar, so the frontal
+    # grasp of a world-aligned handle, R_HG = R_WG_FRONTAL, fits every handle pose.
+    X_WG = RigidTransform(X_WH.rotation() @ R_WG_FRONTAL, X_WH.translation())
     return X_WG @ RigidTransform(scenario.grasp.offset_G)
 
 
@@ -216,6 +233,43 @@ class GraspFramePose(LeafSystem):
         output.set_value(poses[self._base] @ self._X_BG)
 
 
+def _remove_pd_gains(plant: MultibodyPlant, model_instance) -> None:
+    """Removes the implicit joint PD of ``model_instance``'s actuators (before Finalize).
+
+    Zero gains remove a controller (``JointActuator.set_controller_gains``); the effort limits
+    stay, and the plant still clamps the actuation input to them. Merely leaving the instance's
+    desired-state port unconnected ("disarmed" PD) is documented to work too, but in pydrake
+    1.51.1 SAP then aborts at the first step (``sap_contact_problem.h:245 get_constraint():
+    constraint_index < num_constraints()``) whenever another instance (here the gripper's pad
+    shear joints) keeps armed PD actuators.
+    """
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
+        if actuator.model_instance() == model_instance:
+            actuator.set_controller_gains(PdControllerGains(p=0.0, d=0.0))
+
+
+def _make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario, q_arm0: np.ndarray):
+    """The arm's Cartesian impedance law from ``scenario.arm``; rejects gains whose sampled loop
+    (plant step ``plant_config.time_step``) is unstable at the start pose."""
+    a = scenario.arm
+    controller = CartesianImpedanceController(
+        control_plant, K_t=a.impedance_translational_stiffness, K_r=a.impedance_rotational_stiffness,
+        damping_ratio=a.impedance_damping_ratio, K_null=a.impedance_nullspace_stiffness,
+        D_null=a.impedance_nullspace_damping, q_posture=q_arm0)
+    h = scenario.plant_config.time_step
+    damping = [control_plant.get_joint(i).default_damping() for i in control_plant.GetJointIndices()
+               if control_plant.get_joint(i).num_velocities() == 1]
+    rho = controller.spectral_radius_at(q_arm0, h, np.asarray(damping))
+    if not rho < 1.0:
+        raise ValueError(
+            f"arm.impedance_* gains are unstable at plant_config.time_step = {h} s: the sampled "
+            f"impedance loop at the start pose has spectral radius {rho:.3f} >= 1 (the torque is "
+            "explicit; lower arm.impedance_rotational_stiffness / translational_stiffness / "
+            "damping_ratio or the time step)")
+    return controller
+
+
 @dataclass
 class StationInfo:
     """What a caller needs besides the diagram: model instances and the start state."""
@@ -236,12 +290,15 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     ``grasp_force`` to grasp.
     """
     scenario.validate()
+    scenario.arm.validate()
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     arm, gripper = add_arm_and_gripper(plant, scenario)
     obj = Parser(plant, "object").AddModelsFromString(make_object_sdf(scenario.object), "sdf")[0]
+    if scenario.arm.control == "impedance":
+        _remove_pd_gains(plant, arm)
     plant.Finalize()
 
     # Start state: IK for the initial grasp, fingers open around the handle.
@@ -254,13 +311,27 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
         plant.GetJointByName(f"{side}_finger_joint", gripper).set_default_translation(finger_q0)
 
     # Arm command path.
-    diff_ik = builder.AddNamedSystem("diff_ik", ArmPoseCommander(control_plant, scenario, q_arm0))
-    builder.Connect(diff_ik.get_output_port(), plant.get_desired_state_input_port(arm))
-    gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
-        control_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
-    builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
-    builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(arm))
-    builder.ExportInput(diff_ik.get_input_port(), "X_WG_command")
+    if scenario.arm.control == "position":
+        diff_ik = builder.AddNamedSystem("diff_ik", ArmPoseCommander(control_plant, scenario, q_arm0))
+        builder.Connect(diff_ik.get_output_port(), plant.get_desired_state_input_port(arm))
+        gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
+            control_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+        builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
+        builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(arm))
+        builder.ExportInput(diff_ik.get_input_port(), "X_WG_command")
+    else:  # "impedance": torque control; the arm has no PD (see _remove_pd_gains), its
+        # desired-state port stays unconnected and its actuation port carries the whole torque.
+        # The torque law's model carries the gripper's true payload (mass, CoM, inertia about the
+        # flange, fingers at their start opening): the box lumping above puts the CoM 5 cm too far
+        # out, a 0.46 N·m wrist torque error that sagged G by 15 mrad against K_r = 30 N·m/rad.
+        default_context = plant.CreateDefaultContext()
+        payload = plant.CalcSpatialInertia(default_context, plant.GetFrameByName("tool_frame", arm),
+                                           plant.GetBodyIndices(gripper))
+        impedance = builder.AddNamedSystem("arm_impedance", _make_impedance_controller(
+            make_arm_control_plant(scenario, payload), scenario, q_arm0))
+        builder.Connect(plant.get_state_output_port(arm), impedance.GetInputPort("arm_state"))
+        builder.Connect(impedance.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
+        builder.ExportInput(impedance.GetInputPort("X_WG_desired"), "X_WG_command")
 
     # Gripper: grasp force → finger actuators (closing is −q); pads get a zero PD target.
     n_u = plant.num_actuated_dofs(gripper)

@@ -21,6 +21,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake.objects import (
+    FRONT_KINDS,
     OBJECT_KINDS,
     HandleParams,
     ObjectParams,
@@ -68,19 +69,20 @@ def _rot(axis, angle) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
-@pytest.fixture(params=OBJECT_KINDS)
+@pytest.fixture(params=FRONT_KINDS)
 def kind(request):
     return request.param
 
 
 def test_kind_helpers():
-    assert OBJECT_KINDS == (
+    assert FRONT_KINDS == (
         "drawer", "cabinet_left", "cabinet_right", "cabinet_bottom")
+    assert OBJECT_KINDS[:4] == FRONT_KINDS
     assert joint_type("drawer") == "prismatic"
     assert joint_name("drawer") == "drawer_joint"
     assert moving_link_name("drawer") == "drawer"
     assert success_threshold("drawer") == pytest.approx(0.25)
-    for k in OBJECT_KINDS[1:]:
+    for k in FRONT_KINDS[1:]:
         assert joint_type(k) == "revolute"
         assert joint_name(k) == "door_joint"
         assert moving_link_name(k) == "door"

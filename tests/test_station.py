@@ -19,7 +19,7 @@ from pydrake.systems.primitives import ConstantValueSource
 from pydrake.common.value import AbstractValue
 
 from tacman_drake.evaluation import run_episode
-from tacman_drake.objects import OBJECT_KINDS, ObjectParams
+from tacman_drake.objects import FRONT_KINDS, OBJECT_KINDS, ObjectParams, joint_name
 from tacman_drake.scenario import Scenario, load_scenario
 from tacman_drake.station import MakeTacManStation, StationInfo
 
@@ -70,11 +70,15 @@ def drawer_station():
     return scenario, station, info
 
 
+STATION_KINDS = [k for k in OBJECT_KINDS if k != "playboard"]
+
+
 @pytest.fixture(scope="module")
 def resting_stations():
-    """Every object kind, simulated 0.2 s with the command held at X_WG0 and no grasp force."""
+    """Every front-mounted object kind, simulated 0.2 s with the command held at X_WG0 and no
+    grasp force (the playboard needs its own arm placement: tests/test_playboard_station.py)."""
     out = {}
-    for kind in OBJECT_KINDS:
+    for kind in STATION_KINDS:
         scenario = dataclasses.replace(Scenario(), name=kind, object=ObjectParams(kind=kind))
         station, info = MakeTacManStation(scenario, return_info=True)
         context = station.CreateDefaultContext()
@@ -229,7 +233,7 @@ def test_sensors_start_undeformed(drawer_station):
         np.testing.assert_allclose(X_GS.rotation().col(0), [sign, 0, 0], atol=1e-9)
 
 
-@pytest.mark.parametrize("kind", OBJECT_KINDS)
+@pytest.mark.parametrize("kind", STATION_KINDS)
 def test_every_object_kind_rests(resting_stations, kind):
     r = resting_stations[kind]
     station, context, info = r["station"], r["context"], r["info"]
@@ -243,14 +247,13 @@ def test_every_object_kind_rests(resting_stations, kind):
         assert _markers(station, context, side)[:, 0].max() < CONTACT_EPSILON
     # the object stays closed
     plant = station.GetSubsystemByName("plant")
-    joint = plant.GetJointByName("drawer_joint" if kind == "drawer" else "door_joint",
-                                 info.object_instance)
+    joint = plant.GetJointByName(joint_name(kind), info.object_instance)
     assert abs(joint.GetOnePosition(plant.GetMyContextFromRoot(context))) < 1e-3
 
 
 def test_object_kinds_share_the_default_grasp_pose(resting_stations):
-    # all kinds share the same default front, so the handle (and X_WG0) is the same
-    poses = [r["info"].X_WG0 for r in resting_stations.values()]
+    # the four fronts of Fig. 7 share the same default front, so the handle (and X_WG0) is the same
+    poses = [resting_stations[kind]["info"].X_WG0 for kind in FRONT_KINDS]
     for X in poses[1:]:
         assert _position_error(X, poses[0]) < 1e-9
 

@@ -48,7 +48,7 @@ placement, see :data:`_HINGES`.
 """
 
 
-from typing import Optional
+from typing import List, Optional
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -65,8 +65,16 @@ __all__ = [
     "write_default_sdfs",
 ]
 
-#: Every supported object kind.
-OBJECT_KINDS = ("drawer", "cabinet_left", "cabinet_right", "cabinet_bottom")
+#: The four kinds of the paper's Fig. 7 (ambiguous priors): identical fronts and handle,
+#: different articulation.
+FRONT_KINDS = ("drawer", "cabinet_left", "cabinet_right", "cabinet_bottom")
+#: Every supported object kind: the fronts, the imperfect-prior doors of Fig. 8 (``microwave``:
+#: hinged on its left edge with the handle near the free edge; ``off_axis_door``: hinge set in
+#: from the edge), the unknown-prior mechanisms of Fig. 9 (``ice_machine``: a lid that slides out
+#: and tilts at once, a prismatic and a revolute joint coupled by a ``drake:mimic`` constraint;
+#: ``vise``: a crank on a ``ScrewJoint``) and the Bézier ``playboard`` (Appendix C,
+#: :mod:`tacman_drake.objects.playboard`).
+OBJECT_KINDS = FRONT_KINDS + ("microwave", "off_axis_door", "ice_machine", "vise", "playboard")
 
 # Revolute kinds: the hinge line in the moving link frame (origin at the
 # centre of the front's outer face, axes parallel to world at q = 0) is
@@ -83,7 +91,17 @@ _HINGES = {
     "cabinet_left": (+1.0, 0.0, (0.0, 0.0, -1.0)),
     "cabinet_right": (-1.0, 0.0, (0.0, 0.0, +1.0)),
     "cabinet_bottom": (0.0, -1.0, (0.0, -1.0, 0.0)),
+    "microwave": (+1.0, 0.0, (0.0, 0.0, -1.0)),
+    "off_axis_door": (+1.0, 0.0, (0.0, 0.0, -1.0)),
 }
+# Kind defaults of ObjectParams.hinge_inset [m]: the hinge line's distance in from the edge.
+_DEFAULT_HINGE_INSET = {"off_axis_door": 0.10}
+# Success thresholds beyond the paper's 0.25 m / 60° (Fig. 9 objects): the lid's slide [m] and
+# the vise crank's turn [rad].
+_ICE_MACHINE_TARGET = 0.10
+_VISE_TARGET = math.radians(90.0)
+# Mass of the ice machine's slider link (the carriage between the two coupled joints) [kg].
+_SLIDER_MASS = 0.05
 
 # Purely cosmetic dimensions of the visual-only geometry [m].
 _CARCASS_WALL = 0.012  # thickness of the carcass walls
@@ -99,6 +117,10 @@ _COLOR_CARCASS = "0.55 0.42 0.30 1"
 _COLOR_FRONT = "0.80 0.70 0.55 1"
 _COLOR_DRAWER_BOX = "0.70 0.60 0.45 1"
 _COLOR_HANDLE = "0.25 0.25 0.28 1"
+
+
+#: Handle bar orientations on a front (see HandleParams.orientation).
+HANDLE_ORIENTATIONS = ("horizontal", "vertical")
 
 
 def _check_finite(name: str, value: object) -> float:
@@ -146,6 +168,10 @@ class HandleParams:
         relaxation_time: SAP's ``drake:relaxation_time`` of the bar [s]. SAP
             adds the two bodies' values, so the handle's own must be small as
             well: Drake's default (0.1 s) makes a grasp creep for seconds.
+        orientation: ``"horizontal"`` (bar along world y, pinched from above
+            and below) or ``"vertical"`` (bar along world z, pinched from the
+            sides; the handle frame is the horizontal one rolled +90° about x,
+            and the grasp rolls with it).
     """
 
     length: float = 0.12
@@ -156,12 +182,16 @@ class HandleParams:
     mesh_resolution_hint: float = 0.001
     hunt_crossley_dissipation: float = 10.0
     relaxation_time: float = 0.0
+    orientation: str = "horizontal"
 
     def __post_init__(self) -> None:
         self.validate()
 
     def validate(self, prefix: str = "") -> None:
         """Raises ValueError naming the offending field."""
+        if self.orientation not in HANDLE_ORIENTATIONS:
+            raise ValueError(f"{prefix}orientation must be one of {HANDLE_ORIENTATIONS}, "
+                             f"got {self.orientation!r}")
         for name in ("length", "depth", "height", "standoff",
                      "mesh_resolution_hint"):
             _check_positive(prefix + name, getattr(self, name))
@@ -201,6 +231,20 @@ class ObjectParams:
         travel: prismatic upper limit [m] (drawer only).
         max_angle: revolute upper limit [rad] (doors only), in (0, pi].
         handle: the handle parameters.
+        hinge_inset: distance of the hinge line in from the front's edge,
+            in the front plane [m] (doors). ``None`` = kind default: 0.10 for
+            ``off_axis_door``, 0 otherwise (hinge on the edge).
+        handle_offset: [dy, dz] position of the handle centre relative to
+            the front centre, in the front plane [m]. ``None`` = kind
+            default: [0, 0]; ``microwave`` [−(front_width/2 − 0.07), 0] (near
+            the free edge); ``ice_machine`` [0, −(front_height/2 − 0.05)]
+            (near the lid's bottom edge); ``vise`` [0, crank_radius].
+        slide_tilt_ratio: ``ice_machine`` only: the lid tilts by this many
+            radians per metre of slide [rad/m] (a ``drake:mimic`` coupler).
+        screw_pitch: ``vise`` only: the crank advances this far towards the
+            robot per turn [m/rev] (``ScrewJoint``).
+        crank_radius: ``vise`` only: distance of the crank's handle bar from
+            the screw axis [m]; the default handle offset.
 
     Coulomb joint friction is deliberately absent: Drake's SDF parser does
     not support ``<dynamics><friction>``.
@@ -219,31 +263,60 @@ class ObjectParams:
     travel: float = 0.35
     max_angle: float = 1.92
     handle: HandleParams = field(default_factory=HandleParams)
+    hinge_inset: Optional[float] = None
+    handle_offset: Optional[List[float]] = None
+    slide_tilt_ratio: float = 6.0
+    screw_pitch: float = 0.10
+    crank_radius: float = 0.10
 
     def __post_init__(self) -> None:
         self.validate()
 
     @property
     def is_prismatic(self) -> bool:
-        return joint_type(self.kind) == "prismatic"
+        """True when the primary joint translates (drawer, ice machine slide)."""
+        return self.kind in ("drawer", "ice_machine")
 
     @property
     def resolved_moving_mass(self) -> float:
         """Mass of the moving link [kg], with the kind default applied."""
         if self.moving_mass is not None:
             return float(self.moving_mass)
-        return 2.0 if self.is_prismatic else 1.5
+        return {"drawer": 2.0, "ice_machine": 0.5, "vise": 0.5}.get(self.kind, 1.5)
 
     @property
     def resolved_joint_damping(self) -> float:
         """Joint damping (N·s/m or N·m·s/rad), kind default applied."""
         if self.joint_damping is not None:
             return float(self.joint_damping)
-        return 2.0 if self.is_prismatic else 0.2
+        return {"drawer": 2.0, "ice_machine": 2.0, "vise": 0.05}.get(self.kind, 0.2)
+
+    @property
+    def resolved_hinge_inset(self) -> float:
+        """Hinge line distance in from the front's edge [m], kind default applied."""
+        if self.hinge_inset is not None:
+            return float(self.hinge_inset)
+        return _DEFAULT_HINGE_INSET.get(self.kind, 0.0)
+
+    @property
+    def resolved_handle_offset(self) -> tuple:
+        """(dy, dz) of the handle centre from the front centre [m], kind default applied."""
+        if self.handle_offset is not None:
+            return float(self.handle_offset[0]), float(self.handle_offset[1])
+        if self.kind == "microwave":
+            return -(self.front_width / 2 - 0.07), 0.0
+        if self.kind == "ice_machine":
+            return 0.0, -(self.front_height / 2 - 0.05)
+        if self.kind == "vise":
+            return 0.0, float(self.crank_radius)
+        return 0.0, 0.0
 
     @property
     def joint_upper_limit(self) -> float:
-        """``travel`` [m] for the drawer, ``max_angle`` [rad] for doors."""
+        """``travel`` [m] for the drawer and the ice machine's slide, ``max_angle`` [rad] for
+        doors (the vise's screw has no limit in Drake: +inf)."""
+        if self.kind == "vise":
+            return math.inf
         return self.travel if self.is_prismatic else self.max_angle
 
     def validate(self) -> None:
@@ -263,6 +336,19 @@ class ObjectParams:
         if self.max_angle > math.pi:
             raise ValueError(
                 f"max_angle must be <= pi rad, got {self.max_angle!r}")
+        for name in ("slide_tilt_ratio", "screw_pitch", "crank_radius"):
+            _check_positive(name, getattr(self, name))
+        if self.hinge_inset is not None:
+            _check_nonnegative("hinge_inset", self.hinge_inset)
+            half = (self.front_height if self.kind == "cabinet_bottom" else self.front_width) / 2
+            if self.hinge_inset >= half:
+                raise ValueError(f"hinge_inset ({self.hinge_inset}) must be less than half the "
+                                 f"front ({half}) so the hinge stays on the hinge side")
+        if self.handle_offset is not None:
+            if not isinstance(self.handle_offset, (list, tuple)) or len(self.handle_offset) != 2:
+                raise ValueError(f"handle_offset must be [dy, dz], got {self.handle_offset!r}")
+            for k, v in enumerate(self.handle_offset):
+                _check_finite(f"handle_offset[{k}]", v)
         if self.carcass_depth <= 2 * _CARCASS_WALL + _DRAWER_GAP \
                 + 2 * _DRAWER_WALL:
             raise ValueError(
@@ -282,10 +368,20 @@ class ObjectParams:
             raise ValueError(
                 f"handle.length ({self.handle.length}) must not exceed "
                 f"front_width ({self.front_width})")
-        if self.handle.height > self.front_height:
+        along_y, along_z = ((self.handle.length, self.handle.height)
+                            if self.handle.orientation == "horizontal"
+                            else (self.handle.height, self.handle.length))
+        dy, dz = self.resolved_handle_offset
+        if self.kind == "vise":
+            return  # the crank's bar is not on a front panel
+        if abs(dy) + along_y / 2 > self.front_width / 2 + 1e-12:
             raise ValueError(
-                f"handle.height ({self.handle.height}) must not exceed "
-                f"front_height ({self.front_height})")
+                f"handle.length/height and handle_offset put the bar beyond the front's width "
+                f"({self.front_width})")
+        if abs(dz) + along_z / 2 > self.front_height / 2 + 1e-12:
+            raise ValueError(
+                f"handle.length/height and handle_offset put the bar beyond the front's height "
+                f"({self.front_height})")
 
 
 def _validate_kind(kind: str) -> None:
@@ -294,24 +390,57 @@ def _validate_kind(kind: str) -> None:
 
 
 def joint_type(kind: str) -> str:
-    """``"prismatic"`` for the drawer, ``"revolute"`` for the doors."""
+    """What moves the handle: ``"prismatic"`` (drawer), ``"revolute"`` (doors, microwave),
+    ``"prismatic+revolute"`` (ice machine: coupled slide and tilt), ``"screw"`` (vise) or
+    ``"curve"`` (playboard: a train guided by a groove)."""
     _validate_kind(kind)
-    return "prismatic" if kind == "drawer" else "revolute"
+    if kind == "drawer":
+        return "prismatic"
+    if kind in _HINGES:
+        return "revolute"
+    return {"ice_machine": "prismatic+revolute", "vise": "screw", "playboard": "curve"}[kind]
+
+
+def progress_unit(kind: str) -> str:
+    """Unit of the object's progress measure (joint position or arc length): "m" or "rad"."""
+    return "rad" if joint_type(kind) in ("revolute", "screw") else "m"
+
+
+#: Primary joint of each kind: its position is the progress (the ice machine's tilt joint
+#: follows its slide joint through a coupler; the playboard's train has a planar joint whose
+#: progress is arc length, see tacman_drake.objects.playboard).
+_JOINT_NAMES = {"drawer": "drawer_joint", "ice_machine": "lid_slide", "vise": "vise_screw",
+                "playboard": "train_joint"}
+_MOVING_LINKS = {"drawer": "drawer", "ice_machine": "lid", "vise": "crank", "playboard": "train"}
 
 
 def joint_name(kind: str) -> str:
-    """``"drawer_joint"`` or ``"door_joint"``."""
-    return "drawer_joint" if joint_type(kind) == "prismatic" else "door_joint"
+    """The primary joint: ``drawer_joint``, ``door_joint``, ``lid_slide``, ``vise_screw`` or
+    ``train_joint``."""
+    _validate_kind(kind)
+    return _JOINT_NAMES.get(kind, "door_joint")
 
 
 def moving_link_name(kind: str) -> str:
-    """``"drawer"`` or ``"door"``: the link the joint moves."""
-    return "drawer" if joint_type(kind) == "prismatic" else "door"
+    """The link the handle is welded to: ``drawer``, ``door``, ``lid``, ``crank`` or ``train``."""
+    _validate_kind(kind)
+    return _MOVING_LINKS.get(kind, "door")
 
 
 def success_threshold(kind: str) -> float:
-    """Opening that counts as success: 0.25 m (prismatic), 60° (revolute)."""
-    return 0.25 if joint_type(kind) == "prismatic" else math.radians(60.0)
+    """Opening that counts as success, d_E of SR_W: 0.25 m (drawer), 60° (doors, as §V-A),
+    0.10 m of slide (ice machine), 90° of crank (vise). Playboards: per board (arc length to
+    the far end), see :func:`tacman_drake.objects.kinematics.ObjectKinematics.target`."""
+    _validate_kind(kind)
+    if kind == "drawer":
+        return 0.25
+    if kind in _HINGES:
+        return math.radians(60.0)
+    if kind == "ice_machine":
+        return _ICE_MACHINE_TARGET
+    if kind == "vise":
+        return _VISE_TARGET
+    raise ValueError("a playboard's target depends on its curve: use ObjectKinematics.target")
 
 
 # ----------------------------------------------------------------------------
@@ -397,6 +526,8 @@ def _carcass_link(p: ObjectParams) -> str:
         _box_visual("bottom", (xm, 0, -h / 2 + c / 2), (d, w - 2 * c, c),
                     _COLOR_CARCASS, ind),
     ])
+    if p.kind == "vise":  # the vise body: one block behind the crank
+        vis = _box_visual("vise_body", (xm, 0, 0), (d, 0.12, 0.10), _COLOR_CARCASS, ind)
     inertial = _inertial(
         _CARCASS_MASS, (xm, 0, 0), (d, w, h),
         "Carcass inertia is irrelevant (welded to world); nominal values.",
@@ -427,7 +558,7 @@ def _moving_link(p: ObjectParams) -> str:
     m = p.resolved_moving_mass
     ind = "      "
     vis = _box_visual("front", (t / 2, 0, 0), (t, w, h), _COLOR_FRONT, ind)
-    if p.is_prismatic:
+    if p.kind == "drawer":
         (bx, by, bz), (cx, _, _) = _drawer_box(p)
         dw = _DRAWER_WALL
         vis += "".join([
@@ -447,12 +578,36 @@ def _moving_link(p: ObjectParams) -> str:
             "Drawer: solid box over the envelope of front + box. Only the "
             "mass matters\n" + ind + "     to the dynamics (the prismatic "
             "joint forbids rotation).", ind)
+    elif p.kind == "vise":
+        r = p.crank_radius
+        # The crank: a flat arm from the screw axis up to the bar (the front plane x in
+        # [0, t]) and a spindle running into the vise body. Its centroid sits below the axis
+        # so that crank + handle balance on the axis: gravity puts no torque on the screw.
+        vis = "".join([
+            _box_visual("crank_arm", (t / 2, 0, r / 2), (t, 0.02, r + 0.02), _COLOR_FRONT, ind),
+            _box_visual("spindle", (t + p.carcass_depth / 2, 0, 0),
+                        (p.carcass_depth, 0.02, 0.02), _COLOR_HANDLE, ind),
+        ])
+        z_com = -_HANDLE_MASS * r / m
+        inertial = _inertial(
+            m, (t / 2, 0, z_com), (t, 2 * r, 2 * r),
+            "Crank: solid box (t, 2r, 2r) like a hand wheel; centroid at z = -m_handle r / m "
+            "so\n" + ind + "     crank + handle are balanced on the screw axis.", ind)
     else:
         inertial = _inertial(
             m, (t / 2, 0, 0), (t, w, h),
             "Door: solid box of the front panel, centroid at the panel "
             "centre.", ind)
-    return (
+    slider = ""
+    if p.kind == "ice_machine":
+        slider = (
+            "    <link name=\"slider\">\n"
+            "      <!-- Carriage between the coupled slide and tilt joints. -->\n"
+            f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
+            + _inertial(_SLIDER_MASS, (0, 0, 0), (0.02, 0.02, 0.02),
+                        "Slider: small solid cube.", ind)
+            + "    </link>\n")
+    return slider + (
         f"    <link name=\"{name}\">\n"
         "      <!-- Origin: centre of the front's outer face (closed). "
         "No collision. -->\n"
@@ -502,50 +657,95 @@ def _handle_link(p: ObjectParams) -> str:
         f"{ind}  </drake:proximity_properties>\n"
         f"{ind}</collision>\n")
     x = p.x_front - hp.standoff
+    dy, dz = p.resolved_handle_offset
+    roll = math.pi / 2 if hp.orientation == "vertical" else 0.0
     return (
         "    <link name=\"handle\">\n"
-        "      <!-- Origin: bar centre; axes parallel to world when closed. "
+        "      <!-- Origin: bar centre; x into the object, y along the bar, z the pinch "
+        "direction\n"
+        "           (parallel to world when closed, rolled +90 deg about x if vertical). "
         "-->\n"
-        f"      <pose>{_vec(x, p.y_center, p.z_center)} 0 0 0</pose>\n"
+        f"      <pose>{_vec(x, p.y_center + dy, p.z_center + dz)} {_f(roll)} 0 0</pose>\n"
         f"{inertial}{vis}{collision}"
         "    </link>\n")
+
+
+def _joint(name: str, jtype: str, parent: str, child: str, origin: tuple, axis: tuple,
+           lower: float, upper: float, damping: float, units: str, comment: str,
+           extra: str = "") -> str:
+    limit = ("" if not math.isfinite(upper) else
+             "        <limit>\n"
+             f"          <lower>{_f(lower)}</lower>\n"
+             f"          <upper>{_f(upper)}</upper>\n"
+             "          <!-- effort 0: passive joint, Drake adds no actuator. -->\n"
+             "          <effort>0</effort>\n"
+             "        </limit>\n")
+    return (
+        f"    <joint name=\"{name}\" type=\"{jtype}\">\n"
+        f"      <!-- {comment} -->\n"
+        f"      <parent>{parent}</parent>\n"
+        f"      <child>{child}</child>\n"
+        f"      <pose relative_to=\"{child}\">{_vec(*origin)} 0 0 0</pose>\n"
+        "      <axis>\n"
+        f"        <xyz expressed_in=\"__model__\">{_vec(*axis)}</xyz>\n"
+        f"{limit}"
+        "        <dynamics>\n"
+        f"          <damping>{_f(damping)}</damping>"
+        f"  <!-- {units} -->\n"
+        "        </dynamics>\n"
+        "      </axis>\n"
+        f"{extra}"
+        "    </joint>\n")
+
+
+def hinge_line(p: ObjectParams) -> tuple:
+    """(p_WO, a_W): a point on the hinge axis and its unit direction, in world at q = 0 (doors).
+
+    The hinge lies in the front's outer-face plane, ``hinge_inset`` in from the hinge-side edge.
+    """
+    sy, sz, axis = _HINGES[p.kind]
+    inset = p.resolved_hinge_inset
+    origin = (0.0, sy * (p.front_width / 2 - inset), sz * (p.front_height / 2 - inset))
+    return ((p.x_front, p.y_center + origin[1], p.z_center + origin[2]), axis)
 
 
 def _main_joint(p: ObjectParams) -> str:
     name = joint_name(p.kind)
     child = moving_link_name(p.kind)
-    if p.is_prismatic:
-        origin = (0.0, 0.0, 0.0)
-        axis = (-1.0, 0.0, 0.0)
-        comment = ("Prismatic along world -x: q > 0 pulls the drawer out "
-                   "towards the robot.")
-        units = "N s/m"
-    else:
-        sy, sz, axis = _HINGES[p.kind]
-        origin = (0.0, sy * p.front_width / 2, sz * p.front_height / 2)
-        comment = (f"Revolute hinge ({p.kind}) in the front's outer face "
-                   "plane; q > 0 swings the free edge towards the robot.")
-        units = "N m s/rad"
-    return (
-        f"    <joint name=\"{name}\" type=\"{joint_type(p.kind)}\">\n"
-        f"      <!-- {comment} -->\n"
-        f"      <parent>carcass</parent>\n"
-        f"      <child>{child}</child>\n"
-        f"      <pose relative_to=\"{child}\">{_vec(*origin)} 0 0 0</pose>\n"
-        "      <axis>\n"
-        f"        <xyz expressed_in=\"__model__\">{_vec(*axis)}</xyz>\n"
-        "        <limit>\n"
-        "          <lower>0</lower>\n"
-        f"          <upper>{_f(p.joint_upper_limit)}</upper>\n"
-        "          <!-- effort 0: passive joint, Drake adds no actuator. -->\n"
-        "          <effort>0</effort>\n"
-        "        </limit>\n"
-        "        <dynamics>\n"
-        f"          <damping>{_f(p.resolved_joint_damping)}</damping>"
-        f"  <!-- {units} -->\n"
-        "        </dynamics>\n"
-        "      </axis>\n"
-        "    </joint>\n")
+    if p.kind == "drawer":
+        return _joint(name, "prismatic", "carcass", child, (0, 0, 0), (-1, 0, 0), 0.0,
+                      p.travel, p.resolved_joint_damping, "N s/m",
+                      "Prismatic along world -x: q > 0 pulls the drawer out towards the robot.")
+    if p.kind == "ice_machine":
+        h = p.front_height
+        slide = _joint(name, "prismatic", "carcass", "slider", (0, 0, 0), (-1, 0, 0), 0.0,
+                       p.travel, p.resolved_joint_damping, "N s/m",
+                       "Slide: the lid's carriage comes out towards the robot (-x); its "
+                       "position is the progress.")
+        mimic = (f"      <drake:mimic joint=\"{name}\" multiplier=\"{_f(p.slide_tilt_ratio)}\" "
+                 "offset=\"0\"/>\n")
+        # The tilt axis runs along the lid's top edge on its back face (x = t): lid and handle
+        # hang in front of it, so gravity holds the lid closed against its limits.
+        tilt = _joint("lid_tilt", "revolute", "slider", child, (p.front_thickness, 0, h / 2),
+                      (0, 1, 0), 0.0,
+                      p.max_angle, 0.0, "N m s/rad",
+                      "Tilt about the lid's top edge (bottom swings towards the robot), coupled "
+                      "to the slide: q_tilt = slide_tilt_ratio * q_slide.", extra=mimic)
+        return slide + tilt
+    if p.kind == "vise":
+        extra = f"      <screw_thread_pitch>{_f(p.screw_pitch)}</screw_thread_pitch>\n"
+        # ScrewJoint: q is the turn [rad]; the crank advances pitch * q / (2 pi) along -x.
+        return _joint(name, "screw", "carcass", child, (0, 0, 0), (-1, 0, 0), 0.0, math.inf,
+                      p.resolved_joint_damping, "N m s/rad",
+                      "Screw about world -x through the front centre: turning the crank "
+                      "(q > 0 moves the bar towards +y) advances it towards the robot.",
+                      extra=extra)
+    p_WO, axis = hinge_line(p)
+    origin = (0.0, p_WO[1] - p.y_center, p_WO[2] - p.z_center)
+    return _joint(name, "revolute", "carcass", child, origin, axis, 0.0, p.max_angle,
+                  p.resolved_joint_damping, "N m s/rad",
+                  f"Revolute hinge ({p.kind}) in the front's outer face plane; q > 0 swings "
+                  "the free edge towards the robot.")
 
 
 def make_object_sdf(params: ObjectParams) -> str:
@@ -566,9 +766,10 @@ def make_object_sdf(params: ObjectParams) -> str:
             for f in fields(p.handle)),
     ]
     header = "".join(f"  <!-- {line} -->\n" for line in header_lines)
+    version = "1.10" if p.kind == "vise" else "1.9"  # <screw_thread_pitch> is SDFormat 1.10
     return (
         "<?xml version=\"1.0\"?>\n"
-        "<sdf version=\"1.9\" xmlns:drake=\"http://drake.mit.edu\">\n"
+        f"<sdf version=\"{version}\" xmlns:drake=\"http://drake.mit.edu\">\n"
         f"{header}"
         f"  <model name=\"{p.kind}\">\n"
         f"{_carcass_link(p)}"

@@ -1,0 +1,194 @@
+"""The Fig. 8/9 objects, the pre-planned baseline's priors and the named object library.
+
+Kinematics against hand-computed geometry, couplers and screws against their definitions in a
+simulated plant, priors against the true model, the library's determinism and reach filter.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (AddMultibodyPlant, ExternallyAppliedSpatialForce,
+                                     MultibodyPlantConfig)
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from tacman_drake.objects import (HandleParams, ObjectKinematics, ObjectParams, hinge_line,
+                                  joint_type, make_object_sdf, progress_unit, success_threshold)
+from tacman_drake.objects import library
+from tacman_drake.priors import PAPER_XI_STD, make_prior
+from tacman_drake.scenario import Scenario, ScenarioError, load_scenario
+from tacman_drake.station import initial_grasp_pose
+
+
+def _radius(params) -> float:
+    p_WO, a = hinge_line(params)
+    r = ObjectKinematics(params).X_WH(0.0).translation() - np.asarray(p_WO)
+    a = np.asarray(a)
+    return float(np.linalg.norm(r - a * (a @ r)))
+
+
+def test_microwave_handle_is_far_from_the_hinge():
+    p = ObjectParams(kind="microwave", handle=HandleParams(orientation="vertical"))
+    # hinge on the left edge (y = +w/2), bar 0.07 m in from the right edge, 0.04 m standoff
+    assert _radius(p) == pytest.approx(math.hypot(p.front_width - 0.07, 0.04), abs=1e-9)
+    assert joint_type("microwave") == "revolute"
+
+
+def test_off_axis_door_hinge_is_inset():
+    p = ObjectParams(kind="off_axis_door")
+    assert p.resolved_hinge_inset == pytest.approx(0.10)
+    assert _radius(p) == pytest.approx(math.hypot(p.front_width / 2 - 0.10, 0.04), abs=1e-9)
+    # at 90° the handle has swung by the radius around the inset hinge
+    kin = ObjectKinematics(p)
+    p_WO, _ = hinge_line(p)
+    p90 = kin.X_WH(math.pi / 2).translation()
+    assert np.linalg.norm((p90 - p_WO)[:2]) == pytest.approx(_radius(p), abs=1e-9)
+
+
+def test_vertical_handle_rolls_the_grasp():
+    s = dataclasses.replace(Scenario(), object=ObjectParams(
+        kind="microwave", handle=HandleParams(orientation="vertical")))
+    X_WH = ObjectKinematics(s.object).X_WH(0.0)
+    np.testing.assert_allclose(X_WH.rotation().col(1), [0, 0, 1], atol=1e-10)  # bar along z
+    R_WG = initial_grasp_pose(s).rotation()
+    np.testing.assert_allclose(R_WG.col(2), [1, 0, 0], atol=1e-10)  # still approaches along +x
+    np.testing.assert_allclose(R_WG.col(0), [0, -1, 0], atol=1e-10)  # pinches across the bar
+
+
+def _simulate(params, force_W, t=2.0):
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+        time_step=0.003, discrete_contact_approximation="sap",
+        contact_model="hydroelastic_with_fallback"), builder)
+    Parser(plant).AddModelsFromString(make_object_sdf(params), "sdf")
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    pc = plant.GetMyContextFromRoot(context)
+    f = ExternallyAppliedSpatialForce()
+    f.body_index = plant.GetBodyByName("handle").index()
+    f.F_Bq_W = SpatialForce([0, 0, 0], force_W)
+    plant.get_applied_spatial_force_input_port().FixValue(pc, [f])
+    Simulator(diagram, context).AdvanceTo(t)
+    return plant, pc
+
+
+def test_ice_machine_slide_and_tilt_are_coupled():
+    p = ObjectParams(kind="ice_machine")
+    plant, pc = _simulate(p, [-3.0, 0, 0], t=1.0)
+    slide = plant.GetJointByName("lid_slide").GetOnePosition(pc)
+    tilt = plant.GetJointByName("lid_tilt").GetOnePosition(pc)
+    assert slide > 0.02  # the pull opened it
+    assert tilt == pytest.approx(p.slide_tilt_ratio * slide, rel=1e-3)
+    kin = ObjectKinematics(p)
+    assert kin.progress(plant.GetPositions(pc)) == pytest.approx(slide)
+    X = plant.GetFrameByName("handle_frame").CalcPoseInWorld(pc)
+    np.testing.assert_allclose(X.translation(), kin.X_WH(slide).translation(), atol=2e-4)
+    # the handle pitches with the lid: its frame is the closed one turned about +y by the tilt
+    c, sn = math.cos(tilt), math.sin(tilt)
+    np.testing.assert_allclose(X.rotation().matrix(), [[c, 0, sn], [0, 1, 0], [-sn, 0, c]],
+                               atol=1e-3)
+
+
+def test_ice_machine_rests_closed():
+    plant, pc = _simulate(ObjectParams(kind="ice_machine"), [0, 0, 0], t=1.0)
+    assert abs(plant.GetJointByName("lid_slide").GetOnePosition(pc)) < 1e-3
+
+
+def test_vise_advances_by_its_pitch():
+    p = ObjectParams(kind="vise")
+    plant, pc = _simulate(p, [0, 0.3, 0], t=1.5)  # push the bar sideways: the crank turns
+    theta = plant.GetJointByName("vise_screw").GetOnePosition(pc)
+    assert theta > 0.3
+    kin = ObjectKinematics(p)
+    dx = kin.X_WH(0.0).translation()[0] - kin.X_WH(theta).translation()[0]
+    assert dx == pytest.approx(p.screw_pitch * theta / (2 * math.pi), rel=1e-9)
+    X = plant.GetFrameByName("handle_frame").CalcPoseInWorld(pc)
+    np.testing.assert_allclose(X.translation(), kin.X_WH(theta).translation(), atol=1e-9)
+    assert progress_unit("vise") == "rad" and success_threshold("vise") == pytest.approx(math.pi / 2)
+
+
+def test_vise_crank_is_balanced():
+    plant, pc = _simulate(ObjectParams(kind="vise"), [0, 0, 0], t=1.0)
+    assert abs(plant.GetJointByName("vise_screw").GetOnePosition(pc)) < 1e-6
+
+
+@pytest.mark.parametrize("kind", ["drawer", "cabinet_left", "cabinet_bottom", "microwave",
+                                  "off_axis_door", "ice_machine", "vise"])
+def test_noise_free_prior_is_the_true_model(kind):
+    p = ObjectParams(kind=kind)
+    prior, kin = make_prior(p), ObjectKinematics(p)
+    for s in np.linspace(0, kin.target, 5):
+        X_err = prior.X_WH(s).inverse() @ kin.X_WH(s)
+        assert np.linalg.norm(X_err.translation()) < 1e-9
+        assert X_err.rotation().ToAngleAxis().angle() < 1e-9
+
+
+def test_revolute_prior_radius_error_is_xi():
+    p = ObjectParams(kind="cabinet_left")
+    xi = np.random.default_rng(3).normal(0.0, PAPER_XI_STD)
+    prior = make_prior(p, xi_std=PAPER_XI_STD, rng=np.random.default_rng(3))
+    assert prior.handle_speed == pytest.approx(_radius(p) + xi, abs=1e-12)
+    assert make_prior(p, radius_scale=1.1).handle_speed == pytest.approx(1.1 * _radius(p))
+    # the corrupted arc starts at the handle
+    np.testing.assert_allclose(prior.X_WH(0).translation(),
+                               ObjectKinematics(p).X_WH(0).translation(), atol=1e-12)
+
+
+def test_prismatic_prior_direction_error_is_xi():
+    p = ObjectParams(kind="drawer")
+    xi = np.random.default_rng(5).normal(0.0, PAPER_XI_STD)
+    prior = make_prior(p, xi_std=PAPER_XI_STD, rng=np.random.default_rng(5))
+    d = prior.X_WH(0.1).translation() - prior.X_WH(0.0).translation()
+    assert math.atan2(d[1], -d[0]) == pytest.approx(-xi, abs=1e-9) or \
+        math.atan2(-d[1], -d[0]) == pytest.approx(-xi, abs=1e-9)
+    assert abs(math.atan2(d[1], -d[0])) == pytest.approx(abs(xi), abs=1e-9)
+
+
+def test_prior_rejects_bad_noise():
+    with pytest.raises(ValueError, match="xi_std"):
+        make_prior(ObjectParams(), xi_std=-1)
+    with pytest.raises(ValueError, match="radius_scale"):
+        make_prior(ObjectParams(kind="cabinet_left"), radius_scale=0)
+
+
+def test_library_names_and_suites():
+    assert library.category("prismatic_3") == "prismatic"
+    assert library.category("revolute_24") == "revolute"
+    assert library.category("pb4_11") == "PB-4"
+    assert library.category("drawer") == "other"
+    paper = library.suite_names("paper")
+    assert len(paper) == 150 and len(set(paper)) == 150
+    assert {library.category(n) for n in paper} == set(library.CATEGORIES)
+    assert {library.category(n) for n in library.suite_names("smoke")} == set(library.CATEGORIES)
+    with pytest.raises(ValueError, match="suite"):
+        library.suite_names("huge")
+
+
+def test_family_objects_are_deterministic_and_varied():
+    a, b = load_scenario("prismatic_2"), load_scenario("prismatic_2")
+    assert a.object == b.object and a.name == "prismatic_2"
+    objects = [library.make_scenario(f"revolute_{k}").object for k in range(6)]
+    assert len({(o.front_width, o.kind) for o in objects}) == 6
+    assert {o.kind for o in objects} <= {"cabinet_left", "cabinet_right"}
+    for o in objects:
+        o.validate()
+        assert o.handle.depth >= 0.014
+
+
+def test_reach_filter_rejects_an_object_out_of_reach():
+    near = dataclasses.replace(Scenario(), object=ObjectParams(kind="drawer"))
+    far = dataclasses.replace(Scenario(), object=ObjectParams(kind="drawer", x_front=1.6))
+    assert library._reachable(near)
+    assert not library._reachable(far)
+
+
+def test_unknown_library_index_is_an_error():
+    with pytest.raises(ScenarioError, match="index too large"):
+        load_scenario("prismatic_99999")
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        load_scenario("pb9_1")
