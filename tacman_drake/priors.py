@@ -105,8 +105,8 @@ def make_prior(params: ObjectParams, *, xi_std: float = 0.0, radius_scale: float
     if jt == "curve":
         from tacman_drake.objects.playboard import Playboard
 
-        board = Playboard(params.playboard)
-        ctrl = np.array(board.curve, dtype=float)
+        board = Playboard(params.resolved_playboard)
+        ctrl = np.array(board.control_points, dtype=float)
         if xi_std > 0:
             ctrl[1:] += rng.normal(0.0, xi_std, size=ctrl[1:].shape)
         model = board.with_control_points(ctrl)

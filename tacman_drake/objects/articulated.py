@@ -50,8 +50,17 @@ placement, see :data:`_HINGES`.
 
 from typing import List, Optional
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+
+from tacman_drake.objects.handle import (  # noqa: F401  (re-exported)
+    HANDLE_ORIENTATIONS,
+    HandleParams,
+    _check_finite,
+    _check_nonnegative,
+    _check_positive,
+)
+from tacman_drake.objects.playboard import PlayboardParams, make_playboard_sdf
 
 __all__ = [
     "OBJECT_KINDS",
@@ -119,93 +128,6 @@ _COLOR_DRAWER_BOX = "0.70 0.60 0.45 1"
 _COLOR_HANDLE = "0.25 0.25 0.28 1"
 
 
-#: Handle bar orientations on a front (see HandleParams.orientation).
-HANDLE_ORIENTATIONS = ("horizontal", "vertical")
-
-
-def _check_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(value)
-
-
-def _check_positive(name: str, value: object) -> None:
-    if _check_finite(name, value) <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
-def _check_nonnegative(name: str, value: object) -> None:
-    if _check_finite(name, value) < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-
-
-@dataclass
-class HandleParams:
-    """A straight bar handle: one rigid box plus two visual-only posts.
-
-    Attributes:
-        length: bar length along the front's width (world y) [m].
-        depth: bar size along world x, the direction the robot pulls [m].
-        height: bar size along world z [m]; the dimension a parallel gripper
-            pinches from above and below.
-        standoff: distance from the front's outer face to the bar centre,
-            along −x [m]. Must exceed ``depth / 2`` so the bar clears the
-            front (the gap is bridged by the visual posts).
-        mu: Coulomb friction coefficient of the bar, used as both static and
-            dynamic friction [-]. Drake combines it with the other body's
-            coefficient as 2·mu1·mu2 / (mu1 + mu2).
-        mesh_resolution_hint: ``drake:mesh_resolution_hint`` [m]. Drake needs
-            it for rigid hydroelastic curved shapes; for a box it is accepted
-            but ignored (a box's rigid mesh is exact). Kept so that the bar
-            could be swapped for a cylinder/capsule.
-        hunt_crossley_dissipation: ``drake:hunt_crossley_dissipation`` [s/m].
-            Drake combines dissipations weighted by stiffness, so against a
-            compliant-hydroelastic finger pad the pad's value dominates and
-            this one barely matters; it matters for point-contact fallback
-            (rigid vs rigid). 10 s/m is a damped, non-bouncy choice.
-        relaxation_time: SAP's ``drake:relaxation_time`` of the bar [s]. SAP
-            adds the two bodies' values, so the handle's own must be small as
-            well: Drake's default (0.1 s) makes a grasp creep for seconds.
-        orientation: ``"horizontal"`` (bar along world y, pinched from above
-            and below) or ``"vertical"`` (bar along world z, pinched from the
-            sides; the handle frame is the horizontal one rolled +90° about x,
-            and the grasp rolls with it).
-    """
-
-    length: float = 0.12
-    depth: float = 0.015
-    height: float = 0.020
-    standoff: float = 0.040
-    mu: float = 0.8
-    mesh_resolution_hint: float = 0.001
-    hunt_crossley_dissipation: float = 10.0
-    relaxation_time: float = 0.0
-    orientation: str = "horizontal"
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self, prefix: str = "") -> None:
-        """Raises ValueError naming the offending field."""
-        if self.orientation not in HANDLE_ORIENTATIONS:
-            raise ValueError(f"{prefix}orientation must be one of {HANDLE_ORIENTATIONS}, "
-                             f"got {self.orientation!r}")
-        for name in ("length", "depth", "height", "standoff",
-                     "mesh_resolution_hint"):
-            _check_positive(prefix + name, getattr(self, name))
-        _check_nonnegative(prefix + "mu", self.mu)
-        _check_nonnegative(prefix + "hunt_crossley_dissipation",
-                           self.hunt_crossley_dissipation)
-        _check_nonnegative(prefix + "relaxation_time", self.relaxation_time)
-        if self.standoff <= self.depth / 2:
-            raise ValueError(
-                f"{prefix}standoff ({self.standoff}) must exceed "
-                f"{prefix}depth / 2 ({self.depth / 2}) so the bar clears the "
-                "front")
-
-
 @dataclass
 class ObjectParams:
     """Parameters of one articulated object (see module docstring).
@@ -245,6 +167,10 @@ class ObjectParams:
             robot per turn [m/rev] (``ScrewJoint``).
         crank_radius: ``vise`` only: distance of the crank's handle bar from
             the screw axis [m]; the default handle offset.
+        playboard: ``playboard`` only: the board, groove and train
+            (:class:`~tacman_drake.objects.playboard.PlayboardParams`). Its bar
+            is ``handle`` (``playboard.handle`` is replaced by it), so the
+            station sizes the grasp from one place.
 
     Coulomb joint friction is deliberately absent: Drake's SDF parser does
     not support ``<dynamics><friction>``.
@@ -268,6 +194,7 @@ class ObjectParams:
     slide_tilt_ratio: float = 6.0
     screw_pitch: float = 0.10
     crank_radius: float = 0.10
+    playboard: PlayboardParams = field(default_factory=PlayboardParams)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -290,6 +217,11 @@ class ObjectParams:
         if self.joint_damping is not None:
             return float(self.joint_damping)
         return {"drawer": 2.0, "ice_machine": 2.0, "vise": 0.05}.get(self.kind, 0.2)
+
+    @property
+    def resolved_playboard(self) -> PlayboardParams:
+        """``playboard`` with its bar set to ``handle``."""
+        return replace(self.playboard, handle=self.handle)
 
     @property
     def resolved_hinge_inset(self) -> float:
@@ -368,6 +300,11 @@ class ObjectParams:
             raise ValueError(
                 f"handle.length ({self.handle.length}) must not exceed "
                 f"front_width ({self.front_width})")
+        if self.kind == "playboard":
+            if not isinstance(self.playboard, PlayboardParams):
+                raise ValueError(f"playboard must be a PlayboardParams, got {type(self.playboard)}")
+            self.resolved_playboard.validate(prefix="playboard.")
+            return  # no front panel
         along_y, along_z = ((self.handle.length, self.handle.height)
                             if self.handle.orientation == "horizontal"
                             else (self.handle.height, self.handle.length))
@@ -754,13 +691,15 @@ def make_object_sdf(params: ObjectParams) -> str:
         raise TypeError(f"expected ObjectParams, got {type(params)}")
     params.validate()
     p = params
+    if p.kind == "playboard":
+        return make_playboard_sdf(p.resolved_playboard)
     child = moving_link_name(p.kind)
     header_lines = [
         f"Generated by tacman_drake.objects.make_object_sdf (kind={p.kind!r})."
         " Do not edit by hand.",
         "Parameters: " + ", ".join(
             f"{f.name}={getattr(p, f.name)!r}" for f in fields(p)
-            if f.name != "handle"),
+            if f.name not in ("handle", "playboard")),
         "Handle: " + ", ".join(
             f"{f.name}={getattr(p.handle, f.name)!r}"
             for f in fields(p.handle)),

@@ -35,7 +35,7 @@ class ObjectKinematics:
         if params.kind == "playboard":
             from tacman_drake.objects.playboard import Playboard
 
-            self._board = Playboard(params.playboard)
+            self._board = Playboard(params.resolved_playboard)
             self._primary = None
         else:
             joint = self._plant.GetJointByName(joint_name(params.kind), instance)

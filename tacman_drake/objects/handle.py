@@ -1,0 +1,90 @@
+"""The handle bar every object carries: the only collision geometry the gripper touches."""
+
+import math
+from dataclasses import dataclass
+
+#: Handle bar orientations on a front (see HandleParams.orientation).
+HANDLE_ORIENTATIONS = ("horizontal", "vertical")
+
+
+def _check_finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return float(value)
+
+
+def _check_positive(name: str, value: object) -> None:
+    if _check_finite(name, value) <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _check_nonnegative(name: str, value: object) -> None:
+    if _check_finite(name, value) < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+@dataclass
+class HandleParams:
+    """A straight bar handle: one rigid box plus two visual-only posts.
+
+    Attributes:
+        length: bar length along the front's width (world y) [m].
+        depth: bar size along world x, the direction the robot pulls [m].
+        height: bar size along world z [m]; the dimension a parallel gripper
+            pinches from above and below.
+        standoff: distance from the front's outer face to the bar centre,
+            along −x [m]. Must exceed ``depth / 2`` so the bar clears the
+            front (the gap is bridged by the visual posts).
+        mu: Coulomb friction coefficient of the bar, used as both static and
+            dynamic friction [-]. Drake combines it with the other body's
+            coefficient as 2·mu1·mu2 / (mu1 + mu2).
+        mesh_resolution_hint: ``drake:mesh_resolution_hint`` [m]. Drake needs
+            it for rigid hydroelastic curved shapes; for a box it is accepted
+            but ignored (a box's rigid mesh is exact). Kept so that the bar
+            could be swapped for a cylinder/capsule.
+        hunt_crossley_dissipation: ``drake:hunt_crossley_dissipation`` [s/m].
+            Drake combines dissipations weighted by stiffness, so against a
+            compliant-hydroelastic finger pad the pad's value dominates and
+            this one barely matters; it matters for point-contact fallback
+            (rigid vs rigid). 10 s/m is a damped, non-bouncy choice.
+        relaxation_time: SAP's ``drake:relaxation_time`` of the bar [s]. SAP
+            adds the two bodies' values, so the handle's own must be small as
+            well: Drake's default (0.1 s) makes a grasp creep for seconds.
+        orientation: ``"horizontal"`` (bar along world y, pinched from above
+            and below) or ``"vertical"`` (bar along world z, pinched from the
+            sides; the handle frame is the horizontal one rolled +90° about x,
+            and the grasp rolls with it).
+    """
+
+    length: float = 0.12
+    depth: float = 0.015
+    height: float = 0.020
+    standoff: float = 0.040
+    mu: float = 0.8
+    mesh_resolution_hint: float = 0.001
+    hunt_crossley_dissipation: float = 10.0
+    relaxation_time: float = 0.0
+    orientation: str = "horizontal"
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        """Raises ValueError naming the offending field."""
+        if self.orientation not in HANDLE_ORIENTATIONS:
+            raise ValueError(f"{prefix}orientation must be one of {HANDLE_ORIENTATIONS}, "
+                             f"got {self.orientation!r}")
+        for name in ("length", "depth", "height", "standoff",
+                     "mesh_resolution_hint"):
+            _check_positive(prefix + name, getattr(self, name))
+        _check_nonnegative(prefix + "mu", self.mu)
+        _check_nonnegative(prefix + "hunt_crossley_dissipation",
+                           self.hunt_crossley_dissipation)
+        _check_nonnegative(prefix + "relaxation_time", self.relaxation_time)
+        if self.standoff <= self.depth / 2:
+            raise ValueError(
+                f"{prefix}standoff ({self.standoff}) must exceed "
+                f"{prefix}depth / 2 ({self.depth / 2}) so the bar clears the "
+                "front")

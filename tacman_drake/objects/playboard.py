@@ -1,0 +1,1223 @@
+"""The Bézier playboard of the Tac-Man paper (§V-A, Appendix "Generate Random 1-DoF Playboards").
+
+A horizontal board lies on the table. A groove follows a random Bézier curve B(u), u ∈ [0, 1];
+a toy train carries two cylindrical locating pins (radius r_pin) that ride in the groove, and a
+straight handle bar stands up from the train, grasped top-down. Physics does the constraining:
+
+* the train is on a **planar joint** (x, y, yaw in the board plane — the paper's "distance joint
+  keeping the train in the board plane"); gravity is normal to the board, so the joint carries the
+  weight and the train never touches the board face;
+* **only contact between the pins and the groove walls** keeps it on the curve. The walls are a
+  chain of thin rigid boxes along both sides of the curve plus an end wall at each end; pins and
+  walls have no hydroelastic properties, so under ``hydroelastic_with_fallback`` they make point
+  contact. Nothing is scripted.
+
+Layers (each usable on its own):
+
+1. Pure geometry (numpy/scipy, no Drake): :class:`BezierCurve`, :class:`GroovePath` (the curve
+   extended by straight lines past both ends, by arc length) and :func:`sample_control_points`.
+2. :class:`PlayboardParams` (``yaml_load_typed``-loadable) and :func:`make_playboard_sdf`.
+3. :class:`Playboard`: the kinematic model an evaluator and the pre-planned baseline use
+   (``train_positions(s)``, ``progress(q)``, ``target``, ``X_WH(s)``, ``with_control_points``).
+
+World and board frames
+----------------------
+World W: z up, the robot's arm base at the origin looking along +x. The curve lives in an
+``area_H × area_W`` rectangle (H along world x, W along world y) centred at ``center_xyz``,
+which lies on the board's top surface: the default area spans x ∈ [0.15, 0.55] m,
+y ∈ [−0.30, 0.30] m at z = 0.05 m. Curve points are world (x, y); the curve's plane is the
+board top z = center_xyz[2].
+
+Board frame B (link ``board``, welded to world): origin at ``center_xyz``, axes parallel to W.
+Its top surface is z_B = 0. The groove walls occupy z_B ∈ [−wall_height, 0] (rails standing on a
+base plate whose top is the groove floor z_B = −wall_height). There is no collision floor.
+
+Arc length s
+------------
+All positions along the groove are arc lengths [m] along B measured from B(0); the groove
+centre line is extended by straight lines along the end tangents (s < 0 before B(0), s > L past
+B(1), L = curve length), see :class:`GroovePath`.
+
+Train frame T and the planar joint
+----------------------------------
+Link ``train``; frame T: origin at the train's *reference point* — the midpoint of the two pin
+centres, at board-top height (z_B = 0); x_T from the rear pin to the front pin (forward along
+the curve), z_T up. Pin centres are at (±pin_spacing/2, 0) in T.
+
+When both pins are on the groove centre line, the reference point is off the curve by the
+sagitta of the pin chord (≤ pin_spacing² / (8 R), R the local radius of curvature: ≤ 5.7 mm at
+the default 35 mm minimum radius, 0 on straight parts). *The train's arc-length position* s is
+defined as the arc length of the projection of the reference point onto the centre line; for
+a circular bend this projection is the arc's midpoint between the pins and x_T is exactly the
+curve tangent there.
+
+Planar joint ``train_joint`` (``<drake:joint type="planar">``): parent frame F = ``train_start``
+(attached to the link ``plane_anchor``, welded to the board), child frame = T. Its three
+positions (x, y, θ) are p_FT = (x, y, 0), R_FT = Rz(θ). F is the train's pose at the start,
+so the **SDF's default positions (0, 0, 0) are the start**: reference point projected onto
+B(η), both pins on the centre line. Use :meth:`Playboard.train_positions` for other s.
+(``plane_anchor`` exists because Drake filters collisions between a joint's parent and child
+bodies: were the joint attached to ``board``, the pin–wall contacts would be filtered.)
+
+Handle frame H (link ``handle``, frame ``handle_frame``), the convention shared with the other
+objects: H x = grasp approach direction, into the object = world −z (down into the board);
+H y = the bar's long axis = x_T (forward along the curve); H z = H x × H y = −y_T, the
+horizontal direction across the groove along which the fingers pinch. The bar is a
+rigid-hydroelastic box (depth along H x, length along H y, height along H z) centred on H,
+``handle.standoff`` above the train body's top face; H is at p_TH = (0, 0, train_gap +
+train_height + standoff). Two visual-only posts join the bar to the train.
+
+Success: the train has travelled ``target`` = d_E along the groove from its start, i.e. its
+front pin reached B(1) (exactly: the reference point's projection reached the arc length it has
+when the front pin centre is at B(1)). The end wall lets the front pin travel ``end_overtravel``
+past B(1), so the target is physically reachable.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from math import comb
+
+import numpy as np
+
+from tacman_drake.objects.handle import HandleParams
+
+__all__ = [
+    "PLAYBOARD_MODEL_NAME",
+    "TRAIN_JOINT_NAME",
+    "BezierCurve",
+    "GroovePath",
+    "Playboard",
+    "PlayboardParams",
+    "make_playboard_sdf",
+    "sample_control_points",
+]
+
+PLAYBOARD_MODEL_NAME = "playboard"
+TRAIN_JOINT_NAME = "train_joint"
+
+# 16-point Gauss–Legendre rule (exact for polynomials of degree ≤ 31 on each sub-interval).
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+# =============================================================================================
+# 1. Pure geometry.
+# =============================================================================================
+
+
+def _bernstein(pts: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Σ_i C(m, i) u^i (1−u)^(m−i) pts[i] for every u (shape (k,)); returns (k, 2)."""
+    m = pts.shape[0] - 1
+    k = np.arange(m + 1)
+    coef = np.array([comb(m, i) for i in range(m + 1)], float)
+    basis = coef * u[:, None] ** k * (1.0 - u[:, None]) ** (m - k)
+    return basis @ pts
+
+
+class BezierCurve:
+    """A planar Bézier curve B(u) = Σ C(n,i) u^i (1−u)^(n−i) P_i, u ∈ [0, 1], of order n.
+
+    Args:
+        ctrl: (n + 1, 2) control points [m], n ≥ 1.
+
+    Arc lengths are computed with a 16-point Gauss–Legendre rule on each of 1024 equal u
+    intervals (a polynomial speed would be integrated exactly; |B'| is smooth, and the measured
+    error on a quadratic is < 1e-12 m). Scalar arguments give scalar (or (2,)) results; array
+    arguments give arrays.
+    """
+
+    _N_TABLE = 1024
+
+    def __init__(self, ctrl):
+        ctrl = np.array(ctrl, dtype=float)
+        if ctrl.ndim != 2 or ctrl.shape[1] != 2 or ctrl.shape[0] < 2:
+            raise ValueError(f"ctrl must be an (n + 1 >= 2, 2) array, got shape {ctrl.shape}")
+        if not np.all(np.isfinite(ctrl)):
+            raise ValueError("ctrl must be finite")
+        self.ctrl = ctrl
+        self.order = ctrl.shape[0] - 1
+        n = self.order
+        self._d1 = n * np.diff(ctrl, axis=0)  # control points of B'
+        self._d2 = (n - 1) * np.diff(self._d1, axis=0) if n >= 2 else np.zeros((1, 2))
+        self._u_tab = np.linspace(0.0, 1.0, self._N_TABLE + 1)
+        seg = self._gauss(self._u_tab[:-1], self._u_tab[1:])
+        self._s_tab = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length = float(self._s_tab[-1])
+        """Total arc length L [m]."""
+
+    # -- evaluation ----------------------------------------------------------------------
+    def point(self, u):
+        """B(u) [m]."""
+        uu = np.atleast_1d(np.asarray(u, float))
+        out = _bernstein(self.ctrl, uu)
+        return out[0] if np.ndim(u) == 0 else out
+
+    def derivative(self, u, k: int = 1):
+        """d^k B / du^k at u (k = 1 or 2) [m]."""
+        pts = {1: self._d1, 2: self._d2}[k]
+        uu = np.atleast_1d(np.asarray(u, float))
+        out = _bernstein(pts, uu)
+        return out[0] if np.ndim(u) == 0 else out
+
+    def tangent(self, u):
+        """Unit tangent B'/|B'| at u."""
+        d = np.atleast_2d(self.derivative(np.atleast_1d(u)))
+        t = d / np.linalg.norm(d, axis=1, keepdims=True)
+        return t[0] if np.ndim(u) == 0 else t
+
+    def curvature(self, u):
+        """Signed curvature κ = (x'y'' − y'x'') / |B'|³ [1/m] (> 0 turning left); ±inf at a cusp."""
+        uu = np.atleast_1d(np.asarray(u, float))
+        d1, d2 = _bernstein(self._d1, uu), _bernstein(self._d2, uu)
+        cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+        speed3 = np.linalg.norm(d1, axis=1) ** 3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa = np.where(speed3 > 1e-300, cross / np.maximum(speed3, 1e-300), np.inf)
+        return kappa[0] if np.ndim(u) == 0 else kappa
+
+    # -- arc length ----------------------------------------------------------------------
+    def _gauss(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        half, mid = 0.5 * (b - a), 0.5 * (b + a)
+        u = mid[:, None] + half[:, None] * _GL_X[None, :]
+        speed = np.linalg.norm(_bernstein(self._d1, u.ravel()), axis=1).reshape(u.shape)
+        return half * (speed @ _GL_W)
+
+    def arc_length(self, u):
+        """Arc length from B(0) to B(u) [m], u clipped to [0, 1]."""
+        uu = np.clip(np.atleast_1d(np.asarray(u, float)), 0.0, 1.0)
+        k = np.clip(np.searchsorted(self._u_tab, uu, side="right") - 1, 0, self._N_TABLE - 1)
+        s = self._s_tab[k] + self._gauss(self._u_tab[k], uu)
+        return float(s[0]) if np.ndim(u) == 0 else s
+
+    def u_at_arc_length(self, s):
+        """Inverse of :meth:`arc_length`: the u at arc length s [m] (s clipped to [0, L])."""
+        ss = np.clip(np.atleast_1d(np.asarray(s, float)), 0.0, self.length)
+        k = np.clip(np.searchsorted(self._s_tab, ss, side="right") - 1, 0, self._N_TABLE - 1)
+        lo, hi = self._u_tab[k], self._u_tab[k + 1]
+        u = np.interp(ss, self._s_tab, self._u_tab)
+        for _ in range(8):  # Newton, safeguarded to the table bracket
+            f = self._s_tab[k] + self._gauss(lo, u) - ss
+            speed = np.linalg.norm(_bernstein(self._d1, u), axis=1)
+            step = np.where(speed > 1e-12, f / np.maximum(speed, 1e-12), 0.0)
+            u = np.clip(u - step, lo, hi)
+            if np.max(np.abs(f)) < 1e-13:
+                break
+        return float(u[0]) if np.ndim(s) == 0 else u
+
+    # -- projection ----------------------------------------------------------------------
+    def closest_u(self, p_xy) -> float:
+        """The u of the point of B closest to p_xy (global search, then Newton refinement)."""
+        from scipy.optimize import minimize_scalar
+
+        p = np.asarray(p_xy, float).reshape(2)
+        pts = _bernstein(self.ctrl, self._u_tab)
+        i = int(np.argmin(np.sum((pts - p) ** 2, axis=1)))
+        lo = self._u_tab[max(i - 1, 0)]
+        hi = self._u_tab[min(i + 1, self._N_TABLE)]
+        res = minimize_scalar(lambda u: float(np.sum((self.point(u) - p) ** 2)),
+                              bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12})
+        return float(res.x)
+
+    def closest_arc_length(self, p_xy) -> float:
+        """Arc length [m] of the projection of p_xy onto B (the closest point of the curve)."""
+        return self.arc_length(self.closest_u(p_xy))
+
+    def distance(self, p_xy) -> float:
+        """Distance [m] from p_xy to the curve."""
+        return float(np.linalg.norm(self.point(self.closest_u(p_xy)) - np.asarray(p_xy, float)))
+
+    # -- shape checks ----------------------------------------------------------------------
+    def min_radius_of_curvature(self) -> float:
+        """min over u of 1/|κ(u)| [m]; 0 at a cusp, inf for a straight curve."""
+        from scipy.optimize import minimize_scalar
+
+        if self.order < 2:
+            return math.inf
+        kappa = np.abs(self.curvature(self._u_tab))
+        i = int(np.argmax(kappa))
+        if not np.isfinite(kappa[i]):
+            return 0.0
+        lo = self._u_tab[max(i - 1, 0)]
+        hi = self._u_tab[min(i + 1, self._N_TABLE)]
+        res = minimize_scalar(lambda u: -abs(float(self.curvature(u))), bounds=(lo, hi),
+                              method="bounded", options={"xatol": 1e-12})
+        k_max = max(kappa[i], -res.fun)
+        if not np.isfinite(k_max):
+            return 0.0
+        return 1.0 / k_max if k_max > 0 else math.inf
+
+    def self_intersects(self, padding: float,
+                        extensions: tuple[float, float] = (0.0, 0.0)) -> bool:
+        """True if two parts of the curve far apart *along* it come within ``padding`` [m].
+
+        "Far apart along the curve" = arc-length separation > (π/2)·padding, the arc length of a
+        semicircle of diameter ``padding``: a straight line never triggers, a U-turn of diameter
+        ≥ padding does not either, while two legs closer than ``padding`` (or a loop) do. An
+        actual crossing is the special case distance 0. ``extensions`` = lengths [m] of
+        straight extensions along the end tangents before B(0) and after B(1) (the groove's
+        run-outs) included in the check.
+
+        Discretisation: points every padding/16 of arc length; the minimum distance between
+        two sampled legs over-estimates the true one by ≤ (padding/32)²/padding ≈ 0.1 % of
+        ``padding``.
+        """
+        if not padding > 0:
+            raise ValueError(f"padding must be > 0, got {padding!r}")
+        path = GroovePath(self, *extensions)
+        ds = padding / 16.0
+        n = max(math.ceil((path.s_max - path.s_min) / ds), 2) + 1
+        s = np.linspace(path.s_min, path.s_max, n)
+        p = path.point(s)
+        gap = 0.5 * math.pi * padding
+        # Only pairs j > i with s_j − s_i > gap; do it in chunks to bound memory.
+        chunk = 512
+        for i0 in range(0, n, chunk):
+            si, pi = s[i0:i0 + chunk], p[i0:i0 + chunk]
+            d2 = np.sum((pi[:, None, :] - p[None, :, :]) ** 2, axis=2)
+            far = (s[None, :] - si[:, None]) > gap
+            if np.any(far & (d2 < padding ** 2)):
+                return True
+        return False
+
+
+class GroovePath:
+    """The groove centre line by arc length: B extended by straight lines past both ends.
+
+    c(s) = B(0) + s·t(0) for s < 0, B(u(s)) for 0 ≤ s ≤ L, B(1) + (s − L)·t(1) for s > L,
+    with t the unit tangent. ``s_min = −ext_start`` and ``s_max = L + ext_end`` bound the
+    groove, but evaluation is valid for any s (the extensions are analytic).
+
+    For speed the path is tabulated every ``_DS`` = 0.25 mm of arc length with exact points,
+    unit tangents, curvatures and the unwrapped heading; in-between values are linear
+    interpolations (position error ≤ _DS²·κ/8 ≈ 2e-10 m at κ = 1/35 mm).
+    """
+
+    _DS = 2.5e-4  # [m]
+
+    def __init__(self, curve: BezierCurve, ext_start: float = 0.0, ext_end: float = 0.0,
+                 table_margin: float = 0.0):
+        if not (ext_start >= 0 and ext_end >= 0):
+            raise ValueError("extensions must be >= 0")
+        self.curve = curve
+        self.length = curve.length
+        self.s_min = -float(ext_start)
+        self.s_max = curve.length + float(ext_end)
+        lo, hi = self.s_min - table_margin, self.s_max + table_margin
+        n = max(math.ceil((hi - lo) / self._DS), 2) + 1
+        self._s = np.linspace(lo, hi, n)
+        self._p, self._t, self._k = self._exact(self._s)
+        self._phi = np.unwrap(np.arctan2(self._t[:, 1], self._t[:, 0]))
+
+    def _exact(self, s: np.ndarray):
+        c, L = self.curve, self.length
+        u = c.u_at_arc_length(np.clip(s, 0.0, L))
+        p = c.point(u)
+        t = c.tangent(u)
+        k = c.curvature(u)
+        t0, t1 = c.tangent(0.0), c.tangent(1.0)
+        before, after = s < 0.0, s > L
+        p[before] = c.point(0.0) + s[before, None] * t0
+        p[after] = c.point(1.0) + (s[after, None] - L) * t1
+        t[before], t[after] = t0, t1
+        k = np.where(before | after, 0.0, k)
+        return p, t, k
+
+    def _interp(self, s, table):
+        ss = np.atleast_1d(np.asarray(s, float))
+        return np.stack([np.interp(ss, self._s, table[:, j]) for j in range(table.shape[1])],
+                        axis=1)
+
+    def point(self, s):
+        """c(s) [m] (exact on the straight extensions beyond the table)."""
+        ss = np.atleast_1d(np.asarray(s, float))
+        out = self._interp(ss, self._p)
+        outside = (ss < self._s[0]) | (ss > self._s[-1])
+        if np.any(outside):
+            out[outside] = self._exact(ss[outside])[0]
+        return out[0] if np.ndim(s) == 0 else out
+
+    def tangent(self, s):
+        """Unit tangent at s (interpolated, renormalised)."""
+        out = self._interp(s, self._t)
+        out /= np.linalg.norm(out, axis=1, keepdims=True)
+        return out[0] if np.ndim(s) == 0 else out
+
+    def normal(self, s):
+        """Left unit normal z × t at s."""
+        t = np.atleast_2d(self.tangent(np.atleast_1d(s)))
+        n = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        return n[0] if np.ndim(s) == 0 else n
+
+    def heading(self, s):
+        """Unwrapped tangent angle φ(s) = atan2(t_y, t_x) + 2πk, continuous in s [rad]."""
+        ss = np.atleast_1d(np.asarray(s, float))
+        out = np.interp(ss, self._s, self._phi)
+        return float(out[0]) if np.ndim(s) == 0 else out
+
+    def curvature(self, s):
+        """Signed curvature [1/m] (0 on the extensions)."""
+        ss = np.atleast_1d(np.asarray(s, float))
+        out = np.interp(ss, self._s, self._k, left=0.0, right=0.0)
+        return float(out[0]) if np.ndim(s) == 0 else out
+
+    def project(self, p_xy):
+        """Arc length [m] of the point of the path closest to each p_xy ((2,) or (k, 2)).
+
+        Global search on every 16th table point (4 mm apart), then the exact closest point on
+        the table segments within ±8 mm of it (legs of a sampled curve are ≥ ``padding`` apart,
+        so the coarse search cannot pick the wrong leg for a point within a few mm of the
+        path). Past the table ends the straight extensions are used.
+        """
+        P = np.atleast_2d(np.asarray(p_xy, float))
+        stride = 16
+        coarse = self._p[::stride]
+        d2 = np.sum((P[:, None, :] - coarse[None, :, :]) ** 2, axis=2)
+        i = np.minimum(np.argmin(d2, axis=1) * stride, len(self._s) - 1)
+        ds = self._s[1] - self._s[0]
+        out = self.project_near(P, self._s[i], np.full(len(P), 2 * stride * ds))
+        lo, hi = out <= self._s[0] + 1e-15, out >= self._s[-1] - 1e-15
+        if np.any(lo):
+            out[lo] = self._s[0] + np.minimum(0.0, (P[lo] - self._p[0]) @ self._t[0])
+        if np.any(hi):
+            out[hi] = self._s[-1] + np.maximum(0.0, (P[hi] - self._p[-1]) @ self._t[-1])
+        return float(out[0]) if np.ndim(p_xy) == 1 else out
+
+    def project_near(self, P, s_guess, half_window):
+        """Vectorised local projection: for each row of P (k, 2), the arc length of the closest
+        point of the tabulated path within s_guess ± half_window (arrays of k, metres)."""
+        P = np.atleast_2d(np.asarray(P, float))
+        s, pts = self._s, self._p
+        ds = s[1] - s[0]
+        w = math.ceil(float(np.max(half_window)) / ds) + 2
+        i_c = np.clip(np.rint((np.asarray(s_guess) - s[0]) / ds).astype(int), 0, len(s) - 1)
+        cols = np.clip(i_c[:, None] + np.arange(-w, w + 1)[None, :], 0, len(s) - 2)
+        a = pts[cols]                      # (k, m, 2) segment starts
+        ab = pts[cols + 1] - a             # segment vectors
+        ap = P[:, None, :] - a
+        lam = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-300),
+                      0.0, 1.0)
+        d2 = np.sum((a + lam[:, :, None] * ab - P[:, None, :]) ** 2, axis=2)
+        j = np.argmin(d2, axis=1)
+        rows = np.arange(len(P))
+        out = s[cols[rows, j]] + lam[rows, j] * ds
+        # The foot point on the chord polyline is off by up to ds·δ·κ for a point δ off the
+        # path (tens of µm for δ = 5 mm): two Newton steps on f(s) = (p − c(s))·t(s) = 0, with
+        # f' = −1 + κ (p − c)·n, make it exact to the table's interpolation accuracy.
+        for _ in range(2):
+            inside = (out > s[0]) & (out < s[-1])
+            c = np.stack([np.interp(out, s, pts[:, 0]), np.interp(out, s, pts[:, 1])], axis=1)
+            t = np.stack([np.interp(out, s, self._t[:, 0]), np.interp(out, s, self._t[:, 1])],
+                         axis=1)
+            t /= np.linalg.norm(t, axis=1, keepdims=True)
+            k = np.interp(out, s, self._k)
+            r = P - c
+            f = np.sum(r * t, axis=1)
+            fp = -1.0 + k * (r[:, 1] * t[:, 0] - r[:, 0] * t[:, 1])
+            step = np.where(np.abs(fp) > 0.1, f / np.where(np.abs(fp) > 0.1, fp, 1.0), 0.0)
+            step = np.clip(step, -ds, ds)
+            out = np.where(inside, out - step, out)
+        return out
+
+    def distance(self, p_xy):
+        """Distance [m] from each p_xy to the path."""
+        P = np.atleast_2d(np.asarray(p_xy, float))
+        d = np.linalg.norm(np.atleast_2d(self.point(self.project(P))) - P, axis=1)
+        return float(d[0]) if np.ndim(p_xy) == 1 else d
+
+    def table(self):
+        """(s, p, t, κ) arrays of the tabulation."""
+        return self._s, self._p, self._t, self._k
+
+
+def sample_control_points(order: int, seed: int, H: float = 0.40, W: float = 0.60,
+                          padding: float = 0.04, min_radius: float = 0.035,
+                          end_extension: float = 0.0, max_tries: int = 2000,
+                          return_attempts: bool = False):
+    """Random control points of an order-``order`` Bézier curve in an H × W area [m].
+
+    n_ctrl = order + 1 points are drawn uniformly in the unit square with
+    ``numpy.random.default_rng([order, seed])`` and scaled per axis so that they span exactly
+    [−H/2, H/2] (world x) × [−W/2, W/2] (world y): the curve, inside their convex hull, fits
+    the area. A draw is rejected and redrawn (same generator) while
+
+    * the curve self-intersects with padding ``padding`` (see
+      :meth:`BezierCurve.self_intersects`; straight run-outs of ``end_extension`` [m] at both
+      ends included), or
+    * its minimum radius of curvature is below ``min_radius`` [m]. The groove is 2·r_pin + c
+      wide; on the inside of a bend the wall's radius is R − (r_pin + c/2), and the pin can only
+      roll round it cleanly if that is ≥ r_pin, i.e. R ≥ 2·r_pin + c/2 = 31.5 mm for the
+      paper's r_pin = 15 mm and c = 3 mm. The default 35 mm adds 3.5 mm margin.
+      (:class:`PlayboardParams` enforces this bound.)
+
+    Returns the (order + 1, 2) points relative to the area centre (and, with
+    ``return_attempts``, the number of draws used). Raises ValueError after ``max_tries``.
+
+    Measured with the defaults and ``end_extension = PlayboardParams().max_run_out()``
+    (0.05 m), seeds 0–99: draws per accepted curve 1.34 / 2.75 / 5.65 / 10.3 (rejection rate
+    25 / 64 / 82 / 90 %) for orders 2 / 3 / 4 / 5, at most 41 draws; on 2000 raw draws per
+    order the curvature bound alone rejects 31 / 65 / 80 / 90 % and the padding check alone
+    15 / 39 / 54 / 66 %. 0.04–0.12 s per accepted curve.
+    """
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    rng = np.random.default_rng([int(order), int(seed)])
+    for attempt in range(1, max_tries + 1):
+        raw = rng.uniform(size=(order + 1, 2))
+        lo, hi = raw.min(axis=0), raw.max(axis=0)
+        if np.any(hi - lo < 1e-6):
+            continue
+        ctrl = ((raw - lo) / (hi - lo) - 0.5) * np.array([H, W])
+        curve = BezierCurve(ctrl)
+        if curve.min_radius_of_curvature() < min_radius:
+            continue
+        if curve.self_intersects(padding, (end_extension, end_extension)):
+            continue
+        return (ctrl, attempt) if return_attempts else ctrl
+    raise ValueError(
+        f"no admissible order-{order} curve for seed {seed} in {max_tries} draws "
+        f"(padding {padding} m, min_radius {min_radius} m)")
+
+
+# =============================================================================================
+# 2. Parameters.
+# =============================================================================================
+
+
+def _check_real(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return float(value)
+
+
+def _check_positive(name: str, value) -> None:
+    if _check_real(name, value) <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _check_nonnegative(name: str, value) -> None:
+    if _check_real(name, value) < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+def _check_int(name: str, value, lo: int, hi: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+        raise ValueError(f"{name} must be {rng}, got {value!r}")
+
+
+@dataclass
+class PlayboardParams:
+    """Parameters of one playboard. Defaults: the paper's Table A1 where it gives a value.
+
+    Curve:
+        order: Bézier order n = n_ctrl − 1, 2 … 5 (paper: n_ctrl = 3 … 6).
+        seed: sampling seed (≥ 0); the control points are a function of (order, seed).
+        control_points: explicit control points, flattened [x0, y0, x1, y1, …] [m], relative to
+            the area centre (world axes). Empty (default) = sample them from (order, seed). If
+            given, there must be order + 1 points, and they are used as is (no rejection).
+        area_H: area size along world x, H [m] (paper 40 cm).
+        area_W: area size along world y, W [m] (paper 60 cm).
+        padding: w [m] (paper 4 cm): far-apart parts of the curve stay ≥ w apart (see
+            :meth:`BezierCurve.self_intersects`), and the board is (H + 2w) × (W + 2w).
+        min_radius_of_curvature: smallest admissible radius of curvature of a sampled curve [m];
+            must be ≥ 2·pin_radius + groove_clearance/2 (see :func:`sample_control_points`).
+        eta: the train starts at B(η) (paper η = 0.02) [-], in (0, 0.5).
+        center_xyz: world position of the area centre on the board's top surface [m]. Default
+            (0.35, 0, 0.05): with the arm base at the origin looking along +x the area spans
+            x ∈ [0.15, 0.55], y ∈ [−0.3, 0.3].
+
+    Groove and board:
+        pin_radius: r_pin, radius of the two locating pins [m] (paper 1.5 cm).
+        groove_clearance: c [m]; the groove is 2·r_pin + c wide, so a centred pin has c/2 of
+            play on each side.
+        wall_height: groove depth = height of the wall boxes [m].
+        wall_thickness: thickness of each wall box [m]. Must be ≤ padding − groove width so the
+            walls of two legs ``padding`` apart never reach into each other's groove.
+        board_thickness: base plate thickness (visual only) [m].
+        end_overtravel: how far the front pin centre can travel past B(1) before the end wall
+            stops it, and the rear pin behind its start position [m].
+
+    Train:
+        pin_spacing: distance between the two pin centres [m] (> 2·pin_radius).
+        train_height: height of the train body [m]; its bottom face is ``train_gap`` above the
+            board top.
+        train_gap: clearance between the train body and the board top [m].
+        train_mass: mass of the train link (body + pins) [kg]; the handle link adds 0.05 kg.
+        translational_damping: viscous damping of the planar joint's x and y [N·s/m].
+        rotational_damping: viscous damping of the planar joint's yaw [N·m·s/rad].
+
+    Pin–wall contact (point contact; both sides get the same properties):
+        pin_wall_mu: Coulomb friction of pins and walls, static = dynamic [-] (low: greased
+            groove). Drake's combination 2·μ1·μ2/(μ1 + μ2) gives this value for the pair.
+        contact_stiffness: ``drake:point_contact_stiffness`` of each pin and wall [N/m]; Drake
+            combines the pair in series (k/2).
+        contact_dissipation: ``drake:hunt_crossley_dissipation`` [s/m] (TAMSI / similar / lagged).
+        contact_relaxation_time: ``drake:relaxation_time`` [s] (SAP; the pair's values add).
+
+    Handle:
+        handle: the bar (:class:`~tacman_drake.objects.handle.HandleParams`). Here
+            ``length`` lies along the curve tangent (H y), ``depth`` is vertical (H x, world
+            −z), ``height`` is across the groove (H z), and ``standoff`` is the height of the
+            bar centre above the train's top face.
+    """
+
+    order: int = 3
+    seed: int = 0
+    control_points: list[float] = field(default_factory=list)
+    area_H: float = 0.40
+    area_W: float = 0.60
+    padding: float = 0.04
+    min_radius_of_curvature: float = 0.035
+    eta: float = 0.02
+    center_xyz: list[float] = field(default_factory=lambda: [0.35, 0.0, 0.05])
+    pin_radius: float = 0.015
+    groove_clearance: float = 0.003
+    wall_height: float = 0.015
+    wall_thickness: float = 0.005
+    board_thickness: float = 0.02
+    end_overtravel: float = 0.01
+    pin_spacing: float = 0.04
+    train_height: float = 0.025
+    train_gap: float = 0.002
+    train_mass: float = 0.3
+    translational_damping: float = 2.0
+    rotational_damping: float = 0.02
+    pin_wall_mu: float = 0.1
+    contact_stiffness: float = 2.0e5
+    contact_dissipation: float = 10.0
+    contact_relaxation_time: float = 0.002
+    handle: HandleParams = field(default_factory=HandleParams)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def groove_width(self) -> float:
+        """2·pin_radius + groove_clearance [m]."""
+        return 2.0 * self.pin_radius + self.groove_clearance
+
+    @property
+    def groove_half_width(self) -> float:
+        """Distance from the centre line to each wall face [m]."""
+        return 0.5 * self.groove_width
+
+    def validate(self, prefix: str = "") -> None:
+        """Raises ValueError naming the offending field (``prefix`` + name)."""
+        P = prefix
+        _check_int(P + "order", self.order, 2, 5)
+        _check_int(P + "seed", self.seed, 0)
+        for name in ("area_H", "area_W", "padding", "min_radius_of_curvature", "pin_radius",
+                     "groove_clearance", "wall_height", "wall_thickness", "board_thickness",
+                     "pin_spacing", "train_height", "train_gap", "train_mass",
+                     "contact_stiffness"):
+            _check_positive(P + name, getattr(self, name))
+        for name in ("end_overtravel", "translational_damping", "rotational_damping",
+                     "pin_wall_mu", "contact_dissipation", "contact_relaxation_time"):
+            _check_nonnegative(P + name, getattr(self, name))
+        if not 0.0 < _check_real(P + "eta", self.eta) < 0.5:
+            raise ValueError(f"{P}eta must be in (0, 0.5), got {self.eta!r}")
+        if len(self.center_xyz) != 3:
+            raise ValueError(f"{P}center_xyz must have 3 entries, got {list(self.center_xyz)!r}")
+        for i, v in enumerate(self.center_xyz):
+            _check_real(f"{P}center_xyz[{i}]", v)
+        cp = list(self.control_points)
+        if cp:
+            for i, v in enumerate(cp):
+                _check_real(f"{P}control_points[{i}]", v)
+            if len(cp) != 2 * (self.order + 1):
+                raise ValueError(
+                    f"{P}control_points must hold order + 1 = {self.order + 1} (x, y) points "
+                    f"({2 * (self.order + 1)} numbers), got {len(cp)} numbers")
+        if self.pin_spacing <= 2.0 * self.pin_radius:
+            raise ValueError(f"{P}pin_spacing ({self.pin_spacing}) must exceed 2·pin_radius "
+                             f"({2 * self.pin_radius}) so the pins are distinct")
+        r_lim = 2.0 * self.pin_radius + 0.5 * self.groove_clearance
+        if self.min_radius_of_curvature < r_lim:
+            raise ValueError(
+                f"{P}min_radius_of_curvature ({self.min_radius_of_curvature}) must be >= "
+                f"2·pin_radius + groove_clearance/2 = {r_lim} m so the pins can turn")
+        if self.wall_thickness > self.padding - self.groove_width:
+            raise ValueError(
+                f"{P}wall_thickness ({self.wall_thickness}) must be <= padding − groove width "
+                f"= {self.padding - self.groove_width:.4g} m")
+        if not isinstance(self.handle, HandleParams):
+            raise ValueError(f"{P}handle must be a HandleParams, got {type(self.handle)}")
+        self.handle.validate(prefix=P + "handle.")
+
+    def control_points_area(self) -> np.ndarray:
+        """(order + 1, 2) control points relative to the area centre [m] (sampled if not given)."""
+        if self.control_points:
+            return np.asarray(self.control_points, float).reshape(-1, 2)
+        return sample_control_points(
+            self.order, self.seed, H=self.area_H, W=self.area_W, padding=self.padding,
+            min_radius=self.min_radius_of_curvature, end_extension=self.max_run_out())
+
+    def max_run_out(self) -> float:
+        """Upper bound [m] on the straight groove run-out past either curve end (used in the
+        self-intersection check): half the pin spacing + pin radius + overtravel + wall."""
+        return (0.5 * self.pin_spacing + self.pin_radius + self.end_overtravel
+                + self.wall_thickness)
+
+
+# =============================================================================================
+# 3. Train placement along the groove (pure geometry again).
+# =============================================================================================
+
+
+class _TrainTable:
+    """Train poses along the groove, tabulated by the rear pin's arc length a.
+
+    For each a (every GroovePath._DS): the front pin at the first b > a with |c(b) − c(a)| =
+    pin_spacing, the reference point m = (c(a) + c(b))/2, its arc-length position s = the
+    projection of m, and the heading ψ of c(b) − c(a), unwrapped to within π of the path
+    heading at s. s(a) must increase; any non-increasing entries (only possible on a curve too
+    tight for the pins, e.g. a noisy baseline model) are dropped.
+    """
+
+    def __init__(self, path: GroovePath, d: float, a_lo: float, a_hi: float):
+        s_tab, p_tab, _, _ = path.table()
+        ds = s_tab[1] - s_tab[0]
+        i_lo = max(int(np.searchsorted(s_tab, a_lo)) - 1, 0)
+        i_hi = min(int(np.searchsorted(s_tab, a_hi)) + 1, len(s_tab) - 1)
+        win = math.ceil(0.5 * math.pi * d / ds) + 2  # arc ≤ (π/2)·chord for R ≥ d/2
+        idx = np.arange(i_lo, i_hi + 1)
+        offs = np.arange(1, win + 1)
+        cols = np.minimum(idx[:, None] + offs[None, :], len(s_tab) - 1)
+        chord = np.linalg.norm(p_tab[cols] - p_tab[idx][:, None, :], axis=2)
+        reach = chord >= d
+        ok = reach.any(axis=1)
+        first = np.argmax(reach, axis=1)  # first column with chord >= d
+        idx, first, chord = idx[ok], first[ok], chord[ok]
+        rows = np.arange(len(idx))
+        c1 = chord[rows, first]
+        c0 = np.where(first > 0, chord[rows, np.maximum(first - 1, 0)], 0.0)
+        lam = (d - c0) / np.maximum(c1 - c0, 1e-300)
+        a = s_tab[idx]
+        b = s_tab[idx] + (first + lam) * ds
+        # Exact points at the interpolated front-pin arc lengths.
+        pa, pb = path.point(a), path.point(b)
+        mid = 0.5 * (pa + pb)
+        s = path.project_near(mid, 0.5 * (a + b), 0.5 * (b - a))
+        chord = pb - pa
+        psi = np.arctan2(chord[:, 1], chord[:, 0])
+        phi = path.heading(s)
+        psi = psi + 2.0 * math.pi * np.round((phi - psi) / (2.0 * math.pi))
+        running_max = np.maximum.accumulate(s)
+        keep = np.concatenate([[True], s[1:] > running_max[:-1]])
+        self.s, self.a, self.b = s[keep], a[keep], b[keep]
+        self.xy, self.psi = mid[keep], psi[keep]
+
+    def at(self, s: float):
+        """(reference point xy, heading ψ, rear arc a, front arc b) at arc-length position s."""
+        if not self.s[0] - 1e-12 <= s <= self.s[-1] + 1e-12:
+            raise ValueError(f"s = {s} outside the tabulated range [{self.s[0]}, {self.s[-1]}]")
+        xy = np.array([np.interp(s, self.s, self.xy[:, 0]), np.interp(s, self.s, self.xy[:, 1])])
+        return (xy, float(np.interp(s, self.s, self.psi)), float(np.interp(s, self.s, self.a)),
+                float(np.interp(s, self.s, self.b)))
+
+    def s_at_front(self, b: float) -> float:
+        """Arc-length position s when the front pin is at arc length b."""
+        return float(np.interp(b, self.b, self.s))
+
+
+# =============================================================================================
+# 4. SDFormat.
+# =============================================================================================
+
+
+def _f(value: float) -> str:
+    text = format(float(value), ".12g")
+    return "0" if text in ("-0", "0") else text
+
+
+def _vec(*values: float) -> str:
+    return " ".join(_f(v) for v in values)
+
+
+def _box_inertia(mass: float, lx: float, ly: float, lz: float):
+    """Solid box about its centroid: Ixx = m(ly² + lz²)/12, Iyy = m(lx² + lz²)/12, Izz = m(lx² +
+    ly²)/12."""
+    return (mass * (ly ** 2 + lz ** 2) / 12.0, mass * (lx ** 2 + lz ** 2) / 12.0,
+            mass * (lx ** 2 + ly ** 2) / 12.0)
+
+
+def _inertial(mass: float, com, dims, note: str, ind: str) -> str:
+    ixx, iyy, izz = _box_inertia(mass, *dims)
+    return (
+        f"{ind}<!-- {note} Solid box m = {_f(mass)} kg, sides ({_vec(*dims)}) m. -->\n"
+        f"{ind}<inertial>\n"
+        f"{ind}  <pose>{_vec(*com)} 0 0 0</pose>\n"
+        f"{ind}  <mass>{_f(mass)}</mass>\n"
+        f"{ind}  <inertia><ixx>{_f(ixx)}</ixx><iyy>{_f(iyy)}</iyy><izz>{_f(izz)}</izz>"
+        f"<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>\n"
+        f"{ind}</inertial>\n")
+
+
+def _visual(name: str, pose: str, geometry: str, color: str, ind: str) -> str:
+    return (f"{ind}<visual name=\"{name}\"><pose>{pose}</pose>"
+            f"<geometry>{geometry}</geometry>"
+            f"<material><diffuse>{color}</diffuse></material></visual>\n")
+
+
+def _box(size) -> str:
+    return f"<box><size>{_vec(*size)}</size></box>"
+
+
+def _point_contact_props(p: PlayboardParams, ind: str) -> str:
+    return (
+        f"{ind}  <drake:proximity_properties>\n"
+        f"{ind}    <drake:mu_dynamic>{_f(p.pin_wall_mu)}</drake:mu_dynamic>\n"
+        f"{ind}    <drake:mu_static>{_f(p.pin_wall_mu)}</drake:mu_static>\n"
+        f"{ind}    <drake:point_contact_stiffness>{_f(p.contact_stiffness)}"
+        f"</drake:point_contact_stiffness>\n"
+        f"{ind}    <drake:hunt_crossley_dissipation>{_f(p.contact_dissipation)}"
+        f"</drake:hunt_crossley_dissipation>\n"
+        f"{ind}    <drake:relaxation_time>{_f(p.contact_relaxation_time)}"
+        f"</drake:relaxation_time>\n"
+        f"{ind}  </drake:proximity_properties>\n")
+
+
+_HANDLE_MASS = 0.05  # [kg] handle link (bar + posts), as in articulated.py
+_POST_SIDE = 0.008  # [m] square cross-section of the visual posts
+_POST_INSET = 0.015  # [m] post centre distance from each bar end
+_WALL_SAGITTA = 2.0e-4  # [m] max deviation of a wall box face (chord) from the offset curve
+_WALL_SEG_MAX = 0.02  # [m] max wall box length along the centre line
+_WALL_SEG_MIN = 1.0e-3  # [m] min wall box length (only reached on curves too tight anyway)
+_COLOR_BOARD = "0.92 0.92 0.90 1"
+_COLOR_WALL = "0.60 0.60 0.62 1"
+_COLOR_TRAIN = "0.80 0.12 0.10 1"
+_COLOR_PIN = "0.20 0.20 0.22 1"
+_COLOR_HANDLE = "0.25 0.25 0.28 1"
+# R_TH: columns H x = −z_T, H y = x_T, H z = −y_T; as roll-pitch-yaw (SDF <pose> convention
+# R = Rz(yaw) Ry(pitch) Rx(roll)): (0, π/2, −π/2).
+_RPY_TH = (0.0, 0.5 * math.pi, -0.5 * math.pi)
+
+
+def _wall_vertices(path: GroovePath, h: float) -> np.ndarray:
+    """Arc lengths of the wall-chain vertices from s_min to s_max.
+
+    Step Δ = min(_WALL_SEG_MAX, R·sqrt(8·tol/(R + h))) with R the smallest radius of curvature
+    over the next _WALL_SEG_MAX: the box faces are chords of the offset curves at distance h,
+    and on the outside of a bend (radius R + h, chord ≈ Δ(R + h)/R) the chord's sagitta is
+    Δ²(R + h)/(8R²) ≤ tol = _WALL_SAGITTA. Inside a bend the chord is recessed (the groove
+    locally widens by ≤ tol).
+    """
+    s_tab, _, _, k_tab = path.table()
+    k_abs = np.abs(k_tab)
+    verts = [path.s_min]
+    s = path.s_min
+    while s < path.s_max - 1e-9:
+        i0 = int(np.searchsorted(s_tab, s))
+        i1 = int(np.searchsorted(s_tab, s + _WALL_SEG_MAX)) + 1
+        k_max = float(np.max(k_abs[max(i0 - 1, 0):i1])) if i1 > i0 else 0.0
+        if k_max > 1e-9:
+            R = 1.0 / k_max
+            step = R * math.sqrt(8.0 * _WALL_SAGITTA / (R + h))
+            step = min(max(step, _WALL_SEG_MIN), _WALL_SEG_MAX)
+        else:
+            step = _WALL_SEG_MAX
+        s = min(s + step, path.s_max)
+        if path.s_max - s < 0.25 * _WALL_SEG_MIN:
+            s = path.s_max
+        verts.append(s)
+    return np.asarray(verts)
+
+
+def _groove_boxes(p: PlayboardParams, path: GroovePath, center_xy: np.ndarray):
+    """Wall boxes in the board frame: list of (name, (x, y, yaw), (lx, ly, lz))."""
+    h, t, hz = p.groove_half_width, p.wall_thickness, p.wall_height
+    sv = _wall_vertices(path, h)
+    c = path.point(sv) - center_xy
+    n = path.normal(sv)
+    boxes = []
+    overlap = 1e-4  # [m] each box is this much longer at both ends: no seams in the face
+    for side, sigma in (("left", 1.0), ("right", -1.0)):
+        q = c + sigma * h * n
+        for k in range(len(sv) - 1):
+            e = q[k + 1] - q[k]
+            ell = float(np.linalg.norm(e))
+            if ell < 1e-9:
+                continue
+            eh = e / ell
+            m = sigma * np.array([-eh[1], eh[0]])  # away from the groove
+            ctr = 0.5 * (q[k] + q[k + 1]) + 0.5 * t * m
+            yaw = math.atan2(eh[1], eh[0])
+            boxes.append((f"wall_{side}_{k:04d}", (ctr[0], ctr[1], yaw),
+                          (ell + 2 * overlap, t, hz)))
+    for name, s_end, sign in (("end_start", path.s_min, -1.0), ("end_far", path.s_max, 1.0)):
+        pe = path.point(s_end) - center_xy
+        te = path.tangent(s_end)
+        ctr = pe + sign * 0.5 * t * te
+        boxes.append((f"wall_{name}", (ctr[0], ctr[1], math.atan2(te[1], te[0])),
+                      (t, 2 * h + 2 * t, hz)))
+    return boxes
+
+
+def _board_link(p: PlayboardParams, geo: "_Geometry", include_groove: bool) -> str:
+    ind = "      "
+    hz = p.wall_height
+    boxes = _groove_boxes(p, geo.path, geo.center_xy) if include_groove else []
+    # Base plate: the paper's (H + 2w) × (W + 2w), grown if a run-out pokes past it.
+    x_lo, x_hi = -0.5 * p.area_H - p.padding, 0.5 * p.area_H + p.padding
+    y_lo, y_hi = -0.5 * p.area_W - p.padding, 0.5 * p.area_W + p.padding
+    for _, (x, y, yaw), (lx, ly, _) in boxes:
+        r = 0.5 * math.hypot(lx, ly) + 0.005
+        x_lo, x_hi = min(x_lo, x - r), max(x_hi, x + r)
+        y_lo, y_hi = min(y_lo, y - r), max(y_hi, y + r)
+    plate = (x_hi - x_lo, y_hi - y_lo, p.board_thickness)
+    plate_c = (0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), -hz - 0.5 * p.board_thickness)
+    out = [
+        "    <link name=\"board\">\n",
+        ("      <!-- Frame B: origin at center_xyz on the board's top surface, axes parallel "
+         "to world.\n"
+         "           Base plate top = groove floor z = -wall_height (visual only); the groove "
+         "walls\n"
+         f"           ({len(boxes)} boxes, z in [-wall_height, 0]) are the only collision "
+         "geometry. -->\n"),
+        f"      <pose>{_vec(*geo.center_xyz)} 0 0 0</pose>\n",
+        _inertial(1.0, plate_c, plate, "Welded to world: nominal inertia.", ind),
+        _visual("plate", f"{_vec(*plate_c)} 0 0 0", _box(plate), _COLOR_BOARD, ind),
+    ]
+    props = _point_contact_props(p, ind)
+    for name, (x, y, yaw), size in boxes:
+        pose = f"{_vec(x, y, -0.5 * hz)} 0 0 {_f(yaw)}"
+        out.append(_visual(name, pose, _box(size), _COLOR_WALL, ind))
+        out.append(f"{ind}<collision name=\"{name}\"><pose>{pose}</pose>"
+                   f"<geometry>{_box(size)}</geometry>\n{props}{ind}</collision>\n")
+    out.append("    </link>\n")
+    return "".join(out)
+
+
+def _train_link(p: PlayboardParams) -> str:
+    ind = "      "
+    body = (p.pin_spacing + 2 * p.pin_radius + 0.01, p.groove_width + 0.01, p.train_height)
+    body_c = (0.0, 0.0, p.train_gap + 0.5 * p.train_height)
+    # Visual pins: from just above the groove floor to the train body's bottom.
+    z_bot = -p.wall_height + 0.001
+    z_top = p.train_gap
+    pin_len = z_top - z_bot
+    pin_zc = 0.5 * (z_top + z_bot)
+    # Collision pins: cylinders (axis z_T) inside the wall's height band, 1 mm short of its top
+    # and bottom, so the only possible contact is a pin's side against a wall's face or edge.
+    col_len = p.wall_height - 0.002
+    col_zc = -0.5 * p.wall_height
+    props = _point_contact_props(p, ind)
+    out = [
+        "    <link name=\"train\">\n",
+        ("      <!-- Frame T: origin = midpoint of the pin centres at board-top height, x "
+         "forward\n"
+         "           (rear pin -> front pin), z up. Only the pins collide. -->\n"),
+        "      <pose relative_to=\"train_start\">0 0 0 0 0 0</pose>\n",
+        _inertial(p.train_mass, body_c, body, "Train body (pins' mass included).", ind),
+        _visual("body", f"{_vec(*body_c)} 0 0 0", _box(body), _COLOR_TRAIN, ind),
+    ]
+    for name, x in (("pin_rear", -0.5 * p.pin_spacing), ("pin_front", 0.5 * p.pin_spacing)):
+        out.append(_visual(name, f"{_vec(x, 0, pin_zc)} 0 0 0",
+                           f"<cylinder><radius>{_f(p.pin_radius)}</radius>"
+                           f"<length>{_f(pin_len)}</length></cylinder>", _COLOR_PIN, ind))
+        out.append(
+            f"{ind}<collision name=\"{name}\"><pose>{_vec(x, 0, col_zc)} 0 0 0</pose>"
+            f"<geometry><cylinder><radius>{_f(p.pin_radius)}</radius>"
+            f"<length>{_f(col_len)}</length></cylinder></geometry>\n{props}{ind}</collision>\n")
+    out.append("    </link>\n")
+    return "".join(out)
+
+
+def _handle_link(p: PlayboardParams) -> str:
+    """The bar, exactly like articulated._handle_link (same proximity properties)."""
+    hp = p.handle
+    ind = "      "
+    bar = (hp.depth, hp.length, hp.height)
+    post_len = hp.standoff - hp.depth / 2
+    post_x = (hp.standoff + hp.depth / 2) / 2
+    post_y = max(hp.length / 2 - min(_POST_INSET, hp.length / 4), 0.0)
+    post = (post_len, min(_POST_SIDE, hp.length / 4), min(_POST_SIDE, hp.height))
+    z_h = p.train_gap + p.train_height + hp.standoff
+    return (
+        "    <link name=\"handle\">\n"
+        "      <!-- Frame H = handle_frame: x down (approach, world -z), y along the bar = x_T\n"
+        "           (forward along the curve), z = x X y = -y_T (pinch direction). -->\n"
+        f"      <pose relative_to=\"train\">{_vec(0, 0, z_h)} "
+        f"{' '.join(format(v, '.17g') for v in _RPY_TH)}</pose>\n"
+        + _inertial(_HANDLE_MASS, (0, 0, 0), bar, "Handle: the bar (posts neglected).", ind)
+        + _visual("bar", "0 0 0 0 0 0", _box(bar), _COLOR_HANDLE, ind)
+        + _visual("post_left", f"{_vec(post_x, post_y, 0)} 0 0 0", _box(post), _COLOR_HANDLE,
+                  ind)
+        + _visual("post_right", f"{_vec(post_x, -post_y, 0)} 0 0 0", _box(post),
+                  _COLOR_HANDLE, ind)
+        + f"{ind}<collision name=\"bar_collision\">\n"
+        f"{ind}  <pose>0 0 0 0 0 0</pose>\n"
+        f"{ind}  <geometry>{_box(bar)}</geometry>\n"
+        f"{ind}  <drake:proximity_properties>\n"
+        f"{ind}    <drake:rigid_hydroelastic/>\n"
+        f"{ind}    <drake:mesh_resolution_hint>{_f(hp.mesh_resolution_hint)}"
+        f"</drake:mesh_resolution_hint>\n"
+        f"{ind}    <drake:mu_dynamic>{_f(hp.mu)}</drake:mu_dynamic>\n"
+        f"{ind}    <drake:mu_static>{_f(hp.mu)}</drake:mu_static>\n"
+        f"{ind}    <drake:hunt_crossley_dissipation>{_f(hp.hunt_crossley_dissipation)}"
+        f"</drake:hunt_crossley_dissipation>\n"
+        f"{ind}    <drake:relaxation_time>{_f(hp.relaxation_time)}</drake:relaxation_time>\n"
+        f"{ind}  </drake:proximity_properties>\n"
+        f"{ind}</collision>\n"
+        "    </link>\n")
+
+
+class _Geometry:
+    """Everything make_playboard_sdf and Playboard derive from the parameters."""
+
+    def __init__(self, p: PlayboardParams):
+        p.validate()
+        self.params = p
+        self.center_xyz = np.asarray(p.center_xyz, float)
+        self.center_xy = self.center_xyz[:2]
+        self.ctrl_W = p.control_points_area() + self.center_xy
+        self.curve = BezierCurve(self.ctrl_W)
+        L = self.curve.length
+        if not L > 2.0 * p.pin_spacing:
+            raise ValueError(f"control_points: the curve ({L:.4g} m long) must be longer than "
+                             f"2·pin_spacing = {2 * p.pin_spacing} m")
+        d = p.pin_spacing
+        margin = d + p.pin_radius + p.end_overtravel + 0.02
+        # Groove run-outs are set below; first tabulate generously past both ends.
+        table_path = GroovePath(self.curve, 0.0, 0.0, table_margin=margin)
+        self.train = _TrainTable(table_path, d, -margin + 1e-6, L + margin - d - 1e-6)
+        self.s_start = self.curve.arc_length(p.eta)
+        _, _, a0, _ = self.train.at(self.s_start)
+        b_end = L + p.end_overtravel  # the far end wall stops the front pin here
+        ext_start = max(0.0, p.pin_radius + p.end_overtravel - a0)
+        ext_end = p.end_overtravel + p.pin_radius
+        self.path = GroovePath(self.curve, ext_start, ext_end, table_margin=margin)
+        self.s_front_at_end = self.train.s_at_front(L)
+        self.target = self.s_front_at_end - self.s_start
+        self.s_stop = self.train.s_at_front(b_end)
+        xy0, psi0, _, _ = self.train.at(self.s_start)
+        self.F_in_B = (xy0 - self.center_xy, psi0)  # train_start frame F in B: ((x, y), yaw)
+
+
+def make_playboard_sdf(params: PlayboardParams, include_groove: bool = True) -> str:
+    """SDFormat 1.9 text of one model named ``playboard`` (see the module docstring).
+
+    ``include_groove=False`` drops the wall boxes (kinematics-only or timing comparisons); every
+    frame is unchanged.
+    """
+    if not isinstance(params, PlayboardParams):
+        raise TypeError(f"expected PlayboardParams, got {type(params)}")
+    return _make_sdf(_Geometry(params), include_groove)
+
+
+def _make_sdf(geo: _Geometry, include_groove: bool) -> str:
+    p = geo.params
+    (fx, fy), fyaw = geo.F_in_B
+    header_lines = [
+        "Generated by tacman_drake.objects.playboard.make_playboard_sdf. Do not edit by hand.",
+        "Parameters: " + ", ".join(f"{f.name}={getattr(p, f.name)!r}" for f in fields(p)
+                                   if f.name not in ("handle", "control_points")),
+        "Control points (world xy, m): " + "; ".join(_vec(*q) for q in geo.ctrl_W),
+        "Handle: " + ", ".join(f"{f.name}={getattr(p.handle, f.name)!r}"
+                               for f in fields(p.handle)),
+        (f"Curve length {geo.curve.length:.6f} m; start s = {geo.s_start:.6f} m; "
+         f"target d_E = {geo.target:.6f} m."),
+    ]
+    header = "".join(f"  <!-- {line} -->\n" for line in header_lines)
+    pd = p.translational_damping
+    return (
+        "<?xml version=\"1.0\"?>\n"
+        "<sdf version=\"1.9\" xmlns:drake=\"http://drake.mit.edu\">\n"
+        f"{header}"
+        f"  <model name=\"{PLAYBOARD_MODEL_NAME}\">\n"
+        f"{_board_link(p, geo, include_groove)}"
+        "    <link name=\"plane_anchor\">\n"
+        "      <!-- Carries the planar joint (Drake filters parent-child collisions, so the "
+        "joint\n"
+        "           must not attach to the board that holds the walls). No geometry. -->\n"
+        "      <pose relative_to=\"board\">0 0 0 0 0 0</pose>\n"
+        + _inertial(0.1, (0, 0, 0), (0.01, 0.01, 0.01), "Welded: nominal.", "      ") +
+        "    </link>\n"
+        "    <frame name=\"train_start\" attached_to=\"plane_anchor\">\n"
+        "      <!-- Joint frame F: the train frame T at the start (reference point projected "
+        "on B(eta)). -->\n"
+        f"      <pose relative_to=\"board\">{_vec(fx, fy, 0)} 0 0 {_f(fyaw)}</pose>\n"
+        "    </frame>\n"
+        f"{_train_link(p)}"
+        f"{_handle_link(p)}"
+        "    <frame name=\"handle_frame\" attached_to=\"handle\">\n"
+        "      <pose relative_to=\"handle\">0 0 0 0 0 0</pose>\n"
+        "    </frame>\n"
+        "    <joint name=\"board_weld\" type=\"fixed\">\n"
+        "      <parent>world</parent>\n"
+        "      <child>board</child>\n"
+        "    </joint>\n"
+        "    <joint name=\"plane_anchor_weld\" type=\"fixed\">\n"
+        "      <parent>board</parent>\n"
+        "      <child>plane_anchor</child>\n"
+        "    </joint>\n"
+        f"    <drake:joint name=\"{TRAIN_JOINT_NAME}\" type=\"planar\">\n"
+        "      <!-- positions (x, y, theta): p_FT = (x, y, 0), R_FT = Rz(theta); 0 = start. "
+        "Damping\n"
+        "           N s/m (x, y) and N m s/rad (theta). -->\n"
+        "      <drake:parent>train_start</drake:parent>\n"
+        "      <drake:child>train</drake:child>\n"
+        f"      <drake:damping>{_vec(pd, pd, p.rotational_damping)}</drake:damping>\n"
+        "    </drake:joint>\n"
+        "    <joint name=\"handle_weld\" type=\"fixed\">\n"
+        "      <parent>train</parent>\n"
+        "      <child>handle</child>\n"
+        "    </joint>\n"
+        "    <drake:collision_filter_group name=\"playboard_board\">\n"
+        "      <drake:member>board</drake:member>\n"
+        "    </drake:collision_filter_group>\n"
+        "    <drake:collision_filter_group name=\"playboard_handle\">\n"
+        "      <!-- The bar never touches the walls anyway; filter it for the broad phase. -->\n"
+        "      <drake:member>handle</drake:member>\n"
+        "      <drake:ignored_collision_filter_group>playboard_board"
+        "</drake:ignored_collision_filter_group>\n"
+        "    </drake:collision_filter_group>\n"
+        "  </model>\n"
+        "</sdf>\n")
+
+
+# =============================================================================================
+# 5. The model for the evaluator and the model-based baseline.
+# =============================================================================================
+
+
+class Playboard:
+    """Kinematic model of one playboard (the object prior; Tac-Man never sees it).
+
+    Attributes:
+        params: the :class:`PlayboardParams`.
+        control_points: (n + 1, 2) world-xy control points [m].
+        curve: the :class:`BezierCurve` through them (world xy).
+        path: the groove centre line (:class:`GroovePath`, world xy) including its run-outs.
+        s_start: arc length of the train's start position, = arc_length(η) [m].
+        target: d_E [m], the progress at which the front pin centre reaches B(1).
+        max_progress: progress at which the front pin touches the far end wall [m].
+        sdf: the model's SDFormat text (with the groove).
+    """
+
+    model_name = PLAYBOARD_MODEL_NAME
+    joint_name = TRAIN_JOINT_NAME
+
+    def __init__(self, params: PlayboardParams):
+        self._geo = _Geometry(params)
+        g = self._geo
+        self.params = params
+        self.control_points = g.ctrl_W.copy()
+        self.curve = g.curve
+        self.path = g.path
+        self.s_start = g.s_start
+        self.target = g.target
+        self.max_progress = g.s_stop - g.s_start
+        (fx, fy), self._F_yaw = g.F_in_B
+        self._F_xy = np.array([fx, fy]) + g.center_xy
+        c, s = math.cos(self._F_yaw), math.sin(self._F_yaw)
+        self._R_WF = np.array([[c, -s], [s, c]])
+        self._sdf = None
+        self._kin = None
+
+    # -- SDF --------------------------------------------------------------------------------
+    @property
+    def sdf(self) -> str:
+        if self._sdf is None:
+            self._sdf = _make_sdf(self._geo, True)
+        return self._sdf
+
+    def make_sdf(self, include_groove: bool = True) -> str:
+        return self.sdf if include_groove else _make_sdf(self._geo, False)
+
+    # -- train pose ---------------------------------------------------------------------------
+    def _check_progress(self, progress: float) -> float:
+        s = self.s_start + float(progress)
+        lo, hi = self._geo.train.s[0], self._geo.train.s[-1]
+        if not lo <= s <= hi:
+            raise ValueError(f"progress {progress} outside [{lo - self.s_start:.4f}, "
+                             f"{hi - self.s_start:.4f}] m")
+        return s
+
+    def train_positions(self, progress: float) -> np.ndarray:
+        """The planar joint's (x [m], y [m], θ [rad]) with the train at ``progress`` [m] along
+        the groove from its start (reference point's projection at s_start + progress, both
+        pins on the centre line). ``train_positions(0) == 0``."""
+        s = self._check_progress(progress)
+        xy, psi, _, _ = self._geo.train.at(s)
+        p_F = self._R_WF.T @ (xy - self._F_xy)
+        return np.array([p_F[0], p_F[1], psi - self._F_yaw])
+
+    def pin_positions_W(self, progress: float) -> np.ndarray:
+        """(2, 2) world xy of the [rear, front] pin centres at ``progress`` [m]."""
+        s = self._check_progress(progress)
+        _, _, a, b = self._geo.train.at(s)
+        return np.asarray(self.path.point(np.array([a, b])))
+
+    def reference_point_W(self, q_train) -> np.ndarray:
+        """World xy of the train's reference point for planar-joint positions q_train."""
+        q = np.asarray(q_train, float).reshape(-1)
+        return self._F_xy + self._R_WF @ q[:2]
+
+    def pins_W(self, q_train) -> np.ndarray:
+        """(2, 2) world xy of the [rear, front] pin centres for planar-joint positions q."""
+        q = np.asarray(q_train, float).reshape(-1)
+        ref = self.reference_point_W(q)
+        yaw = self._F_yaw + q[2]
+        x_T = np.array([math.cos(yaw), math.sin(yaw)])
+        half = 0.5 * self.params.pin_spacing
+        return np.stack([ref - half * x_T, ref + half * x_T])
+
+    def progress(self, q_train) -> float:
+        """Arc length [m] travelled along the groove from the start, for planar-joint positions
+        q_train = (x, y, θ): projection of the reference point minus s_start (can be slightly
+        negative if pushed back)."""
+        return float(self.path.project(self.reference_point_W(q_train))) - self.s_start
+
+    def success(self, q_train) -> bool:
+        """progress(q) ≥ target (front pin centre at or past B(1))."""
+        return self.progress(q_train) >= self.target
+
+    # -- handle pose ----------------------------------------------------------------------------
+    def _kinematics(self):
+        if self._kin is None:
+            from pydrake.multibody.parsing import Parser
+            from pydrake.multibody.plant import MultibodyPlant
+
+            plant = MultibodyPlant(0.0)
+            (model,) = Parser(plant).AddModelsFromString(self.make_sdf(False), "sdf")
+            plant.Finalize()
+            ctx = plant.CreateDefaultContext()
+            joint = plant.GetJointByName(TRAIN_JOINT_NAME, model)
+            self._kin = (plant, ctx, joint, plant.GetFrameByName("handle_frame", model))
+        return self._kin
+
+    def X_WH(self, progress: float):
+        """RigidTransform of ``handle_frame`` in world with the train at ``progress`` [m]
+        (evaluated on a MultibodyPlant parsed from this playboard's SDF)."""
+        plant, ctx, _, frame = self._kinematics()
+        plant.SetPositions(ctx, self.train_positions(progress))
+        return frame.CalcPoseInWorld(ctx)
+
+    # -- variants -----------------------------------------------------------------------------
+    def with_control_points(self, ctrl_W) -> "Playboard":
+        """The same playboard with other world-xy control points ((n, 2) metres, n − 1 = the new
+        order, 2 … 5), used as is (no rejection): e.g. the pre-planned baseline's noisy prior.
+        Every other parameter is kept."""
+        ctrl = np.asarray(ctrl_W, float)
+        if ctrl.ndim != 2 or ctrl.shape[1] != 2:
+            raise ValueError(f"ctrl_W must have shape (order + 1, 2), got {ctrl.shape}")
+        rel = (ctrl - np.asarray(self.params.center_xyz[:2], float)).reshape(-1)
+        return Playboard(dataclasses.replace(self.params, order=ctrl.shape[0] - 1,
+                                             control_points=[float(v) for v in rel]))
+
+    def perturbed(self, xi_std: float, seed: int) -> "Playboard":
+        """The paper's pre-planned-baseline prior: every control point but the first gets
+        independent N(0, xi_std²) noise on x and y [m] (paper: variance 0.01, i.e. xi_std = 0.1).
+        Deterministic in ``seed``."""
+        rng = np.random.default_rng(int(seed))
+        ctrl = self.control_points.copy()
+        ctrl[1:] += rng.normal(0.0, float(xi_std), size=ctrl[1:].shape)
+        return self.with_control_points(ctrl)
