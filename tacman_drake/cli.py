@@ -1,4 +1,4 @@
-"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep`` (see README, "Command line")."""
+"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval`` (see README, "Command line")."""
 
 import argparse
 import json
@@ -6,6 +6,10 @@ import sys
 import time
 
 import numpy as np
+
+# The episode methods (tacman_drake.evaluation.METHODS; repeated here so that `--help` does not
+# import Drake; tests/test_cli.py checks they agree).
+METHODS = ("tacman", "preplanned", "impedance")
 
 
 def _cmd_scenarios(args) -> int:
@@ -137,6 +141,24 @@ def _cmd_sweep(args) -> int:
     return 0 if result.complete else 1
 
 
+def _cmd_eval(args) -> int:
+    """Every scenario of a suite × every method, resumable; SR_W per category (Fig. 14)."""
+    from tacman_drake.suite import parse_list, run_suite, table_markdown
+
+    methods = parse_list(args.methods, "--methods") if args.methods is not None else None
+    only = parse_list(args.only, "--only") if args.only is not None else None
+    try:
+        result = run_suite(args.suite, methods, workers=args.workers, out=args.out, table=args.table,
+                           backend=args.backend, seed=args.seed, simulation_time=args.simulation_time,
+                           limit=args.limit, only=only, progress=not args.quiet)
+    except KeyboardInterrupt:  # finished episodes are on disk; the same command resumes
+        return 130
+    print(table_markdown(result.stats), end="")
+    print(result.table)
+    print(result.summary)
+    return 0 if result.complete else 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -150,9 +172,10 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("run", help="run one episode and report the result")
     common(p)
-    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"],
-                   help="tacman: the tactile controller (default); preplanned: follow the true "
-                        "kinematic model (prior-based baseline)")
+    p.add_argument("--method", default="tacman", choices=list(METHODS),
+                   help="tacman: the tactile controller (default); preplanned: follow the "
+                        "kinematic model, corrupted by run.prior_xi_std (prior-based baseline); "
+                        "impedance: Cartesian impedance pull along the preliminary direction")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.add_argument("--log", metavar="RUN.npz", default=None,
@@ -165,7 +188,7 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("diagram", help="render the wired diagram (station + method) with Graphviz")
     common(p)
-    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"])
+    p.add_argument("--method", default="tacman", choices=list(METHODS))
     p.add_argument("--svg", metavar="FILE.svg", default=None, help="write an SVG (Graphviz dot)")
     p.add_argument("--dot", metavar="FILE.dot", default=None, help="write the Graphviz source")
     p.add_argument("--depth", type=int, default=2, help="how many diagram levels to expand")
@@ -178,7 +201,7 @@ def main(argv=None) -> int:
     common(p)
     p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
     p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
-    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"],
+    p.add_argument("--method", default="tacman", choices=list(METHODS),
                    help="method of the timed episode (run until success)")
     p.set_defaults(func=_cmd_bench)
 
@@ -189,7 +212,7 @@ def main(argv=None) -> int:
                    help="sweep a dotted Scenario field over these values (gel.X = gripper.gel.X; "
                         "null/none for an Optional field; lists as [a,b,c]); repeat for a grid")
     p.add_argument("--seeds", default=None, metavar="0,1,...", help="extra grid axis: episode seeds")
-    p.add_argument("--method", default="tacman", choices=["tacman", "preplanned"])
+    p.add_argument("--method", default="tacman", choices=list(METHODS))
     p.add_argument("--workers", type=int, default=None,
                    help="parallel worker processes (default: os.cpu_count(); 1 = in-process)")
     p.add_argument("--out", metavar="SWEEP.jsonl", default=None,
@@ -204,6 +227,34 @@ def main(argv=None) -> int:
                    help="end each episode as soon as ground truth passes the success threshold")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("eval", help="run an evaluation suite (scenarios × methods, resumable); "
+                                    "SR_W per category")
+    p.add_argument("--suite", required=True, metavar="paper|smoke",
+                   help="paper: 25 objects of each category (prismatic, revolute, PB-2..PB-5); "
+                        "smoke: a few of each")
+    p.add_argument("--methods", default=None, metavar="M1,M2,...",
+                   help="comma-separated methods (default: all, i.e. tacman,preplanned,impedance)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
+    p.add_argument("--backend", default="process", metavar="process|ray",
+                   help="process: a local spawn process pool (default); ray: Ray remote tasks on a "
+                        "local Ray instance with --workers CPUs (pip install tacman-drake[ray])")
+    p.add_argument("--out", metavar="EVAL.jsonl", default=None,
+                   help="results, one line per episode; episodes already in it are skipped "
+                        "(default: results/eval_<suite>.jsonl)")
+    p.add_argument("--table", metavar="EVAL.md", default=None,
+                   help="markdown SR_W table (default: the --out path with .md)")
+    p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed of every episode "
+                                                          "(default: each scenario's own)")
+    p.add_argument("--simulation_time", type=float, default=None,
+                   help="cap on simulated time per episode, s (default: each scenario's own)")
+    subset = p.add_mutually_exclusive_group()
+    subset.add_argument("--limit", type=int, default=None, metavar="K",
+                        help="only the first K scenarios of each category")
+    subset.add_argument("--only", default=None, metavar="NAME,...", help="only these scenarios of the suite")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_cmd_eval)
 
     args = parser.parse_args(argv)
     try:

@@ -101,8 +101,11 @@ class TacManParams:
     """Kabsch iterations per recovery before execution resumes anyway."""
     min_correspondences: int = 4
     """Per pad: fewer markers in contact in both C_i and C_1 means the contact is lost."""
-    travel_budget: float = 0.6
-    """Total commanded execution travel before stopping, m."""
+    travel_budget: float = 3.0
+    """Total commanded execution travel before stopping, m: a safety cap set by the operator, not
+    a model of the object. Execution travel is mostly undone by the recoveries that follow it (a
+    door opened 60° commands ≈ 0.5 m; a 0.66 m playboard groove ≈ 0.65 m), so the cap sits well
+    above the longest task (0.6 m stopped `cabinet_right` at 50° and `pb2_0` at 90 %)."""
     stall_cycles: int = 8
     """Stop when the measured gripper moved less than stall_distance over this many cycles."""
     stall_distance: float = 3.0e-3

@@ -7,6 +7,7 @@ and never handed to a controller.
 import dataclasses
 import sys
 import time
+import zlib
 from typing import Optional
 
 import numpy as np
@@ -33,7 +34,7 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     """The controller system of ``method`` for ``scenario``, starting from the grasp X_WG0.
 
     ``preplanned`` follows :func:`tacman_drake.priors.make_prior` of the object, corrupted by
-    ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed``) and
+    ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed`` and the scenario name) and
     ``run.prior_radius_scale``.
     """
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
@@ -46,7 +47,7 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
         run = scenario.run
         prior = make_prior(scenario.object, xi_std=run.prior_xi_std,
                            radius_scale=run.prior_radius_scale,
-                           rng=np.random.default_rng([run.seed, 104729]))
+                           rng=np.random.default_rng([run.seed, zlib.crc32(scenario.name.encode())]))
         X_HG = prior.X_WH(0.0).inverse() @ X_WG0
         return PreplannedController(lambda s: prior.X_WH(s) @ X_HG, prior.s_end,
                                     run.pull_speed / prior.handle_speed, t_start, grasp)

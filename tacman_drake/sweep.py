@@ -30,11 +30,11 @@ import json
 import math
 import os
 import sys
-import time
 import typing
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+from tacman_drake import jobs
 from tacman_drake.io import write_text_atomic
 from tacman_drake.scenario import Scenario, _schema_fields, load_scenario
 
@@ -46,7 +46,7 @@ _TRUE = ("true", "yes", "on", "1")
 _FALSE = ("false", "no", "off", "0")
 
 
-class SweepError(ValueError):
+class SweepError(jobs.JobError):
     """Bad sweep input (path, value, grid cell or file); the message names what is wrong."""
 
 
@@ -291,65 +291,24 @@ def default_out(scenario: str) -> Path:
 
 
 def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], None]] = None) -> list:
-    """The records in a sweep JSONL file, in file order.
+    """The records in a sweep JSONL file, in file order (:func:`tacman_drake.jobs.read_jsonl`).
 
     A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
     warning and, with ``repair``, cut off the file (a complete last line that only lacks its
     newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
     warning.
     """
-    warn = warn or (lambda msg: print(f"tacman-drake sweep: warning: {msg}", file=sys.stderr))
-    path = Path(path)
-    if not path.exists():
-        return []
-    data = path.read_bytes()
-    records, offset = [], 0
-    lines = data.split(b"\n")
-    if lines and lines[-1] == b"":
-        lines.pop()
-    for number, line in enumerate(lines, start=1):
-        start, offset = offset, offset + len(line) + 1
-        if not line.strip():
-            continue
-        last = number == len(lines)
-        try:
-            record = json.loads(line)
-            if not isinstance(record, dict):
-                raise ValueError
-        except ValueError:
-            if last:
-                warn(f"{path}: ignored a partial last line ({len(line)} bytes, an interrupted write)"
-                     + ("; removed it" if repair else ""))
-                if repair:
-                    os.truncate(path, start)
-            else:
-                warn(f"{path}:{number}: not a JSON record, ignored")
-            continue
-        if "key" not in record:
-            warn(f"{path}:{number}: no 'key' (not a sweep record), ignored")
-            continue
-        records.append(record)
-        if last and repair and not data.endswith(b"\n"):
-            with open(path, "ab") as f:
-                f.write(b"\n")
-    return records
+    return jobs.read_jsonl(path, repair=repair, warn=warn, who="tacman-drake sweep")
 
 
-def _append_line(fh, record: dict) -> None:
-    fh.write((json.dumps(record) + "\n").encode())  # one write of the whole line
-    fh.flush()
-    os.fsync(fh.fileno())
+_append_line = jobs.append_line
 
 
 def _lock(fh, path) -> None:
     try:
-        import fcntl
-    except ImportError:  # not POSIX: no protection against two sweeps on one file
-        return
-    try:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        raise SweepError(f"{path}: another sweep is writing this file") from None
+        jobs.lock(fh, path, "sweep")
+    except jobs.JobError as e:
+        raise SweepError(str(e)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -370,57 +329,11 @@ def run_cell(spec: dict) -> dict:
                        stop_on_success=spec["stop_on_success"])
 
 
-def _worker_init():
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+_worker_init = jobs.worker_init
 
 
-class _Progress:
-    """``sweep [#####.....] 3/8  elapsed 0:42  ETA 1:10`` on stderr; one line per cell above it."""
-
-    def __init__(self, total: int, done: int, stream=None, enabled: bool = True):
-        self.total, self.done, self.start_done = total, done, done
-        self.stream = stream or sys.stderr
-        self.enabled = enabled
-        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.monotonic()
-
-    @staticmethod
-    def _clock(seconds: float) -> str:
-        seconds = round(seconds)
-        h, rem = divmod(seconds, 3600)
-        m, s = divmod(rem, 60)
-        return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
-
-    def bar(self) -> str:
-        elapsed = time.monotonic() - self.t0
-        ran = self.done - self.start_done
-        left = self.total - self.done
-        eta = self._clock(elapsed / ran * left) if ran else "?"
-        n = int(30 * self.done / self.total) if self.total else 30
-        return (f"sweep [{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total}  "
-                f"elapsed {self._clock(elapsed)}  ETA {eta}")
-
-    def draw(self) -> None:
-        if self.tty:
-            self.stream.write("\r\x1b[K" + self.bar())
-            self.stream.flush()
-
-    def cell(self, text: str) -> None:
-        if not self.enabled:
-            return
-        self.done += 1
-        if self.tty:
-            self.stream.write("\r\x1b[K" + text + "\n" + self.bar())
-        else:
-            self.stream.write(text + "  | " + self.bar() + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+def _Progress(total: int, done: int, stream=None, enabled: bool = True) -> jobs.Progress:
+    return jobs.Progress(total, done, stream=stream, enabled=enabled, label="sweep")
 
 
 def _cell_line(spec: dict, record: dict, index: int, total: int) -> str:
@@ -435,7 +348,7 @@ def _cell_line(spec: dict, record: dict, index: int, total: int) -> str:
 
 def _error_record(spec: dict, exc: BaseException) -> dict:
     return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
-            "success": False, "termination": "error", "error": f"{type(exc).__name__}: {exc}"}
+            "success": False, "termination": "error", "error": jobs.format_error(exc)}
 
 
 @dataclasses.dataclass
@@ -523,12 +436,7 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
 
         try:
             if todo and min(workers, len(todo)) == 1:
-                for spec in todo:
-                    try:
-                        record = runner(_plain(spec))
-                    except Exception as e:  # the cell's outcome; retried on the next run
-                        record = _error_record(spec, e)
-                    finish(spec, record)
+                jobs.run_serial(todo, runner, finish, payload=_plain, on_error=_error_record)
             elif todo:
                 _run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream)
         except KeyboardInterrupt:
@@ -562,35 +470,8 @@ def _plain(spec: dict) -> dict:
 
 
 def _run_pool(todo, runner, workers, finish, bar, stream) -> None:
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
-    try:
-        futures = {executor.submit(runner, _plain(spec)): spec for spec in todo}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
-            for future in done:
-                spec = futures[future]
-                try:
-                    record = future.result()
-                except BrokenProcessPool as e:  # a worker died (not the cell's doing): not saved
-                    print(f"\nsweep: worker process died ({e}); {format_cell(spec['cell'], spec['seed'])} "
-                          "not saved — rerun to resume", file=stream)
-                    continue
-                except Exception as e:
-                    record = _error_record(spec, e)
-                finish(spec, record)
-            bar.draw()
-    except BaseException:
-        for process in list(getattr(executor, "_processes", {}).values()):  # our own workers only
-            process.terminate()
-        executor.shutdown(wait=True, cancel_futures=True)
-        raise
-    executor.shutdown(wait=True)
+    jobs.run_pool(todo, runner, workers, finish, bar, stream, payload=_plain, on_error=_error_record,
+                  describe=lambda spec: format_cell(spec["cell"], spec["seed"]))
 
 
 # ---------------------------------------------------------------------------------------------

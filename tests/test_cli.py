@@ -51,3 +51,9 @@ def test_diagram_writes_graphviz(tmp_path):
     text = dot.read_text()
     assert "station" in text and "tacman" in text and "X_WG_command" in text
     assert svg.read_text().lstrip().startswith("<?xml")
+
+
+def test_cli_methods_match_the_evaluator():
+    from tacman_drake import cli, evaluation
+
+    assert tuple(cli.METHODS) == tuple(evaluation.METHODS)

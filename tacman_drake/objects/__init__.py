@@ -16,6 +16,7 @@ from tacman_drake.objects.articulated import (
     write_default_sdfs,
 )
 from tacman_drake.objects.kinematics import ObjectKinematics
+from tacman_drake.objects.playboard import BezierCurve, Playboard, PlayboardParams
 
 __all__ = [
     "FRONT_KINDS",
@@ -23,6 +24,9 @@ __all__ = [
     "HandleParams",
     "ObjectKinematics",
     "ObjectParams",
+    "BezierCurve",
+    "Playboard",
+    "PlayboardParams",
     "hinge_line",
     "joint_name",
     "joint_type",

@@ -37,6 +37,7 @@ import re
 import numpy as np
 
 from tacman_drake.objects.articulated import HandleParams, ObjectParams
+from tacman_drake.priors import PAPER_XI_STD
 
 FAMILY_SIZE = 25
 PLAYBOARD_ORDERS = (2, 3, 4, 5)
@@ -44,6 +45,13 @@ CATEGORIES = ("prismatic", "revolute") + tuple(f"PB-{n}" for n in PLAYBOARD_ORDE
 _NAME = re.compile(r"^(?:(prismatic|revolute)_(\d+)|pb([2-5])_(\d+))$")
 _FAMILY_SEED = 20240613  # fixes the families; changing it changes every generated object
 _MAX_DRAWS = 50
+
+#: Simulated-time caps [s] (the evaluator's, not the method's): Tac-Man opens a door 60° in
+#: ≈ 25–60 s and a drawer 0.25 m in ≈ 15 s; it follows a groove at ≈ 7–9 mm/s, so a playboard
+#: gets PLAYBOARD_TIME_BASE + PLAYBOARD_TIME_PER_M × d_E.
+FAMILY_SIMULATION_TIME = {"prismatic": 60.0, "revolute": 120.0}
+PLAYBOARD_TIME_BASE = 30.0
+PLAYBOARD_TIME_PER_M = 150.0
 
 #: Arm placement and posture for the playboards: base at the origin looking along +x, a
 #: top-down grasp (G z = −z world) over the board.
@@ -164,13 +172,17 @@ def make_scenario(name: str, base=None):
         raise ValueError(f"not a library object name: {name!r} (prismatic_K, revolute_K, "
                          "pb{2..5}_SEED)")
     base = Scenario() if base is None else base
+    # §V-B: the pre-planned baseline's model carries ξ ~ N(0, 0.01) on these objects.
+    base = dataclasses.replace(base, run=dataclasses.replace(base.run, prior_xi_std=PAPER_XI_STD))
     if m.group(1):
         family, k = m.group(1), int(m.group(2))
         if k >= FAMILY_SIZE * 40:
             raise ValueError(f"{name}: index too large")
         params = dataclasses.replace(_family_object(family, k))
         params.handle = dataclasses.replace(params.handle)
-        return dataclasses.replace(base, name=name, object=params)
+        T = FAMILY_SIMULATION_TIME[family]
+        return dataclasses.replace(base, name=name, object=params,
+                                   run=dataclasses.replace(base.run, simulation_time=T))
     return _playboard_scenario(name, int(m.group(3)), int(m.group(4)), base)
 
 
@@ -185,4 +197,10 @@ def _playboard_scenario(name: str, order: int, seed: int, base):
     # The handle frame's y is the curve's tangent at the start; G y = −H y for the grasp
     # R_HG = R_WG_FRONTAL, so "pull forwards along the bar" is −y in G.
     controller = dataclasses.replace(base.controller, direction_G=[0.0, -1.0, 0.0])
-    return dataclasses.replace(base, name=name, object=params, arm=arm, controller=controller)
+    from tacman_drake.objects.playboard import Playboard
+
+    d_E = Playboard(params.resolved_playboard).target
+    run = dataclasses.replace(base.run, simulation_time=round(
+        PLAYBOARD_TIME_BASE + PLAYBOARD_TIME_PER_M * d_E))
+    return dataclasses.replace(base, name=name, object=params, arm=arm, controller=controller,
+                               run=run)

@@ -1,0 +1,293 @@
+"""Resumable batches of independent episodes whose records go to one JSONL file.
+
+Shared by ``tacman-drake sweep`` (:mod:`tacman_drake.sweep`) and ``tacman-drake eval``
+(:mod:`tacman_drake.suite`): reading the file (tolerating the partial last line of an interrupted
+write), appending one record as one fsynced write, an exclusive lock on the file, the progress
+bar on stderr, and the three ways of running the jobs — in-process, a ``spawn`` process pool, or
+Ray remote tasks. Only the parent process writes the file.
+
+A job is a ``spec`` dict; ``runner(payload(spec)) -> record`` runs it (a picklable top-level
+function); ``finish(spec, record)`` is called in the parent for every job that ended, in
+completion order; a job that raised becomes ``on_error(spec, exception)``; a job whose worker
+died (not the job's own doing) is reported on the stream and left unsaved, so a rerun retries it.
+
+Standard library only at import time (the analysis scripts read JSONL files through here).
+"""
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+RAY_HINT = "pip install tacman-drake[ray]"
+
+
+class JobError(ValueError):
+    """Bad input for a batch (file, backend, worker count); the message names what is wrong."""
+
+
+def format_error(exc: BaseException) -> str:
+    """``"RuntimeError: solver blew up"``: the ``error`` field of an error record."""
+    return f"{type(exc).__name__}: {exc}"
+
+
+# ---------------------------------------------------------------------------------------------
+# The JSONL file
+
+
+def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], None]] = None,
+               who: str = "tacman-drake") -> list:
+    """The records (dicts with a ``key``) in a JSONL result file, in file order.
+
+    A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
+    warning and, with ``repair``, cut off the file (a complete last line that only lacks its
+    newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
+    warning. A missing file has no records.
+    """
+    warn = warn or (lambda msg: print(f"{who}: warning: {msg}", file=sys.stderr))
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    records, offset = [], 0
+    lines = data.split(b"\n")
+    if lines and lines[-1] == b"":
+        lines.pop()
+    for number, line in enumerate(lines, start=1):
+        start, offset = offset, offset + len(line) + 1
+        if not line.strip():
+            continue
+        last = number == len(lines)
+        try:
+            record = json.loads(line)
+            if not isinstance(record, dict):
+                raise ValueError
+        except ValueError:
+            if last:
+                warn(f"{path}: ignored a partial last line ({len(line)} bytes, an interrupted write)"
+                     + ("; removed it" if repair else ""))
+                if repair:
+                    os.truncate(path, start)
+            else:
+                warn(f"{path}:{number}: not a JSON record, ignored")
+            continue
+        if "key" not in record:
+            warn(f"{path}:{number}: no 'key' (not a result record), ignored")
+            continue
+        records.append(record)
+        if last and repair and not data.endswith(b"\n"):
+            with open(path, "ab") as f:
+                f.write(b"\n")
+    return records
+
+
+def append_line(fh, record: dict) -> None:
+    """Appends ``record`` as one JSON line in one write, flushed and fsynced."""
+    fh.write((json.dumps(record) + "\n").encode())
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def lock(fh, path, what: str = "run") -> None:
+    """An exclusive, non-blocking lock on the open file ``fh``; JobError if another holds it."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no protection against two runs on one file
+        return
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        raise JobError(f"{path}: another {what} is writing this file") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Progress
+
+
+class Progress:
+    """``LABEL [#####.....] 3/8  elapsed 0:42  ETA 1:10`` on stderr; one line per job above it.
+
+    On a terminal the bar is redrawn in place; otherwise every finished job prints one line with
+    the bar appended (a log file stays readable).
+    """
+
+    def __init__(self, total: int, done: int, stream=None, enabled: bool = True, label: str = "run"):
+        self.total, self.done, self.start_done = total, done, done
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.label = label
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.monotonic()
+
+    @staticmethod
+    def _clock(seconds: float) -> str:
+        seconds = round(seconds)
+        h, rem = divmod(seconds, 3600)
+        m, s = divmod(rem, 60)
+        return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+    def bar(self) -> str:
+        elapsed = time.monotonic() - self.t0
+        ran = self.done - self.start_done
+        left = self.total - self.done
+        eta = self._clock(elapsed / ran * left) if ran else "?"
+        n = int(30 * self.done / self.total) if self.total else 30
+        return (f"{self.label} [{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total}  "
+                f"elapsed {self._clock(elapsed)}  ETA {eta}")
+
+    def draw(self) -> None:
+        if self.tty:
+            self.stream.write("\r\x1b[K" + self.bar())
+            self.stream.flush()
+
+    def cell(self, text: str) -> None:
+        """One job finished: print its line (``text``) and the bar."""
+        if not self.enabled:
+            return
+        self.done += 1
+        if self.tty:
+            self.stream.write("\r\x1b[K" + text + "\n" + self.bar())
+        else:
+            self.stream.write(text + "  | " + self.bar() + "\n")
+        self.stream.flush()
+
+    def note(self, text: str) -> None:
+        """A message that is not a finished job (e.g. a backend starting)."""
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r\x1b[K" + text + "\n" + self.bar())
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# ---------------------------------------------------------------------------------------------
+# Backends
+
+
+def worker_init():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+
+
+def run_serial(todo, runner, finish, *, payload, on_error) -> None:
+    """Runs every job in this process, in order."""
+    for spec in todo:
+        try:
+            record = runner(payload(spec))
+        except Exception as e:  # the job's outcome; retried on the next run
+            record = on_error(spec, e)
+        finish(spec, record)
+
+
+def run_pool(todo, runner, workers, finish, bar, stream, *, payload, on_error, describe) -> None:
+    """Runs the jobs in a ``spawn`` process pool of ``workers``; ``finish`` as each one ends.
+
+    On any exception in the parent (Ctrl-C included) our own workers are terminated and the
+    exception re-raised; jobs already finished have been through ``finish``.
+    """
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=worker_init)
+    try:
+        futures = {executor.submit(runner, payload(spec)): spec for spec in todo}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+            for future in done:
+                spec = futures[future]
+                try:
+                    record = future.result()
+                except BrokenProcessPool as e:  # a worker died (not the job's doing): not saved
+                    print(f"\n{bar.label}: worker process died ({e}); {describe(spec)} not saved — "
+                          "rerun to resume", file=stream)
+                    continue
+                except Exception as e:
+                    record = on_error(spec, e)
+                finish(spec, record)
+            bar.draw()
+    except BaseException:
+        for process in list(getattr(executor, "_processes", {}).values()):  # our own workers only
+            process.terminate()
+        executor.shutdown(wait=True, cancel_futures=True)
+        raise
+    executor.shutdown(wait=True)
+
+
+def import_ray():
+    """The ``ray`` module, or JobError telling how to install it."""
+    try:
+        import ray
+    except ImportError as e:
+        raise JobError(f"--backend ray needs Ray, which is not installed ({e}); {RAY_HINT}") from None
+    return ray
+
+
+def run_ray(todo, runner, workers, finish, bar, stream, *, payload, on_error, describe,
+            init_kwargs: Optional[dict] = None) -> dict:
+    """Runs the jobs as Ray remote tasks (one CPU each) on a local Ray instance of ``workers`` CPUs.
+
+    Starts Ray (``ray.init(num_cpus=workers)``, no dashboard, workers' output not forwarded,
+    plus ``init_kwargs``) unless it is already initialized, and shuts down what it started. A
+    task that raised becomes ``on_error(spec, cause)`` with the original exception, as in the
+    process pool; a task lost to Ray itself (worker crash, out of memory) is reported and left
+    unsaved. On Ctrl-C the pending tasks are cancelled.
+
+    Returns ``{"ray_init_s": seconds ray.init took (None if Ray was already running)}``.
+    """
+    ray = import_ray()
+    started = not ray.is_initialized()
+    info = {"ray_init_s": None}
+    if started:
+        t0 = time.perf_counter()
+        import logging
+
+        kwargs = dict(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                      logging_level=logging.WARNING)
+        kwargs.update(init_kwargs or {})
+        ray.init(**kwargs)
+        info["ray_init_s"] = round(time.perf_counter() - t0, 2)
+        bar.note(f"ray: local instance with {workers} CPUs started in {info['ray_init_s']:.1f} s")
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(runner)
+        refs = {remote.remote(payload(spec)): spec for spec in todo}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+                for ref in done:
+                    spec = refs[ref]
+                    try:
+                        record = ray.get(ref)
+                    except ray.exceptions.RayTaskError as e:  # the task raised: the job's outcome
+                        cause = getattr(e, "cause", None)
+                        record = on_error(spec, cause if isinstance(cause, BaseException) else e)
+                    except ray.exceptions.RayError as e:  # lost to Ray, not the job's doing
+                        print(f"\n{bar.label}: ray task lost ({type(e).__name__}: {e}); {describe(spec)} "
+                              "not saved — rerun to resume", file=stream)
+                        continue
+                    finish(spec, record)
+                bar.draw()
+        except BaseException:
+            for ref in pending:
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # already finished or gone
+                    pass
+            raise
+    finally:
+        if started:
+            ray.shutdown()
+    return info

@@ -1,0 +1,495 @@
+"""The evaluation suite of the paper's §V: every scenario of a suite × every method, resumable.
+
+::
+
+    tacman-drake eval --suite paper --methods tacman,preplanned,impedance --workers 8 \\
+        --out results/eval_paper.jsonl
+
+A suite is a list of scenario names from :mod:`tacman_drake.objects.library` (``paper``: 25
+prismatic, 25 revolute and 25 Bézier play-boards of each order 2–5; ``smoke``: a few of each), each
+name in one category (``prismatic``, ``revolute``, ``PB-2`` … ``PB-5``). Every (scenario, method)
+pair is one episode, run with ``stop_on_success=True`` by :func:`run_suite_episode` — locally in a
+``spawn`` process pool (default), in-process (``workers=1``) or as Ray remote tasks
+(``backend="ray"``); no Drake object crosses a process boundary, the worker rebuilds the scenario
+from its name.
+
+Only the parent writes ``--out``: each finished episode is appended as one JSON line — the
+``run --json`` record plus ``category``, ``suite`` and ``key`` — in one fsynced write, under an
+exclusive lock (:mod:`tacman_drake.jobs`, shared with ``tacman-drake sweep``). An interrupted
+run loses only the episodes in flight; rerunning skips every episode whose key — (scenario,
+method, seed, simulation_time), independent of the suite — is in the file. An episode that raised
+is recorded with ``termination: "error"`` and ``error``, does not stop the run, and is retried
+on the next run.
+
+:func:`summarize` reduces records to SR_W per (category, method) — the numbers of the paper's
+Fig. 14 — and :func:`table_markdown` writes them as markdown, with the FlowBot3D baseline kept as
+a row marked not run. ``analysis/plot_suite.py`` draws Fig. 14 and Fig. 17 from the same file.
+
+Importing this module does not import pydrake (the analysis scripts use :func:`summarize`).
+"""
+
+import dataclasses
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Callable, Optional
+
+from tacman_drake import jobs
+from tacman_drake.io import write_text_atomic
+
+CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
+"""The paper's six object categories (Fig. 14's columns), in its order."""
+
+KNOWN_SUITES = ("paper", "smoke")
+"""Suites named when the library cannot be asked (its ``SUITES``, if it has one, wins)."""
+
+METHOD_ORDER = ("tacman", "preplanned", "impedance")
+METHOD_LABELS = {"tacman": "Tac-Man", "preplanned": "pre-planned", "impedance": "impedance"}
+
+FLOWBOT = "FlowBot3D"
+FLOWBOT_NOTE = "not run: needs PartNet-Mobility and trained weights, unavailable offline"
+
+BACKENDS = ("process", "ray")
+
+
+class SuiteError(jobs.JobError):
+    """Bad evaluation input (suite, method, scenario name, option); the message names it."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Suites and categories (tacman_drake.objects.library)
+
+
+def _library():
+    try:
+        from tacman_drake.objects import library
+    except ImportError as e:
+        raise SuiteError(f"evaluation suites need tacman_drake.objects.library, which cannot be "
+                         f"imported ({e})") from None
+    return library
+
+
+def known_suites() -> tuple:
+    try:
+        return tuple(getattr(_library(), "SUITES", KNOWN_SUITES))
+    except SuiteError:
+        return KNOWN_SUITES
+
+
+def suite_names(suite: str) -> list:
+    """The scenario names of ``suite``, in the library's order."""
+    return list(_library().suite_names(suite))
+
+
+def category(name: str) -> str:
+    """The category of scenario ``name``: one of CATEGORIES, or ``"other"``."""
+    return str(_library().category(name))
+
+
+def record_category(record: dict) -> str:
+    """A record's category: its ``category`` unless that is missing or ``"other"``, then the
+    record's ``joint_type`` if that is prismatic or revolute (a built-in drawer or door),
+    else ``"other"``."""
+    cat = record.get("category")
+    if cat and cat != "other":
+        return str(cat)
+    if record.get("joint_type") in ("prismatic", "revolute"):
+        return str(record["joint_type"])
+    return "other"
+
+
+def method_label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def order_categories(cats) -> list:
+    cats = set(cats)
+    return [c for c in CATEGORIES if c in cats] + sorted(c for c in cats if c not in CATEGORIES)
+
+
+def order_methods(methods) -> list:
+    methods = set(methods)
+    return [m for m in METHOD_ORDER if m in methods] + sorted(m for m in methods if m not in METHOD_ORDER)
+
+
+# ---------------------------------------------------------------------------------------------
+# Episodes
+
+
+def episode_key(scenario: str, method: str, seed: Optional[int] = None,
+                simulation_time: Optional[float] = None) -> str:
+    """Identity of one episode — compact JSON of (scenario, method, seed, simulation_time) as
+    requested (``None``: the scenario's own value); the suite is not part of it."""
+    return json.dumps({"scenario": scenario, "method": method, "seed": seed,
+                       "simulation_time": simulation_time}, sort_keys=True, separators=(",", ":"))
+
+
+def parse_list(text: str, option: str) -> list:
+    """``"a,b"`` → ``["a", "b"]``; SuiteError naming ``option`` for an empty or repeated item."""
+    items = [x.strip() for x in str(text).split(",")]
+    if not text or any(not x for x in items):
+        raise SuiteError(f"{option} {text!r}: expected comma-separated names, e.g. tacman,preplanned")
+    for x in items:
+        if items.count(x) > 1:
+            raise SuiteError(f"{option} {text!r}: {x!r} given twice")
+    return items
+
+
+def check_methods(methods) -> list:
+    """The method names, checked against :data:`tacman_drake.evaluation.METHODS`; default all."""
+    from tacman_drake.evaluation import METHODS
+
+    if methods is None:
+        return list(METHODS)
+    if isinstance(methods, str):
+        methods = parse_list(methods, "--methods")
+    methods = list(methods)
+    if not methods:
+        raise SuiteError("--methods: no method given")
+    for m in methods:
+        if m not in METHODS:
+            raise SuiteError(f"unknown method {m!r} in --methods; choose from {', '.join(METHODS)}")
+        if methods.count(m) > 1:
+            raise SuiteError(f"--methods: {m!r} given twice")
+    return methods
+
+
+def _short_list(names, n: int = 8) -> str:
+    names = list(names)
+    return ", ".join(names[:n]) + (f", … ({len(names)} in all)" if len(names) > n else "")
+
+
+def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
+             simulation_time: Optional[float] = None, limit: Optional[int] = None,
+             only=None) -> list:
+    """The episode specs of ``suite`` (scenario-major: every method of one scenario together).
+
+    ``limit``: only the first ``limit`` scenarios of each category (a balanced subset).
+    ``only``: only these scenario names (each must be in the suite). Each spec holds plain data:
+    scenario, method, seed, simulation_time, suite, category, key. SuiteError names a bad value.
+    """
+    suites = known_suites()
+    if suite not in suites:
+        raise SuiteError(f"unknown suite {suite!r}; choose from {', '.join(suites)}")
+    methods = check_methods(methods)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise SuiteError(f"--seed must be an integer >= 0, got {seed!r}")
+    if simulation_time is not None and not (isinstance(simulation_time, (int, float))
+                                            and math.isfinite(simulation_time) and simulation_time > 0):
+        raise SuiteError(f"--simulation_time must be > 0 s, got {simulation_time!r}")
+    if limit is not None and only is not None:
+        raise SuiteError("--limit and --only exclude each other")
+    try:
+        names = suite_names(suite)
+    except SuiteError:
+        raise
+    except (KeyError, ValueError) as e:
+        raise SuiteError(f"suite {suite!r}: {e}") from None
+    if not names:
+        raise SuiteError(f"suite {suite!r} has no scenarios")
+    if only is not None:
+        if isinstance(only, str):
+            only = parse_list(only, "--only")
+        only = list(only)
+        for name in only:
+            if name not in names:
+                raise SuiteError(f"--only: scenario {name!r} is not in suite {suite!r} "
+                                 f"(it has: {_short_list(names)})")
+            if only.count(name) > 1:
+                raise SuiteError(f"--only: {name!r} given twice")
+        names = [n for n in names if n in only]
+    cats = {name: category(name) for name in names}
+    if limit is not None:
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+            raise SuiteError(f"--limit must be an integer >= 1, got {limit!r}")
+        taken: dict = {}
+        kept = []
+        for name in names:
+            taken[cats[name]] = taken.get(cats[name], 0) + 1
+            if taken[cats[name]] <= limit:
+                kept.append(name)
+        names = kept
+    return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,
+             "suite": suite, "category": cats[name],
+             "key": episode_key(name, m, seed, simulation_time)}
+            for name in names for m in methods]
+
+
+def run_suite_episode(spec: dict) -> dict:
+    """Runs one episode (in a worker or in-process) and returns its ``run --json`` record.
+
+    ``spec`` is plain data (scenario name, method, seed, simulation_time); the scenario and the
+    Drake diagram are built here. Always ``stop_on_success=True``.
+    """
+    from tacman_drake.evaluation import run_episode
+    from tacman_drake.scenario import load_scenario
+
+    return run_episode(load_scenario(spec["scenario"]), spec["method"], seed=spec["seed"],
+                       simulation_time=spec["simulation_time"], stop_on_success=True)
+
+
+def _payload(spec: dict) -> dict:
+    return {k: v for k, v in spec.items() if k != "key"}
+
+
+def _error_record(spec: dict, exc: BaseException) -> dict:
+    return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
+            "success": False, "termination": "error", "error": jobs.format_error(exc)}
+
+
+def _describe(spec: dict) -> str:
+    return f"{spec['scenario']}/{spec['method']}" + (f" seed={spec['seed']}" if spec["seed"] is not None
+                                                      else "")
+
+
+def _episode_line(spec: dict, record: dict, index: int, total: int) -> str:
+    head = f"[{index}/{total}] {record.get('category', spec['category'])} {_describe(spec)}"
+    if "error" in record:
+        return f"{head}: ERROR {record['error']}"
+    tts = record.get("time_to_success_s")
+    return (f"{head}: {'success' if record.get('success') else 'failure'} sr_w={record.get('sr_w')} "
+            f"{record.get('termination')}" + (f" at {tts} s" if tts is not None else "")
+            + f" ({record.get('wall_time_s')} s wall)")
+
+
+@dataclasses.dataclass
+class SuiteResult:
+    out: Path
+    table: Optional[Path]
+    total: int  # episodes asked for
+    skipped: int  # already in the file
+    ran: int  # finished in this run (including errors)
+    errors: int  # episodes whose latest record is an error
+    missing: int  # episodes with no record (lost worker)
+    successes: int
+    records: list  # the latest record of every episode, in episode order (None where missing)
+    stats: dict  # summarize(records)
+    summary: str
+    ray_init_s: Optional[float] = None  # how long ray.init took, if this run started Ray
+
+    @property
+    def complete(self) -> bool:
+        return self.errors == 0 and self.missing == 0
+
+
+def default_out(suite: str) -> Path:
+    return Path("results") / f"eval_{suite}.jsonl"
+
+
+def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=None, table=None,
+              backend: str = "process", seed: Optional[int] = None,
+              simulation_time: Optional[float] = None, limit: Optional[int] = None, only=None,
+              runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
+              stream=None, ray_init: Optional[dict] = None) -> SuiteResult:
+    """Runs every episode of ``suite`` × ``methods`` not yet in ``out``; writes the table.
+
+    ``backend="process"``: ``workers`` > 1 a spawn process pool, 1 in-process; ``"ray"``: Ray
+    remote tasks on a local instance of ``workers`` CPUs. ``runner(spec) -> record`` (default
+    :func:`run_suite_episode`; a picklable top-level function for a pool or Ray). Every input is
+    checked before anything runs (SuiteError). Ctrl-C re-raises KeyboardInterrupt after the
+    finished episodes are on disk.
+    """
+    if backend not in BACKENDS:
+        raise SuiteError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SuiteError(f"--workers must be an integer >= 1, got {workers!r}")
+    specs = episodes(suite, methods, seed=seed, simulation_time=simulation_time, limit=limit, only=only)
+    if backend == "ray":
+        jobs.import_ray()  # a clear error before the file is touched
+    out = Path(out) if out is not None else default_out(suite)
+    table = Path(table) if table is not None else out.with_suffix(".md")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    runner = runner or run_suite_episode
+    stream = stream or sys.stderr
+    info: dict = {}
+
+    with open(out, "ab") as fh:
+        try:
+            jobs.lock(fh, out, "tacman-drake eval")
+        except jobs.JobError as e:
+            raise SuiteError(str(e)) from None
+        latest = {}
+        for record in jobs.read_jsonl(out, repair=True, who="tacman-drake eval",
+                                      warn=lambda m: print(f"tacman-drake eval: warning: {m}", file=stream)):
+            latest[record["key"]] = record
+        todo = [s for s in specs if s["key"] not in latest or "error" in latest[s["key"]]]
+        skipped = len(specs) - len(todo)
+        if skipped:
+            print(f"eval: {skipped} of {len(specs)} episodes already in {out}, skipped", file=stream)
+        bar = jobs.Progress(len(specs), skipped, stream=stream, enabled=progress, label="eval")
+        bar.draw()
+
+        def finish(spec, record):
+            record = {**record, "suite": spec["suite"], "key": spec["key"]}
+            record["category"] = record_category({**record, "category": spec["category"]})
+            jobs.append_line(fh, record)
+            latest[spec["key"]] = record
+            bar.cell(_episode_line(spec, record, bar.done + 1, len(specs)))
+
+        common = dict(payload=_payload, on_error=_error_record)
+        try:
+            if todo and backend == "ray":
+                info = jobs.run_ray(todo, runner, workers, finish, bar, stream, describe=_describe,
+                                    init_kwargs=ray_init, **common)
+            elif todo and min(workers, len(todo)) == 1:
+                jobs.run_serial(todo, runner, finish, **common)
+            elif todo:
+                jobs.run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream,
+                              describe=_describe, **common)
+        except KeyboardInterrupt:
+            bar.close()
+            done_now = sum(1 for s in specs if s["key"] in latest) - skipped
+            print(f"eval: interrupted; {done_now} new episodes saved in {out} — rerun the same command "
+                  "to resume", file=stream)
+            raise
+        bar.close()
+
+    rows = [latest.get(s["key"]) for s in specs]
+    got = [r for r in rows if r is not None]
+    stats = summarize(got)
+    title = (f"Suite `{suite}`" + (f", {simulation_time:g} s cap" if simulation_time is not None else "")
+             + (f", seed {seed}" if seed is not None else "") + f", from `{out.name}`")
+    write_table(got, table, title=title)
+    errors = sum(1 for r in got if "error" in r)
+    missing = len(rows) - len(got)
+    successes = sum(1 for r in got if r.get("success"))
+    ran = len(specs) - skipped - missing
+    summary = (f"eval {suite}: {len(specs)} episodes ({ran} run now, {skipped} from {out}); "
+               f"{successes}/{len(specs)} success"
+               + (f", {errors} errors (retried on rerun)" if errors else "")
+               + (f", {missing} missing" if missing else "") + f"; table {table}")
+    return SuiteResult(out=out, table=table, total=len(specs), skipped=skipped, ran=ran, errors=errors,
+                       missing=missing, successes=successes, records=rows, stats=stats, summary=summary,
+                       ray_init_s=info.get("ray_init_s"))
+
+
+# ---------------------------------------------------------------------------------------------
+# SR_W per category
+
+
+@dataclasses.dataclass(frozen=True)
+class CategoryStats:
+    """One (category, method) cell. Fractions in [0, 1]; std over objects with ddof = 0."""
+
+    category: str
+    method: str
+    n: int  # episodes with a result (errors excluded)
+    errors: int  # episodes whose latest record is an error
+    successes: int
+    mean_sr_w: Optional[float]
+    std_sr_w: Optional[float]
+    success_rate: Optional[float]
+    mean_time_to_success_s: Optional[float]  # over successful episodes
+    std_time_to_success_s: Optional[float]
+    times_to_success_s: tuple  # of the successful episodes, in record order
+
+    @property
+    def failures(self) -> int:
+        return self.n - self.successes
+
+
+def latest_records(records) -> list:
+    """One record per ``key`` (the last one wins: a retried episode), first-seen order."""
+    by_key: dict = {}
+    for k, r in enumerate(records):
+        by_key[r.get("key", ("no key", k))] = r
+    return list(by_key.values())
+
+
+def _mean_std(values):
+    if not values:
+        return None, None
+    m = sum(values) / len(values)
+    return m, math.sqrt(sum((v - m) ** 2 for v in values) / len(values))
+
+
+def summarize(records) -> dict:
+    """``{(category, method): CategoryStats}`` in category then method order.
+
+    Records are deduplicated by ``key`` (the last wins); error records count in ``errors`` only;
+    SR_W mean and std (population, ddof = 0: the spread over the category's objects) over the
+    others; mean time to success over the successful ones. Category: :func:`record_category`.
+    """
+    groups: dict = {}
+    for r in latest_records(records):
+        groups.setdefault((record_category(r), str(r.get("method"))), []).append(r)
+    out = {}
+    for cat in order_categories(c for c, _ in groups):
+        for method in order_methods(m for c, m in groups if c == cat):
+            rs = groups[(cat, method)]
+            ok = [r for r in rs if "error" not in r]
+            sr = [float(r["sr_w"]) for r in ok if r.get("sr_w") is not None]
+            wins = [r for r in ok if r.get("success")]
+            times = tuple(float(r["time_to_success_s"]) for r in wins
+                          if r.get("time_to_success_s") is not None)
+            mean_sr, std_sr = _mean_std(sr)
+            mean_t, std_t = _mean_std(list(times))
+            out[(cat, method)] = CategoryStats(
+                category=cat, method=method, n=len(ok), errors=len(rs) - len(ok), successes=len(wins),
+                mean_sr_w=mean_sr, std_sr_w=std_sr,
+                success_rate=len(wins) / len(ok) if ok else None,
+                mean_time_to_success_s=mean_t, std_time_to_success_s=std_t, times_to_success_s=times)
+    return out
+
+
+def _errors(k: int) -> str:
+    return f"{k} error" + ("s" if k != 1 else "")
+
+
+def _pct(mean, std) -> str:
+    return "—" if mean is None else f"{100 * mean:.1f} ± {100 * std:.1f}"
+
+
+def _secs(mean, std) -> str:
+    return "—" if mean is None else f"{mean:.1f} ± {std:.1f}"
+
+
+def table_markdown(records_or_stats, *, title: Optional[str] = None, flowbot: bool = True) -> str:
+    """Markdown: SR_W (mean ± std, %) with methods as rows and categories as columns (Fig. 14),
+    then per (category, method) n, successes, success rate, SR_W and time to success.
+
+    Accepts records or the dict :func:`summarize` returns. ``flowbot``: keep the FlowBot3D row,
+    marked :data:`FLOWBOT_NOTE`.
+    """
+    stats = records_or_stats if isinstance(records_or_stats, dict) else summarize(records_or_stats)
+    cats = order_categories(c for c, _ in stats)
+    methods = order_methods(m for _, m in stats)
+    lines = []
+    if title:
+        lines += [f"### {title}", ""]
+    lines += ["SR_W per category, mean ± std over the category's objects (%), n = episodes:", ""]
+    lines.append("| method | " + " | ".join(cats) + " |")
+    lines.append("|---|" + "---:|" * len(cats))
+    for m in methods:
+        cells = []
+        for c in cats:
+            s = stats.get((c, m))
+            if s is None or s.n == 0:
+                cells.append("—" if s is None else f"— ({_errors(s.errors)})")
+            else:
+                cells.append(f"{_pct(s.mean_sr_w, s.std_sr_w)} (n={s.n})"
+                             + (f", {_errors(s.errors)}" if s.errors else ""))
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
+    if flowbot:
+        lines.append(f"| {FLOWBOT} | " + " | ".join([FLOWBOT_NOTE] + ["—"] * (len(cats) - 1)) + " |"
+                     if cats else f"| {FLOWBOT} | {FLOWBOT_NOTE} |")
+    lines += ["", "| category | method | n | success | success rate (%) | SR_W (%) | "
+              "time to success (s) | errors |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for (c, m), s in stats.items():
+        rate = "—" if s.success_rate is None else f"{100 * s.success_rate:.1f}"
+        lines.append(f"| {c} | {method_label(m)} | {s.n} | {s.successes}/{s.n} | {rate} | "
+                     f"{_pct(s.mean_sr_w, s.std_sr_w)} | "
+                     f"{_secs(s.mean_time_to_success_s, s.std_time_to_success_s)} | {s.errors} |")
+    n = sum(s.n for s in stats.values())
+    e = sum(s.errors for s in stats.values())
+    lines += ["", f"{n} episodes with a result" + (f", {_errors(e)} (not counted in n)" if e else "")
+              + "; time to success: simulated seconds, mean ± std over the successful episodes."]
+    return "\n".join(lines) + "\n"
+
+
+def write_table(records, path, *, title: Optional[str] = None) -> Path:
+    """Writes :func:`table_markdown` to ``path`` atomically."""
+    return write_text_atomic(path, table_markdown(records, title=title))
