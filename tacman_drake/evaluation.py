@@ -52,19 +52,12 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
         return PreplannedController(lambda s: prior.X_WH(s) @ X_HG, prior.s_end,
                                     run.pull_speed / prior.handle_speed, t_start, grasp)
     if method == "impedance":
-        # How far the equilibrium travels is the harness's choice, not the method's knowledge:
-        # 1.2 × the length of the handle's true path to the target (≥ 0.3 m), so a straight pull
-        # is never cut short of what the object needs.
-        return make_impedance_pull(scenario, X_WG0, distance=max(0.3, 1.2 * handle_path_length(
-            ObjectKinematics(scenario.object))))
+        # Prior-free: the equilibrium just keeps going at run.pull_speed until the episode's
+        # time cap (stop_on_success ends it earlier); no object knowledge sets the distance.
+        T = scenario.run.simulation_time
+        return make_impedance_pull(scenario, X_WG0, distance=max(
+            1e-3, scenario.run.pull_speed * max(T - t_start, 0.0)))
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
-
-
-def handle_path_length(kinematics: ObjectKinematics, n: int = 200) -> float:
-    """Length of the handle's true path from closed to the target, m (a polyline of n pieces)."""
-    s = np.linspace(0.0, kinematics.target, n + 1)
-    p = np.array([kinematics.X_WH(si).translation() for si in s])
-    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
 class EpisodeLog:

@@ -27,6 +27,8 @@ from tacman_drake.objects.articulated import ObjectParams, hinge_line, joint_typ
 
 #: σ of the paper's ξ: variance 0.01 → standard deviation 0.1 (m or rad).
 PAPER_XI_STD = 0.1
+#: Smallest |radius| of a corrupted revolute prior, m (a draw closer to 0 is floored here).
+MIN_RADIUS = 1e-3
 
 
 @dataclass
@@ -57,15 +59,20 @@ def revolute_prior(params: ObjectParams, *, radius_error: float = 0.0,
     r_vec = r_vec - a * (a @ r_vec)  # perpendicular to the axis
     r_gt = float(np.linalg.norm(r_vec))
     r_m = radius_scale * r_gt + radius_error
-    if not r_m > 1e-3:
-        raise ValueError(f"corrupted radius {r_m:.4f} m is not positive (r_gt {r_gt:.4f} m)")
+    # §V-B does not clip the radius: a negative r_m is an arc of radius |r_m| with the same
+    # initial tangent, bending the other way (its hinge on the other side of the handle, turning
+    # the other way). Only |r_m| → 0 is degenerate: it is floored at 1 mm.
+    if abs(r_m) < MIN_RADIUS:
+        r_m = MIN_RADIUS if r_m >= 0 else -MIN_RADIUS
     p_WOm = p_WH0 - r_vec / r_gt * r_m
 
+    sense = 1.0 if r_m > 0 else -1.0  # a hinge on the other side turns the other way
+
     def X_WH(s: float) -> RigidTransform:
-        R = _rotation_about(a, s)  # the handle frame turns with the door
+        R = _rotation_about(a, sense * s)  # the handle frame turns with the door
         return RigidTransform(R @ X_WH0.rotation(), p_WOm + R.multiply(p_WH0 - p_WOm))
 
-    return Prior(X_WH, s_end, r_m, f"arc r_m = {r_m:.4f} m (true {r_gt:.4f} m)")
+    return Prior(X_WH, s_end, abs(r_m), f"arc r_m = {r_m:.4f} m (true {r_gt:.4f} m)")
 
 
 def prismatic_prior(params: ObjectParams, *, angle_error: float = 0.0, s_end: float) -> Prior:
@@ -106,10 +113,7 @@ def make_prior(params: ObjectParams, *, xi_std: float = 0.0, radius_scale: float
         from tacman_drake.objects.playboard import Playboard
 
         board = Playboard(params.resolved_playboard)
-        ctrl = np.array(board.control_points, dtype=float)
-        if xi_std > 0:
-            ctrl[1:] += rng.normal(0.0, xi_std, size=ctrl[1:].shape)
-        model = board.with_control_points(ctrl)
+        model = board.perturbed(xi_std, rng) if xi_std > 0 else board
         return Prior(model.X_WH, float(model.target), 1.0,
                      f"Bézier with control points + N(0, {xi_std}²)")
     target = kin.target

@@ -133,7 +133,8 @@ class RunParams:
     simulation_time: float = 60.0
     """Cap on simulated time, s (the door opens 60° in ≈ 30 s)."""
     pull_speed: float = 0.04
-    """Speed of the pre-planned baseline's handle along its path at the start, m/s."""
+    """Speed of the baselines, m/s: the pre-planned handle along its path (at the start), the
+    impedance equilibrium along the preliminary direction."""
     seed: int = 0
     prior_xi_std: float = 0.0
     """Standard deviation σ of the noise ξ ~ N(0, σ²) on the pre-planned baseline's model, in
@@ -189,6 +190,8 @@ class Scenario:
             raise ValueError("sensor.seed must be >= 0")
         if self.run.seed < 0:
             raise ValueError("run.seed must be >= 0")
+        if not (math.isfinite(self.run.pull_speed) and self.run.pull_speed > 0):
+            raise ValueError(f"run.pull_speed must be > 0 m/s, got {self.run.pull_speed}")
         if not self.run.prior_xi_std >= 0:
             raise ValueError("run.prior_xi_std must be >= 0")
         if not self.run.prior_radius_scale > 0:

@@ -129,6 +129,9 @@ def initial_grasp_pose(scenario: Scenario) -> RigidTransform:
     return X_WG @ RigidTransform(scenario.grasp.offset_G)
 
 
+IK_RESTARTS = 8  # extra initial guesses of solve_arm_ik when the first one fails
+
+
 def solve_arm_ik(control_plant: MultibodyPlant, X_WG: RigidTransform, q_seed) -> np.ndarray:
     """Joint positions putting G at X_WG (1e-6 m, 1e-5 rad), near q_seed."""
     ik = InverseKinematics(control_plant)
@@ -139,12 +142,18 @@ def solve_arm_ik(control_plant: MultibodyPlant, X_WG: RigidTransform, q_seed) ->
     q = ik.q()
     prog = ik.get_mutable_prog()
     prog.AddQuadraticErrorCost(np.eye(len(q_seed)), np.asarray(q_seed), q)
-    prog.SetInitialGuess(q, q_seed)
-    result = Solve(prog)
-    if not result.is_success():
-        raise ValueError(f"no arm configuration reaches the grasp pose {X_WG.translation()} m "
-                         "(move the object or arm.base_xyz)")
-    return result.GetSolution(q)
+    # The nonlinear solve is local: start from q_seed, then from a few fixed perturbations of it
+    # (deterministic), always pulled towards q_seed by the cost.
+    rng = np.random.default_rng(0)
+    guesses = [np.asarray(q_seed, dtype=float)] + [
+        np.asarray(q_seed, dtype=float) + rng.uniform(-0.6, 0.6, len(q_seed)) for _ in range(IK_RESTARTS)]
+    for guess in guesses:
+        prog.SetInitialGuess(q, guess)
+        result = Solve(prog)
+        if result.is_success():
+            return result.GetSolution(q)
+    raise ValueError(f"no arm configuration reaches the grasp pose {X_WG.translation()} m "
+                     "(move the object or arm.base_xyz)")
 
 
 class ArmPoseCommander(LeafSystem):

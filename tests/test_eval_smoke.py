@@ -2,7 +2,8 @@
 
 Two simulated seconds per episode: enough for the grasp to settle (0.6 s) and the methods to
 start moving, so the checks are about the world being right for each of them — the grasp closes
-on every kind of handle (35 markers per pad touch it, ΔN as on the default bar), nothing raises,
+on every kind of handle (≥ 20 of a pad's 49 markers touch it — 35 on the default 15 mm bar —
+and ΔN between 0.5 mm and α·e_n), nothing raises,
 nothing is lost — not about task success (tests/test_closed_loop.py and the full suite do that).
 """
 

@@ -144,9 +144,9 @@ def test_prismatic_prior_direction_error_is_xi():
     xi = np.random.default_rng(5).normal(0.0, PAPER_XI_STD)
     prior = make_prior(p, xi_std=PAPER_XI_STD, rng=np.random.default_rng(5))
     d = prior.X_WH(0.1).translation() - prior.X_WH(0.0).translation()
-    assert math.atan2(d[1], -d[0]) == pytest.approx(-xi, abs=1e-9) or \
-        math.atan2(-d[1], -d[0]) == pytest.approx(-xi, abs=1e-9)
-    assert abs(math.atan2(d[1], -d[0])) == pytest.approx(abs(xi), abs=1e-9)
+    # the true direction is −x; a yaw by ξ about +z turns it to (−cos ξ, −sin ξ, 0)
+    np.testing.assert_allclose(d / np.linalg.norm(d), [-math.cos(xi), -math.sin(xi), 0],
+                               atol=1e-12)
 
 
 def test_prior_rejects_bad_noise():
@@ -170,8 +170,12 @@ def test_library_names_and_suites():
 
 
 def test_family_objects_are_deterministic_and_varied():
-    a, b = load_scenario("prismatic_2"), load_scenario("prismatic_2")
-    assert a.object == b.object and a.name == "prismatic_2"
+    a = load_scenario("prismatic_2")
+    library._family_object.cache_clear()  # regenerate from scratch, not from the cache
+    b = load_scenario("prismatic_2")
+    assert a.object == b.object and a.object is not b.object and a.name == "prismatic_2"
+    b.object.handle_offset[0] += 1.0  # a caller's edit must not leak into the library
+    assert load_scenario("prismatic_2").object == a.object
     objects = [library.make_scenario(f"revolute_{k}").object for k in range(6)]
     assert len({(o.front_width, o.kind) for o in objects}) == 6
     assert {o.kind for o in objects} <= {"cabinet_left", "cabinet_right"}
@@ -192,3 +196,59 @@ def test_unknown_library_index_is_an_error():
         load_scenario("prismatic_99999")
     with pytest.raises(ScenarioError, match="unknown scenario"):
         load_scenario("pb9_1")
+
+
+def test_a_negative_radius_draw_is_an_arc_the_other_way():
+    p = ObjectParams(kind="cabinet_left")
+    r = _radius(p)
+    prior = make_prior(p, radius_scale=1.0, rng=None, xi_std=0.0)
+    from tacman_drake.priors import revolute_prior
+
+    flipped = revolute_prior(p, radius_error=-2 * r, s_end=1.0)  # r_m = −r
+    assert flipped.handle_speed == pytest.approx(r)
+    # the flipped arc starts at the handle along the same tangent and bends the other way: it
+    # is the true arc mirrored across the tangent line
+    p0 = prior.X_WH(0.0).translation()
+    np.testing.assert_allclose(flipped.X_WH(0.0).translation(), p0, atol=1e-12)
+    t = prior.X_WH(1e-6).translation() - p0
+    t /= np.linalg.norm(t)
+    d_true = prior.X_WH(0.3).translation() - p0
+    d_flip = flipped.X_WH(0.3).translation() - p0
+    assert d_flip @ t == pytest.approx(d_true @ t, abs=1e-7)  # t by finite difference
+    n_true, n_flip = d_true - (d_true @ t) * t, d_flip - (d_flip @ t) * t
+    np.testing.assert_allclose(n_flip, -n_true, atol=1e-7)
+
+
+def test_playboard_prior_moves_every_control_point_but_the_start():
+    s = library.make_scenario("pb2_1")
+    from tacman_drake.objects import Playboard
+
+    board = Playboard(s.object.resolved_playboard)
+    prior = make_prior(s.object, xi_std=PAPER_XI_STD, rng=np.random.default_rng(7))
+    again = make_prior(s.object, xi_std=PAPER_XI_STD, rng=np.random.default_rng(7))
+    noisy = board.perturbed(PAPER_XI_STD, np.random.default_rng(7))
+    delta = noisy.control_points - board.control_points
+    assert np.all(delta[0] == 0) and np.all(np.abs(delta[1:]) > 0)
+    assert prior.s_end == pytest.approx(noisy.target) and prior.s_end == again.s_end
+    np.testing.assert_allclose(prior.X_WH(0.1).GetAsMatrix4(), noisy.X_WH(0.1).GetAsMatrix4())
+    assert make_prior(s.object).s_end == pytest.approx(board.target)  # σ = 0: the true groove
+
+
+def test_the_boards_that_need_an_ik_restart_build():
+    # pb3_2's start grasp is not found from PLAYBOARD_Q_NOMINAL alone; solve_arm_ik restarts.
+    s = library.make_scenario("pb3_2")
+    assert library._reachable(s)
+
+
+def test_library_scenarios_carry_the_papers_noise_and_time_caps():
+    for name in ("prismatic_0", "revolute_0", "pb4_0"):
+        s = load_scenario(name)
+        assert s.run.prior_xi_std == PAPER_XI_STD
+        assert s.run.simulation_time >= 60
+
+
+def test_bad_object_combinations_are_named():
+    with pytest.raises(ValueError, match="hinge_inset"):
+        ObjectParams(kind="drawer", hinge_inset=0.05)
+    with pytest.raises(ValueError, match="handle_offset"):
+        ObjectParams(kind="vise", handle_offset=[0.0, 0.1])

@@ -305,12 +305,12 @@ def test_with_control_points_and_perturbed_prior(board):
     same = board.with_control_points(board.control_points)
     for s in (0.0, 0.2):
         assert same.X_WH(s).IsNearlyEqualTo(board.X_WH(s), 1e-9)
-    noisy = board.perturbed(0.01, seed=3)
+    noisy = board.perturbed(0.01, 3)
     np.testing.assert_array_equal(noisy.control_points[0], board.control_points[0])
     assert np.all(np.linalg.norm(noisy.control_points[1:] - board.control_points[1:],
                                  axis=1) > 0)
     np.testing.assert_array_equal(noisy.control_points,
-                                  board.perturbed(0.01, seed=3).control_points)
+                                  board.perturbed(0.01, 3).control_points)
     assert not noisy.X_WH(0.3).IsNearlyEqualTo(board.X_WH(0.3), 1e-4)
     with pytest.raises(ValueError, match="ctrl_W"):
         board.with_control_points(np.zeros((4, 3)))

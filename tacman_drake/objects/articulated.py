@@ -271,12 +271,17 @@ class ObjectParams:
         for name in ("slide_tilt_ratio", "screw_pitch", "crank_radius"):
             _check_positive(name, getattr(self, name))
         if self.hinge_inset is not None:
+            if self.kind not in _HINGES:
+                raise ValueError(f"hinge_inset applies to hinged doors only, not {self.kind!r}")
             _check_nonnegative("hinge_inset", self.hinge_inset)
             half = (self.front_height if self.kind == "cabinet_bottom" else self.front_width) / 2
             if self.hinge_inset >= half:
                 raise ValueError(f"hinge_inset ({self.hinge_inset}) must be less than half the "
                                  f"front ({half}) so the hinge stays on the hinge side")
         if self.handle_offset is not None:
+            if self.kind in ("vise", "playboard"):
+                raise ValueError(f"handle_offset does not apply to {self.kind!r} (the vise's bar "
+                                 "sits at crank_radius, the playboard's on its train)")
             if not isinstance(self.handle_offset, (list, tuple)) or len(self.handle_offset) != 2:
                 raise ValueError(f"handle_offset must be [dy, dz], got {self.handle_offset!r}")
             for k, v in enumerate(self.handle_offset):
@@ -303,6 +308,8 @@ class ObjectParams:
         if self.kind == "playboard":
             if not isinstance(self.playboard, PlayboardParams):
                 raise ValueError(f"playboard must be a PlayboardParams, got {type(self.playboard)}")
+            if self.playboard.handle != HandleParams():
+                raise ValueError("playboard.handle is replaced by object.handle: set the bar there")
             self.resolved_playboard.validate(prefix="playboard.")
             return  # no front panel
         along_y, along_z = ((self.handle.length, self.handle.height)

@@ -29,6 +29,7 @@ the same object. The suites:
 ``smoke``: one of each category (6 objects), for CI.
 """
 
+import copy
 import dataclasses
 import functools
 import math
@@ -139,7 +140,10 @@ def _reachable(scenario) -> bool:
     plant = make_arm_control_plant(scenario)
     X_WG0 = initial_grasp_pose(scenario)
     X_HG = kin.X_WH(0.0).inverse() @ X_WG0
-    s_max = min(1.1 * kin.target, scenario.object.joint_upper_limit)
+    if scenario.object.kind == "playboard":  # the groove ends at the target
+        s_max = kin.target
+    else:
+        s_max = min(1.1 * kin.target, scenario.object.joint_upper_limit)
     q = np.asarray(scenario.arm.q_nominal, dtype=float)
     for s in np.linspace(0.0, s_max, 7):
         try:
@@ -178,8 +182,7 @@ def make_scenario(name: str, base=None):
         family, k = m.group(1), int(m.group(2))
         if k >= FAMILY_SIZE * 40:
             raise ValueError(f"{name}: index too large")
-        params = dataclasses.replace(_family_object(family, k))
-        params.handle = dataclasses.replace(params.handle)
+        params = copy.deepcopy(_family_object(family, k))  # never hand out the cached object
         T = FAMILY_SIMULATION_TIME[family]
         return dataclasses.replace(base, name=name, object=params,
                                    run=dataclasses.replace(base.run, simulation_time=T))

@@ -1213,11 +1213,12 @@ class Playboard:
         return Playboard(dataclasses.replace(self.params, order=ctrl.shape[0] - 1,
                                              control_points=[float(v) for v in rel]))
 
-    def perturbed(self, xi_std: float, seed: int) -> "Playboard":
+    def perturbed(self, xi_std: float, rng) -> "Playboard":
         """The paper's pre-planned-baseline prior: every control point but the first gets
         independent N(0, xi_std²) noise on x and y [m] (paper: variance 0.01, i.e. xi_std = 0.1).
-        Deterministic in ``seed``."""
-        rng = np.random.default_rng(int(seed))
+        ``rng``: a numpy Generator, or an int seed for a fresh one (deterministic)."""
+        if not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(int(rng))
         ctrl = self.control_points.copy()
         ctrl[1:] += rng.normal(0.0, float(xi_std), size=ctrl[1:].shape)
         return self.with_control_points(ctrl)
