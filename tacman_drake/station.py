@@ -279,6 +279,46 @@ def _make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario
     return controller
 
 
+class BasePush(LeafSystem):
+    """The environment's push on a ``sliding`` object's carcass (``ObjectParams.base_push``).
+
+    Emits one ``ExternallyAppliedSpatialForce`` on the carcass: the push's world-frame force at
+    its point fixed on the carcass, scaled by the push's trapezoid in time (no torque besides
+    the force's own moment about the body origin); an empty list outside the push. Feeds the
+    plant's ``applied_spatial_force`` input. Nothing is pinned: the carcass moves only if the
+    force beats the feet's friction.
+
+    .. pydrake_system::
+
+        name: BasePush
+        output_ports:
+        - applied_spatial_force
+    """
+
+    def __init__(self, plant: MultibodyPlant, object_instance, push):
+        super().__init__()
+        from pydrake.multibody.math import SpatialForce
+        from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+        self._push = push
+        self._force = ExternallyAppliedSpatialForce()
+        self._force.body_index = plant.GetBodyByName("carcass", object_instance).index()
+        self._force.p_BoBq_B = np.asarray(push.point, dtype=float)
+        self._F = np.asarray(push.force, dtype=float)
+        self._SpatialForce = SpatialForce
+        self.DeclareAbstractOutputPort("applied_spatial_force",
+                                       lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                                       self._calc)
+
+    def _calc(self, context, output):
+        k = self._push.magnitude_scale(context.get_time())
+        if k <= 0.0:
+            output.set_value([])
+            return
+        self._force.F_Bq_W = self._SpatialForce(np.zeros(3), k * self._F)
+        output.set_value([self._force])
+
+
 @dataclass
 class StationInfo:
     """What a caller needs besides the diagram: model instances and the start state."""
@@ -309,6 +349,9 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     if scenario.arm.control == "impedance":
         _remove_pd_gains(plant, arm)
     plant.Finalize()
+    if scenario.object.base_push.active:  # the environment pushes the (sliding) carcass
+        push = builder.AddNamedSystem("base_push", BasePush(plant, obj, scenario.object.base_push))
+        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
 
     # Start state: IK for the initial grasp, fingers open around the handle.
     control_plant = make_arm_control_plant(scenario)

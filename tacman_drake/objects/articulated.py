@@ -45,6 +45,23 @@ sets ``<effort>0</effort>`` so Drake creates no actuator for them.
 
 The only thing that differs between the revolute kinds is the hinge
 placement, see :data:`_HINGES`.
+
+Base mount (``ObjectParams.base_mount``; the obsolescent-prior experiment, Fig. 10):
+
+* ``"welded"`` (default): the carcass is welded to the world, as above.
+* ``"sliding"``: the carcass is a free body of mass ``base_mass`` standing on a
+  support (a rigid table top, link ``support``, welded to the world, raised by the
+  feet's static sag so the carcass rests in its nominal pose) on four ball feet (point contact, Coulomb friction
+  ``base_mu``), so a push moves it only once it overcomes the friction, and it
+  stays where it slid to. It translates in x, y, z and yaws (a prismatic-z joint
+  ``base_z`` from the world to a light link ``base_lift``, then a planar joint
+  ``base_planar`` (x, y, yaw) to the carcass; roll and pitch are locked: the
+  cabinet is taken not to tip). All four mount positions are 0 in the nominal
+  resting pose, so the object's kinematic model (:class:`ObjectKinematics`) and
+  its progress (the primary joint, *relative to the carcass*) are unchanged.
+  ``base_push`` describes an external push on the carcass (the environment, e.g.
+  a person bumping the cabinet); the station applies it as an
+  ``ExternallyAppliedSpatialForce`` (tacman_drake.station.BasePush).
 """
 
 
@@ -63,6 +80,8 @@ from tacman_drake.objects.handle import (  # noqa: F401  (re-exported)
 from tacman_drake.objects.playboard import PlayboardParams, make_playboard_sdf
 
 __all__ = [
+    "BASE_MOUNTS",
+    "BasePushParams",
     "OBJECT_KINDS",
     "HandleParams",
     "ObjectParams",
@@ -122,10 +141,77 @@ _POST_INSET = 0.015  # post centre distance from each bar end
 _HANDLE_MASS = 0.05  # [kg] mass of the handle link (bar + posts)
 _CARCASS_MASS = 1.0  # [kg] irrelevant: the carcass is welded to the world
 
+#: Values of ObjectParams.base_mount.
+BASE_MOUNTS = ("welded", "sliding")
+# The sliding mount (base_mount = "sliding"). Ball feet under the carcass's bottom corners and a
+# rigid support, both rigid point-contact geometry (no hydroelastic properties, so
+# hydroelastic_with_fallback makes point contact).
+_FOOT_RADIUS = 0.005  # [m]
+_FOOT_INSET = 0.02  # [m] foot centre in from the carcass's edges (x and y)
+# [N/m] drake:point_contact_stiffness of feet and support (the pair combines in series:
+# 5e5 N/m per foot): a 20 kg carcass sags 0.1 mm, stiff compared with the grasp (≈ 1e4 N/m).
+_BASE_CONTACT_STIFFNESS = 1.0e6
+_BASE_CONTACT_DISSIPATION = 10.0  # [s/m] drake:hunt_crossley_dissipation (non-SAP solvers)
+_BASE_RELAXATION_TIME = 0.002  # [s] drake:relaxation_time (SAP's dissipation; pair values add)
+_SUPPORT_MARGIN = 0.10  # [m] the support extends this far beyond the carcass footprint
+_SUPPORT_THICKNESS = 0.04  # [m]
+_BASE_LIFT_MASS = 0.1  # [kg] the link between the base's z and planar joints
+_COLOR_SUPPORT = "0.45 0.45 0.47 1"
+
 _COLOR_CARCASS = "0.55 0.42 0.30 1"
 _COLOR_FRONT = "0.80 0.70 0.55 1"
 _COLOR_DRAWER_BOX = "0.70 0.60 0.45 1"
 _COLOR_HANDLE = "0.25 0.25 0.28 1"
+
+
+@dataclass
+class BasePushParams:
+    """An external push on the carcass of a ``sliding`` object: the environment, not a method.
+
+    The station applies ``force`` (world frame, constant in direction) at ``point`` (fixed on the
+    carcass) from ``start_time`` for ``duration``; the magnitude ramps linearly up over the first
+    ``ramp_time`` and down over the last (a trapezoid, impulse force·(duration − ramp_time)).
+
+    Attributes:
+        force: [fx, fy, fz] in world [N].
+        point: application point in the carcass frame (origin at the front's outer-face centre,
+            axes parallel to world at rest; the carcass spans x in [front_thickness,
+            front_thickness + carcass_depth], y in ±front_width/2, z in ±front_height/2) [m].
+        start_time: when the push begins [s].
+        duration: how long it lasts [s]; 0 = no push.
+        ramp_time: rise and fall time, <= duration / 2 [s].
+    """
+
+    force: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    point: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    start_time: float = 8.0
+    duration: float = 0.0
+    ramp_time: float = 0.05
+
+    def validate(self, prefix: str = "base_push.") -> None:
+        for name in ("force", "point"):
+            v = getattr(self, name)
+            if not isinstance(v, (list, tuple)) or len(v) != 3:
+                raise ValueError(f"{prefix}{name} must be a 3-vector, got {v!r}")
+            for k, x in enumerate(v):
+                _check_finite(f"{prefix}{name}[{k}]", x)
+        for name in ("start_time", "duration", "ramp_time"):
+            _check_nonnegative(prefix + name, getattr(self, name))
+        if self.duration > 0 and self.ramp_time > self.duration / 2:
+            raise ValueError(f"{prefix}ramp_time ({self.ramp_time}) must be <= duration / 2 "
+                             f"({self.duration / 2})")
+
+    @property
+    def active(self) -> bool:
+        return self.duration > 0 and any(x != 0 for x in self.force)
+
+    def magnitude_scale(self, t: float) -> float:
+        """The trapezoid's value in [0, 1] at time t [s]."""
+        t0, T, r = self.start_time, self.duration, self.ramp_time
+        if not (T > 0 and t0 <= t < t0 + T):
+            return 0.0
+        u = min(t - t0, t0 + T - t)
+        return 1.0 if r <= 0 else min(1.0, u / r)
 
 
 @dataclass
@@ -171,6 +257,16 @@ class ObjectParams:
             (:class:`~tacman_drake.objects.playboard.PlayboardParams`). Its bar
             is ``handle`` (``playboard.handle`` is replaced by it), so the
             station sizes the grasp from one place.
+        base_mount: ``"welded"`` (the carcass is welded to the world) or
+            ``"sliding"`` (a free carcass on ball feet on a support, with Coulomb
+            friction; see the module docstring). Not for ``playboard``.
+        base_mass: ``sliding`` only: mass of the carcass [kg] (a solid box over
+            its envelope). The default 20 kg with ``base_mu`` 0.3 needs
+            μ·m·g = 59 N to slide.
+        base_mu: ``sliding`` only: Coulomb friction of the feet on the support
+            (static = dynamic) [-].
+        base_push: ``sliding`` only: an external push on the carcass
+            (:class:`BasePushParams`; default: none).
 
     Coulomb joint friction is deliberately absent: Drake's SDF parser does
     not support ``<dynamics><friction>``.
@@ -195,6 +291,10 @@ class ObjectParams:
     screw_pitch: float = 0.10
     crank_radius: float = 0.10
     playboard: PlayboardParams = field(default_factory=PlayboardParams)
+    base_mount: str = "welded"
+    base_mass: float = 20.0
+    base_mu: float = 0.3
+    base_push: BasePushParams = field(default_factory=BasePushParams)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -305,6 +405,17 @@ class ObjectParams:
             raise ValueError(
                 f"handle.length ({self.handle.length}) must not exceed "
                 f"front_width ({self.front_width})")
+        if self.base_mount not in BASE_MOUNTS:
+            raise ValueError(f"base_mount must be one of {BASE_MOUNTS}, got {self.base_mount!r}")
+        _check_positive("base_mass", self.base_mass)
+        _check_nonnegative("base_mu", self.base_mu)
+        if not isinstance(self.base_push, BasePushParams):
+            raise ValueError(f"base_push must be a BasePushParams, got {type(self.base_push)}")
+        self.base_push.validate()
+        if self.base_mount == "sliding" and self.kind == "playboard":
+            raise ValueError("base_mount 'sliding' is not available for the playboard")
+        if self.base_push.active and self.base_mount != "sliding":
+            raise ValueError("base_push needs base_mount: sliding (a welded carcass cannot move)")
         if self.kind == "playboard":
             if not isinstance(self.playboard, PlayboardParams):
                 raise ValueError(f"playboard must be a PlayboardParams, got {type(self.playboard)}")
@@ -472,6 +583,18 @@ def _carcass_link(p: ObjectParams) -> str:
     ])
     if p.kind == "vise":  # the vise body: one block behind the crank
         vis = _box_visual("vise_body", (xm, 0, 0), (d, 0.12, 0.10), _COLOR_CARCASS, ind)
+    if p.base_mount == "sliding":
+        inertial = _inertial(
+            p.base_mass, (xm, 0, 0), (d, w, h),
+            "Carcass: solid box over its envelope (base_mount sliding: a free body).", ind)
+        return (
+            "    <link name=\"carcass\">\n"
+            "      <!-- Origin: centre of the front's outer face (closed). Visual walls; "
+            "the only\n"
+            "           collision geometry is the four ball feet. -->\n"
+            f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
+            f"{inertial}{vis}{_feet(p, ind)}"
+            "    </link>\n")
     inertial = _inertial(
         _CARCASS_MASS, (xm, 0, 0), (d, w, h),
         "Carcass inertia is irrelevant (welded to world); nominal values.",
@@ -483,6 +606,103 @@ def _carcass_link(p: ObjectParams) -> str:
         f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
         f"{inertial}{vis}"
         "    </link>\n")
+
+
+def _point_contact(mu: float, ind: str) -> str:
+    return (
+        f"{ind}  <drake:proximity_properties>\n"
+        f"{ind}    <drake:point_contact_stiffness>{_f(_BASE_CONTACT_STIFFNESS)}"
+        "</drake:point_contact_stiffness>\n"
+        f"{ind}    <drake:hunt_crossley_dissipation>{_f(_BASE_CONTACT_DISSIPATION)}"
+        "</drake:hunt_crossley_dissipation>\n"
+        f"{ind}    <drake:relaxation_time>{_f(_BASE_RELAXATION_TIME)}</drake:relaxation_time>\n"
+        f"{ind}    <drake:mu_dynamic>{_f(mu)}</drake:mu_dynamic>\n"
+        f"{ind}    <drake:mu_static>{_f(mu)}</drake:mu_static>\n"
+        f"{ind}  </drake:proximity_properties>\n")
+
+
+def _feet(p: ObjectParams, ind: str) -> str:
+    """Four ball feet at the carcass's bottom corners (carcass frame), touching the support's top
+    (z = −front_height / 2) at rest."""
+    t, d, w, h = p.front_thickness, p.carcass_depth, p.front_width, p.front_height
+    r, e = _FOOT_RADIUS, _FOOT_INSET
+    out = ""
+    corners = [(t + e, w / 2 - e), (t + e, -(w / 2 - e)), (t + d - e, w / 2 - e),
+               (t + d - e, -(w / 2 - e))]
+    for k, (x, y) in enumerate(corners):
+        out += (
+            f"{ind}<collision name=\"foot_{k}\">\n"
+            f"{ind}  <pose>{_vec(x, y, -h / 2 + r)} 0 0 0</pose>\n"
+            f"{ind}  <geometry><sphere><radius>{_f(r)}</radius></sphere></geometry>\n"
+            f"{_point_contact(p.base_mu, ind)}"
+            f"{ind}</collision>\n")
+    return out
+
+
+def _base_sag(p: ObjectParams) -> float:
+    """How far the feet sink into the support under the object's weight [m]: the support's top
+    is raised by this much, so that the carcass rests at base_z = 0 (the nominal pose, where the
+    kinematic model and the initial grasp put the handle). The point-contact stiffnesses of foot
+    and support combine in series (k/2 each, Drake); the weight is split evenly over the four
+    feet (roll and pitch are locked)."""
+    mass = p.base_mass + p.resolved_moving_mass + _HANDLE_MASS + _BASE_LIFT_MASS
+    if p.kind == "ice_machine":
+        mass += _SLIDER_MASS
+    return 9.81 * mass / (4 * _BASE_CONTACT_STIFFNESS / 2)
+
+
+def _base_mount(p: ObjectParams) -> str:
+    """How the carcass is held: a weld to the world, or the sliding mount (support, lift link,
+    base_z and base_planar joints)."""
+    if p.base_mount == "welded":
+        return ("    <joint name=\"carcass_weld\" type=\"fixed\">\n"
+                "      <parent>world</parent>\n"
+                "      <child>carcass</child>\n"
+                "    </joint>\n")
+    t, d, w, h = p.front_thickness, p.carcass_depth, p.front_width, p.front_height
+    m, T = _SUPPORT_MARGIN, _SUPPORT_THICKNESS
+    size = (t + d + 2 * m, w + 2 * m, T)
+    sag = _base_sag(p)
+    center = (p.x_front + (t + d) / 2, p.y_center, p.z_center - h / 2 + sag - T / 2)
+    ind = "      "
+    lift_inertial = _inertial(_BASE_LIFT_MASS, (0, 0, 0), (0.02, 0.02, 0.02),
+                              "Lift link between the base's z and planar joints: a small cube.", ind)
+    return (
+        "    <link name=\"support\">\n"
+        "      <!-- A rigid table top under the carcass; its top face is the feet's static sag\n"
+        f"           ({_f(sag * 1e3)} mm) above the carcass's bottom face, so base_z = 0 at rest. -->\n"
+        f"      <pose>{_vec(*center)} 0 0 0</pose>\n"
+        f"{ind}<collision name=\"support_top\">\n"
+        f"{ind}  <geometry><box><size>{_vec(*size)}</size></box></geometry>\n"
+        f"{_point_contact(p.base_mu, ind)}"
+        f"{ind}</collision>\n"
+        f"{ind}<visual name=\"support_visual\">\n"
+        f"{ind}  <geometry><box><size>{_vec(*size)}</size></box></geometry>\n"
+        f"{ind}  <material><diffuse>{_COLOR_SUPPORT}</diffuse></material>\n"
+        f"{ind}</visual>\n"
+        "    </link>\n"
+        "    <joint name=\"support_weld\" type=\"fixed\">\n"
+        "      <parent>world</parent>\n"
+        "      <child>support</child>\n"
+        "    </joint>\n"
+        "    <link name=\"base_lift\">\n"
+        f"      <pose>{_vec(p.x_front, p.y_center, p.z_center)} 0 0 0</pose>\n"
+        f"{lift_inertial}"
+        "    </link>\n"
+        "    <joint name=\"base_z\" type=\"prismatic\">\n"
+        "      <!-- The carcass rises and sinks on its feet (the contact carries its weight). -->\n"
+        "      <parent>world</parent>\n"
+        "      <child>base_lift</child>\n"
+        "      <axis><xyz>0 0 1</xyz><dynamics><damping>0</damping></dynamics></axis>\n"
+        "    </joint>\n"
+        "    <drake:joint name=\"base_planar\" type=\"planar\">\n"
+        "      <!-- (x, y, yaw) of the carcass in the horizontal plane; 0 = resting where placed. "
+        "No\n"
+        "           damping (N s/m, N s/m, N m s/rad): the feet's friction holds it. -->\n"
+        "      <drake:parent>base_lift</drake:parent>\n"
+        "      <drake:child>carcass</drake:child>\n"
+        "      <drake:damping>0 0 0</drake:damping>\n"
+        "    </drake:joint>\n")
 
 
 def _drawer_box(p: ObjectParams):
@@ -706,7 +926,8 @@ def make_object_sdf(params: ObjectParams) -> str:
         " Do not edit by hand.",
         "Parameters: " + ", ".join(
             f"{f.name}={getattr(p, f.name)!r}" for f in fields(p)
-            if f.name not in ("handle", "playboard")),
+            if f.name not in ("handle", "playboard")
+            and not (p.base_mount == "welded" and f.name.startswith("base_"))),
         "Handle: " + ", ".join(
             f"{f.name}={getattr(p.handle, f.name)!r}"
             for f in fields(p.handle)),
@@ -724,10 +945,7 @@ def make_object_sdf(params: ObjectParams) -> str:
         "    <frame name=\"handle_frame\" attached_to=\"handle\">\n"
         "      <pose relative_to=\"handle\">0 0 0 0 0 0</pose>\n"
         "    </frame>\n"
-        "    <joint name=\"carcass_weld\" type=\"fixed\">\n"
-        "      <parent>world</parent>\n"
-        "      <child>carcass</child>\n"
-        "    </joint>\n"
+        f"{_base_mount(p)}"
         f"{_main_joint(p)}"
         "    <joint name=\"handle_weld\" type=\"fixed\">\n"
         f"      <parent>{child}</parent>\n"

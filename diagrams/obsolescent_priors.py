@@ -1,0 +1,317 @@
+"""Fig. 10 (§IV-E, manipulation under obsolescent priors) in simulation.
+
+Mid-task, the environment pushes the object's base, so the door's hinge axis really moves and
+the drawer's opening direction really yaws: any model fixed before the push is obsolete.
+
+The object stands on a support instead of being welded (``object.base_mount: sliding``,
+tacman_drake.objects.articulated): a free 20 kg carcass (``--base_mass``) on four ball feet
+with Coulomb friction μ = 0.3 (``--base_mu``; sliding needs μ·m·g = 59 N), translating in x, y
+(and z on its feet) and yawing. The push (``object.base_push``, applied by the station's
+``BasePush`` system as an ExternallyAppliedSpatialForce on the carcass): ``--push_force`` N
+(default 60) along world +y at the carcass's back right corner (carcass frame [t + depth,
+−width/2, 0] = [0.42, −0.20, 0] m: the side face, at the back), from ``--push_time`` s (default
+8) for ``--push_duration`` s (default 0.5; 50 ms ramps), for every episode the same. Nothing is
+pinned: the carcass slides only as far as the push beats the feet's friction and the grasp, and
+stays there. The evaluator's progress is the object's joint position *relative to the carcass*,
+which stays meaningful when the base moves.
+
+Episodes: Tac-Man and the pre-planned baseline (its model is the true one *before* the push:
+it keeps following the old arc / line) on a left-hinged door and a drawer. The baseline's
+handle speed is slowed to 10 mm/s (``run.pull_speed``; default 40) so that the push lands
+mid-task for it too (it would otherwise finish the door at t ≈ 6.6 s, before the push);
+Tac-Man's own pace is 8–20 mm/s. ``--controls`` adds a Tac-Man run without the push on the same
+sliding mount (the base's drift under the task's own forces alone).
+
+Writes, under --out (default results/obsolescent_priors/): results.jsonl / results.json (the
+result record of tacman_drake.evaluation.run_episode — same definitions — plus the base's
+displacement: final and max |Δp| in the plane, mm, final yaw, deg, and the handle's), results.md,
+logs/CASE.npz (EpisodeLog), paths.npz (``CASE_t``, ``CASE_base_xyyaw``: the carcass's planar
+pose, m, m, rad, at every logged sample; ``OBJECT_true``: the handle's path before the push,
+``CASE_true_after``: the same path on the carcass where the push left it) and
+obsolescent_priors.png: joint position and base displacement over time (push shaded) and a top
+view of the handle's path before and after the push with each method's gripper path.
+
+Why not run_episode itself: it returns only the record and the standard log, and the base's pose
+is neither; this script runs the same diagram (build_episode_diagram: station with the push
+inside, the method plugged in) with the same sampling, success rule and slip measure, and
+also samples the base.
+
+Exit status: 0 when every episode ran (whatever the task outcome), 1 if one raised, 2 on bad
+arguments.
+
+Command (full length):
+
+    PYTHONPATH=. python diagrams/obsolescent_priors.py --simulation_time 60 --controls
+"""
+
+import argparse
+import dataclasses
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pydrake.systems.analysis import Simulator
+
+from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, write_jsonl
+from tacman_drake.controller import Stage, TacManController, Termination
+from tacman_drake.evaluation import (
+    CONTACT_EPSILON,
+    MONITOR_PERIOD,
+    EpisodeLog,
+    _sample,
+    build_episode_diagram,
+    stderr_progress,
+)
+from tacman_drake.io import write_text_atomic
+from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
+from tacman_drake.objects.articulated import BasePushParams
+from tacman_drake.scenario import load_scenario
+
+EXPERIMENT = "obsolescent_priors"
+OBJECTS = ("cabinet_left", "drawer")
+METHODS = ("tacman", "preplanned")
+BASELINE_PULL_SPEED = 0.01  # m/s
+
+
+def make_scenario(obj: str, method: str, args, push: bool):
+    base = load_scenario(obj)
+    o = base.object
+    point = [o.front_thickness + o.carcass_depth, -o.front_width / 2, 0.0]
+    bp = BasePushParams(force=[0.0, args.push_force, 0.0], point=point, start_time=args.push_time,
+                        duration=args.push_duration if push else 0.0)
+    obj_params = dataclasses.replace(o, base_mount="sliding", base_mass=args.base_mass,
+                                     base_mu=args.base_mu, base_push=bp)
+    run = base.run
+    if method == "preplanned":
+        run = dataclasses.replace(run, pull_speed=BASELINE_PULL_SPEED)
+    name = f"{obj}_{method}" + ("" if push else "_no_push")
+    return dataclasses.replace(base, name=name, object=obj_params, run=run)
+
+
+def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop_on_success: bool,
+                          log_path=None, html_path=None, progress=None) -> tuple[dict, dict]:
+    """One episode as tacman_drake.evaluation.run_episode runs it, sampling the carcass too.
+
+    Returns (record, series): the record has run_episode's keys (same rules: success when the
+    joint position reaches the target; ``max_slip_mm`` the pad-vs-handle drift in the pad plane
+    after the grasp settled) plus the base's; series: ``t`` and ``base_xyyaw`` (T, 3).
+    """
+    meshcat = None
+    if html_path is not None:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
+    is_tacman = isinstance(controller, TacManController)
+    context = diagram.CreateDefaultContext()
+    station_context = station.GetMyContextFromRoot(context)
+    controller_context = controller.GetMyContextFromRoot(context)
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    kin = ObjectKinematics(scenario.object)
+    planar = plant.GetJointByName("base_planar", info.object_instance)
+    pad = plant.GetBodyByName("left_pad", info.gripper)
+    handle = plant.GetBodyByName("handle", info.object_instance)
+    marker_ports = [station.GetOutputPort(f"markers_{side}") for side in ("left", "right")]
+
+    def base_pose():
+        xy = planar.get_translation(plant_context)
+        return np.array([xy[0], xy[1], planar.get_rotation(plant_context)])
+
+    simulator = Simulator(diagram, context)
+    simulator.set_target_realtime_rate(0.0)
+    if meshcat is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=False)
+    simulator.Initialize()
+    log = EpisodeLog() if log_path is not None else None
+    t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
+    finish_t = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else simulation_time
+    t_end = min(simulation_time, finish_t)
+    target = kin.target
+    p_PH_ref, max_slip, time_to_success = None, 0.0, None
+    ts, poses = [], []
+    p_WH0 = plant.EvalBodyPoseInWorld(plant_context, handle).translation()
+    wall0 = time.perf_counter()
+    t = 0.0
+    while t < t_end - 1e-9:
+        t = min(t + MONITOR_PERIOD, t_end)
+        simulator.AdvanceTo(t)
+        q = kin.progress(plant.GetPositions(plant_context, info.object_instance))
+        if time_to_success is None and q >= target:
+            time_to_success = t
+        X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
+            plant_context, handle)
+        if p_PH_ref is None and t >= t_settled - 1e-9:
+            p_PH_ref = X_PH.translation()
+        if p_PH_ref is not None:
+            max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
+        ts.append(t)
+        poses.append(base_pose())
+        if log is not None:
+            m_now = [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
+            log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
+                                 t, q, m_now))
+        if progress is not None:
+            progress(t, t_end, q)
+        if stop_on_success and time_to_success is not None:
+            break
+        if is_tacman and int(controller.GetOutputPort("stage").Eval(controller_context)[0]) in (
+                Stage.DONE, Stage.FAULT):
+            break
+    wall = time.perf_counter() - wall0
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        write_text_atomic(html_path, meshcat.StaticHtml())
+    q = kin.progress(plant.GetPositions(plant_context, info.object_instance))
+    success = bool(q >= target)
+    cycles = None
+    if is_tacman:
+        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
+        termination = Termination(code).name.lower() if code else (
+            "success" if stop_on_success and success else "timeout")
+        cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
+    elif stop_on_success and success:
+        termination = "success"
+    else:
+        termination = "completed" if finish_t <= simulation_time else "timeout"
+    poses = np.array(poses)
+    disp = np.hypot(poses[:, 0], poses[:, 1])
+    m_end = [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
+    p_WH = plant.EvalBodyPoseInWorld(plant_context, handle).translation()
+    push = scenario.object.base_push
+    record = {
+        "scenario": scenario.name, "method": method, "seed": int(scenario.run.seed),
+        "success": success, "sr_w": round(float(min(max(q, 0.0), target) / target), 4),
+        "progress": round(float(q), 5), "target": round(float(target), 5),
+        "joint_type": joint_type(scenario.object.kind), "unit": progress_unit(scenario.object.kind),
+        "sim_time_s": round(t, 4), "wall_time_s": round(wall, 3),
+        "rtf": round(t / wall, 3) if wall > 0 else None,
+        "time_to_success_s": None if time_to_success is None else round(time_to_success, 3),
+        "termination": termination, "cycles": cycles, "max_slip_mm": round(1e3 * max_slip, 4),
+        "time_step": scenario.plant_config.time_step,
+        "push": {"force_N": list(push.force), "point_m": list(push.point),
+                 "start_time_s": push.start_time, "duration_s": push.duration,
+                 "ramp_time_s": push.ramp_time,
+                 "impulse_Ns": round(float(np.linalg.norm(push.force)) * max(push.duration - push.ramp_time, 0.0), 4)},
+        "base_mass_kg": scenario.object.base_mass, "base_mu": scenario.object.base_mu,
+        "base_disp_end_mm": round(1e3 * float(disp[-1]), 3),
+        "base_disp_max_mm": round(1e3 * float(disp.max()), 3),
+        "base_xy_end_mm": [round(1e3 * float(x), 3) for x in poses[-1, :2]],
+        "base_yaw_end_deg": round(math.degrees(float(poses[-1, 2])), 4),
+        "handle_disp_end_mm": round(1e3 * float(np.linalg.norm(p_WH - p_WH0)), 2),
+        "final_contact_markers": [int(np.sum(m[:, 0] >= CONTACT_EPSILON)) for m in m_end],
+    }
+    i_push = np.searchsorted(ts, push.start_time)
+    if push.active and i_push < len(ts):
+        before = np.hypot(*(poses[max(i_push - 1, 0), :2]))
+        record["base_disp_before_push_mm"] = round(1e3 * float(before), 3)
+    if log is not None:
+        p = scenario.controller
+        log.save(log_path, markers_rest=scenario.gel.marker_positions(),
+                 bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
+    return record, {"t": np.array(ts), "base_xyyaw": poses}
+
+
+def moved_path(path: np.ndarray, origin_xy, dxy, yaw: float) -> np.ndarray:
+    """World points fixed on the carcass, after the carcass (planar joint at ``origin_xy``, the
+    front's outer-face centre) moved by ``dxy`` [m] and yawed by ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    out = np.array(path, dtype=float)
+    o = np.asarray(origin_xy, dtype=float)
+    out[:, :2] = (out[:, :2] - o) @ R.T + o + np.asarray(dxy, dtype=float)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--simulation_time", type=positive_float, default=60.0,
+                        help="cap on simulated time per episode, s (default 60)")
+    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
+                        help=f"output folder (default results/{EXPERIMENT})")
+    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per episode")
+    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
+                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
+    parser.add_argument("--methods", type=case_list(METHODS), default=list(METHODS),
+                        help=f"comma-separated subset of {','.join(METHODS)} (default both)")
+    parser.add_argument("--controls", action="store_true",
+                        help="also run Tac-Man on the sliding mount without the push")
+    parser.add_argument("--push_force", type=positive_float, default=60.0,
+                        help="push force along world +y, N (default 60)")
+    parser.add_argument("--push_time", type=float, default=8.0, help="push start, s (default 8)")
+    parser.add_argument("--push_duration", type=positive_float, default=0.5,
+                        help="push duration, s (default 0.5; ≥ 0.1 for the 50 ms ramps)")
+    parser.add_argument("--base_mass", type=positive_float, default=20.0, help="carcass mass, kg (default 20)")
+    parser.add_argument("--base_mu", type=float, default=0.3,
+                        help="friction of the feet on the support (default 0.3)")
+    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.push_time) and args.push_time >= 0):
+        parser.error(f"--push_time must be >= 0, got {args.push_time}")
+    if not (math.isfinite(args.base_mu) and args.base_mu >= 0):
+        parser.error(f"--base_mu must be >= 0, got {args.base_mu}")
+    if args.push_duration < 0.1:
+        parser.error(f"--push_duration must be >= 0.1 s (two 50 ms ramps), got {args.push_duration}")
+
+    cases = [(obj, m, True) for obj in args.objects for m in args.methods]
+    if args.controls:
+        cases += [(obj, "tacman", False) for obj in args.objects]
+    records, paths = [], {}
+    for obj, method, push in cases:
+        scenario = make_scenario(obj, method, args, push)
+        name = scenario.name
+        head = {"experiment": EXPERIMENT, "case": name, "object": obj, "method": method, "pushed": push}
+        try:
+            rec, series = run_monitored_episode(
+                scenario, method, simulation_time=args.simulation_time,
+                stop_on_success=args.stop_on_success, log_path=args.out / "logs" / f"{name}.npz",
+                html_path=(args.out / "html" / f"{name}.html") if args.html else None,
+                progress=stderr_progress(name))
+            paths[f"{name}_t"] = series["t"]
+            paths[f"{name}_base_xyyaw"] = series["base_xyyaw"]
+        except Exception as e:  # noqa: BLE001 — recorded; the exit status says so
+            sys.stderr.write(f"\n{name}: episode failed: {type(e).__name__}: {e}\n")
+            rec = {"termination": "error", "error": f"{type(e).__name__}: {e}"}
+        records.append({**head, **rec})
+        write_jsonl(args.out / "results.jsonl", records)
+    for obj in args.objects:
+        o = load_scenario(obj).object
+        kin = ObjectKinematics(o)
+        s = np.linspace(0.0, 1.2 * kin.target, 121)
+        true = np.array([kin.X_WH(x).translation() for x in s])
+        paths[f"{obj}_true"] = true
+        for rec in records:  # the handle's path on the carcass where the push left it
+            if rec["object"] == obj and rec.get("pushed") and "base_xy_end_mm" in rec:
+                paths[f"{rec['case']}_true_after"] = moved_path(
+                    true, (o.x_front, o.y_center), 1e-3 * np.array(rec["base_xy_end_mm"]),
+                    math.radians(rec["base_yaw_end_deg"]))
+    columns = COMMON_COLUMNS[:2] + [("pushed", lambda r: "yes" if r.get("pushed") else "no")] + \
+        COMMON_COLUMNS[2:] + [
+            ("base |Δp| end / max (mm)", lambda r: None if "base_disp_end_mm" not in r else
+             f"{r['base_disp_end_mm']:.1f} / {r['base_disp_max_mm']:.1f}"),
+            ("base yaw end (°)", "base_yaw_end_deg"),
+            ("markers in contact at the end (L, R)", "final_contact_markers")]
+    extra = {"push": {"force_N": args.push_force, "start_time": args.push_time,
+                      "duration": args.push_duration, "direction": "+y world",
+                      "point": "carcass back right corner [t + depth, -width/2, 0]"},
+             "base_mass_kg": args.base_mass, "base_mu": args.base_mu,
+             "baseline_pull_speed_m_s": BASELINE_PULL_SPEED}
+    command = "python diagrams/obsolescent_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    notes = (f"Push: {args.push_force:g} N along world +y at the carcass's back right corner, "
+             f"t = {args.push_time:g}–{args.push_time + args.push_duration:g} s (50 ms ramps); carcass "
+             f"{args.base_mass:g} kg on feet with μ = {args.base_mu:g} (sliding needs "
+             f"{args.base_mu * args.base_mass * 9.81:.0f} N).\n")
+    return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
+                  columns=columns, extra=extra, paths=paths, notes=notes)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

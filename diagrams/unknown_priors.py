@@ -1,0 +1,110 @@
+"""Fig. 9 (§IV-D, manipulation under unknown priors) in simulation.
+
+Two mechanisms that neither a prismatic nor a revolute model describes, opened by Tac-Man with a
+rough preliminary direction and no model at all (built-in scenarios):
+
+* ``ice_machine``: a lid that slides out towards the robot and tilts its bottom edge up at once
+  (a prismatic and a revolute joint coupled by a ``drake:mimic`` constraint, 6 rad per m of
+  slide); r = "straight back".
+* ``vise``: a crank bar 0.10 m from a screw axis along world x, 0.10 m advance per turn, so the
+  bar moves on a helix; r = the bar's initial sideways motion (+y world), ignoring the advance.
+
+The true handle path is the object's kinematic model (``ObjectKinematics.X_WH(s)``, used here
+for the figure only; Tac-Man never sees it). The handle's ground-truth path during the episode
+is the same model evaluated at the logged joint position.
+
+Writes, under --out (default results/unknown_priors/): results.jsonl / results.json (records, plus
+the distance between the gripper and the handle at the end and its maximum over the episode, mm),
+results.md, logs/OBJECT.npz, paths.npz (``OBJECT_true``: the model's handle path, m, world, on
+``OBJECT_s``; ``OBJECT_handle``: the handle at each logged sample) and unknown_priors.png:
+top, side and front views of the true path, the handle's and the gripper's measured paths, and
+the joint position over time.
+
+Exit status: 0 when every episode ran (whatever the task outcome), 1 if one raised, 2 on bad
+arguments.
+
+Command (full length):
+
+    PYTHONPATH=. python diagrams/unknown_priors.py --simulation_time 90
+"""
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from analysis.plot_episode import load_log
+from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, run_cases, write_jsonl
+from tacman_drake.evaluation import run_episode, stderr_progress
+from tacman_drake.objects import ObjectKinematics
+from tacman_drake.scenario import load_scenario
+
+EXPERIMENT = "unknown_priors"
+OBJECTS = ("ice_machine", "vise")
+
+
+def true_path(params, reached: float = 0.0, n: int = 121):
+    """(s, p_WH(s)) from the closed state to 1.5 × the success threshold or 1.1 × the progress
+    ``reached``, whichever is further (within the joint limit)."""
+    kin = ObjectKinematics(params)
+    s_max = min(max(1.5 * kin.target, 1.1 * reached), params.joint_upper_limit)
+    s = np.linspace(0.0, s_max, n)
+    return s, np.array([kin.X_WH(x).translation() for x in s])
+
+
+def handle_path(params, q: np.ndarray) -> np.ndarray:
+    """The handle centre at each logged joint position (ground truth through the model)."""
+    kin = ObjectKinematics(params)
+    return np.array([kin.X_WH(float(x)).translation() for x in q])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--simulation_time", type=positive_float, default=90.0,
+                        help="cap on simulated time per object, s (default 90)")
+    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
+                        help=f"output folder (default results/{EXPERIMENT})")
+    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per object")
+    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
+                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
+    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
+    args = parser.parse_args(argv)
+
+    scs = {obj: load_scenario(obj) for obj in args.objects}
+    cases = [{"case": obj, "object": obj, "method": "tacman", "scenario": scs[obj],
+              "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
+              "info": {"direction_G": list(scs[obj].controller.direction_G)}}
+             for obj in args.objects]
+    records = run_cases(EXPERIMENT, cases, run_episode, args.out, html=args.html,
+                        progress=lambda name: stderr_progress(name))
+    paths = {}
+    for obj in args.objects:
+        reached = max([r.get("progress") or 0.0 for r in records if r["object"] == obj] + [0.0])
+        paths[f"{obj}_s"], paths[f"{obj}_true"] = true_path(scs[obj].object, reached)
+    for rec in records:
+        log_file = args.out / "logs" / f"{rec['case']}.npz"
+        if rec.get("termination") == "error" or not log_file.is_file():
+            continue
+        log = load_log(log_file)
+        h = handle_path(scs[rec["object"]].object, log["q_object"])
+        paths[f"{rec['case']}_handle"] = h
+        gap = np.linalg.norm(log["X_WG_measured"][:, :3, 3] - h, axis=1)
+        rec["gripper_handle_gap_end_mm"] = round(1e3 * float(gap[-1]), 3)
+        rec["gripper_handle_gap_max_mm"] = round(1e3 * float(gap.max()), 3)
+    write_jsonl(args.out / "results.jsonl", records)
+    columns = [c for c in COMMON_COLUMNS if c[0] != "method"] + [
+        ("gripper–handle gap end / max (mm)",
+         lambda r: None if "gripper_handle_gap_end_mm" not in r else
+         f"{r['gripper_handle_gap_end_mm']:.1f} / {r['gripper_handle_gap_max_mm']:.1f}")]
+    command = "python diagrams/unknown_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
+                  columns=columns, paths=paths)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
