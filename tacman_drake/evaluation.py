@@ -27,7 +27,12 @@ from tacman_drake.station import MakeTacManStation
 
 METHODS = ("tacman", "preplanned", "impedance")
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
-MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
+MONITOR_PERIOD = 0.05
+IMPEDANCE_PULL_DISTANCE = 1.2
+"""m: how far the impedance baseline's equilibrium travels along its preliminary direction. The
+same for every object (a prior-free method cannot know the stroke): longer than any suite
+object's handle path (the longest playboard groove is 0.93 m, a 60° door arc ≤ 0.5 m), so a
+straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""  # s: the evaluator samples ground truth, markers and the log this often
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
@@ -52,11 +57,7 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
         return PreplannedController(lambda s: prior.X_WH(s) @ X_HG, prior.s_end,
                                     run.pull_speed / prior.handle_speed, t_start, grasp)
     if method == "impedance":
-        # Prior-free: the equilibrium just keeps going at run.pull_speed until the episode's
-        # time cap (stop_on_success ends it earlier); no object knowledge sets the distance.
-        T = scenario.run.simulation_time
-        return make_impedance_pull(scenario, X_WG0, distance=max(
-            1e-3, scenario.run.pull_speed * max(T - t_start, 0.0)))
+        return make_impedance_pull(scenario, X_WG0, distance=IMPEDANCE_PULL_DISTANCE)
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
 
 
