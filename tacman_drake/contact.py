@@ -127,3 +127,30 @@ def kabsch(u: np.ndarray, v: np.ndarray) -> tuple[RigidTransform3, float]:
     T = RigidTransform3(R, cv - R @ cu)
     rms = float(np.sqrt(np.mean(np.sum((T.apply(u) - v) ** 2, axis=1))))
     return T, rms
+
+
+def normal_slopes(p_SM: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(∂ΔN/∂y, ∂ΔN/∂z) of the plane ΔN = a + b·y + c·z fitted to the contact markers (least
+    squares, pad frame S): the tilt of the pressed surface relative to the pad, rad.
+
+    Raises ValueError when the contact markers do not span a plane (fewer than 3, or collinear).
+    """
+    p = np.asarray(p_SM, dtype=float)[np.asarray(mask, dtype=bool)]
+    if len(p) < 3 or not is_non_collinear(p[:, 1:]):
+        raise ValueError(f"normal_slopes needs >= 3 non-collinear contact markers, got {len(p)}")
+    A = np.column_stack([np.ones(len(p)), p[:, 1], p[:, 2]])
+    coef, *_ = np.linalg.lstsq(A, p[:, 0], rcond=None)
+    return coef[1:]
+
+
+def tilt_rotation_G(slopes_left, slopes_right) -> np.ndarray:
+    """The small rotation (ω_y, ω_z) of the pressed object relative to G, rad, from the change of
+    each pad's ΔN slopes (``normal_slopes`` now minus at the reference), both pads averaged.
+
+    The left pad's S is parallel to G; the right pad's S is G turned 180° about z. A rigid
+    object turned by ω relative to G displaces its faces along x by ω_y·z − ω_z·y, so the left
+    pad reads ∂ΔN/∂z = ω_y, ∂ΔN/∂y = −ω_z and the right pad −ω_y and −ω_z in its own frame.
+    """
+    bl, cl = np.asarray(slopes_left, dtype=float)
+    br, cr = np.asarray(slopes_right, dtype=float)
+    return np.array([0.5 * (cl - cr), -0.5 * (bl + br)])

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import List, Optional
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from pydrake.common.value import AbstractValue
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
@@ -81,6 +82,14 @@ class TacManParams:
     direction the gripper actually travelled over that cycle (proprioception, expressed in G) with
     this gain in [0, 1]. The travelled chord includes the recovery's correction, so r converges to
     the handle's local path tangent."""
+    tilt_from_normal: bool = True
+    """Beyond the paper (False = the paper's plain Kabsch): in a recovery, take the rotation about
+    G's in-plane axes (y, along the bar; z, the approach) from the change of each pad's ΔN plane
+    (``contact.normal_slopes``), keep Kabsch's twist about the closing axis x and re-fit the
+    translation. Kabsch mixes the normal field with the tangential marker motion; when the handle
+    rolls about its own bar without shearing the gel (edge-loaded, the contact slides), the
+    missing shear outvotes the ΔN gradient and Kabsch sees ≈ 3 % of the roll (the bottom-hinged
+    door, vertical bars on side doors, the ice machine's lid)."""
     increment_scale: Optional[float] = None
     """Execution increment = increment_scale·ε per tick; None: δ0, the paper's ε·δ0."""
     max_speed: float = 0.02
@@ -140,6 +149,7 @@ class _State:
     t_stage: float = 0.0  # time the current stage/wait began
     p_SM0: list = None  # per pad (n, 3): C_0, read before contact
     p_GM1: np.ndarray = None  # (2n, 3): C_1 in G
+    p_SM1: list = None  # per pad (n, 3): C_1 in S
     mask1: np.ndarray = None
     epsilon: float = float("nan")
     constraints: np.ndarray = field(default_factory=lambda: np.zeros(len(CONSTRAINT_NAMES)))
@@ -307,6 +317,7 @@ class TacManController(LeafSystem):
                 return
             s.epsilon = eps
             s.p_GM1 = self._to_G(p_SM, X_GS)
+            s.p_SM1 = [m.copy() for m in p_SM]
             s.mask1 = np.concatenate([contact.contact_mask(m, eps) for m in p_SM])
             s.X_WG_cmd = X_WG.GetAsMatrix4()  # T_1: hold where the grasp settled
             s.cycle_positions = [X_WG.translation().copy()]
@@ -362,8 +373,22 @@ class TacManController(LeafSystem):
 
     def _recover(self, s: _State, p_SM, X_GS, t: float):
         k = np.concatenate([contact.contact_mask(m, s.epsilon) for m in p_SM]) & s.mask1
-        T, _ = contact.kabsch(self._to_G(p_SM, X_GS)[k], s.p_GM1[k])
-        X_T = RigidTransform(RotationMatrix(T.R), T.t)
+        p_now = self._to_G(p_SM, X_GS)[k]
+        T, _ = contact.kabsch(p_now, s.p_GM1[k])
+        R = T.R
+        if self._p.tilt_from_normal:
+            try:
+                k_pads = np.split(k, 2)
+                d = [contact.normal_slopes(m, kk) - contact.normal_slopes(m1, kk)
+                     for m, m1, kk in zip(p_SM, s.p_SM1, k_pads)]
+                w_y, w_z = contact.tilt_rotation_G(d[0], d[1])  # the handle's roll relative to G
+                rv = Rotation.from_matrix(T.R).as_rotvec()
+                rv[1], rv[2] = -w_y, -w_z  # T maps the current contact back: the inverse turn
+                R = Rotation.from_rotvec(rv).as_matrix()
+            except ValueError:  # a pad's contact no longer spans a plane: plain Kabsch
+                pass
+        t_fit = s.p_GM1[k].mean(axis=0) - R @ p_now.mean(axis=0)
+        X_T = RigidTransform(RotationMatrix(R), t_fit)
         s.X_WG_goal = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
         s.recovery_iterations += 1
         s.t_stage = t

@@ -119,3 +119,34 @@ def test_adaptive_epsilon_refuses_a_light_touch():
     p[:5, 0] = 1e-3
     with pytest.raises(ValueError, match="fewer than 8"):
         contact.adaptive_epsilon(p)
+
+
+def _grid(n=7, pitch=3e-3):
+    c = (np.arange(n) - (n - 1) / 2) * pitch
+    y, z = np.meshgrid(c, c, indexing="ij")
+    return y.ravel(), z.ravel()
+
+
+def test_normal_slopes_recover_a_plane():
+    y, z = _grid()
+    p = np.column_stack([1e-3 + 0.02 * y - 0.03 * z, y, z])
+    np.testing.assert_allclose(contact.normal_slopes(p, np.ones(len(p), bool)), [0.02, -0.03],
+                               atol=1e-12)
+    with pytest.raises(ValueError, match="non-collinear"):
+        contact.normal_slopes(p, np.arange(len(p)) < 7)  # one grid row: a line
+
+
+def test_tilt_rotation_of_a_rigid_turn_seen_by_both_pads():
+    # A rigid object turned by ω = (0, ω_y, ω_z) relative to G moves its faces along G x by
+    # ω_y·z − ω_z·y; the left pad (S ∥ G) and the right pad (S = G turned 180° about z) read
+    # that as changes of their ΔN planes.
+    w_y, w_z = 0.012, -0.007
+    y, z = _grid()
+    dx_left = w_y * z - w_z * y                      # at the left face, G coordinates = S
+    y_G_right = -y                                   # right pad: y_S = −y_G, z_S = z_G
+    dx_right = w_y * z - w_z * y_G_right
+    left = np.column_stack([1e-3 + dx_left, y, z])
+    right = np.column_stack([1e-3 - dx_right, y, z])  # its ΔN grows as the face moves to −x
+    ones = np.ones(len(y), bool)
+    est = contact.tilt_rotation_G(contact.normal_slopes(left, ones), contact.normal_slopes(right, ones))
+    np.testing.assert_allclose(est, [w_y, w_z], atol=1e-12)
