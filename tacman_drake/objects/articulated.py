@@ -78,6 +78,7 @@ from tacman_drake.objects.handle import (  # noqa: F401  (re-exported)
     _check_positive,
 )
 from tacman_drake.objects.playboard import PlayboardParams, make_playboard_sdf
+from tacman_drake.objects.sdf_text import box_inertia as _box_inertia, fmt as _f, vec as _vec
 
 __all__ = [
     "BASE_MOUNTS",
@@ -500,27 +501,6 @@ def success_threshold(kind: str) -> float:
 
 # ----------------------------------------------------------------------------
 # SDF text helpers.
-
-
-def _f(value: float) -> str:
-    """Deterministic compact float formatting (12 significant digits)."""
-    text = format(float(value), ".12g")
-    return "0" if text in ("-0", "0") else text
-
-
-def _vec(*values: float) -> str:
-    return " ".join(_f(v) for v in values)
-
-
-def _box_inertia(mass: float, lx: float, ly: float, lz: float):
-    """Solid box about its centroid: I = m/12 * (sum of the other two sides²).
-
-    Ixx = m (ly² + lz²) / 12,  Iyy = m (lx² + lz²) / 12,
-    Izz = m (lx² + ly²) / 12.  Always satisfies the triangle inequality.
-    """
-    return (mass * (ly ** 2 + lz ** 2) / 12.0,
-            mass * (lx ** 2 + lz ** 2) / 12.0,
-            mass * (lx ** 2 + ly ** 2) / 12.0)
 
 
 def _inertial(mass: float, com: tuple, dims: tuple, note: str,

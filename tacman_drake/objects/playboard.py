@@ -81,6 +81,7 @@ from math import comb
 import numpy as np
 
 from tacman_drake.objects.handle import HandleParams
+from tacman_drake.objects.sdf_text import box_inertia as _box_inertia, fmt as _f, vec as _vec
 
 __all__ = [
     "PLAYBOARD_MODEL_NAME",
@@ -730,22 +731,6 @@ class _TrainTable:
 # =============================================================================================
 # 4. SDFormat.
 # =============================================================================================
-
-
-def _f(value: float) -> str:
-    text = format(float(value), ".12g")
-    return "0" if text in ("-0", "0") else text
-
-
-def _vec(*values: float) -> str:
-    return " ".join(_f(v) for v in values)
-
-
-def _box_inertia(mass: float, lx: float, ly: float, lz: float):
-    """Solid box about its centroid: Ixx = m(ly² + lz²)/12, Iyy = m(lx² + lz²)/12, Izz = m(lx² +
-    ly²)/12."""
-    return (mass * (ly ** 2 + lz ** 2) / 12.0, mass * (lx ** 2 + lz ** 2) / 12.0,
-            mass * (lx ** 2 + ly ** 2) / 12.0)
 
 
 def _inertial(mass: float, com, dims, note: str, ind: str) -> str:
