@@ -88,14 +88,20 @@ def _u(rng, lo, hi) -> float:
     return float(rng.uniform(lo, hi))
 
 
-def _draw_prismatic(rng) -> ObjectParams:
-    w, h = _u(rng, 0.30, 0.60), _u(rng, 0.15, 0.35)
-    vertical = rng.uniform() < 0.3
+def _draw_handle(rng, vertical: bool):
+    """A bar of the families' ranges; returns it and its extent along world y and z [m]."""
     handle = HandleParams(length=_u(rng, 0.06, 0.16), depth=_u(rng, 0.014, 0.020),
                           height=_u(rng, 0.012, 0.025), standoff=_u(rng, 0.03, 0.06),
                           mu=_u(rng, 0.6, 1.0),
                           orientation="vertical" if vertical else "horizontal")
-    along_y, along_z = (handle.height, handle.length) if vertical else (handle.length, handle.height)
+    if vertical:
+        return handle, handle.height, handle.length
+    return handle, handle.length, handle.height
+
+
+def _draw_prismatic(rng) -> ObjectParams:
+    w, h = _u(rng, 0.30, 0.60), _u(rng, 0.15, 0.35)
+    handle, along_y, along_z = _draw_handle(rng, vertical=rng.uniform() < 0.3)
     if along_z > h - 0.04:  # a vertical bar taller than the front: shorten it
         handle.length = h - 0.04
         along_z = handle.length
@@ -112,12 +118,7 @@ def _draw_prismatic(rng) -> ObjectParams:
 def _draw_revolute(rng) -> ObjectParams:
     left = rng.uniform() < 0.5
     w, h = _u(rng, 0.30, 0.55), _u(rng, 0.30, 0.60)
-    vertical = rng.uniform() < 0.5
-    handle = HandleParams(length=_u(rng, 0.06, 0.16), depth=_u(rng, 0.014, 0.020),
-                          height=_u(rng, 0.012, 0.025), standoff=_u(rng, 0.03, 0.06),
-                          mu=_u(rng, 0.6, 1.0),
-                          orientation="vertical" if vertical else "horizontal")
-    along_y, along_z = (handle.height, handle.length) if vertical else (handle.length, handle.height)
+    handle, along_y, along_z = _draw_handle(rng, vertical=rng.uniform() < 0.5)
     inset = _u(rng, 0.0, 0.04) if rng.uniform() < 0.5 else 0.0
     free = -1.0 if left else 1.0  # the free edge is opposite the hinge
     reach = w / 2 - along_y / 2 - 0.02
