@@ -301,7 +301,9 @@ def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -
 
         if library.is_library_name(str(name_or_path)):  # prismatic_K, revolute_K, pbN_SEED
             try:
-                return library.make_scenario(str(name_or_path))
+                scenario = library.make_scenario(str(name_or_path))
+                scenario.validate()
+                return scenario
             except ValueError as e:
                 raise ScenarioError(str(e)) from None
     source = "<text>" if text is not None else str(_resolve(name_or_path))

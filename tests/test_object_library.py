@@ -196,6 +196,8 @@ def test_unknown_library_index_is_an_error():
         load_scenario("prismatic_99999")
     with pytest.raises(ScenarioError, match="unknown scenario"):
         load_scenario("pb9_1")
+    with pytest.raises(ScenarioError, match="unknown scenario"):  # one name per board: no "07"
+        load_scenario("pb3_07")
 
 
 def test_a_negative_radius_draw_is_an_arc_the_other_way():
