@@ -14,6 +14,7 @@ died (not the job's own doing) is reported on the stream and left unsaved, so a 
 Standard library only at import time (the analysis scripts read JSONL files through here).
 """
 
+import dataclasses
 import json
 import os
 import sys
@@ -291,3 +292,121 @@ def run_ray(todo, runner, workers, finish, bar, stream, *, payload, on_error, de
         if started:
             ray.shutdown()
     return info
+
+
+# ---------------------------------------------------------------------------------------------
+# One resumable batch
+
+
+def without_key(spec: dict) -> dict:
+    """The payload a runner gets: the spec without its ``key`` (the key is the parent's)."""
+    return {k: v for k, v in spec.items() if k != "key"}
+
+
+def error_record(spec: dict, exc: BaseException) -> dict:
+    """The record of an episode that raised (``termination: error``; retried on the next run)."""
+    return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
+            "success": False, "termination": "error", "error": format_error(exc)}
+
+
+def result_line(head: str, record: dict) -> str:
+    """``HEAD: success sr_w=1.0 success at 13.25 s (20.1 s wall)`` or ``HEAD: ERROR …``."""
+    if "error" in record:
+        return f"{head}: ERROR {record['error']}"
+    tts = record.get("time_to_success_s")
+    return (f"{head}: {'success' if record.get('success') else 'failure'} sr_w={record.get('sr_w')} "
+            f"{record.get('termination')}" + (f" at {tts} s" if tts is not None else "")
+            + f" ({record.get('wall_time_s')} s wall)")
+
+
+BACKENDS = ("process", "ray")
+
+
+@dataclasses.dataclass
+class Batch:
+    """What :func:`run_batch` leaves: the latest record per key and how the run went."""
+
+    specs: list
+    latest: dict  # key -> the latest record in the file (this run's included)
+    skipped: int  # specs already in the file before this run
+    info: dict  # backend facts (``ray_init_s``)
+
+    @property
+    def rows(self) -> list:
+        """The latest record of every spec, in spec order (None where missing)."""
+        return [self.latest.get(s["key"]) for s in self.specs]
+
+    def tally(self) -> dict:
+        rows = self.rows
+        got = [r for r in rows if r is not None]
+        missing = len(rows) - len(got)
+        return {"errors": sum(1 for r in got if "error" in r), "missing": missing,
+                "successes": sum(1 for r in got if r.get("success")),
+                "ran": len(rows) - self.skipped - missing}
+
+    def summary(self, head: str, noun: str, out, table) -> str:
+        """``HEAD: 12 NOUN (4 run now, 8 from OUT); 10/12 success, …; table TABLE``."""
+        t = self.tally()
+        return (f"{head}: {len(self.specs)} {noun} ({t['ran']} run now, {self.skipped} from {out}); "
+                f"{t['successes']}/{len(self.specs)} success"
+                + (f", {t['errors']} errors (retried on rerun)" if t["errors"] else "")
+                + (f", {t['missing']} missing" if t["missing"] else "") + f"; table {table}")
+
+
+def run_batch(specs, runner, out, *, label: str, noun: str, workers: int, backend: str = "process",
+              decorate: Callable[[dict, dict], dict], head: Callable[[dict], str],
+              describe: Callable[[dict], str], error: type = JobError, progress: bool = True,
+              stream=None, ray_init: Optional[dict] = None) -> Batch:
+    """Runs every spec of ``specs`` whose ``key`` is not yet in ``out`` (or whose latest record
+    there is an error), appending each finished record to ``out``.
+
+    The file is locked for the run (``error`` if another run holds it) and its partial last line
+    repaired; ``decorate(spec, record)`` adds the spec's fields to a record before it is written;
+    ``head(spec)`` starts its progress line and ``describe(spec)`` names it in messages.
+    ``backend``: ``"process"`` (``workers`` > 1 a spawn pool, else in-process) or ``"ray"``.
+    Ctrl-C prints how many new ``noun`` were saved and re-raises KeyboardInterrupt.
+    """
+    stream = stream or sys.stderr
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    info: dict = {}
+    with open(out, "ab") as fh:
+        try:
+            lock(fh, out, f"tacman-drake {label}")
+        except JobError as e:
+            raise error(str(e)) from None
+        latest = {}
+        for record in read_jsonl(out, repair=True, who=f"tacman-drake {label}",
+                                 warn=lambda m: print(f"tacman-drake {label}: warning: {m}", file=stream)):
+            latest[record["key"]] = record
+        todo = [s for s in specs if s["key"] not in latest or "error" in latest[s["key"]]]
+        skipped = len(specs) - len(todo)
+        if skipped:
+            print(f"{label}: {skipped} of {len(specs)} {noun} already in {out}, skipped", file=stream)
+        bar = Progress(len(specs), skipped, stream=stream, enabled=progress, label=label)
+        bar.draw()
+
+        def finish(spec, record):
+            record = {**decorate(spec, record), "key": spec["key"]}
+            append_line(fh, record)
+            latest[spec["key"]] = record
+            bar.cell(result_line(f"[{bar.done + 1}/{len(specs)}] {head(spec)}", record))
+
+        common = dict(payload=without_key, on_error=error_record)
+        try:
+            if todo and backend == "ray":
+                info = run_ray(todo, runner, workers, finish, bar, stream, describe=describe,
+                               init_kwargs=ray_init, **common)
+            elif todo and min(workers, len(todo)) == 1:
+                run_serial(todo, runner, finish, **common)
+            elif todo:
+                run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream, describe=describe,
+                         **common)
+        except KeyboardInterrupt:
+            bar.close()
+            done_now = sum(1 for s in specs if s["key"] in latest) - skipped
+            print(f"{label}: interrupted; {done_now} new {noun} saved in {out} — rerun the same "
+                  "command to resume", file=stream)
+            raise
+        bar.close()
+    return Batch(specs=specs, latest=latest, skipped=skipped, info=info)

@@ -32,7 +32,6 @@ import dataclasses
 import json
 import math
 import os
-import sys
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -51,7 +50,7 @@ METHOD_LABELS = {"tacman": "Tac-Man", "preplanned": "pre-planned", "impedance": 
 FLOWBOT = "FlowBot3D"
 FLOWBOT_NOTE = "not run: needs PartNet-Mobility and trained weights, unavailable offline"
 
-BACKENDS = ("process", "ray")
+BACKENDS = jobs.BACKENDS
 
 
 class SuiteError(jobs.JobError):
@@ -230,28 +229,15 @@ def run_suite_episode(spec: dict) -> dict:
                        simulation_time=spec["simulation_time"], stop_on_success=True)
 
 
-def _payload(spec: dict) -> dict:
-    return {k: v for k, v in spec.items() if k != "key"}
-
-
-def _error_record(spec: dict, exc: BaseException) -> dict:
-    return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
-            "success": False, "termination": "error", "error": jobs.format_error(exc)}
-
-
 def _describe(spec: dict) -> str:
     return f"{spec['scenario']}/{spec['method']}" + (f" seed={spec['seed']}" if spec["seed"] is not None
                                                       else "")
 
 
-def _episode_line(spec: dict, record: dict, index: int, total: int) -> str:
-    head = f"[{index}/{total}] {record.get('category', spec['category'])} {_describe(spec)}"
-    if "error" in record:
-        return f"{head}: ERROR {record['error']}"
-    tts = record.get("time_to_success_s")
-    return (f"{head}: {'success' if record.get('success') else 'failure'} sr_w={record.get('sr_w')} "
-            f"{record.get('termination')}" + (f" at {tts} s" if tts is not None else "")
-            + f" ({record.get('wall_time_s')} s wall)")
+def _decorate(spec: dict, record: dict) -> dict:
+    record = {**record, "suite": spec["suite"]}
+    record["category"] = record_category({**record, "category": spec["category"]})
+    return record
 
 
 @dataclasses.dataclass
@@ -301,69 +287,20 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
         jobs.import_ray()  # a clear error before the file is touched
     out = Path(out) if out is not None else default_out(suite)
     table = Path(table) if table is not None else out.with_suffix(".md")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    runner = runner or run_suite_episode
-    stream = stream or sys.stderr
-    info: dict = {}
-
-    with open(out, "ab") as fh:
-        try:
-            jobs.lock(fh, out, "tacman-drake eval")
-        except jobs.JobError as e:
-            raise SuiteError(str(e)) from None
-        latest = {}
-        for record in jobs.read_jsonl(out, repair=True, who="tacman-drake eval",
-                                      warn=lambda m: print(f"tacman-drake eval: warning: {m}", file=stream)):
-            latest[record["key"]] = record
-        todo = [s for s in specs if s["key"] not in latest or "error" in latest[s["key"]]]
-        skipped = len(specs) - len(todo)
-        if skipped:
-            print(f"eval: {skipped} of {len(specs)} episodes already in {out}, skipped", file=stream)
-        bar = jobs.Progress(len(specs), skipped, stream=stream, enabled=progress, label="eval")
-        bar.draw()
-
-        def finish(spec, record):
-            record = {**record, "suite": spec["suite"], "key": spec["key"]}
-            record["category"] = record_category({**record, "category": spec["category"]})
-            jobs.append_line(fh, record)
-            latest[spec["key"]] = record
-            bar.cell(_episode_line(spec, record, bar.done + 1, len(specs)))
-
-        common = dict(payload=_payload, on_error=_error_record)
-        try:
-            if todo and backend == "ray":
-                info = jobs.run_ray(todo, runner, workers, finish, bar, stream, describe=_describe,
-                                    init_kwargs=ray_init, **common)
-            elif todo and min(workers, len(todo)) == 1:
-                jobs.run_serial(todo, runner, finish, **common)
-            elif todo:
-                jobs.run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream,
-                              describe=_describe, **common)
-        except KeyboardInterrupt:
-            bar.close()
-            done_now = sum(1 for s in specs if s["key"] in latest) - skipped
-            print(f"eval: interrupted; {done_now} new episodes saved in {out} — rerun the same command "
-                  "to resume", file=stream)
-            raise
-        bar.close()
-
-    rows = [latest.get(s["key"]) for s in specs]
+    batch = jobs.run_batch(specs, runner or run_suite_episode, out, label="eval", noun="episodes",
+                           workers=workers, backend=backend, decorate=_decorate,
+                           head=lambda spec: f"{spec['category']} {_describe(spec)}",
+                           describe=_describe, error=SuiteError, progress=progress, stream=stream,
+                           ray_init=ray_init)
+    rows = batch.rows
     got = [r for r in rows if r is not None]
-    stats = summarize(got)
     title = (f"Suite `{suite}`" + (f", {simulation_time:g} s cap" if simulation_time is not None else "")
              + (f", seed {seed}" if seed is not None else "") + f", from `{out.name}`")
     write_table(got, table, title=title)
-    errors = sum(1 for r in got if "error" in r)
-    missing = len(rows) - len(got)
-    successes = sum(1 for r in got if r.get("success"))
-    ran = len(specs) - skipped - missing
-    summary = (f"eval {suite}: {len(specs)} episodes ({ran} run now, {skipped} from {out}); "
-               f"{successes}/{len(specs)} success"
-               + (f", {errors} errors (retried on rerun)" if errors else "")
-               + (f", {missing} missing" if missing else "") + f"; table {table}")
-    return SuiteResult(out=out, table=table, total=len(specs), skipped=skipped, ran=ran, errors=errors,
-                       missing=missing, successes=successes, records=rows, stats=stats, summary=summary,
-                       ray_init_s=info.get("ray_init_s"))
+    return SuiteResult(out=out, table=table, total=len(specs), skipped=batch.skipped, **batch.tally(),
+                       records=rows, stats=summarize(got),
+                       summary=batch.summary(f"eval {suite}", "episodes", out, table),
+                       ray_init_s=batch.info.get("ray_init_s"))
 
 
 # ---------------------------------------------------------------------------------------------

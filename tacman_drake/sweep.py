@@ -29,7 +29,6 @@ import itertools
 import json
 import math
 import os
-import sys
 import typing
 from pathlib import Path
 from typing import Any, Callable, Optional
@@ -301,16 +300,6 @@ def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], Non
     return jobs.read_jsonl(path, repair=repair, warn=warn, who="tacman-drake sweep")
 
 
-_append_line = jobs.append_line
-
-
-def _lock(fh, path) -> None:
-    try:
-        jobs.lock(fh, path, "sweep")
-    except jobs.JobError as e:
-        raise SweepError(str(e)) from None
-
-
 # ---------------------------------------------------------------------------------------------
 # Running
 
@@ -327,28 +316,6 @@ def run_cell(spec: dict) -> dict:
     return run_episode(scenario, spec["method"], seed=spec["seed"],
                        simulation_time=spec["simulation_time"],
                        stop_on_success=spec["stop_on_success"])
-
-
-_worker_init = jobs.worker_init
-
-
-def _Progress(total: int, done: int, stream=None, enabled: bool = True) -> jobs.Progress:
-    return jobs.Progress(total, done, stream=stream, enabled=enabled, label="sweep")
-
-
-def _cell_line(spec: dict, record: dict, index: int, total: int) -> str:
-    label = format_cell(spec["cell"], spec["seed"])
-    if "error" in record:
-        return f"[{index}/{total}] {label}: ERROR {record['error']}"
-    tts = record.get("time_to_success_s")
-    return (f"[{index}/{total}] {label}: {'success' if record.get('success') else 'failure'} "
-            f"sr_w={record.get('sr_w')} {record.get('termination')}"
-            + (f" at {tts} s" if tts is not None else "") + f" ({record.get('wall_time_s')} s wall)")
-
-
-def _error_record(spec: dict, exc: BaseException) -> dict:
-    return {"scenario": spec["scenario"], "method": spec["method"], "seed": spec["seed"],
-            "success": False, "termination": "error", "error": jobs.format_error(exc)}
 
 
 @dataclasses.dataclass
@@ -411,67 +378,19 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
 
     out = Path(out) if out is not None else default_out(scenario)
     table = Path(table) if table is not None else out.with_suffix(".md")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    runner = runner or run_cell
-    stream = stream or sys.stderr
-
-    with open(out, "ab") as fh:
-        _lock(fh, out)
-        latest = {}
-        for record in read_jsonl(out, repair=True,
-                                 warn=lambda m: print(f"tacman-drake sweep: warning: {m}", file=stream)):
-            latest[record["key"]] = record
-        todo = [s for s in specs if s["key"] not in latest or "error" in latest[s["key"]]]
-        skipped = len(specs) - len(todo)
-        if skipped:
-            print(f"sweep: {skipped} of {len(specs)} cells already in {out}, skipped", file=stream)
-        bar = _Progress(len(specs), skipped, stream=stream, enabled=progress)
-        bar.draw()
-
-        def finish(spec, record):
-            record = {**record, "cell": spec["cell"], "key": spec["key"]}
-            _append_line(fh, record)
-            latest[spec["key"]] = record
-            bar.cell(_cell_line(spec, record, bar.done + 1, len(specs)))
-
-        try:
-            if todo and min(workers, len(todo)) == 1:
-                jobs.run_serial(todo, runner, finish, payload=_plain, on_error=_error_record)
-            elif todo:
-                _run_pool(todo, runner, min(workers, len(todo)), finish, bar, stream)
-        except KeyboardInterrupt:
-            bar.close()
-            done_now = sum(1 for s in specs if s["key"] in latest) - skipped
-            print(f"sweep: interrupted; {done_now} new cells saved in {out} — rerun the same command "
-                  "to resume", file=stream)
-            raise
-        bar.close()
-
-    rows = [latest.get(s["key"]) for s in specs]
+    batch = jobs.run_batch(specs, runner or run_cell, out, label="sweep", noun="cells", workers=workers,
+                           decorate=lambda spec, record: {**record, "cell": spec["cell"]},
+                           head=lambda spec: format_cell(spec["cell"], spec["seed"]),
+                           describe=lambda spec: format_cell(spec["cell"], spec["seed"]),
+                           error=SweepError, progress=progress, stream=stream)
+    rows = batch.rows
     paths = [p for p, _ in sets] + (["seed"] if seeds is not None else [])
     title = (f"Sweep of `{scenario}` ({method}"
              + (f", {simulation_time:g} s" if simulation_time is not None else "")
              + (", stop on success" if stop_on_success else "") + f"), from `{out.name}`")
     write_table([r for r in rows if r is not None], table, paths=paths, title=title)
-    errors = sum(1 for r in rows if r is not None and "error" in r)
-    missing = sum(1 for r in rows if r is None)
-    successes = sum(1 for r in rows if r is not None and r.get("success"))
-    ran = len(specs) - skipped - missing
-    summary = (f"sweep {scenario}: {len(specs)} cells ({ran} run now, {skipped} from {out}); "
-               f"{successes}/{len(specs)} success"
-               + (f", {errors} errors (retried on rerun)" if errors else "")
-               + (f", {missing} missing" if missing else "") + f"; table {table}")
-    return SweepResult(out=out, table=table, total=len(specs), skipped=skipped, ran=ran, errors=errors,
-                       missing=missing, successes=successes, records=rows, summary=summary)
-
-
-def _plain(spec: dict) -> dict:
-    return {k: v for k, v in spec.items() if k != "key"}
-
-
-def _run_pool(todo, runner, workers, finish, bar, stream) -> None:
-    jobs.run_pool(todo, runner, workers, finish, bar, stream, payload=_plain, on_error=_error_record,
-                  describe=lambda spec: format_cell(spec["cell"], spec["seed"]))
+    return SweepResult(out=out, table=table, total=len(specs), skipped=batch.skipped, **batch.tally(),
+                       records=rows, summary=batch.summary(f"sweep {scenario}", "cells", out, table))
 
 
 # ---------------------------------------------------------------------------------------------
