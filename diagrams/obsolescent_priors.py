@@ -31,10 +31,9 @@ pose, m, m, rad, at every logged sample; ``OBJECT_true``: the handle's path befo
 obsolescent_priors.png: joint position and base displacement over time (push shaded) and a top
 view of the handle's path before and after the push with each method's gripper path.
 
-Why not run_episode itself: it returns only the record and the standard log, and the base's pose
-is neither; this script runs the same diagram (build_episode_diagram: station with the push
-inside, the method plugged in) with the same sampling, success rule and slip measure, and
-also samples the base.
+Each episode is tacman_drake.evaluation.run_episode (the station with the push inside, the
+method plugged in) with a ``monitor`` that samples the carcass's planar joint and the handle at
+every monitor sample.
 
 Exit status: 0 when every episode ran (whatever the task outcome), 1 if one raised, 2 on bad
 arguments.
@@ -49,27 +48,15 @@ import dataclasses
 import math
 import shlex
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pydrake.systems.analysis import Simulator
-
 from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, write_jsonl
-from tacman_drake.controller import Stage, TacManController, Termination
-from tacman_drake.evaluation import (
-    CONTACT_EPSILON,
-    MONITOR_PERIOD,
-    EpisodeLog,
-    _sample,
-    build_episode_diagram,
-    stderr_progress,
-)
-from tacman_drake.io import write_text_atomic
-from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
+from tacman_drake.evaluation import CONTACT_EPSILON, run_episode, stderr_progress
+from tacman_drake.objects import ObjectKinematics
 from tacman_drake.objects.articulated import BasePushParams
 from tacman_drake.scenario import load_scenario
 
@@ -96,106 +83,33 @@ def make_scenario(obj: str, method: str, args, push: bool):
 
 def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop_on_success: bool,
                           log_path=None, html_path=None, progress=None) -> tuple[dict, dict]:
-    """One episode as tacman_drake.evaluation.run_episode runs it, sampling the carcass too.
+    """One episode of tacman_drake.evaluation.run_episode, sampling the carcass too.
 
-    Returns (record, series): the record has run_episode's keys (same rules: success when the
-    joint position reaches the target; ``max_slip_mm`` the pad-vs-handle drift in the pad plane
-    after the grasp settled) plus the base's; series: ``t`` and ``base_xyyaw`` (T, 3).
+    Returns (record, series): run_episode's record (same success rule and slip measure) plus the
+    base's displacement; series: ``t`` and ``base_xyyaw`` (T, 3), one row per monitor sample.
     """
-    meshcat = None
-    if html_path is not None:
-        from pydrake.geometry import Meshcat, MeshcatParams
+    ts, poses, seen = [], [], {}
 
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
-    is_tacman = isinstance(controller, TacManController)
-    context = diagram.CreateDefaultContext()
-    station_context = station.GetMyContextFromRoot(context)
-    controller_context = controller.GetMyContextFromRoot(context)
-    plant = station.GetSubsystemByName("plant")
-    plant_context = plant.GetMyContextFromRoot(context)
-    kin = ObjectKinematics(scenario.object)
-    planar = plant.GetJointByName("base_planar", info.object_instance)
-    pad = plant.GetBodyByName("left_pad", info.gripper)
-    handle = plant.GetBodyByName("handle", info.object_instance)
-    marker_ports = [station.GetOutputPort(f"markers_{side}") for side in ("left", "right")]
+    def monitor(t, view):  # the evaluator's ground truth: the carcass's planar joint, the handle
+        plant, pc = view.plant, view.plant_context
+        planar = plant.GetJointByName("base_planar", view.info.object_instance)
+        xy = planar.get_translation(pc)
+        p_WH = plant.EvalBodyPoseInWorld(pc, plant.GetBodyByName("handle", view.info.object_instance))
+        seen.setdefault("p_WH0", p_WH.translation())
+        seen["p_WH"] = p_WH.translation()
+        seen["markers"] = [view.station.GetOutputPort(f"markers_{side}").Eval(view.station_context)
+                           .reshape(-1, 3) for side in ("left", "right")]
+        if t > 0.0:
+            ts.append(t)
+            poses.append([xy[0], xy[1], planar.get_rotation(pc)])
 
-    def base_pose():
-        xy = planar.get_translation(plant_context)
-        return np.array([xy[0], xy[1], planar.get_rotation(plant_context)])
-
-    simulator = Simulator(diagram, context)
-    simulator.set_target_realtime_rate(0.0)
-    if meshcat is not None:
-        meshcat.StartRecording(set_visualizations_while_recording=False)
-    simulator.Initialize()
-    log = EpisodeLog() if log_path is not None else None
-    t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
-    finish_t = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else simulation_time
-    t_end = min(simulation_time, finish_t)
-    target = kin.target
-    p_PH_ref, max_slip, time_to_success = None, 0.0, None
-    ts, poses = [], []
-    p_WH0 = plant.EvalBodyPoseInWorld(plant_context, handle).translation()
-    wall0 = time.perf_counter()
-    t = 0.0
-    while t < t_end - 1e-9:
-        t = min(t + MONITOR_PERIOD, t_end)
-        simulator.AdvanceTo(t)
-        q = kin.progress(plant.GetPositions(plant_context, info.object_instance))
-        if time_to_success is None and q >= target:
-            time_to_success = t
-        X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
-            plant_context, handle)
-        if p_PH_ref is None and t >= t_settled - 1e-9:
-            p_PH_ref = X_PH.translation()
-        if p_PH_ref is not None:
-            max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
-        ts.append(t)
-        poses.append(base_pose())
-        if log is not None:
-            m_now = [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
-            log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
-                                 t, q, m_now))
-        if progress is not None:
-            progress(t, t_end, q)
-        if stop_on_success and time_to_success is not None:
-            break
-        if is_tacman and int(controller.GetOutputPort("stage").Eval(controller_context)[0]) in (
-                Stage.DONE, Stage.FAULT):
-            break
-    wall = time.perf_counter() - wall0
-    if meshcat is not None:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        write_text_atomic(html_path, meshcat.StaticHtml())
-    q = kin.progress(plant.GetPositions(plant_context, info.object_instance))
-    success = bool(q >= target)
-    cycles = None
-    if is_tacman:
-        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
-        termination = Termination(code).name.lower() if code else (
-            "success" if stop_on_success and success else "timeout")
-        cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
-    elif stop_on_success and success:
-        termination = "success"
-    else:
-        termination = "completed" if finish_t <= simulation_time else "timeout"
+    record = run_episode(scenario, method, simulation_time=simulation_time,
+                         stop_on_success=stop_on_success, log_path=log_path, html_path=html_path,
+                         progress=progress, monitor=monitor)
     poses = np.array(poses)
     disp = np.hypot(poses[:, 0], poses[:, 1])
-    m_end = [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
-    p_WH = plant.EvalBodyPoseInWorld(plant_context, handle).translation()
     push = scenario.object.base_push
-    record = {
-        "scenario": scenario.name, "method": method, "seed": int(scenario.run.seed),
-        "success": success, "sr_w": round(float(min(max(q, 0.0), target) / target), 4),
-        "progress": round(float(q), 5), "target": round(float(target), 5),
-        "joint_type": joint_type(scenario.object.kind), "unit": progress_unit(scenario.object.kind),
-        "sim_time_s": round(t, 4), "wall_time_s": round(wall, 3),
-        "rtf": round(t / wall, 3) if wall > 0 else None,
-        "time_to_success_s": None if time_to_success is None else round(time_to_success, 3),
-        "termination": termination, "cycles": cycles, "max_slip_mm": round(1e3 * max_slip, 4),
-        "time_step": scenario.plant_config.time_step,
+    record.update({
         "push": {"force_N": list(push.force), "point_m": list(push.point),
                  "start_time_s": push.start_time, "duration_s": push.duration,
                  "ramp_time_s": push.ramp_time,
@@ -205,17 +119,13 @@ def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop
         "base_disp_max_mm": round(1e3 * float(disp.max()), 3),
         "base_xy_end_mm": [round(1e3 * float(x), 3) for x in poses[-1, :2]],
         "base_yaw_end_deg": round(math.degrees(float(poses[-1, 2])), 4),
-        "handle_disp_end_mm": round(1e3 * float(np.linalg.norm(p_WH - p_WH0)), 2),
-        "final_contact_markers": [int(np.sum(m[:, 0] >= CONTACT_EPSILON)) for m in m_end],
-    }
+        "handle_disp_end_mm": round(1e3 * float(np.linalg.norm(seen["p_WH"] - seen["p_WH0"])), 2),
+        "final_contact_markers": [int(np.sum(m[:, 0] >= CONTACT_EPSILON)) for m in seen["markers"]],
+    })
     i_push = np.searchsorted(ts, push.start_time)
     if push.active and i_push < len(ts):
         before = np.hypot(*(poses[max(i_push - 1, 0), :2]))
         record["base_disp_before_push_mm"] = round(1e3 * float(before), 3)
-    if log is not None:
-        p = scenario.controller
-        log.save(log_path, markers_rest=scenario.gel.marker_positions(),
-                 bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
     return record, {"t": np.array(ts), "base_xyyaw": poses}
 
 

@@ -8,7 +8,7 @@ import dataclasses
 import sys
 import time
 import zlib
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -18,9 +18,9 @@ from pydrake.systems.framework import DiagramBuilder
 from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
+from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
-from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
@@ -112,13 +112,35 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     return diagram, station, controller, info
 
 
+@dataclasses.dataclass(frozen=True)
+class EpisodeView:
+    """What a :func:`run_episode` monitor sees: the episode's systems and their contexts.
+
+    For reading only (e.g. the ground-truth pose of a body for an experiment's own record);
+    writing to a context changes the episode.
+    """
+
+    diagram: object
+    context: object
+    station: object
+    station_context: object
+    plant: object
+    plant_context: object
+    controller: object
+    controller_context: object
+    info: object  # StationInfo: model instances and the start pose
+
+
 def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[int] = None,
                 simulation_time: Optional[float] = None, progress=None,
-                stop_on_success: bool = False, log_path=None, html_path=None) -> dict:
+                stop_on_success: bool = False, log_path=None, html_path=None,
+                monitor: Optional[Callable[[float, EpisodeView], None]] = None) -> dict:
     """Runs one episode and returns the result record (see README "Result record").
 
     ``log_path``: save an :class:`EpisodeLog` (.npz). ``html_path``: save a self-contained
-    Meshcat replay (Meshcat served on loopback only).
+    Meshcat replay (Meshcat served on loopback only). ``monitor(t, view)``: called once at
+    t = 0 (after ``Simulator.Initialize``) and after every monitor sample (every
+    ``MONITOR_PERIOD`` s of simulated time), with an :class:`EpisodeView`.
     """
     if seed is not None:  # one seed drives the episode and the sensor noise
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
@@ -154,6 +176,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     if meshcat is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
     simulator.Initialize()
+    view = EpisodeView(diagram, context, station, station_context, plant, plant_context, controller,
+                       controller_context, info)
+    if monitor is not None:
+        monitor(0.0, view)
     marker_ports = [station.GetOutputPort(f"markers_{side}") for side in ("left", "right")]
 
     def markers():
@@ -198,6 +224,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         if log is not None:
             log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
                                  t, q, m_now))
+        if monitor is not None:
+            monitor(t, view)
         if progress is not None:
             progress(t, t_end, q)
         if stop_on_success and time_to_success is not None:

@@ -36,10 +36,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from tacman_drake import jobs
+from tacman_drake.categories import CATEGORIES
 from tacman_drake.io import write_text_atomic
-
-CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
-"""The paper's six object categories (Fig. 14's columns), in its order."""
 
 KNOWN_SUITES = ("paper", "smoke")
 """Suites named when the library cannot be asked (its ``SUITES``, if it has one, wins)."""

@@ -335,3 +335,22 @@ def test_preplanned_drawer_episode(episode):
 def test_unknown_method_is_rejected():
     with pytest.raises(ValueError, match="unknown method"):
         run_episode(load_scenario("drawer"), "teleport")
+
+
+def test_monitor_sees_every_sample_and_the_state_the_record_reports():
+    from tacman_drake.evaluation import MONITOR_PERIOD, EpisodeView
+    from tacman_drake.objects import ObjectKinematics
+
+    scenario = load_scenario("drawer")
+    seen = []
+
+    def monitor(t, view):
+        assert isinstance(view, EpisodeView)
+        q = view.plant.GetPositions(view.plant_context, view.info.object_instance)
+        seen.append((t, view.context.get_time(), q.copy()))
+
+    record = run_episode(scenario, "preplanned", simulation_time=0.2, monitor=monitor)
+    times = [t for t, _, _ in seen]
+    assert times == pytest.approx([0.0] + [MONITOR_PERIOD * k for k in range(1, 5)])
+    assert [c for _, c, _ in seen] == pytest.approx(times)  # the context is at the sample's time
+    assert ObjectKinematics(scenario.object).progress(seen[-1][2]) == pytest.approx(record["progress"], abs=1e-5)

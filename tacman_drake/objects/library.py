@@ -37,12 +37,10 @@ import re
 
 import numpy as np
 
+from tacman_drake.categories import CATEGORIES, FAMILY_SIZE, PLAYBOARD_ORDERS  # noqa: F401 (re-exported)
 from tacman_drake.objects.articulated import HandleParams, ObjectParams
 from tacman_drake.priors import PAPER_XI_STD
 
-FAMILY_SIZE = 25
-PLAYBOARD_ORDERS = (2, 3, 4, 5)
-CATEGORIES = ("prismatic", "revolute") + tuple(f"PB-{n}" for n in PLAYBOARD_ORDERS)
 _NAME = re.compile(r"^(?:(prismatic|revolute)_(0|[1-9]\d*)|pb([2-5])_(0|[1-9]\d*))$")  # no "07"
 _FAMILY_SEED = 20240613  # fixes the families; changing it changes every generated object
 _MAX_DRAWS = 50
