@@ -87,8 +87,8 @@ def _tick(cat, methods, stats) -> str:
 
 
 def plot_srw(stats, out, *, dpi: int = 100, source: str = "") -> Path:
-    """Fig. 14: SR_W mean ± std (%) per category, grouped bars per method; the mean over each
-    bar, n (episodes) under each category."""
+    """Fig. 14: SR_W mean ± std (%) per category, grouped bars per method, each object's SR_W as
+    a dot on its bar; the mean over each bar, n (episodes) under each category."""
     cats, methods, width, offsets = _layout(stats)
     colors = _colors(methods)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.35 * len(cats) + 2.5), 4.2), constrained_layout=True)
@@ -106,6 +106,9 @@ def plot_srw(stats, out, *, dpi: int = 100, source: str = "") -> Path:
             ax.bar(x, mean, width * 0.92, yerr=std, capsize=3, color=colors[m], ecolor="0.2",
                    error_kw={"lw": 1})
             ax.text(x, mean + std + 1.5, f"{mean:.0f}", ha="center", va="bottom", fontsize=6.5, color="0.25")
+            if s.sr_ws:  # every object, spread evenly across the bar (the bars hide bimodal cells)
+                xs = x + width * 0.3 * (np.linspace(-1, 1, len(s.sr_ws)) if len(s.sr_ws) > 1 else np.zeros(1))
+                ax.scatter(xs, 100 * np.asarray(s.sr_ws), s=5, color="0.1", alpha=0.55, lw=0, zorder=3)
     handles = [plt.Rectangle((0, 0), 1, 1, color=colors[m]) for m in methods]
     labels = [method_label(m) for m in methods]
     handles.append(plt.Rectangle((0, 0), 1, 1, fc="white", ec="0.6", hatch="//"))

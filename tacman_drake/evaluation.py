@@ -273,6 +273,9 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
     }
+    D_null = info.impedance_nullspace_damping
+    if D_null is not None and D_null != scenario.arm.impedance_nullspace_damping:
+        record["impedance_nullspace_damping_used"] = D_null  # N·m·s/rad, lowered for stability
     if log is not None:
         p = scenario.controller
         log.save(log_path, markers_rest=scenario.gel.marker_positions(),

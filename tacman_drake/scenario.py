@@ -81,8 +81,11 @@ class ArmParams:
     initial grasp), projected into the dynamically consistent null space of J_G so it never
     moves G. It only keeps the redundant elbow from drifting."""
     impedance_nullspace_damping: float = 1.0
-    """D_n, N·m·s/rad: joint-space damping of the self-motion, projected like K_n (explicit
-    too: unstable above ≈ 11 at 3 ms)."""
+    """D_n, N·m·s/rad: joint-space damping of the self-motion, projected like K_n. Explicit too,
+    so its bound depends on the self-motion's inertia: ≈ 11 at the drawer's start pose at 3 ms,
+    but below 1 where the self-motion is mostly the wrist; the station then halves it until the
+    sampled loop is stable (``StationInfo.impedance_nullspace_damping``; the result record's
+    ``impedance_nullspace_damping_used`` when lowered)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the offending ``arm.`` field."""

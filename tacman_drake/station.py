@@ -258,25 +258,43 @@ def _remove_pd_gains(plant: MultibodyPlant, model_instance) -> None:
             actuator.set_controller_gains(PdControllerGains(p=0.0, d=0.0))
 
 
+NULLSPACE_DAMPING_HALVINGS = 6
+"""How many times the impedance law's null-space damping may be halved to stabilise its loop."""
+
+
 def _make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario, q_arm0: np.ndarray):
-    """The arm's Cartesian impedance law from ``scenario.arm``; rejects gains whose sampled loop
-    (plant step ``plant_config.time_step``) is unstable at the start pose."""
+    """The arm's Cartesian impedance law from ``scenario.arm``, checked against the plant step.
+
+    The torque is explicit (zero-order held over ``plant_config.time_step``), so a gain can be
+    unstable where the inertia it acts on is small. The Cartesian gains are the baseline's
+    documented ones and are never changed: gains whose sampled loop at the start pose is unstable
+    raise ValueError. The null-space damping D_n only keeps the redundant elbow quiet; at some
+    start poses the self-motion is mostly the wrist (≈ 0.4 g·m² at prismatic_6's), where the
+    default 1 N·m·s/rad is explicit-unstable, so D_n is halved (up to
+    NULLSPACE_DAMPING_HALVINGS times) until the loop is stable. Returns (controller, D_n used).
+    """
     a = scenario.arm
-    controller = CartesianImpedanceController(
-        control_plant, K_t=a.impedance_translational_stiffness, K_r=a.impedance_rotational_stiffness,
-        damping_ratio=a.impedance_damping_ratio, K_null=a.impedance_nullspace_stiffness,
-        D_null=a.impedance_nullspace_damping, q_posture=q_arm0)
     h = scenario.plant_config.time_step
-    damping = [control_plant.get_joint(i).default_damping() for i in control_plant.GetJointIndices()
-               if control_plant.get_joint(i).num_velocities() == 1]
-    rho = controller.spectral_radius_at(q_arm0, h, np.asarray(damping))
-    if not rho < 1.0:
-        raise ValueError(
-            f"arm.impedance_* gains are unstable at plant_config.time_step = {h} s: the sampled "
-            f"impedance loop at the start pose has spectral radius {rho:.3f} >= 1 (the torque is "
-            "explicit; lower arm.impedance_rotational_stiffness / translational_stiffness / "
-            "damping_ratio or the time step)")
-    return controller
+    joints = [control_plant.get_joint(i) for i in control_plant.GetJointIndices()]
+    damping = np.asarray([j.default_damping() for j in joints if j.num_velocities() == 1])
+    D_null = a.impedance_nullspace_damping
+    for halving in range(NULLSPACE_DAMPING_HALVINGS + 1):
+        controller = CartesianImpedanceController(
+            control_plant, K_t=a.impedance_translational_stiffness, K_r=a.impedance_rotational_stiffness,
+            damping_ratio=a.impedance_damping_ratio, K_null=a.impedance_nullspace_stiffness,
+            D_null=D_null, q_posture=q_arm0)
+        rho = controller.spectral_radius_at(q_arm0, h, damping)
+        if rho < 1.0:
+            return controller, D_null
+        if halving == 0:
+            rho_default = rho
+        D_null *= 0.5
+    raise ValueError(
+        f"arm.impedance_* gains are unstable at plant_config.time_step = {h} s: the sampled "
+        f"impedance loop at the start pose has spectral radius {rho_default:.3f} >= 1 (still "
+        f"{rho:.3f} with the null-space damping halved {NULLSPACE_DAMPING_HALVINGS} times; the "
+        "torque is explicit; lower arm.impedance_rotational_stiffness / translational_stiffness / "
+        "damping_ratio or the time step)")
 
 
 class BasePush(LeafSystem):
@@ -329,6 +347,9 @@ class StationInfo:
     q_arm0: np.ndarray
     X_WG0: RigidTransform
     finger_q0: float
+    impedance_nullspace_damping: float | None = None
+    """The null-space damping the impedance law uses, N·m·s/rad (``arm.control: impedance``;
+    below ``arm.impedance_nullspace_damping`` where the default would be unstable)."""
 
 
 def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, return_info: bool = False):
@@ -363,6 +384,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
         plant.GetJointByName(f"{side}_finger_joint", gripper).set_default_translation(finger_q0)
 
     # Arm command path.
+    D_null = None
     if scenario.arm.control == "position":
         diff_ik = builder.AddNamedSystem("diff_ik", ArmPoseCommander(control_plant, scenario, q_arm0))
         builder.Connect(diff_ik.get_output_port(), plant.get_desired_state_input_port(arm))
@@ -379,8 +401,8 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
         default_context = plant.CreateDefaultContext()
         payload = plant.CalcSpatialInertia(default_context, plant.GetFrameByName("tool_frame", arm),
                                            plant.GetBodyIndices(gripper))
-        impedance = builder.AddNamedSystem("arm_impedance", _make_impedance_controller(
-            make_arm_control_plant(scenario, payload), scenario, q_arm0))
+        law, D_null = _make_impedance_controller(make_arm_control_plant(scenario, payload), scenario, q_arm0)
+        impedance = builder.AddNamedSystem("arm_impedance", law)
         builder.Connect(plant.get_state_output_port(arm), impedance.GetInputPort("arm_state"))
         builder.Connect(impedance.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
         builder.ExportInput(impedance.GetInputPort("X_WG_desired"), "X_WG_command")
@@ -427,5 +449,5 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     diagram = builder.Build()
     diagram.set_name("station")
     if return_info:
-        return diagram, StationInfo(arm, gripper, obj, q_arm0, X_WG0, finger_q0)
+        return diagram, StationInfo(arm, gripper, obj, q_arm0, X_WG0, finger_q0, D_null)
     return diagram

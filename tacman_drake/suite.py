@@ -320,6 +320,7 @@ class CategoryStats:
     mean_time_to_success_s: Optional[float]  # over successful episodes
     std_time_to_success_s: Optional[float]
     times_to_success_s: tuple  # of the successful episodes, in record order
+    sr_ws: tuple = ()  # SR_W of every episode with a result, in record order
 
     @property
     def failures(self) -> int:
@@ -366,7 +367,8 @@ def summarize(records) -> dict:
                 category=cat, method=method, n=len(ok), errors=len(rs) - len(ok), successes=len(wins),
                 mean_sr_w=mean_sr, std_sr_w=std_sr,
                 success_rate=len(wins) / len(ok) if ok else None,
-                mean_time_to_success_s=mean_t, std_time_to_success_s=std_t, times_to_success_s=times)
+                mean_time_to_success_s=mean_t, std_time_to_success_s=std_t, times_to_success_s=times,
+                sr_ws=tuple(sr))
     return out
 
 

@@ -418,3 +418,23 @@ def test_impedance_pull_loses_the_door(door_pull):
     assert touching[-1] == 0  # the straight pull dragged the pads off the handle
     lost_at = t[np.argmax(touching == 0)]
     assert lost_at < 8.0
+
+
+def test_nullspace_damping_is_halved_where_the_wrist_makes_it_unstable():
+    # prismatic_6's start pose: the self-motion is mostly the wrist (≈ 0.4 g·m²); with the default
+    # D_n = 1 N·m·s/rad the sampled loop has radius 2.35, with 0.5 it is stable. The drawer's is
+    # stable as given and keeps it.
+    from tacman_drake.evaluation import run_episode
+    from tacman_drake.impedance import impedance_scenario
+
+    _, info = MakeTacManStation(impedance_scenario(load_scenario("prismatic_6")), return_info=True)
+    assert info.impedance_nullspace_damping == 0.5
+    _, info = MakeTacManStation(_impedance(), return_info=True)
+    assert info.impedance_nullspace_damping == ArmParams().impedance_nullspace_damping
+    _, info = MakeTacManStation(load_scenario("drawer"), return_info=True)
+    assert info.impedance_nullspace_damping is None  # position control has no such law
+    record = run_episode(load_scenario("prismatic_6"), "impedance", simulation_time=1.0)
+    assert record["impedance_nullspace_damping_used"] == 0.5
+    assert "impedance_nullspace_damping_used" not in run_episode(load_scenario("drawer"), "impedance",
+                                                                 simulation_time=0.2)
+    assert record["initial_contact"]["n_markers_left"] > 0  # grasped, and the arm did not blow up

@@ -95,6 +95,7 @@ def test_summarize_against_hand_computed_numbers(tmp_path):
     assert s.success_rate == pytest.approx(2 / 3)
     assert s.mean_time_to_success_s == pytest.approx(12.0) and s.std_time_to_success_s == pytest.approx(2.0)
     assert s.times_to_success_s == (10.0, 14.0)
+    assert s.sr_ws == (1.0, 1.0, 0.5)  # per object, first-seen order, the retry's value for p2
     s = stats[("prismatic", "preplanned")]
     assert s.mean_sr_w == pytest.approx(0.45) and s.std_sr_w == pytest.approx(0.15)
     assert s.success_rate == 0 and s.mean_time_to_success_s is None
