@@ -23,6 +23,7 @@ an experiment's results.
 import argparse
 import json
 import math
+import shlex
 import sys
 from pathlib import Path
 
@@ -69,6 +70,30 @@ def case_list(known):
         return names
 
     return parse
+
+
+def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: float,
+                      per: str = "episode", stop_help: str = "end an episode at success"):
+    """The arguments every experiment script shares: ``--simulation_time`` (cap per ``per``, s),
+    ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``)
+    and ``--stop_on_success``. The script adds its own before ``parse_args``."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--simulation_time", type=positive_float, default=simulation_time,
+                        help=f"cap on simulated time per {per}, s (default {simulation_time:g})")
+    parser.add_argument("--out", type=Path, default=Path("results") / experiment,
+                        help=f"output folder (default results/{experiment})")
+    parser.add_argument("--html", action="store_true",
+                        help=f"also save a Meshcat replay per {per} (OUT/html/CASE.html)")
+    parser.add_argument("--objects", type=case_list(objects), default=list(objects),
+                        help=f"comma-separated subset of {','.join(objects)} "
+                             f"(default {'both' if len(objects) == 2 else 'all'})")
+    parser.add_argument("--stop_on_success", action="store_true", help=stop_help)
+    return parser
+
+
+def experiment_command(experiment: str, argv) -> str:
+    """The command line that reproduces a run, as results.md and results.json quote it."""
+    return f"python diagrams/{experiment}.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
 
 
 def write_json(path, obj) -> Path:

@@ -31,9 +31,7 @@ Command (full length, ≈ 4 min wall at real time, one episode at a time):
         --out results/ambiguous_priors_centred
 """
 
-import argparse
 import dataclasses
-import shlex
 import sys
 from pathlib import Path
 
@@ -41,7 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, run_cases
+from analysis.plot_experiment import COMMON_COLUMNS, experiment_command, experiment_parser, finish, run_cases
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import FRONT_KINDS, ObjectParams
 from tacman_drake.scenario import Scenario
@@ -80,21 +78,11 @@ def check_same_start(scs: dict) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=60.0,
-                        help="cap on simulated time per object, s (default 60)")
-    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
-                        help=f"output folder (default results/{EXPERIMENT})")
-    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per object "
-                        "(OUT/html/OBJECT.html)")
-    parser.add_argument("--objects", type=case_list(FRONT_KINDS), default=list(FRONT_KINDS),
-                        help=f"comma-separated subset of {','.join(FRONT_KINDS)} (default all)")
+    parser = experiment_parser(__doc__, EXPERIMENT, FRONT_KINDS, simulation_time=60.0, per="object",
+                               stop_help="end an episode at success (default: run until the controller "
+                                         "stops or the time cap, to show each object's final state)")
     parser.add_argument("--arm_base", choices=sorted(ARM_BASES), default="default",
                         help="arm placement, the same for every object (default: the package's)")
-    parser.add_argument("--stop_on_success", action="store_true",
-                        help="end an episode at success (default: run until the controller stops "
-                             "or the time cap, to show each object's final state)")
     args = parser.parse_args(argv)
 
     scs = scenarios(args.arm_base)
@@ -109,7 +97,7 @@ def main(argv=None) -> int:
     s0 = next(iter(scs.values()))
     extra = {"X_WG1": X_WG1.tolist(), "direction_G": list(s0.controller.direction_G),
              "arm_base_xyz": list(s0.arm.base_xyz), "arm_base_yaw": s0.arm.base_yaw}
-    command = "python diagrams/ambiguous_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = experiment_command(EXPERIMENT, argv)
     notes = (f"Same start grasp X_WG1 at {np.round(X_WG1[:3, 3], 4).tolist()} m and preliminary "
              f"direction r_G = {list(s0.controller.direction_G)} for every object; arm base "
              f"{list(s0.arm.base_xyz)} m, yaw {s0.arm.base_yaw} rad.\n")

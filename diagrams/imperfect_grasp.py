@@ -32,10 +32,8 @@ Command (full length):
     PYTHONPATH=. python diagrams/imperfect_grasp.py --simulation_time 90 --stop_on_success
 """
 
-import argparse
 import dataclasses
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -44,7 +42,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analysis.plot_episode import EXECUTE, load_log
-from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, run_cases, write_jsonl
+from analysis.plot_experiment import (
+    COMMON_COLUMNS,
+    case_list,
+    experiment_command,
+    experiment_parser,
+    finish,
+    run_cases,
+    write_jsonl,
+)
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.scenario import load_scenario
@@ -87,18 +93,9 @@ def angle_deg(a, b) -> float:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=90.0,
-                        help="cap on simulated time per episode, s (default 90)")
-    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
-                        help=f"output folder (default results/{EXPERIMENT})")
-    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per episode")
-    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
-                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
+    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=90.0, per="episode")
     parser.add_argument("--variants", type=case_list(tuple(VARIANTS)), default=list(VARIANTS),
                         help=f"comma-separated subset of {','.join(VARIANTS)} (default all)")
-    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
     args = parser.parse_args(argv)
 
     cases, paths, truth = [], {}, {}
@@ -142,7 +139,7 @@ def main(argv=None) -> int:
                ("r rotated (°)", "direction_rotation_deg"),
                ("first execution vs true path (°)", "first_execution_vs_true_path_deg")] + \
         [c for c in COMMON_COLUMNS if c[0] not in ("case", "method")]
-    command = "python diagrams/imperfect_grasp.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
                   columns=columns, paths=paths)
 

@@ -36,10 +36,8 @@ Command (full length; microwave Tac-Man ≈ 100 s of simulated time):
     PYTHONPATH=. python diagrams/imperfect_priors.py --simulation_time 120
 """
 
-import argparse
 import dataclasses
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -48,7 +46,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analysis.plot_episode import load_log
-from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, run_cases, write_jsonl
+from analysis.plot_experiment import (
+    COMMON_COLUMNS,
+    experiment_command,
+    experiment_parser,
+    finish,
+    run_cases,
+    write_jsonl,
+)
 from tacman_drake import contact
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics, hinge_line
@@ -95,18 +100,9 @@ def final_contact(log_path: Path, epsilon: float = contact.SIM_EPSILON) -> list:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=120.0,
-                        help="cap on simulated time per episode, s (default 120)")
-    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
-                        help=f"output folder (default results/{EXPERIMENT})")
-    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per episode")
-    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
-                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
+    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=120.0, per="episode")
     parser.add_argument("--no_control", action="store_true",
                         help="skip the pre-planned run with the true radius")
-    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
     args = parser.parse_args(argv)
 
     cases, paths, extra = [], {}, {}
@@ -139,7 +135,7 @@ def main(argv=None) -> int:
     write_jsonl(args.out / "results.jsonl", records)
     columns = COMMON_COLUMNS[:2] + [("prior radius ×", "prior_radius_scale")] + COMMON_COLUMNS[2:] + [
         ("markers in contact at the end (L, R)", "final_contact_markers")]
-    command = "python diagrams/imperfect_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = experiment_command(EXPERIMENT, argv)
     notes = "".join(f"{o}: true radius {e['r_true_m']:.4f} m, prior {e['r_prior_m']:.4f} m "
                     f"(×{e['radius_scale']:.4f}); the prior's handle point is {1e3 * e['offset_at_60deg_m']:.1f} "
                     "mm off the true arc at 60°.\n" for o, e in extra.items())

@@ -43,10 +43,8 @@ Command (full length):
     PYTHONPATH=. python diagrams/obsolescent_priors.py --simulation_time 60 --controls
 """
 
-import argparse
 import dataclasses
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -54,7 +52,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, write_jsonl
+from analysis.plot_experiment import (
+    COMMON_COLUMNS,
+    case_list,
+    experiment_command,
+    experiment_parser,
+    finish,
+    positive_float,
+    write_jsonl,
+)
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.objects.articulated import BasePushParams
@@ -141,15 +147,7 @@ def moved_path(path: np.ndarray, origin_xy, dxy, yaw: float) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=60.0,
-                        help="cap on simulated time per episode, s (default 60)")
-    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
-                        help=f"output folder (default results/{EXPERIMENT})")
-    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per episode")
-    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
-                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
+    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=60.0, per="episode")
     parser.add_argument("--methods", type=case_list(METHODS), default=list(METHODS),
                         help=f"comma-separated subset of {','.join(METHODS)} (default both)")
     parser.add_argument("--controls", action="store_true",
@@ -162,7 +160,6 @@ def main(argv=None) -> int:
     parser.add_argument("--base_mass", type=positive_float, default=20.0, help="carcass mass, kg (default 20)")
     parser.add_argument("--base_mu", type=float, default=0.3,
                         help="friction of the feet on the support (default 0.3)")
-    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.push_time) and args.push_time >= 0):
         parser.error(f"--push_time must be >= 0, got {args.push_time}")
@@ -214,7 +211,7 @@ def main(argv=None) -> int:
                       "point": "carcass back right corner [t + depth, -width/2, 0]"},
              "base_mass_kg": args.base_mass, "base_mu": args.base_mu,
              "baseline_pull_speed_m_s": BASELINE_PULL_SPEED}
-    command = "python diagrams/obsolescent_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = experiment_command(EXPERIMENT, argv)
     notes = (f"Push: {args.push_force:g} N along world +y at the carcass's back right corner, "
              f"t = {args.push_time:g}–{args.push_time + args.push_duration:g} s (50 ms ramps); carcass "
              f"{args.base_mass:g} kg on feet with μ = {args.base_mu:g} (sliding needs "

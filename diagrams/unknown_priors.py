@@ -28,8 +28,6 @@ Command (full length):
     PYTHONPATH=. python diagrams/unknown_priors.py --simulation_time 90
 """
 
-import argparse
-import shlex
 import sys
 from pathlib import Path
 
@@ -38,7 +36,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analysis.plot_episode import load_log
-from analysis.plot_experiment import COMMON_COLUMNS, case_list, finish, positive_float, run_cases, write_jsonl
+from analysis.plot_experiment import (
+    COMMON_COLUMNS,
+    experiment_command,
+    experiment_parser,
+    finish,
+    run_cases,
+    write_jsonl,
+)
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.scenario import load_scenario
@@ -63,16 +68,7 @@ def handle_path(params, q: np.ndarray) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=90.0,
-                        help="cap on simulated time per object, s (default 90)")
-    parser.add_argument("--out", type=Path, default=Path("results") / EXPERIMENT,
-                        help=f"output folder (default results/{EXPERIMENT})")
-    parser.add_argument("--html", action="store_true", help="also save a Meshcat replay per object")
-    parser.add_argument("--objects", type=case_list(OBJECTS), default=list(OBJECTS),
-                        help=f"comma-separated subset of {','.join(OBJECTS)} (default both)")
-    parser.add_argument("--stop_on_success", action="store_true", help="end an episode at success")
+    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=90.0, per="object")
     args = parser.parse_args(argv)
 
     scs = {obj: load_scenario(obj) for obj in args.objects}
@@ -101,7 +97,7 @@ def main(argv=None) -> int:
         ("gripper–handle gap end / max (mm)",
          lambda r: None if "gripper_handle_gap_end_mm" not in r else
          f"{r['gripper_handle_gap_end_mm']:.1f} / {r['gripper_handle_gap_max_mm']:.1f}")]
-    command = "python diagrams/unknown_priors.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
                   columns=columns, paths=paths)
 
