@@ -353,6 +353,26 @@ class Batch:
                 + (f", {t['missing']} missing" if t["missing"] else "") + f"; table {table}")
 
 
+@dataclasses.dataclass
+class BatchResult:
+    """What ``tacman-drake eval`` / ``sweep`` return: the files and how the batch went."""
+
+    out: Path
+    table: Optional[Path]
+    total: int  # specs asked for
+    skipped: int  # already in the file
+    ran: int  # finished in this run (including errors)
+    errors: int  # specs whose latest record is an error
+    missing: int  # specs with no record (interrupted, or a lost worker)
+    successes: int
+    records: list  # the latest record of every spec, in spec order (None where missing)
+    summary: str
+
+    @property
+    def complete(self) -> bool:
+        return self.errors == 0 and self.missing == 0
+
+
 def run_batch(specs, runner, out, *, label: str, noun: str, workers: int, backend: str = "process",
               decorate: Callable[[dict, dict], dict], head: Callable[[dict], str],
               describe: Callable[[dict], str], error: type = JobError, progress: bool = True,

@@ -239,23 +239,9 @@ def _decorate(spec: dict, record: dict) -> dict:
 
 
 @dataclasses.dataclass
-class SuiteResult:
-    out: Path
-    table: Optional[Path]
-    total: int  # episodes asked for
-    skipped: int  # already in the file
-    ran: int  # finished in this run (including errors)
-    errors: int  # episodes whose latest record is an error
-    missing: int  # episodes with no record (lost worker)
-    successes: int
-    records: list  # the latest record of every episode, in episode order (None where missing)
-    stats: dict  # summarize(records)
-    summary: str
+class SuiteResult(jobs.BatchResult):
+    stats: dict = dataclasses.field(default_factory=dict)  # summarize(records)
     ray_init_s: Optional[float] = None  # how long ray.init took, if this run started Ray
-
-    @property
-    def complete(self) -> bool:
-        return self.errors == 0 and self.missing == 0
 
 
 def default_out(suite: str) -> Path:

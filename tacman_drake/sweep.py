@@ -24,7 +24,6 @@ The pure pieces — :func:`parse_set`, :func:`apply`, :func:`grid`, :func:`cell_
 """
 
 import copy
-import dataclasses
 import itertools
 import json
 import math
@@ -318,22 +317,7 @@ def run_cell(spec: dict) -> dict:
                        stop_on_success=spec["stop_on_success"])
 
 
-@dataclasses.dataclass
-class SweepResult:
-    out: Path
-    table: Optional[Path]
-    total: int  # cells in the grid
-    skipped: int  # already in the file
-    ran: int  # finished in this run (including errors)
-    errors: int  # cells whose latest record is an error
-    missing: int  # cells with no record (interrupted)
-    successes: int
-    records: list  # the latest record of every cell, grid order (None where missing)
-    summary: str
-
-    @property
-    def complete(self) -> bool:
-        return self.errors == 0 and self.missing == 0
+SweepResult = jobs.BatchResult  # cells of the grid, in grid order
 
 
 def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, workers: Optional[int] = None,
