@@ -110,9 +110,7 @@ def make_prior(params: ObjectParams, *, xi_std: float = 0.0, radius_scale: float
     kin = ObjectKinematics(params)
     jt = joint_type(params.kind)
     if jt == "curve":
-        from tacman_drake.objects.playboard import Playboard
-
-        board = Playboard(params.resolved_playboard)
+        board = kin.board
         model = board.perturbed(xi_std, rng) if xi_std > 0 else board
         return Prior(model.X_WH, float(model.target), 1.0,
                      f"Bézier with control points + N(0, {xi_std}²)")

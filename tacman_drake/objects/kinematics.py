@@ -43,6 +43,11 @@ class ObjectKinematics:
         self.num_positions = self._plant.num_positions()
 
     @property
+    def board(self):
+        """The :class:`~tacman_drake.objects.playboard.Playboard` of a playboard object, else None."""
+        return self._board
+
+    @property
     def target(self) -> float:
         """d_E: the progress that counts as success (m or rad)."""
         if self._board is not None:
