@@ -27,12 +27,12 @@ from tacman_drake.station import MakeTacManStation
 
 METHODS = ("tacman", "preplanned", "impedance")
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
-MONITOR_PERIOD = 0.05
+MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
 IMPEDANCE_PULL_DISTANCE = 1.2
 """m: how far the impedance baseline's equilibrium travels along its preliminary direction. The
 same for every object (a prior-free method cannot know the stroke): longer than any suite
 object's handle path (the longest playboard groove is 0.93 m, a 60° door arc ≤ 0.5 m), so a
-straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""  # s: the evaluator samples ground truth, markers and the log this often
+straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
