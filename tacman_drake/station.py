@@ -53,8 +53,9 @@ from pydrake.multibody.inverse_kinematics import (
     DoDifferentialInverseKinematics,
     InverseKinematics,
 )
+from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlant, ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, JointActuatorIndex, PdControllerGains, SpatialInertia
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamics
@@ -315,15 +316,11 @@ class BasePush(LeafSystem):
 
     def __init__(self, plant: MultibodyPlant, object_instance, push):
         super().__init__()
-        from pydrake.multibody.math import SpatialForce
-        from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-
         self._push = push
         self._force = ExternallyAppliedSpatialForce()
         self._force.body_index = plant.GetBodyByName("carcass", object_instance).index()
         self._force.p_BoBq_B = np.asarray(push.point, dtype=float)
         self._F = np.asarray(push.force, dtype=float)
-        self._SpatialForce = SpatialForce
         self.DeclareAbstractOutputPort("applied_spatial_force",
                                        lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
                                        self._calc)
@@ -333,7 +330,7 @@ class BasePush(LeafSystem):
         if k <= 0.0:
             output.set_value([])
             return
-        self._force.F_Bq_W = self._SpatialForce(np.zeros(3), k * self._F)
+        self._force.F_Bq_W = SpatialForce(np.zeros(3), k * self._F)
         output.set_value([self._force])
 
 
