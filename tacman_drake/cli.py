@@ -9,7 +9,7 @@ import numpy as np
 
 # The episode methods (tacman_drake.evaluation.METHODS; repeated here so that `--help` does not
 # import Drake; tests/test_cli.py checks they agree).
-METHODS = ("tacman", "preplanned", "impedance")
+METHODS = ("tacman", "servo", "preplanned", "impedance")
 
 
 def _cmd_scenarios(args) -> int:
@@ -173,7 +173,8 @@ def main(argv=None) -> int:
     p = sub.add_parser("run", help="run one episode and report the result")
     common(p)
     p.add_argument("--method", default="tacman", choices=list(METHODS),
-                   help="tacman: the tactile controller (default); preplanned: follow the "
+                   help="tacman: the paper's tactile controller (default); servo: the continuous "
+                        "tactile servo (same ports, no execute/recover alternation); preplanned: follow the "
                         "kinematic model, corrupted by run.prior_xi_std (prior-based baseline); "
                         "impedance: Cartesian impedance pull along the preliminary direction")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")

@@ -154,3 +154,29 @@ def tilt_rotation_G(slopes_left, slopes_right) -> np.ndarray:
     bl, cl = np.asarray(slopes_left, dtype=float)
     br, cr = np.asarray(slopes_right, dtype=float)
     return np.array([0.5 * (cl - cr), -0.5 * (bl + br)])
+
+
+def restoring_transform(p_G_now: np.ndarray, p_G_1: np.ndarray, k: np.ndarray, p_SM=None, p_SM1=None,
+                        ) -> RigidTransform3:
+    """T with T·p_GM(now) ≈ p_GM(C_1) over the correspondences ``k`` (both pads stacked in G, left
+    first): the Kabsch fit (eq. stage2), and, when the per-pad readings ``p_SM`` / ``p_SM1`` (C_i
+    and C_1, each (n, 3) in S) are given, its rotation about G's in-plane axes y and z replaced by
+    the change of the pads' ΔN planes (:func:`normal_slopes`, :func:`tilt_rotation_G`) and the
+    translation re-fitted. Falls back to plain Kabsch when a pad's contact no longer spans a
+    plane. The gripper motion that restores C_1 is T⁻¹ (see tacman_drake.controller)."""
+    k = np.asarray(k, dtype=bool)
+    p_now = np.asarray(p_G_now, dtype=float)[k]
+    p_ref = np.asarray(p_G_1, dtype=float)[k]
+    T, _ = kabsch(p_now, p_ref)
+    R = T.R
+    if p_SM is not None:
+        try:
+            k_pads = np.split(k, 2)
+            d = [normal_slopes(m, kk) - normal_slopes(m1, kk) for m, m1, kk in zip(p_SM, p_SM1, k_pads)]
+            w_y, w_z = tilt_rotation_G(d[0], d[1])  # the handle's roll relative to G
+            rv = Rotation.from_matrix(T.R).as_rotvec()
+            rv[1], rv[2] = -w_y, -w_z  # T maps the current contact back: the inverse turn
+            R = Rotation.from_rotvec(rv).as_matrix()
+        except ValueError:  # a pad's contact no longer spans a plane: plain Kabsch
+            pass
+    return RigidTransform3(R, p_ref.mean(axis=0) - R @ p_now.mean(axis=0))

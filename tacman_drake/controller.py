@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from typing import List, Optional
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 from pydrake.common.value import AbstractValue
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
@@ -54,6 +53,10 @@ class Termination(enum.IntEnum):
     FAULT_MARKERS = 4
     FAULT_CALIBRATION = 5
     MAX_CYCLES = 6
+    REACH_LIMIT = 7
+    """The arm could not follow its command (differential IK held, or a joint or reach limit)."""
+    HANDLE_STOPPED = 8
+    """The handle stopped moving under the pull (end of travel or a blocked mechanism)."""
 
 
 CONSTRAINT_NAMES = ("dN_max", "dS_max", "f_s", "f_d", "epsilon", "n_contact")
@@ -161,6 +164,62 @@ class _State:
     fault: str = ""
 
 
+def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
+    """Declares the tactile controllers' inputs on ``system`` — ``markers_left``, ``markers_right``
+    (3·n each), ``X_GS_left``, ``X_GS_right``, ``X_WG_measured`` — and returns them by name."""
+    ports = {}
+    for side in ("left", "right"):
+        ports[f"markers_{side}"] = system.DeclareVectorInputPort(f"markers_{side}", 3 * n_markers)
+    for side in ("left", "right"):
+        ports[f"X_GS_{side}"] = system.DeclareAbstractInputPort(f"X_GS_{side}", AbstractValue.Make(RigidTransform()))
+    ports["X_WG_measured"] = system.DeclareAbstractInputPort("X_WG_measured", AbstractValue.Make(RigidTransform()))
+    return ports
+
+
+def read_tactile_inputs(ports: dict, context, n_markers: int):
+    """(p_SM per pad (n, 3), X_GS per pad, X_WG) from the ports of :func:`declare_tactile_inputs`;
+    raises ValueError naming the bad input (unconnected, wrong length, non-finite)."""
+    p_SM, X_GS = [], []
+    for side in ("left", "right"):
+        port = ports[f"markers_{side}"]
+        if not port.HasValue(context):
+            raise ValueError(f"markers_{side} is not connected")
+        m = np.asarray(port.Eval(context), dtype=float)
+        if m.shape != (3 * n_markers,):
+            raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * n_markers}")
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
+        p_SM.append(m.reshape(n_markers, 3))
+        port = ports[f"X_GS_{side}"]
+        if not port.HasValue(context):
+            raise ValueError(f"X_GS_{side} is not connected")
+        X = port.Eval(context)
+        if not np.all(np.isfinite(X.GetAsMatrix4())):
+            raise ValueError(f"X_GS_{side} is not finite")
+        X_GS.append(X)
+    X_WG = ports["X_WG_measured"].Eval(context)
+    if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
+        raise ValueError("X_WG_measured is not finite")
+    return p_SM, X_GS, X_WG
+
+
+def markers_in_G(p_SM, X_GS) -> np.ndarray:
+    """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
+    return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
+
+
+def contact_constraints(p_SM, p_SM0, epsilon: float):
+    """The §III-C quantities of the current reading over its contact set: (masks per pad,
+    ΔN_max, ΔS_max, f_s), each pad against its no-contact reference C_0 (m, m, –)."""
+    masks = [contact.contact_mask(m, epsilon) for m in p_SM]
+    dN = dS = fs = 0.0
+    for m, m0, k in zip(p_SM, p_SM0, masks):
+        a, b = contact.f_e(m, m0, k)
+        dN, dS = max(dN, a), max(dS, b)
+        fs = max(fs, contact.f_s(m, m0, k))
+    return masks, dN, dS, fs
+
+
 class TacManController(LeafSystem):
     """Tac-Man: tactile-informed, prior-free manipulation of articulated objects.
 
@@ -206,14 +265,7 @@ class TacManController(LeafSystem):
         self._n = int(n_markers)
         r = np.asarray(self._p.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
-        self._ports = {}
-        for side in ("left", "right"):
-            self._ports[f"markers_{side}"] = self.DeclareVectorInputPort(f"markers_{side}", 3 * self._n)
-        for side in ("left", "right"):
-            self._ports[f"X_GS_{side}"] = self.DeclareAbstractInputPort(
-                f"X_GS_{side}", AbstractValue.Make(RigidTransform()))
-        self._ports["X_WG_measured"] = self.DeclareAbstractInputPort(
-            "X_WG_measured", AbstractValue.Make(RigidTransform()))
+        self._ports = declare_tactile_inputs(self, self._n)
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(_State()))
         deps = {self.abstract_state_ticket(self._state_index)}
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
@@ -248,33 +300,11 @@ class TacManController(LeafSystem):
 
     def _read(self, context):
         """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input."""
-        p_SM, X_GS = [], []
-        for side in ("left", "right"):
-            port = self._ports[f"markers_{side}"]
-            if not port.HasValue(context):
-                raise ValueError(f"markers_{side} is not connected")
-            m = np.asarray(port.Eval(context), dtype=float)
-            if m.shape != (3 * self._n,):
-                raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * self._n}")
-            if not np.all(np.isfinite(m)):
-                raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
-            p_SM.append(m.reshape(self._n, 3))
-            port = self._ports[f"X_GS_{side}"]
-            if not port.HasValue(context):
-                raise ValueError(f"X_GS_{side} is not connected")
-            X = port.Eval(context)
-            if not np.all(np.isfinite(X.GetAsMatrix4())):
-                raise ValueError(f"X_GS_{side} is not finite")
-            X_GS.append(X)
-        X_WG = self._ports["X_WG_measured"].Eval(context)
-        if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
-            raise ValueError("X_WG_measured is not finite")
-        return p_SM, X_GS, X_WG
+        return read_tactile_inputs(self._ports, context, self._n)
 
     @staticmethod
     def _to_G(p_SM, X_GS) -> np.ndarray:
-        """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
-        return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
+        return markers_in_G(p_SM, X_GS)
 
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
@@ -355,14 +385,10 @@ class TacManController(LeafSystem):
         """Updates s.constraints; returns (any constraint at α·bound, f_d back under the resume
         level, contact lost)."""
         p = self._p
-        masks = [contact.contact_mask(m, s.epsilon) for m in p_SM]
-        dN = dS = fs = 0.0
-        for m, m0, k in zip(p_SM, s.p_SM0, masks):
-            a, b = contact.f_e(m, m0, k)
-            dN, dS = max(dN, a), max(dS, b)
-            fs = max(fs, contact.f_s(m, m0, k))
+        p_GM = self._to_G(p_SM, X_GS)
+        masks, dN, dS, fs = contact_constraints(p_SM, s.p_SM0, s.epsilon)
         mask = np.concatenate(masks)
-        fd, n_corr = contact.f_d(self._to_G(p_SM, X_GS), mask, s.p_GM1, s.mask1)
+        fd, n_corr = contact.f_d(p_GM, mask, s.p_GM1, s.mask1)
         s.constraints = np.array([dN, dS, fs, fd, s.epsilon, float(mask.sum())])
         per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
         lost = min(per_pad) < p.min_correspondences
@@ -373,22 +399,10 @@ class TacManController(LeafSystem):
 
     def _recover(self, s: _State, p_SM, X_GS, t: float):
         k = np.concatenate([contact.contact_mask(m, s.epsilon) for m in p_SM]) & s.mask1
-        p_now = self._to_G(p_SM, X_GS)[k]
-        T, _ = contact.kabsch(p_now, s.p_GM1[k])
-        R = T.R
-        if self._p.tilt_from_normal:
-            try:
-                k_pads = np.split(k, 2)
-                d = [contact.normal_slopes(m, kk) - contact.normal_slopes(m1, kk)
-                     for m, m1, kk in zip(p_SM, s.p_SM1, k_pads)]
-                w_y, w_z = contact.tilt_rotation_G(d[0], d[1])  # the handle's roll relative to G
-                rv = Rotation.from_matrix(T.R).as_rotvec()
-                rv[1], rv[2] = -w_y, -w_z  # T maps the current contact back: the inverse turn
-                R = Rotation.from_rotvec(rv).as_matrix()
-            except ValueError:  # a pad's contact no longer spans a plane: plain Kabsch
-                pass
-        t_fit = s.p_GM1[k].mean(axis=0) - R @ p_now.mean(axis=0)
-        X_T = RigidTransform(RotationMatrix(R), t_fit)
+        tilt = self._p.tilt_from_normal
+        T = contact.restoring_transform(self._to_G(p_SM, X_GS), s.p_GM1, k, p_SM if tilt else None,
+                                        s.p_SM1 if tilt else None)
+        X_T = RigidTransform(RotationMatrix(T.R), T.t)
         s.X_WG_goal = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
         s.recovery_iterations += 1
         s.t_stage = t

@@ -23,9 +23,10 @@ from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario
+from tacman_drake.servo import TacManServo
 from tacman_drake.station import MakeTacManStation
 
-METHODS = ("tacman", "preplanned", "impedance")
+METHODS = ("tacman", "servo", "preplanned", "impedance")
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
 MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
 IMPEDANCE_PULL_DISTANCE = 1.2
@@ -48,6 +49,10 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
         return TacManController(scenario.controller, grasp_force=scenario.grasp.force,
                                 ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
                                 n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
+    if method == "servo":
+        return TacManServo(scenario.controller, scenario.servo, grasp_force=scenario.grasp.force,
+                           ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
+                           n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
     if method == "preplanned":
         run = scenario.run
         prior = make_prior(scenario.object, xi_std=run.prior_xi_std,
@@ -59,6 +64,12 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     if method == "impedance":
         return make_impedance_pull(scenario, X_WG0, distance=IMPEDANCE_PULL_DISTANCE)
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+
+
+def is_tactile(controller) -> bool:
+    """True for the tactile methods (``tacman``, ``servo``): the systems with the tactile inputs
+    and the stage / constraints / termination outputs."""
+    return isinstance(controller, (TacManController, TacManServo))
 
 
 class EpisodeLog:
@@ -104,7 +115,7 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
-    if isinstance(controller, TacManController):
+    if is_tactile(controller):
         for name in ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"):
             builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     diagram = builder.Build()
@@ -155,7 +166,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
 
         meshcat = Meshcat(MeshcatParams(host="localhost"))
     diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
-    is_tacman = isinstance(controller, TacManController)
+    is_tacman = is_tactile(controller)
 
     context = diagram.CreateDefaultContext()
     station_context = station.GetMyContextFromRoot(context)

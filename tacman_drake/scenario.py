@@ -21,6 +21,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from tacman_drake.controller import TacManParams
 from tacman_drake.gripper import GelParams, GripperParams
 from tacman_drake.objects import ObjectParams
+from tacman_drake.servo import ServoParams
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
@@ -160,6 +161,9 @@ class Scenario:
     grasp: GraspParams = field(default_factory=GraspParams)
     run: RunParams = field(default_factory=RunParams)
     controller: TacManParams = field(default_factory=TacManParams)
+    """The paper's method (``tacman``), and the §III bounds every tactile method answers to."""
+    servo: ServoParams = field(default_factory=ServoParams)
+    """The continuous tactile servo's gains and limits (``servo``)."""
 
     @property
     def gel(self) -> GelParams:
@@ -205,6 +209,7 @@ class Scenario:
             if not getattr(self.grasp, name) >= 0:
                 raise ValueError(f"grasp.{name} must be >= 0")
         self.controller.validate()
+        self.servo.validate()
         if not self.run.simulation_time > 0:
             raise ValueError("run.simulation_time must be > 0")
 

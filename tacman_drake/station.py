@@ -17,6 +17,7 @@ controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_dra
     - X_GS_left
     - X_GS_right
     - X_WG_measured
+    - diff_ik_status
     - arm_state
     - contact_results
     - body_poses
@@ -173,6 +174,11 @@ class ArmPoseCommander(LeafSystem):
         - X_WG_desired
         output_ports:
         - desired_state
+        - status
+
+    ``status`` (state): [code of the last solve (0 solution found, 1 no solution, 2 stuck), number
+    of periods it has held so far]. A hold keeps the joints where they are: the station reports it
+    on ``diff_ik_status`` so a method can tell an arm at its limits from a handle that stopped.
     """
 
     def __init__(self, control_plant: MultibodyPlant, scenario: Scenario, q0: np.ndarray):
@@ -196,7 +202,9 @@ class ArmPoseCommander(LeafSystem):
             self._context_at(q0), control_plant.world_frame(), self._frame_G)
         self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(X0))
         self._state = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(n)]))
+        self._status = self.DeclareDiscreteState(np.zeros(2))
         self.DeclareStateOutputPort("desired_state", self._state)
+        self.DeclareStateOutputPort("status", self._status)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
 
     def _context_at(self, q):
@@ -211,12 +219,17 @@ class ArmPoseCommander(LeafSystem):
         self._plant.SetVelocities(ctx, v)
         result = DoDifferentialInverseKinematics(
             self._plant, ctx, X_WG_desired, self._frame_G, self._params)
+        holds = context.get_discrete_state(self._status).value()[1]
         if result.status == DifferentialInverseKinematicsStatus.kSolutionFound:
             v_next = np.asarray(result.joint_velocities).ravel()
+            code = 0.0
         else:
             v_next = np.zeros(self._n)  # hold: no feasible motion towards the command
+            code = 1.0 if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound else 2.0
+            holds += 1
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             np.concatenate([q + self._dt * v_next, v_next]))
+        discrete_state.get_mutable_vector(self._status).SetFromVector([code, holds])
 
 
 class GraspFramePose(LeafSystem):
@@ -384,12 +397,13 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     D_null = None
     if scenario.arm.control == "position":
         diff_ik = builder.AddNamedSystem("diff_ik", ArmPoseCommander(control_plant, scenario, q_arm0))
-        builder.Connect(diff_ik.get_output_port(), plant.get_desired_state_input_port(arm))
+        builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(arm))
         gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
             control_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
         builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
         builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(arm))
         builder.ExportInput(diff_ik.get_input_port(), "X_WG_command")
+        builder.ExportOutput(diff_ik.GetOutputPort("status"), "diff_ik_status")
     else:  # "impedance": torque control; the arm has no PD (see _remove_pd_gains), its
         # desired-state port stays unconnected and its actuation port carries the whole torque.
         # The torque law's model carries the gripper's true payload (mass, CoM, inertia about the
@@ -403,6 +417,8 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
         builder.Connect(plant.get_state_output_port(arm), impedance.GetInputPort("arm_state"))
         builder.Connect(impedance.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
         builder.ExportInput(impedance.GetInputPort("X_WG_desired"), "X_WG_command")
+        no_ik = builder.AddNamedSystem("no_diff_ik", ConstantVectorSource(np.zeros(2)))
+        builder.ExportOutput(no_ik.get_output_port(), "diff_ik_status")  # torque control: never holds
 
     # Gripper: grasp force → finger actuators (closing is −q); pads get a zero PD target.
     n_u = plant.num_actuated_dofs(gripper)

@@ -42,8 +42,8 @@ from tacman_drake.io import write_text_atomic
 KNOWN_SUITES = ("paper", "smoke")
 """Suites named when the library cannot be asked (its ``SUITES``, if it has one, wins)."""
 
-METHOD_ORDER = ("tacman", "preplanned", "impedance")
-METHOD_LABELS = {"tacman": "Tac-Man", "preplanned": "pre-planned", "impedance": "impedance"}
+METHOD_ORDER = ("tacman", "servo", "preplanned", "impedance")
+METHOD_LABELS = {"tacman": "Tac-Man", "servo": "Tac-Man servo", "preplanned": "pre-planned", "impedance": "impedance"}
 
 FLOWBOT = "FlowBot3D"
 FLOWBOT_NOTE = "not run: needs PartNet-Mobility and trained weights, unavailable offline"

@@ -1,0 +1,436 @@
+"""TacManServo: Tac-Man as one continuous tactile servo, no execute/recover alternation.
+
+The paper's method (tacman_drake.controller) steps, stops, and restores the contact, in small
+quasi-static moves; §VI names velocity-based control as the way out. This system closes the same
+loop continuously, at the sensor rate, on the same ports and the same §III constraints:
+
+* **where the handle is.** Every tick the contact's deviation from the reference C_1 is fitted
+  exactly as a recovery of the paper's method would (``contact.restoring_transform``: Kabsch over
+  both pads' correspondences in G, with the normal-field roll), giving E = T⁻¹, the gripper motion
+  that would restore C_1. X_WG* = X_WG·E is where the grasp frame *should* be: the handle's own
+  grasp frame, measured by proprioception and touch alone.
+* **feed-forward.** The handle's local motion is the rate of change of X_WG* over a short
+  window: its direction (in G) steers the pull r, its angular velocity turns the gripper ahead of
+  the contact's twist.
+* **feedback.** The command's body twist adds K_R·log(R_E) (rotation) and K_t·(t_E)⊥ (the
+  translation error across r): the contact is driven back to C_1 in every direction but the
+  pull's own, whose shear is the force that moves the handle and is what a load needs
+  (so a door whose weight closes it is held, not released as a recovery to the unloaded
+  C_1 would).
+* **speed.** v = v_max·g(c), c the largest of ΔN_max/αe_n, ΔS_max/αe_s, f_s/αδ0 and the
+  cross-pull deviation f_d⊥/αd: full speed while c ≤ ``schedule_start``, falling linearly to 0 at
+  the α-bound and below it (the gripper yields along −r) past it. The speed changes at most by
+  ``max_acceleration``.
+* **stops by itself**: ``handle_stopped`` when X_WG* moved less than ``stop_distance`` over
+  ``stop_window`` after it had started moving (end of travel: the shear rises, the speed falls, the
+  handle stays), or never started within ``start_timeout``; ``reach_limit`` when the measured
+  grasp frame lags its command by more than ``reach_error`` / ``reach_angle`` for ``reach_time``
+  (differential IK holding at a joint or reach limit); ``contact_lost``; ``travel_budget``.
+
+It also publishes a running **articulation estimate** (tacman_drake.articulation) fitted to the
+X_WG* samples: prismatic axis, hinge axis and radius, or "other", with uncertainties.
+
+Prior-free: it reads only the tactile ports, the pads' poses in G and the gripper's measured pose.
+"""
+
+import copy
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+from scipy.spatial.transform import Rotation
+
+from tacman_drake import articulation, contact
+from tacman_drake.baselines import GraspForceRamp
+from tacman_drake.controller import (
+    CONSTRAINT_NAMES,
+    Stage,
+    TacManParams,
+    Termination,
+    contact_constraints,
+    declare_tactile_inputs,
+    markers_in_G,
+    read_tactile_inputs,
+)
+from tacman_drake.validation import check_positive
+
+SERVO_STATE_NAMES = ("speed", "schedule_c", "handle_speed", "f_d_perp", "pull_shear", "tracking_error",
+                     "rotation_error", "cross_error")
+"""The ``servo_state`` port: commanded speed along r (m/s), the constraint ratio c that scheduled
+it, the measured speed of X_WG* (m/s), the cross-pull deviation f_d⊥ (m), the pull's shear
+−t_E·r (m), the command-to-measured distance of G (m), the angle of the contact's rotation error
+R_E (rad) and the size of its translation error across the pull (m)."""
+
+
+@dataclass
+class ServoParams:
+    """The continuous servo's gains and limits. The constraint bounds (e_n, e_s, δ0, d, α), ε, the
+    preliminary direction r, the correspondence floor and the travel budget are the paper
+    method's, in ``controller`` (TacManParams): both methods answer to the same §III limits."""
+
+    period: float = 0.01
+    """Control period, s: the sensor's rate (100 Hz)."""
+    max_speed: float = 0.2
+    """Cap on the pull speed along r, m/s."""
+    max_acceleration: float = 0.8
+    """Cap on the change of the pull speed, m/s²: the handle's inertia must be accelerated through
+    the gel's shear, so a step in speed would read as deviation."""
+    speed_time_constant: float = 0.1
+    """The speed follows its scheduled value through a first-order lag of this time constant, s
+    (besides the acceleration cap): a contact reading that flickers must not shake the handle."""
+    schedule_start: float = 0.5
+    """The speed starts to fall when the nearest constraint has used this fraction of the margin
+    between its level at calibration (C_1) and its α-bound."""
+    max_calibrated_level: float = 0.9
+    """A calibrated level counts as at most this fraction of its α-bound (a grasp squeezed nearly to
+    the bound still leaves the schedule a margin to work in)."""
+    back_off: float = 0.0
+    """Past the α-bound the pull may reverse, at most this fraction of max_speed (0: it only stops).
+    Reversing relieves a pull that overloads the shear, but when the bound is reached by the
+    handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: 0.25 lost
+    the bottom-hinged door's contact at 1.1 s."""
+    rotation_gain: float = 10.0
+    """K_R, 1/s: rate at which the contact's rotation error is taken out."""
+    translation_gain: float = 10.0
+    """K_t, 1/s: rate at which the translation error across the pull is taken out."""
+    velocity_window: float = 0.08
+    """Window over which the handle's velocity (X_WG*'s rate) is estimated, s."""
+    direction_time_constant: float = 0.05
+    """Time constant with which r follows the handle's measured direction of motion, s."""
+    min_direction_speed: float = 0.01
+    """The handle's direction steers r only while it moves faster than this, m/s."""
+    max_angular_speed: float = 1.5
+    """Cap on the commanded angular speed of G, rad/s."""
+    feedforward_rotation: bool = True
+    """Turn G at the handle's estimated angular velocity (False: feedback only)."""
+    stop_window: float = 1.0
+    """``handle_stopped`` when X_WG* moved less than stop_distance over this time, s."""
+    stop_distance: float = 2.0e-3
+    """m."""
+    start_distance: float = 5.0e-3
+    """The handle counts as moving once X_WG* is this far from its start, m."""
+    start_timeout: float = 3.0
+    """``handle_stopped`` also when the handle has not moved start_distance this long after the pull
+    began, s."""
+    reach_error: float = 0.01
+    """``reach_limit`` when G lags its command by more than this, m, …"""
+    reach_angle: float = 0.08
+    """… or this, rad, …"""
+    reach_time: float = 0.3
+    """… for this long, s."""
+    articulation_spacing: float = 2.0e-3
+    """A new X_WG* sample for the articulation fit every this much travel, m."""
+    articulation_max_samples: int = 600
+
+    def validate(self) -> None:
+        check_positive(self, "servo.", ("period", "max_speed", "max_acceleration", "speed_time_constant", "rotation_gain",
+                                        "translation_gain", "velocity_window", "direction_time_constant",
+                                        "min_direction_speed", "max_angular_speed", "stop_window",
+                                        "stop_distance", "start_distance", "start_timeout", "reach_error",
+                                        "reach_angle", "reach_time", "articulation_spacing"))
+        if not 0 <= self.schedule_start < 1:
+            raise ValueError(f"servo.schedule_start must be in [0, 1), got {self.schedule_start}")
+        if not 0 <= self.max_calibrated_level < 1:
+            raise ValueError(f"servo.max_calibrated_level must be in [0, 1), got {self.max_calibrated_level}")
+        if not 0 <= self.back_off <= 1:
+            raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
+        if not self.articulation_max_samples >= 5:
+            raise ValueError("servo.articulation_max_samples must be >= 5")
+        if self.velocity_window < self.period:
+            raise ValueError("servo.velocity_window must be at least one period")
+
+
+@dataclass
+class _ServoState:
+    stage: int = int(Stage.GRASP)
+    termination: int = int(Termination.RUNNING)
+    X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))
+    X_WG_prev: Optional[np.ndarray] = None  # measured pose at the previous tick (markers' sample time)
+    p_SM0: list = None
+    p_SM1: list = None
+    p_GM1: np.ndarray = None
+    mask1: np.ndarray = None
+    epsilon: float = float("nan")
+    level1: np.ndarray = None  # ΔN_max, ΔS_max, f_s, f_d⊥ at calibration
+    r_G: np.ndarray = None
+    speed: float = 0.0
+    t_start: float = 0.0
+    travel: float = 0.0
+    constraints: np.ndarray = field(default_factory=lambda: np.zeros(len(CONSTRAINT_NAMES)))
+    servo: np.ndarray = field(default_factory=lambda: np.zeros(len(SERVO_STATE_NAMES)))
+    star_t: np.ndarray = None  # ring of recent X_WG* (times, 4×4 poses)
+    star_X: np.ndarray = None
+    p_start: np.ndarray = None
+    t_moving: float = float("nan")  # when the handle first counted as moving
+    stop_t: np.ndarray = None  # X_WG* positions sampled every period for the stop test
+    stop_p: np.ndarray = None
+    t_lag: float = float("nan")  # since when G has lagged its command past the reach bound
+    art_R: np.ndarray = None
+    art_p: np.ndarray = None
+    art_n: int = 0
+    art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
+    fault: str = ""
+
+
+class TacManServo(LeafSystem):
+    """Tac-Man as a continuous tactile servo (module docstring).
+
+    .. pydrake_system::
+
+        name: TacManServo
+        input_ports:
+        - markers_left
+        - markers_right
+        - X_GS_left
+        - X_GS_right
+        - X_WG_measured
+        output_ports:
+        - X_WG_command
+        - grasp_force
+        - stage
+        - constraints
+        - cycles
+        - termination
+        - articulation
+        - servo_state
+
+    Inputs and ``X_WG_command``, ``grasp_force``, ``stage``, ``constraints``, ``termination`` as
+    :class:`~tacman_drake.controller.TacManController` (``stage`` goes GRASP → EXECUTE → DONE or
+    FAULT; there is no RECOVER). ``cycles`` is always 0 (no execute–recover cycles).
+    ``articulation``: :meth:`tacman_drake.articulation.ArticulationEstimate.as_vector`.
+    ``servo_state``: :data:`SERVO_STATE_NAMES`. All outputs are state, updated every
+    ``servo.period``.
+    """
+
+    def __init__(self, bounds: Optional[TacManParams] = None, params: Optional[ServoParams] = None, *,
+                 grasp_force: float = 16.0, ramp_time: float = 0.2, settle_time: float = 0.4,
+                 n_markers: int = 49):
+        super().__init__()
+        self._b = bounds or TacManParams()
+        self._b.validate()
+        self._p = params or ServoParams()
+        self._p.validate()
+        if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
+            raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
+        self._grasp = GraspForceRamp(grasp_force, ramp_time)
+        self._settle_time = float(settle_time)
+        self._n = int(n_markers)
+        r = np.asarray(self._b.direction_G, dtype=float)
+        self._r = r / np.linalg.norm(r)
+        self._limits = self._b.alpha * np.array([self._b.e_n, self._b.e_s, self._b.delta0, self._b.d])
+        self._window = max(2, int(round(self._p.velocity_window / self._p.period)) + 1)
+        self._stop_len = max(2, int(round(self._p.stop_window / self._p.period)) + 1)
+        self._ports = declare_tactile_inputs(self, self._n)
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(_ServoState()))
+        deps = {self.abstract_state_ticket(self._state_index)}
+
+        def vec(name, size, get):
+            self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(get(self._s(c))),
+                                         prerequisites_of_calc=deps)
+
+        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
+                                       lambda c, o: o.set_value(RigidTransform(self._s(c).X_WG_cmd)),
+                                       prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("grasp_force", 1,
+                                     lambda c, o: o.SetFromVector([self._grasp(c.get_time())]))
+        vec("stage", 1, lambda s: [s.stage])
+        vec("constraints", len(CONSTRAINT_NAMES), lambda s: s.constraints)
+        vec("cycles", 1, lambda s: [0.0])
+        vec("termination", 1, lambda s: [s.termination])
+        vec("articulation", articulation.PORT_SIZE, lambda s: s.art)
+        vec("servo_state", len(SERVO_STATE_NAMES), lambda s: s.servo)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
+
+    @property
+    def params(self) -> ServoParams:
+        return self._p
+
+    @property
+    def bounds(self) -> TacManParams:
+        return self._b
+
+    def _s(self, context) -> _ServoState:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def articulation_estimate(self, context) -> articulation.ArticulationEstimate:
+        return articulation.ArticulationEstimate.from_vector(self._s(context).art)
+
+    # -- events --------------------------------------------------------------------------------
+    def _initialize(self, context, state):
+        s = _ServoState()
+        port = self._ports["X_WG_measured"]
+        if not port.HasValue(context):
+            raise RuntimeError("TacManServo: X_WG_measured is not connected")
+        s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
+        try:
+            p_SM, _, _ = read_tactile_inputs(self._ports, context, self._n)
+            s.p_SM0 = [p.copy() for p in p_SM]
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+        state.get_mutable_abstract_state(self._state_index).set_value(s)
+
+    def _update(self, context, state):
+        if self._s(context).stage in (Stage.DONE, Stage.FAULT):
+            return
+        s = copy.deepcopy(self._s(context))
+        t = context.get_time()
+        try:
+            p_SM, X_GS, X_WG = read_tactile_inputs(self._ports, context, self._n)
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            return
+        # The markers were sampled at the previous tick; pair them with the pose of that instant.
+        X_WG_sample = RigidTransform(s.X_WG_prev) if s.X_WG_prev is not None else X_WG
+        s.X_WG_prev = X_WG.GetAsMatrix4()
+        if s.stage == Stage.GRASP and t >= self._grasp.ramp_time + self._settle_time - 1e-9:
+            self._calibrate(s, p_SM, X_GS, X_WG, t)
+        elif s.stage == Stage.EXECUTE:
+            self._servo(s, p_SM, X_GS, X_WG_sample, X_WG, t)
+        state.get_mutable_abstract_state(self._state_index).set_value(s)
+
+    def _calibrate(self, s: _ServoState, p_SM, X_GS, X_WG, t):
+        b = self._b
+        try:
+            eps = min(contact.adaptive_epsilon(m, fraction=b.epsilon_fraction, floor=b.epsilon_floor)
+                      for m in p_SM)
+        except ValueError as e:
+            s.stage, s.termination, s.fault = (int(Stage.FAULT), int(Termination.FAULT_CALIBRATION),
+                                               f"calibration: {e}")
+            return
+        s.epsilon = eps
+        masks, dN, dS, fs = contact_constraints(p_SM, s.p_SM0, eps)
+        # The calibrated levels, capped so that every constraint keeps a margin to its bound.
+        s.level1 = np.minimum([dN, dS, fs, 0.0], self._p.max_calibrated_level * self._limits)
+        s.p_SM1 = [m.copy() for m in p_SM]
+        s.p_GM1 = markers_in_G(p_SM, X_GS)
+        s.mask1 = np.concatenate([contact.contact_mask(m, eps) for m in p_SM])
+        s.X_WG_cmd = X_WG.GetAsMatrix4()
+        s.r_G = self._r.copy()
+        s.t_start = t
+        s.p_start = X_WG.translation().copy()
+        s.star_t = np.full(self._window, np.nan)
+        s.star_X = np.tile(np.eye(4), (self._window, 1, 1))
+        s.stop_t = np.full(self._stop_len, np.nan)
+        s.stop_p = np.zeros((self._stop_len, 3))
+        m = self._p.articulation_max_samples
+        s.art_R, s.art_p, s.art_n = np.zeros((m, 3, 3)), np.zeros((m, 3)), 0
+        s.stage = int(Stage.EXECUTE)
+
+    def _servo(self, s: _ServoState, p_SM, X_GS, X_WG_sample: RigidTransform, X_WG: RigidTransform, t):
+        b, p = self._b, self._p
+        dt = p.period
+        p_GM = markers_in_G(p_SM, X_GS)
+        masks, dN, dS, fs = contact_constraints(p_SM, s.p_SM0, s.epsilon)
+        mask = np.concatenate(masks)
+        fd, _ = contact.f_d(p_GM, mask, s.p_GM1, s.mask1)
+        s.constraints = np.array([dN, dS, fs, fd, s.epsilon, float(mask.sum())])
+        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
+        if min(per_pad) < b.min_correspondences:
+            s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
+            return
+        k = mask & s.mask1
+        tilt = b.tilt_from_normal
+        T = contact.restoring_transform(p_GM, s.p_GM1, k, p_SM if tilt else None, s.p_SM1 if tilt else None)
+        R_E = T.R.T  # E = T⁻¹: the gripper motion (in G) that restores C_1
+        t_E = -R_E @ T.t
+        r = s.r_G
+        pull = -float(t_E @ r)  # how far G leads the contact along r: the pull's shear
+        t_perp = t_E + pull * r
+        D = p_GM[k] - s.p_GM1[k]
+        fd_perp = float(np.mean(np.linalg.norm(D - np.outer(D @ r, r), axis=1)))
+
+        # Where the handle's grasp frame is, and how it moves.
+        X_star = X_WG_sample @ RigidTransform(RotationMatrix(R_E), t_E)
+        s.star_t = np.roll(s.star_t, -1)
+        s.star_X = np.roll(s.star_X, -1, axis=0)
+        s.star_t[-1], s.star_X[-1] = t, X_star.GetAsMatrix4()
+        v_W = np.zeros(3)
+        w_W = np.zeros(3)
+        if np.isfinite(s.star_t[0]):
+            span = s.star_t[-1] - s.star_t[0]
+            v_W = (s.star_X[-1, :3, 3] - s.star_X[0, :3, 3]) / span
+            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[0, :3, :3].T).as_rotvec() / span
+        handle_speed = float(np.linalg.norm(v_W))
+        R_WC = s.X_WG_cmd[:3, :3]
+        if handle_speed > p.min_direction_speed and s.speed > 0:
+            r_obs = R_WC.T @ (v_W / handle_speed)
+            a = min(1.0, dt / p.direction_time_constant)
+            r = (1 - a) * r + a * r_obs
+            s.r_G = r = r / np.linalg.norm(r)
+
+        # Speed from the constraints' distance to their α-bounds, as the share of the margin the
+        # grasp left (the squeeze alone puts ΔN at ≈ 80 % of α·e_n).
+        values = np.array([dN, dS, fs, fd_perp])
+        c = float(np.max((values - s.level1) / (self._limits - s.level1)))
+        g = float(np.clip((1.0 - c) / (1.0 - p.schedule_start), -p.back_off, 1.0))
+        dv = p.max_acceleration * dt
+        change = (g * p.max_speed - s.speed) * min(1.0, dt / p.speed_time_constant)
+        s.speed = float(s.speed + np.clip(change, -dv, dv))
+
+        # The command's body twist: pull + feed-forward turn + feedback across the pull.
+        w = p.rotation_gain * Rotation.from_matrix(R_E).as_rotvec()
+        if p.feedforward_rotation:
+            w = w + R_WC.T @ w_W
+        wn = np.linalg.norm(w)
+        if wn > p.max_angular_speed:
+            w *= p.max_angular_speed / wn
+        # Along r the pull's shear is left alone (it is the force that moves the handle), unless the
+        # handle leads the gripper (a load that drives the motion, e.g. a door falling open): then G
+        # follows it at the feedback rate instead of holding it back.
+        v = (s.speed + p.translation_gain * max(0.0, -pull)) * r + p.translation_gain * t_perp
+        lag = X_WG.inverse() @ RigidTransform(s.X_WG_cmd)
+        lag_dist = float(np.linalg.norm(lag.translation()))
+        lag_angle = float(abs(lag.rotation().ToAngleAxis().angle()))
+        if lag_dist > p.reach_error or lag_angle > p.reach_angle:
+            # The arm is not following: do not run the command further away; it may yet catch up.
+            v = np.zeros(3) if pull > 0 or s.speed > 0 else v
+            if not np.isfinite(s.t_lag):
+                s.t_lag = t
+            elif t - s.t_lag >= p.reach_time - 1e-9:
+                s.stage, s.termination = int(Stage.DONE), int(Termination.REACH_LIMIT)
+        else:
+            s.t_lag = float("nan")
+        step = RigidTransform(RotationMatrix(Rotation.from_rotvec(w * dt).as_matrix()), v * dt)
+        s.X_WG_cmd = (RigidTransform(s.X_WG_cmd) @ step).GetAsMatrix4()
+        s.travel += abs(s.speed) * dt
+        s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist,
+                            np.linalg.norm(Rotation.from_matrix(R_E).as_rotvec()), np.linalg.norm(t_perp)])
+
+        self._record_motion(s, X_star, t)
+        if s.stage != Stage.EXECUTE:
+            return
+        if s.travel >= b.travel_budget:
+            s.stage, s.termination = int(Stage.DONE), int(Termination.TRAVEL_BUDGET)
+
+    def _record_motion(self, s: _ServoState, X_star: RigidTransform, t: float):
+        """Articulation samples and the handle-stopped test, from X_WG*."""
+        p = self._p
+        p_star = X_star.translation()
+        if s.art_n == 0 or np.linalg.norm(p_star - s.art_p[s.art_n - 1]) >= p.articulation_spacing:
+            if s.art_n == len(s.art_p):  # full: keep every other sample, spacing doubles
+                s.art_R[: s.art_n // 2] = s.art_R[: s.art_n : 2][: s.art_n // 2]
+                s.art_p[: s.art_n // 2] = s.art_p[: s.art_n : 2][: s.art_n // 2]
+                s.art_n //= 2
+            s.art_R[s.art_n], s.art_p[s.art_n] = X_star.rotation().matrix(), p_star
+            s.art_n += 1
+            if s.art_n >= 5:
+                est = articulation.estimate_articulation(s.art_R[: s.art_n], s.art_p[: s.art_n])
+                s.art = est.as_vector()
+        s.stop_t = np.roll(s.stop_t, -1)
+        s.stop_p = np.roll(s.stop_p, -1, axis=0)
+        s.stop_t[-1], s.stop_p[-1] = t, p_star
+        if not np.isfinite(s.t_moving):
+            if np.linalg.norm(p_star - s.p_start) >= p.start_distance:
+                s.t_moving = t
+            elif t - s.t_start >= p.start_timeout:
+                s.stage, s.termination = int(Stage.DONE), int(Termination.HANDLE_STOPPED)
+            return
+        if np.isfinite(s.stop_t[0]) and s.stop_t[0] >= s.t_moving:
+            moved = np.linalg.norm(s.stop_p[-1] - s.stop_p[0])
+            if moved < p.stop_distance:
+                s.stage, s.termination = int(Stage.DONE), int(Termination.HANDLE_STOPPED)
