@@ -9,7 +9,7 @@ contact: the handle's grasp frame) and fits the simplest mechanism that explains
 * ``revolute``: the relative rotations R_i·R_0ᵀ share one axis a (their rotation vectors are
   collinear) and the points, projected on the plane ⊥ a, lie on a circle: the hinge axis a through
   the circle's centre, the radius its radius (a geometric least-squares circle, Gauss–Newton from
-  the algebraic Kåsa fit);
+  the algebraic Kåsa fit), and stay in one plane ⊥ a (the residual counts the spread along a);
 * ``other``: neither fits within its residual bound (a screw, a coupled slide-and-tilt, a
   Bézier groove): the mean curvature θ/L (rad/m) of the path so far;
 * ``unknown``: fewer than ``min_samples`` samples or less than ``min_travel`` of travel.
@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 KINDS = ("unknown", "prismatic", "revolute", "other")
 """Estimate kinds, in the order of their code on the ``articulation`` port."""
 
-PORT_SIZE = 14
+PORT_SIZE = 15
 """Length of :meth:`ArticulationEstimate.as_vector`."""
 
 
@@ -60,17 +60,17 @@ class ArticulationEstimate:
 
     def as_vector(self) -> np.ndarray:
         """[kind code, axis_W (3), point_W (3), radius, curvature, axis_std, radius_std, residual,
-        travel, angle] — the ``articulation`` port's layout (PORT_SIZE entries)."""
+        travel, angle, n] — the ``articulation`` port's layout (PORT_SIZE entries)."""
         return np.concatenate([[KINDS.index(self.kind)], self.axis_W, self.point_W,
                                [self.radius, self.curvature, self.axis_std, self.radius_std, self.residual,
-                                self.travel, self.angle]])
+                                self.travel, self.angle, self.n]])
 
     @classmethod
     def from_vector(cls, v) -> "ArticulationEstimate":
         v = np.asarray(v, dtype=float)
         if v.shape != (PORT_SIZE,):
             raise ValueError(f"an articulation vector has {PORT_SIZE} entries, got {v.shape}")
-        return cls(KINDS[int(v[0])], v[1:4].copy(), v[4:7].copy(), *map(float, v[7:13]), angle=float(v[13]))
+        return cls(KINDS[int(v[0])], v[1:4].copy(), v[4:7].copy(), *map(float, v[7:14]), n=int(v[14]))
 
     def to_record(self) -> dict:
         """JSON-ready, rounded (mm, degrees where a person reads them)."""
@@ -175,6 +175,9 @@ def estimate_articulation(R_WG, p_WG, *, min_samples: int = 5, min_travel: float
         e2 = np.cross(a, e1)
         q = np.column_stack([(p - p[0]) @ e1, (p - p[0]) @ e2])
         c, rho, circle_res, rho_std = _fit_circle_2d(q)
+        # A hinge keeps the points in one plane ⊥ a; a screw or a slide-and-tilt does not.
+        axial = (p - p[0]) @ a
+        circle_res = float(np.sqrt(circle_res ** 2 + np.mean((axial - axial.mean()) ** 2)))
         point = p[0] + c[0] * e1 + c[1] * e2
         if circle_res <= circle_tolerance and axis_rms <= axis_tolerance:
             axis_std = axis_rms / np.sqrt(n)

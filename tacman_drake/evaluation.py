@@ -16,6 +16,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake import contact
+from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
 from tacman_drake.impedance import impedance_scenario, make_impedance_pull
@@ -284,6 +285,12 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
     }
+    ik_status = station.GetOutputPort("diff_ik_status").Eval(station_context)
+    record["ik_holds"] = int(ik_status[1])  # differential-IK periods that held the arm
+    if controller.HasOutputPort("articulation"):
+        estimate = ArticulationEstimate.from_vector(
+            controller.GetOutputPort("articulation").Eval(controller_context))
+        record["articulation"] = articulation_record(estimate, kinematics, info.X_WG0)
     D_null = info.impedance_nullspace_damping
     if D_null is not None and D_null != scenario.arm.impedance_nullspace_damping:
         record["impedance_nullspace_damping_used"] = D_null  # N·m·s/rad, lowered for stability
@@ -292,6 +299,29 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         log.save(log_path, markers_rest=scenario.gel.marker_positions(),
                  bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
     return record
+
+
+def articulation_record(estimate: ArticulationEstimate, kinematics: ObjectKinematics, X_WG0) -> dict:
+    """The method's articulation estimate with its error against ground truth (evaluator only):
+    ``axis_error_deg`` (signed directions: the estimate must also get the sense of the motion),
+    and for a hinge ``radius_error_mm`` (the grasp point's distance from the true axis) and
+    ``kind_correct``."""
+    out = estimate.to_record()
+    truth = kinematics.joint_axis_W()
+    if truth is None:
+        return out
+    kind, axis_W, point_W = truth
+    out["true_kind"] = kind
+    out["kind_correct"] = estimate.kind == kind
+    if np.all(np.isfinite(estimate.axis_W)):
+        out["axis_error_deg"] = round(float(np.degrees(axis_angle_error(estimate.axis_W, axis_W))), 3)
+    if kind == "revolute":
+        d = X_WG0.translation() - point_W
+        radius = float(np.linalg.norm(d - (d @ axis_W) * axis_W))
+        out["true_radius_mm"] = round(1e3 * radius, 2)
+        if estimate.kind == "revolute":
+            out["radius_error_mm"] = round(1e3 * (estimate.radius - radius), 2)
+    return out
 
 
 def _sample(station, station_context, controller, controller_context, is_tacman, t, q, m_now) -> dict:

@@ -16,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from tacman_drake.objects.articulated import (
     ObjectParams,
     joint_name,
+    joint_type,
     make_object_sdf,
     success_threshold,
 )
@@ -71,6 +72,22 @@ class ObjectKinematics:
         if self._board is not None:
             return float(self._board.progress(q))
         return float(q[self._primary])
+
+    def joint_axis_W(self):
+        """Ground truth of the primary joint at the closed state, for the evaluator:
+        ``("prismatic", axis_W, None)`` with axis_W the unit direction the handle moves as it
+        opens, ``("revolute", axis_W, point_W)`` with the hinge's unit axis (opening = positive
+        rotation about it) and a point on it, or None for the other kinds (ice machine, vise,
+        playboard)."""
+        kind = joint_type(self.params.kind)
+        if kind not in ("prismatic", "revolute"):
+            return None
+        self._plant.SetPositions(self._context, self.positions(0.0))
+        joint = self._plant.GetJointByName(joint_name(self.params.kind))
+        X_WF = joint.frame_on_parent().CalcPoseInWorld(self._context)
+        if kind == "prismatic":
+            return "prismatic", X_WF.rotation() @ np.asarray(joint.translation_axis(), dtype=float), None
+        return "revolute", X_WF.rotation() @ np.asarray(joint.revolute_axis(), dtype=float), X_WF.translation()
 
     def X_WH(self, s: float) -> RigidTransform:
         self._plant.SetPositions(self._context, self.positions(s))

@@ -1,0 +1,181 @@
+"""TacManServo as a system: fixed inputs, periodic updates, each behaviour on its own.
+
+No plant: the marker ports and the measured pose are fixed by hand, so each test states the
+contact the servo sees and checks what it commands.
+"""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from tacman_drake.articulation import PORT_SIZE
+from tacman_drake.controller import Stage, TacManParams, Termination
+from tacman_drake.gripper import GelParams
+from tacman_drake.servo import SERVO_STATE_NAMES, ServoParams, TacManServo
+
+REST = GelParams().marker_positions()
+Q = 0.0088  # half opening, m
+X_GS = {"left": RigidTransform([Q, 0, 0]),
+        "right": RigidTransform(RotationMatrix.MakeZRotation(np.pi), [-Q, 0, 0])}
+X_WG0 = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.7, 0.05, 0.35])
+GRASP_DONE = 0.6  # ramp 0.2 s + settle 0.4 s
+
+
+def pressed(depth=1.0e-3):
+    """A flat bar across the middle five rows (|z| ≤ 6 mm) at the given depth."""
+    p = REST.copy()
+    p[np.abs(REST[:, 2]) <= 0.0061, 0] = depth
+    return p
+
+
+def turned_about_x_G(p_S, side, angle):
+    """The pad's reading when the pressed contact turns by ``angle`` about G's closing axis x."""
+    X = X_GS[side]
+    p_G = p_S @ X.rotation().matrix().T + X.translation()
+    p_G = p_G @ RotationMatrix.MakeXRotation(angle).matrix().T
+    return (p_G - X.translation()) @ X.rotation().matrix()
+
+
+class Rig:
+    def __init__(self, params=None, bounds=None):
+        self.p = params or ServoParams()
+        self.c = TacManServo(bounds or TacManParams(), self.p, grasp_force=16.0, ramp_time=0.2,
+                             settle_time=0.4)
+        self.ctx = self.c.CreateDefaultContext()
+        self.set_markers(REST, REST)
+        for side in ("left", "right"):
+            self.c.GetInputPort(f"X_GS_{side}").FixValue(self.ctx, X_GS[side])
+        self.set_measured(X_WG0)
+        self.sim = Simulator(self.c, self.ctx)
+        self.sim.Initialize()
+
+    def set_markers(self, left, right):
+        self.c.GetInputPort("markers_left").FixValue(self.ctx, np.asarray(left).ravel())
+        self.c.GetInputPort("markers_right").FixValue(self.ctx, np.asarray(right).ravel())
+
+    def set_measured(self, X):
+        self.c.GetInputPort("X_WG_measured").FixValue(self.ctx, X)
+
+    def advance(self, t):
+        self.sim.AdvanceTo(t)
+
+    def out(self, name):
+        return self.c.GetOutputPort(name).Eval(self.ctx)
+
+    def stage(self):
+        return Stage(int(self.out("stage")[0]))
+
+    def termination(self):
+        return Termination(int(self.out("termination")[0]))
+
+    def command(self):
+        return RigidTransform(self.out("X_WG_command"))
+
+    def calibrated(self):
+        self.set_markers(pressed(), pressed())
+        self.advance(GRASP_DONE + 1e-6)
+        assert self.stage() == Stage.EXECUTE
+        return self
+
+
+def test_grasp_holds_the_start_pose_and_outputs_have_their_sizes():
+    rig = Rig()
+    rig.set_markers(pressed(), pressed())
+    rig.advance(0.3)
+    assert rig.stage() == Stage.GRASP
+    assert np.allclose(rig.command().GetAsMatrix4(), X_WG0.GetAsMatrix4())
+    assert rig.out("grasp_force")[0] == pytest.approx(16.0)
+    assert rig.out("articulation").shape == (PORT_SIZE,) and rig.out("articulation")[0] == 0  # unknown
+    assert rig.out("servo_state").shape == (len(SERVO_STATE_NAMES),)
+    assert rig.out("cycles")[0] == 0
+
+
+def test_pull_starts_from_rest_along_r_within_the_acceleration_cap():
+    p = ServoParams()
+    rig = Rig(p).calibrated()
+    X0 = rig.command()
+    ticks = 10
+    rig.advance(GRASP_DONE + ticks * p.period + 1e-6)
+    d_G = X0.inverse().multiply(rig.command()).translation()  # the command's motion, in G
+    r = np.array(TacManParams().direction_G)
+    assert d_G @ r > 0
+    assert np.linalg.norm(d_G - (d_G @ r) * r) < 1e-9  # no contact error: nothing but the pull
+    # Starting from 0, the speed grows by at most a·dt per tick: travel ≤ a·dt²·(1 + … + n).
+    assert d_G @ r <= p.max_acceleration * p.period ** 2 * ticks * (ticks + 1) / 2 + 1e-12
+    assert rig.out("servo_state")[0] > 0  # commanded speed
+    R = X0.rotation().inverse().multiply(rig.command().rotation())
+    assert np.allclose(R.matrix(), np.eye(3))
+
+
+@pytest.mark.parametrize("angle", [+0.01, -0.01])
+def test_a_turned_contact_turns_the_command_after_it(angle):
+    p = ServoParams(feedforward_rotation=False)
+    rig = Rig(p).calibrated()
+    rig.advance(GRASP_DONE + 2 * p.period + 1e-6)
+    X_before = rig.command()
+    rig.set_markers(turned_about_x_G(pressed(), "left", angle), turned_about_x_G(pressed(), "right", angle))
+    rig.advance(GRASP_DONE + 3 * p.period + 1e-6)
+    R = X_before.rotation().inverse().multiply(rig.command().rotation())
+    rv = R.ToAngleAxis()
+    w = rv.angle() * rv.axis()
+    # E = T⁻¹ turns G by +angle about x: one tick of the feedback is K_R·angle·dt.
+    assert w[0] == pytest.approx(p.rotation_gain * angle * p.period, rel=1e-6)
+    assert abs(w[1]) < 1e-9 and abs(w[2]) < 1e-9
+    assert rig.out("servo_state")[6] == pytest.approx(abs(angle), rel=1e-6)  # rotation error
+
+
+def test_arm_that_does_not_follow_ends_in_reach_limit():
+    p = ServoParams()
+    rig = Rig(p).calibrated()  # X_WG_measured stays at X_WG0 while the command moves away
+    rig.advance(GRASP_DONE + 2.0)
+    assert rig.stage() == Stage.DONE
+    assert rig.termination() == Termination.REACH_LIMIT
+    lag = np.linalg.norm(X_WG0.inverse().multiply(rig.command()).translation())
+    # It stopped running away once the lag passed the bound; the command stays finite and near.
+    assert p.reach_error <= lag < 2 * p.reach_error
+    assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
+
+
+def test_a_handle_that_never_moves_ends_in_handle_stopped():
+    p = ServoParams(reach_error=1.0, reach_angle=3.0, start_timeout=0.5)
+    rig = Rig(p).calibrated()
+    rig.advance(GRASP_DONE + 0.45)
+    assert rig.stage() == Stage.EXECUTE
+    rig.advance(GRASP_DONE + 0.6)
+    assert rig.termination() == Termination.HANDLE_STOPPED and rig.stage() == Stage.DONE
+
+
+def test_all_markers_nan_faults_and_holds_a_finite_command():
+    rig = Rig().calibrated()
+    rig.advance(GRASP_DONE + 0.05)
+    X_held = rig.command()
+    bad = pressed()
+    bad[:] = np.nan
+    rig.set_markers(bad, pressed())
+    rig.advance(GRASP_DONE + 0.2)
+    assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_MARKERS
+    X = rig.command()
+    assert np.all(np.isfinite(X.GetAsMatrix4()))
+    assert np.allclose(X.GetAsMatrix4(), X_held.GetAsMatrix4(), atol=0.01 * 0.2)  # at most a tick on
+
+
+def test_losing_the_contact_ends_the_episode():
+    rig = Rig().calibrated()
+    rig.set_markers(REST, REST)
+    rig.advance(GRASP_DONE + 0.05)
+    assert rig.stage() == Stage.DONE and rig.termination() == Termination.CONTACT_LOST
+
+
+def test_no_contact_at_calibration_faults():
+    rig = Rig()
+    rig.advance(GRASP_DONE + 0.05)
+    assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_CALIBRATION
+
+
+@pytest.mark.parametrize("field,value", [("max_speed", 0.0), ("rotation_gain", -1.0),
+                                         ("schedule_start", 1.0), ("back_off", 2.0),
+                                         ("velocity_window", 0.001), ("articulation_max_samples", 2)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        TacManServo(params=ServoParams(**{field: value}))
