@@ -3,9 +3,7 @@
 import argparse
 import json
 import sys
-import time
 
-import numpy as np
 
 # The episode methods (tacman_drake.evaluation.METHODS; repeated here so that `--help` does not
 # import Drake; tests/test_cli.py checks they agree).
@@ -50,42 +48,32 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    """Sensor cost per call on a settled grasp, and the drawer run's real-time factor."""
-    from pydrake.systems.analysis import Simulator
-
-    from tacman_drake.evaluation import run_episode
-    from tacman_drake.station import MakeTacManStation
+    """The sensor's cost per call; the episode's RTF with and without the sensors; a profile split."""
+    from tacman_drake.bench import bench_episode, sensor_read_cost
 
     scenario = _load(args)
-    station, info = MakeTacManStation(scenario, return_info=True)
-    context = station.CreateDefaultContext()
-    station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
-    station.GetInputPort("grasp_force").FixValue(context, [scenario.grasp.force])
-    sim = Simulator(station, context)
-    sim.AdvanceTo(scenario.grasp.ramp_time + scenario.grasp.settle_time)
-    contact = station.GetOutputPort("contact_results").Eval(context)
-    poses = station.GetOutputPort("body_poses").Eval(context)
-    sensor = station.GetSubsystemByName("gelsight_left")
-    n = args.calls
-    blocks = []
-    for _ in range(5):  # five timed blocks: the median is robust to a noisy shared machine
-        t0 = time.perf_counter()
-        for _ in range(n):
-            sensor.read(contact, poses)
-        blocks.append(1e3 * (time.perf_counter() - t0) / n)
-    per_call_ms = float(np.median(blocks))
-    n_faces = [contact.hydroelastic_contact_info(k).contact_surface().num_faces()
-               for k in range(contact.num_hydroelastic_contacts())]
-    out = {"bench": "sensor_read", "scenario": scenario.name, "per_call_ms": round(per_call_ms, 4),
-           "min_block_ms": round(min(blocks), 4), "calls": 5 * n, "contact_faces": n_faces}
-    print(json.dumps(out))
+    results = [sensor_read_cost(scenario, args.calls)]
     if not args.sensor_only:
-        record = run_episode(scenario, args.method, simulation_time=args.simulation_time,
-                             stop_on_success=True)
-        print(json.dumps({"bench": "episode", "scenario": scenario.name, "method": args.method,
-                          "time_step": scenario.plant_config.time_step, "sim_time_s": record["sim_time_s"],
-                          "wall_time_s": record["wall_time_s"], "rtf": record["rtf"],
-                          "success": record["success"]}))
+        results.append(bench_episode(scenario, args.method, simulation_time=args.simulation_time))
+    if args.json:
+        for r in results:
+            print(json.dumps(r))
+        return 0
+    s = results[0]
+    print(f"sensor read ({s['scenario']}): {s['per_call_ms']} ms per call (median of 5 blocks of "
+          f"{s['calls'] // 5}; contact faces {s['contact_faces']})")
+    if len(results) > 1:
+        e, p = results[1], results[1]["profile"]
+        print(f"episode {e['scenario']}/{e['method']} ({e['sim_time_s']} s simulated, step {e['time_step']} s, "
+              f"success {e['success']}):")
+        print(f"  real-time factor with sensors   {e['rtf']}")
+        print(f"  real-time factor, plant only    {e['rtf_plant_only']}")
+        print(f"  sensing overhead (ratio)        {e['sensing_overhead']}")
+        print(f"  profile (cProfile, {p['profiled_wall_s']} s): plant step {p['plant_ms_per_step']} ms/step "
+              f"({100 * p['plant_share']:.0f} %)")
+        for part in ("sensor", "controller", "diff_ik"):
+            print(f"    {part:10s} {p[f'{part}_ms_per_call']} ms/call × {p[f'{part}_calls']} "
+                  f"({100 * p[f'{part}_share']:.0f} %)")
     return 0
 
 
@@ -198,12 +186,15 @@ def main(argv=None) -> int:
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
 
-    p = sub.add_parser("bench", help="measure the sensor's cost per call and the episode real-time factor")
+    p = sub.add_parser("bench", help="measure the sensor's cost per call, the episode's real-time factor "
+                                     "with and without the sensors, and a profile split")
     common(p)
     p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
     p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
     p.add_argument("--method", default="tacman", choices=list(METHODS),
                    help="method of the timed episode (run until success)")
+    p.add_argument("--json", action="store_true",
+                   help="one JSON line per measurement (sensor_read, episode) instead of the text table")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("sweep", help="run a grid of scenario overrides (resumable) and tabulate it")

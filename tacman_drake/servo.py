@@ -18,9 +18,11 @@ loop continuously, at the sensor rate, on the same ports and the same §III cons
   (so a door whose weight closes it is held, not released as a recovery to the unloaded
   C_1 would).
 * **speed.** v = v_max·g(c), c the largest of ΔN_max/αe_n, ΔS_max/αe_s, f_s/αδ0 and the
-  cross-pull deviation f_d⊥/αd: full speed while c ≤ ``schedule_start``, falling linearly to 0 at
-  the α-bound and below it (the gripper yields along −r) past it. The speed changes at most by
-  ``max_acceleration``.
+  cross-pull deviation f_d⊥/αd, each as the share of the margin its calibrated level left: full
+  speed while c ≤ ``schedule_start``, falling linearly to 0 at the α-bound. The speed follows the
+  schedule through a first-order lag and changes by at most ``max_acceleration``, except that a
+  constraint at its bound (c ≥ 1) stops the pull within the tick, as it ends an execution step of
+  the paper's method (a drawer reaching its end stop at speed).
 * **stops by itself**: ``handle_stopped`` when X_WG* moved less than ``stop_distance`` over
   ``stop_window`` after it had started moving (end of travel: the shear rises, the speed falls, the
   handle stays), or never started within ``start_timeout``; ``reach_limit`` when the measured
@@ -73,8 +75,22 @@ class ServoParams:
 
     period: float = 0.01
     """Control period, s: the sensor's rate (100 Hz)."""
-    max_speed: float = 0.2
-    """Cap on the pull speed along r, m/s."""
+    max_speed: float = 0.12
+    """Cap on the pull speed along r, m/s. Measured (servo defaults otherwise): at 0.2 the drawer
+    opens in 2.0 s, but doors slip 1.0–1.8 mm and two of nine playboards lose the handle where
+    the groove bends (the gripper arrives at a bend too fast to turn with it); at 0.12 every one of
+    them opens and slips < 1 mm, the drawer in 2.85 s."""
+    latency_ticks: int = 0
+    """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
+    this many ticks stops the pull now (0: only one at its bound). Measured: 2 ticks (the sensor's
+    sample and the command's differential-IK period) cut the gel's overshoot at the drawer's end
+    stop, but its false stops on the doors' jittery ratio slowed revolute_0–5 by 0.3–0.5 s and
+    steered revolute_1's arm into its wrist singularity (reach_limit at 43°); 0 opens all six."""
+    max_turn_rate: float = 0.6
+    """Cap on the rate at which the handle turns, rad/s: on a path of curvature κ (the handle's
+    measured turn rate over its speed) the pull speed is at most max_turn_rate/κ. A turning
+    contact lags the feedback by its rate over K_R and slips a little with it: a 0.2 m-radius
+    door at 0.2 m/s (1 rad/s) slipped 1.0–1.7 mm, at 0.12 m/s 0.6–1.0 mm."""
     max_acceleration: float = 0.8
     """Cap on the change of the pull speed, m/s²: the handle's inertia must be accelerated through
     the gel's shear, so a step in speed would read as deviation."""
@@ -126,7 +142,7 @@ class ServoParams:
     articulation_max_samples: int = 600
 
     def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "max_speed", "max_acceleration", "speed_time_constant", "rotation_gain",
+        check_positive(self, "servo.", ("period", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain",
                                         "translation_gain", "velocity_window", "direction_time_constant",
                                         "min_direction_speed", "max_angular_speed", "stop_window",
                                         "stop_distance", "start_distance", "start_timeout", "reach_error",
@@ -137,6 +153,8 @@ class ServoParams:
             raise ValueError(f"servo.max_calibrated_level must be in [0, 1), got {self.max_calibrated_level}")
         if not 0 <= self.back_off <= 1:
             raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
+        if not self.latency_ticks >= 0:
+            raise ValueError("servo.latency_ticks must be >= 0")
         if not self.articulation_max_samples >= 5:
             raise ValueError("servo.articulation_max_samples must be >= 5")
         if self.velocity_window < self.period:
@@ -155,6 +173,7 @@ class _ServoState:
     mask1: np.ndarray = None
     epsilon: float = float("nan")
     level1: np.ndarray = None  # ΔN_max, ΔS_max, f_s, f_d⊥ at calibration
+    c_prev: float = 0.0  # the schedule's constraint ratio at the previous tick
     r_G: np.ndarray = None
     speed: float = 0.0
     t_start: float = 0.0
@@ -367,10 +386,26 @@ class TacManServo(LeafSystem):
         # grasp left (the squeeze alone puts ΔN at ≈ 80 % of α·e_n).
         values = np.array([dN, dS, fs, fd_perp])
         c = float(np.max((values - s.level1) / (self._limits - s.level1)))
-        g = float(np.clip((1.0 - c) / (1.0 - p.schedule_start), -p.back_off, 1.0))
+        # The arm's own limit: G lagging its command (a wrist near its singularity, differential IK
+        # scaling the motion down) slows the pull too, so the arm gets through it.
+        lag = X_WG.inverse() @ RigidTransform(s.X_WG_cmd)
+        lag_dist = float(np.linalg.norm(lag.translation()))
+        lag_angle = float(abs(lag.rotation().ToAngleAxis().angle()))
+        c_arm = max(lag_dist / p.reach_error, lag_angle / p.reach_angle)
+        g = float(np.clip((1.0 - max(c, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0))
+        # On a curved path the contact must also be turned: cap the handle's turn rate.
+        turn = float(np.linalg.norm(w_W))
+        v_cap = p.max_speed if turn * p.max_speed <= p.max_turn_rate * max(handle_speed, 1e-3) \
+            else p.max_turn_rate * max(handle_speed, 1e-3) / turn
         dv = p.max_acceleration * dt
-        change = (g * p.max_speed - s.speed) * min(1.0, dt / p.speed_time_constant)
+        change = (g * v_cap - s.speed) * min(1.0, dt / p.speed_time_constant)
         s.speed = float(s.speed + np.clip(change, -dv, dv))
+        # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
+        # that, at its rate over the last tick, will be there before the loop's latency is over.
+        c_ahead = c + p.latency_ticks * max(0.0, c - s.c_prev)
+        s.c_prev = c
+        if c_ahead >= 1.0:
+            s.speed = min(s.speed, max(g, 0.0) * v_cap)
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         w = p.rotation_gain * Rotation.from_matrix(R_E).as_rotvec()
@@ -380,15 +415,18 @@ class TacManServo(LeafSystem):
         if wn > p.max_angular_speed:
             w *= p.max_angular_speed / wn
         # Along r the pull's shear is left alone (it is the force that moves the handle), unless the
-        # handle leads the gripper (a load that drives the motion, e.g. a door falling open): then G
-        # follows it at the feedback rate instead of holding it back.
-        v = (s.speed + p.translation_gain * max(0.0, -pull)) * r + p.translation_gain * t_perp
-        lag = X_WG.inverse() @ RigidTransform(s.X_WG_cmd)
-        lag_dist = float(np.linalg.norm(lag.translation()))
-        lag_angle = float(abs(lag.rotation().ToAngleAxis().angle()))
-        if lag_dist > p.reach_error or lag_angle > p.reach_angle:
-            # The arm is not following: do not run the command further away; it may yet catch up.
-            v = np.zeros(3) if pull > 0 or s.speed > 0 else v
+        # handle leads the gripper (a load that drives the motion, e.g. a door falling open): then
+        # slowing down would only load the contact more, so G follows the handle's own speed (up to
+        # the cap) and takes the lead out at the feedback rate.
+        v_along = s.speed
+        if c > 1.0 and pull > 0:  # over the bound by the pull's own shear: give the excess back
+            v_along -= p.translation_gain * pull * min(1.0, c - 1.0)
+        elif pull < 0:  # the handle leads: move with it at its own speed and close the lead
+            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + p.translation_gain * -pull
+        v = v_along * r + p.translation_gain * t_perp
+        if c_arm > 1.0:
+            # The arm is not following: hold the command where it is; it may yet catch up.
+            v, w = np.zeros(3), np.zeros(3)
             if not np.isfinite(s.t_lag):
                 s.t_lag = t
             elif t - s.t_lag >= p.reach_time - 1e-9:

@@ -362,12 +362,17 @@ class StationInfo:
     below ``arm.impedance_nullspace_damping`` where the default would be unstable)."""
 
 
-def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, return_info: bool = False):
+def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, return_info: bool = False,
+                      sensors: bool = True):
     """Builds the station Diagram (named ``station``) for ``scenario``.
 
     Default state: the arm holds G at the initial grasp pose X_WG1 with the fingers open by
     ``grasp.clearance`` around the handle; command ``X_WG_command`` = X_WG1 and a ramped
     ``grasp_force`` to grasp.
+
+    ``sensors=False`` leaves the two GelSight systems out (no ``markers_*``, ``pressure_*``,
+    ``X_GS_*`` ports): the same physics for an open-loop command, what ``tacman-drake bench``
+    times as the plant-only cost.
     """
     scenario.validate()
     scenario.arm.validate()
@@ -436,7 +441,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
 
     # Sensors.
     s = scenario.sensor
-    for k, side in enumerate(SIDES):
+    for k, side in enumerate(SIDES if sensors else ()):
         sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
             plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
             gripper_instance=gripper))

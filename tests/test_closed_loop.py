@@ -54,3 +54,46 @@ def test_no_pad_slip_over_1_mm(which, request):
 def test_same_controller_parameters_for_both(drawer, door):
     assert drawer["success"] and door["success"]
     assert PARAMS == PARAMS_BEFORE  # nothing was adapted into the shared parameters
+
+
+# -- the continuous servo: the same station, the same §III bounds, its own gains ------------------
+
+SERVO_TARGETS = {  # issue 10's targets: time to success, s (simulated, from the first squeeze)
+    "drawer": 3.0, "cabinet_left": 6.0, "cabinet_bottom": 10.0}
+
+
+@pytest.fixture(scope="module", params=sorted(SERVO_TARGETS))
+def servo_episode(request):
+    name = request.param
+    return name, run_episode(load_scenario(name), "servo", stop_on_success=True)
+
+
+def test_servo_opens_within_its_time_target(servo_episode):
+    name, record = servo_episode
+    assert record["success"], record
+    assert record["termination"] == "success"
+    assert record["time_to_success_s"] <= SERVO_TARGETS[name], record
+    assert record["max_slip_mm"] < 1.0, record
+    assert record["cycles"] == 0  # no execute/recover alternation
+
+
+def test_servo_articulation_estimate_matches_ground_truth(servo_episode):
+    name, record = servo_episode
+    est = record["articulation"]
+    assert est["kind_correct"], est
+    if est["true_kind"] == "prismatic":
+        assert est["axis_error_deg"] < 2.0, est
+    else:
+        assert est["axis_error_deg"] < 3.0, est
+        assert abs(est["radius_error_mm"]) < 10.0, est
+
+
+def test_servo_stops_by_itself_at_the_end_of_travel():
+    # Without stop_on_success the drawer runs into its 350 mm stop: the servo must end the episode
+    # itself (handle_stopped) within 2 s of the handle stopping, far before the 60 s cap.
+    scenario = load_scenario("drawer")
+    record = run_episode(scenario, "servo", simulation_time=8.0)
+    assert record["termination"] == "handle_stopped", record
+    assert record["progress"] == pytest.approx(scenario.object.travel, abs=0.005)
+    # At 0.12 m/s the stroke ends ≈ 0.6 + 0.35/0.12 ≈ 3.6 s in; the stop is declared ≤ 2 s later.
+    assert record["sim_time_s"] <= 0.6 + scenario.object.travel / scenario.servo.max_speed + 0.5 + 2.0
