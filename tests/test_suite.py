@@ -139,7 +139,7 @@ def test_episodes_enumeration(fake_library):
 
 @pytest.mark.parametrize("kwargs, words", [
     ({"suite": "papr"}, ["unknown suite 'papr'", "paper, smoke"]),
-    ({"methods": ["tacman", "tacmann"]}, ["unknown method 'tacmann'", "tacman, preplanned"]),
+    ({"methods": ["tacman", "tacmann"]}, ["unknown method 'tacmann'", "tacman, servo, preplanned"]),
     ({"methods": "tacman,tacman"}, ["'tacman' given twice"]),
     ({"methods": "tacman,"}, ["--methods", "comma-separated"]),
     ({"only": "prismatic_0,drawerr"}, ["--only", "'drawerr' is not in suite 'smoke'", "prismatic_0"]),
