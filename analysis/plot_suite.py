@@ -43,7 +43,7 @@ from tacman_drake.suite import (  # noqa: E402
     table_markdown,
 )
 
-COLORS = {"tacman": "tab:blue", "preplanned": "tab:orange", "impedance": "tab:green"}
+COLORS = {"tacman": "tab:blue", "servo": "tab:red", "preplanned": "tab:orange", "impedance": "tab:green"}
 OTHER_COLORS = ["tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
 
 

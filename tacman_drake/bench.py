@@ -95,7 +95,9 @@ def _profile_split(scenario: Scenario, method: str, simulation_time) -> dict:
     steps = max(1, int(round(record["sim_time_s"] / scenario.plant_config.time_step)))
     # Simulator.AdvanceTo is C++: its cumulative time holds the plant's steps and every Python
     # callback the diagram makes, the three below among them.
-    advance = sum(cum for (_, _, name), (_, _, _, cum, _) in stats.stats.items() if "'AdvanceTo'" in name)
+    # (cProfile names it "<built-in method pydrake.systems.analysis.AdvanceTo>".)
+    advance = sum(cum for (_, _, name), (_, _, _, cum, _) in stats.stats.items()
+                  if name.endswith("AdvanceTo>") or name.endswith("'AdvanceTo'"))
     method_file = {"tacman": "tacman_drake/controller.py", "servo": "tacman_drake/servo.py"}.get(method)
     parts = {"sensor": _find(stats, "tacman_drake/sensor.py", "_update"),
              "controller": _find(stats, method_file, "_update") if method_file else (0, 0.0),

@@ -1,0 +1,37 @@
+"""`tacman-drake bench`'s measurements hold together (not how fast they are: that is the bench's)."""
+
+import json
+
+import pytest
+
+from tacman_drake import cli
+
+
+@pytest.fixture(scope="module")
+def bench_lines():
+    import io
+    from contextlib import redirect_stdout
+
+    out = io.StringIO()
+    with redirect_stdout(out):
+        code = cli.main(["bench", "drawer", "--method", "servo", "--json", "--calls", "20",
+                         "--simulation_time", "1.0"])
+    assert code == 0
+    return [json.loads(line) for line in out.getvalue().splitlines()]
+
+
+def test_bench_reports_sensor_episode_and_profile(bench_lines):
+    sensor, episode = bench_lines
+    assert sensor["bench"] == "sensor_read" and sensor["per_call_ms"] > 0 and sensor["calls"] == 100
+    assert episode["bench"] == "episode" and episode["method"] == "servo"
+    assert episode["sim_time_s"] == pytest.approx(1.0)
+    assert episode["rtf"] > 0 and episode["rtf_plant_only"] > 0
+    assert episode["sensing_overhead"] == pytest.approx(episode["rtf"] / episode["rtf_plant_only"], rel=0.01)
+    prof = episode["profile"]
+    # Two pads at 100 Hz, the servo and the differential IK at 100 Hz, over 1 s (+ initialization).
+    assert 200 <= prof["sensor_calls"] <= 204
+    assert 100 <= prof["controller_calls"] <= 102 and 100 <= prof["diff_ik_calls"] <= 102
+    assert prof["plant_steps"] == pytest.approx(1.0 / 0.003, abs=1)
+    shares = [prof[k] for k in ("plant_share", "sensor_share", "controller_share", "diff_ik_share")]
+    assert all(0 < x < 1 for x in shares) and sum(shares) == pytest.approx(1.0, abs=1e-6)
+    assert prof["plant_ms_per_step"] > 0
