@@ -39,7 +39,8 @@ from tacman_drake.io import write_text_atomic
 
 EXPERIMENTS = ("ambiguous_priors", "imperfect_priors", "unknown_priors", "obsolescent_priors",
                "imperfect_grasp")
-METHOD_COLOUR = {"tacman": "#1f3b73", "preplanned": "#d1495b"}
+METHOD_COLOUR = {"tacman": "#1f3b73", "servo": "#2a9d8f", "preplanned": "#d1495b"}
+TACTILE_METHODS = ("tacman", "servo")
 SHADE = {"execute": "#cfe0f5", "recover": "#fbc98e", "push": "#b2df8a"}
 DPI = 110
 
@@ -73,10 +74,12 @@ def case_list(known):
 
 
 def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: float,
-                      per: str = "episode", stop_help: str = "end an episode at success"):
+                      per: str = "episode", stop_help: str = "end an episode at success",
+                      tactile_method: bool = True):
     """The arguments every experiment script shares: ``--simulation_time`` (cap per ``per``, s),
-    ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``)
-    and ``--stop_on_success``. The script adds its own before ``parse_args``."""
+    ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``),
+    ``--stop_on_success`` and, with ``tactile_method``, ``--method`` (the tactile method the
+    script runs: tacman or servo). The script adds its own before ``parse_args``."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--simulation_time", type=positive_float, default=simulation_time,
                         help=f"cap on simulated time per {per}, s (default {simulation_time:g})")
@@ -88,6 +91,10 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                         help=f"comma-separated subset of {','.join(objects)} "
                              f"(default {'both' if len(objects) == 2 else 'all'})")
     parser.add_argument("--stop_on_success", action="store_true", help=stop_help)
+    if tactile_method:
+        parser.add_argument("--method", choices=TACTILE_METHODS, default="tacman",
+                            help="the tactile method the experiment runs: tacman (the paper's, "
+                                 "default) or servo (the continuous tactile servo)")
     return parser
 
 
@@ -263,13 +270,13 @@ def case_colour(record) -> str:
 
 def case_label(record) -> str:
     if record.get("pushed") is False:
-        return f"{'Tac-Man' if record.get('method') == 'tacman' else record.get('method')}, no push"
+        return f"{ {'tacman': 'Tac-Man', 'servo': 'Tac-Man servo'}.get(record.get('method'), record.get('method'))}, no push"
     if record.get("method") == "preplanned":
         scale = record.get("prior_radius_scale")
         if scale is not None:
             return f"pre-planned, prior radius ×{scale:.3g}"
         return "pre-planned"
-    return "Tac-Man" if record.get("method") == "tacman" else str(record.get("method"))
+    return {"tacman": "Tac-Man", "servo": "Tac-Man servo"}.get(record.get("method"), str(record.get("method")))
 
 
 def draw_progress(ax, record, log, *, colour=None, label=None, shade=True, threshold=True):

@@ -87,7 +87,7 @@ def main(argv=None) -> int:
 
     scs = scenarios(args.arm_base)
     X_WG1 = check_same_start(scs)
-    cases = [{"case": k, "object": k, "method": "tacman", "scenario": scs[k],
+    cases = [{"case": k, "object": k, "method": args.method, "scenario": scs[k],
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"arm_base": args.arm_base}}
              for k in args.objects]

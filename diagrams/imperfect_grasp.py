@@ -114,7 +114,7 @@ def main(argv=None) -> int:
                 base, name=f"{obj}_{v}",
                 grasp=dataclasses.replace(base.grasp, offset_G=list(offset)),
                 controller=dataclasses.replace(base.controller, direction_G=r))
-            cases.append({"case": f"{obj}_{v}", "object": obj, "method": "tacman", "scenario": scenario,
+            cases.append({"case": f"{obj}_{v}", "object": obj, "method": args.method, "scenario": scenario,
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"variant": v, "offset_G_mm": [1e3 * x for x in offset],
                                    "direction_rotation_deg": theta, "direction_G": r}})

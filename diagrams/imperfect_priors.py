@@ -118,7 +118,7 @@ def main(argv=None) -> int:
         runs = [("preplanned", scale, f"{obj}_preplanned")]
         if not args.no_control:
             runs.append(("preplanned", 1.0, f"{obj}_preplanned_true"))
-        runs.append(("tacman", 1.0, f"{obj}_tacman"))
+        runs.append((args.method, 1.0, f"{obj}_{args.method}"))
         for method, sc, name in runs:
             scenario = dataclasses.replace(base, name=name, run=dataclasses.replace(
                 base.run, prior_radius_scale=sc))

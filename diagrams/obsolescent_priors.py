@@ -68,7 +68,7 @@ from tacman_drake.scenario import load_scenario
 
 EXPERIMENT = "obsolescent_priors"
 OBJECTS = ("cabinet_left", "drawer")
-METHODS = ("tacman", "preplanned")
+METHODS = ("tacman", "servo", "preplanned")
 BASELINE_PULL_SPEED = 0.01  # m/s
 
 
@@ -147,9 +147,10 @@ def moved_path(path: np.ndarray, origin_xy, dxy, yaw: float) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=60.0, per="episode")
-    parser.add_argument("--methods", type=case_list(METHODS), default=list(METHODS),
-                        help=f"comma-separated subset of {','.join(METHODS)} (default both)")
+    parser = experiment_parser(__doc__, EXPERIMENT, OBJECTS, simulation_time=60.0, per="episode",
+                               tactile_method=False)
+    parser.add_argument("--methods", type=case_list(METHODS), default=["tacman", "preplanned"],
+                        help=f"comma-separated subset of {','.join(METHODS)} (default tacman,preplanned)")
     parser.add_argument("--controls", action="store_true",
                         help="also run Tac-Man on the sliding mount without the push")
     parser.add_argument("--push_force", type=positive_float, default=60.0,

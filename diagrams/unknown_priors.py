@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     scs = {obj: load_scenario(obj) for obj in args.objects}
-    cases = [{"case": obj, "object": obj, "method": "tacman", "scenario": scs[obj],
+    cases = [{"case": obj, "object": obj, "method": args.method, "scenario": scs[obj],
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"direction_G": list(scs[obj].controller.direction_G)}}
              for obj in args.objects]

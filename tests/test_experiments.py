@@ -180,6 +180,18 @@ def test_imperfect_grasp(grasp):
     assert d["first_execution_vs_true_path_deg"] == pytest.approx(30.0, abs=2.0)
 
 
+def test_imperfect_grasp_with_the_servo(tmp_path):
+    # --method servo runs the same experiment with the continuous servo; the drawer's first
+    # variant opens its first 30 mm by 1.6 s (0.6 s grasp + 0.12 m/s).
+    _run("imperfect_grasp.py", tmp_path, "--simulation_time", "1.6", "--objects", "drawer",
+         "--variants", "offset", "--method", "servo")
+    res = _outputs(tmp_path, "imperfect_grasp", 1)
+    (r,) = res["cases"]
+    assert r["method"] == "servo" and r["progress"] > 0.03, r
+    proc = _run("imperfect_grasp.py", tmp_path, "--method", "servoo", expect=2)
+    assert "servoo" in proc.stderr
+
+
 def test_bad_arguments_exit_2(tmp_path):
     proc = _run("ambiguous_priors.py", tmp_path, "--objects", "fridge", expect=2)
     assert "fridge" in proc.stderr
