@@ -31,7 +31,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.trajectories import PiecewisePose
 
 from tacman_drake.baselines import GraspForceRamp
-from tacman_drake.evaluation import run_episode
+from tacman_drake.evaluation import run_episode, station_scenario
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation
 
@@ -127,7 +127,7 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
                          monitor=monitor)
     t_end = record["sim_time_s"]
     rtf = record["rtf"]
-    rtf_plant = _plant_only_rtf(scenario, times, poses, t_end)
+    rtf_plant = _plant_only_rtf(station_scenario(scenario, method), times, poses, t_end)
     return {"bench": "episode", "scenario": scenario.name, "method": method,
             "time_step": scenario.plant_config.time_step, "sim_time_s": t_end,
             "wall_time_s": record["wall_time_s"], "success": record["success"],

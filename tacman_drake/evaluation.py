@@ -24,7 +24,7 @@ from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario
-from tacman_drake.servo import TacManServo
+from tacman_drake.servo import TacManServo, servo_scenario
 from tacman_drake.station import MakeTacManStation
 
 METHODS = ("tacman", "servo", "preplanned", "impedance")
@@ -103,13 +103,22 @@ class EpisodeLog:
                                 meta=np.array(json.dumps(meta)), **arrays)
 
 
+def station_scenario(scenario: Scenario, method: str) -> Scenario:
+    """The scenario the station is built from for ``method``: the same, but a torque-controlled arm
+    for ``impedance`` and the servo's null-space centring gain for ``servo``."""
+    if method == "impedance":
+        return impedance_scenario(scenario)
+    if method == "servo":
+        return servo_scenario(scenario)
+    return scenario
+
+
 def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
     """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
 
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
     """
-    if method == "impedance":  # the same station with a torque-controlled arm
-        scenario = impedance_scenario(scenario)
+    scenario = station_scenario(scenario, method)
     station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)

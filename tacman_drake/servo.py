@@ -36,6 +36,7 @@ Prior-free: it reads only the tactile ports, the pads' poses in G and the grippe
 """
 
 import copy
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -137,6 +138,12 @@ class ServoParams:
     """… or this, rad, …"""
     reach_time: float = 0.3
     """… for this long, s."""
+    joint_centering_gain: Optional[float] = 0.5
+    """The arm's null-space pull towards its nominal posture while the servo drives it, 1/s (the
+    station's ``arm.joint_centering_gain``, 0.05 by default, suits the quasi-static method's 30–90 s
+    episodes); None keeps the station's. A 5 s door leaves a 0.05/s centring no time to act: the
+    redundancy drifted and revolute_14's wrist (J6) reached its −2.23 rad limit at 54°
+    (reach_limit); at 0.5 it opens."""
     articulation_spacing: float = 2.0e-3
     """A new X_WG* sample for the articulation fit every this much travel, m."""
     articulation_max_samples: int = 600
@@ -155,6 +162,8 @@ class ServoParams:
             raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
         if not self.latency_ticks >= 0:
             raise ValueError("servo.latency_ticks must be >= 0")
+        if self.joint_centering_gain is not None and not self.joint_centering_gain >= 0:
+            raise ValueError(f"servo.joint_centering_gain must be >= 0 or null, got {self.joint_centering_gain}")
         if not self.articulation_max_samples >= 5:
             raise ValueError("servo.articulation_max_samples must be >= 5")
         if self.velocity_window < self.period:
@@ -192,6 +201,15 @@ class _ServoState:
     art_n: int = 0
     art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
+
+
+def servo_scenario(scenario):
+    """A copy of ``scenario`` whose arm path has the servo's null-space centring gain (other fields
+    shared): the station the servo runs on."""
+    gain = scenario.servo.joint_centering_gain
+    if gain is None:
+        return scenario
+    return dataclasses.replace(scenario, arm=dataclasses.replace(scenario.arm, joint_centering_gain=gain))
 
 
 class TacManServo(LeafSystem):
