@@ -203,6 +203,30 @@ def read_tactile_inputs(ports: dict, context, n_markers: int):
     return p_SM, X_GS, X_WG
 
 
+def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str):
+    """Fills a tactile controller's initial state ``s`` (fields X_WG_cmd, p_SM0, stage,
+    termination, fault): hold where the gripper is, and C_0, the reading before any contact — or
+    FAULT_MARKERS naming the bad input. An unconnected X_WG_measured is a wiring error (nothing to
+    hold): RuntimeError naming ``who``."""
+    port = ports["X_WG_measured"]
+    if not port.HasValue(context):
+        raise RuntimeError(f"{who}: X_WG_measured is not connected")
+    s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
+    try:
+        p_SM, _, _ = read_tactile_inputs(ports, context, n_markers)
+        s.p_SM0 = [p.copy() for p in p_SM]
+    except ValueError as e:
+        s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+    return s
+
+
+def calibrated_epsilon(p_SM, params: "TacManParams") -> float:
+    """The contact threshold ε at calibration: the smaller of the pads' adaptive ε (raises
+    ValueError when a pad has no usable contact)."""
+    return min(contact.adaptive_epsilon(m, fraction=params.epsilon_fraction, floor=params.epsilon_floor)
+               for m in p_SM)
+
+
 def markers_in_G(p_SM, X_GS) -> np.ndarray:
     """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
     return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
@@ -308,16 +332,7 @@ class TacManController(LeafSystem):
 
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
-        s = _State()
-        port = self._ports["X_WG_measured"]
-        if not port.HasValue(context):  # a wiring error, not a sensor fault: nothing to hold
-            raise RuntimeError("TacManController: X_WG_measured is not connected")
-        s.X_WG_cmd = port.Eval(context).GetAsMatrix4()  # hold where the gripper is
-        try:
-            p_SM, _, _ = self._read(context)
-            s.p_SM0 = [p.copy() for p in p_SM]  # C_0: before any contact
-        except ValueError as e:
-            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+        s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController")
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
@@ -338,8 +353,7 @@ class TacManController(LeafSystem):
                 s.stage, s.t_stage = int(Stage.CALIBRATE), t
         if s.stage == Stage.CALIBRATE:
             try:
-                eps = min(contact.adaptive_epsilon(m, fraction=p.epsilon_fraction, floor=p.epsilon_floor)
-                          for m in p_SM)
+                eps = calibrated_epsilon(p_SM, p)
             except ValueError as e:
                 s.stage, s.termination, s.fault = (int(Stage.FAULT), int(Termination.FAULT_CALIBRATION),
                                                    f"calibration: {e}")

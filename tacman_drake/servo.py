@@ -53,8 +53,10 @@ from tacman_drake.controller import (
     Stage,
     TacManParams,
     Termination,
+    calibrated_epsilon,
     contact_constraints,
     declare_tactile_inputs,
+    initial_tactile_state,
     markers_in_G,
     read_tactile_inputs,
 )
@@ -298,16 +300,7 @@ class TacManServo(LeafSystem):
 
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
-        s = _ServoState()
-        port = self._ports["X_WG_measured"]
-        if not port.HasValue(context):
-            raise RuntimeError("TacManServo: X_WG_measured is not connected")
-        s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
-        try:
-            p_SM, _, _ = read_tactile_inputs(self._ports, context, self._n)
-            s.p_SM0 = [p.copy() for p in p_SM]
-        except ValueError as e:
-            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+        s = initial_tactile_state(_ServoState(), self._ports, context, self._n, "TacManServo")
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
@@ -333,8 +326,7 @@ class TacManServo(LeafSystem):
     def _calibrate(self, s: _ServoState, p_SM, X_GS, X_WG, t):
         b = self._b
         try:
-            eps = min(contact.adaptive_epsilon(m, fraction=b.epsilon_fraction, floor=b.epsilon_floor)
-                      for m in p_SM)
+            eps = calibrated_epsilon(p_SM, b)
         except ValueError as e:
             s.stage, s.termination, s.fault = (int(Stage.FAULT), int(Termination.FAULT_CALIBRATION),
                                                f"calibration: {e}")
