@@ -204,6 +204,18 @@ class _ServoState:
     art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
 
+    def __deepcopy__(self, memo):
+        """A field-by-field copy (arrays copied, lists of arrays copied element-wise): the state is
+        cloned on every update, by the update itself and by Drake's abstract-state copies, and the
+        generic deepcopy walking its ~1300 array rows cost ≈ 2 ms a tick."""
+        out = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray):
+                setattr(out, name, value.copy())
+            elif isinstance(value, list):
+                setattr(out, name, [v.copy() for v in value])
+        return out
+
 
 def servo_scenario(scenario):
     """A copy of ``scenario`` whose arm path has the servo's null-space centring gain (other fields
