@@ -79,21 +79,22 @@ class ServoParams:
     period: float = 0.01
     """Control period, s: the sensor's rate (100 Hz)."""
     max_speed: float = 0.12
-    """Cap on the pull speed along r, m/s. Measured (servo defaults otherwise): at 0.2 the drawer
-    opens in 2.0 s, but doors slip 1.0–1.8 mm and two of nine playboards lose the handle where
-    the groove bends (the gripper arrives at a bend too fast to turn with it); at 0.12 every one of
-    them opens and slips < 1 mm, the drawer in 2.85 s."""
+    """Cap on the pull speed along r, m/s. Measured (`tacman-drake sweep NAME --method servo --set
+    servo.max_speed=0.12,0.2 --stop_on_success`): at 0.2 the drawer opens in 2.0 s instead of 2.8,
+    but the vertical-bar door revolute_1 slips 1.24 mm (0.97 at 0.12), and the playboards pb3_1 /
+    pb4_0 gain 0.65 / 1.05 s for twice the slip (0.42 / 0.44 mm) and ΔN up to 1.38 / 1.63 mm, past
+    α·e_n = 1.2 mm."""
     latency_ticks: int = 0
     """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
-    this many ticks stops the pull now (0: only one at its bound). Measured: 2 ticks (the sensor's
+    this many ticks stops the pull now (0: only one at its bound). Measured during development: 2 ticks (the sensor's
     sample and the command's differential-IK period) cut the gel's overshoot at the drawer's end
     stop, but its false stops on the doors' jittery ratio slowed revolute_0–5 by 0.3–0.5 s and
     steered revolute_1's arm into its wrist singularity (reach_limit at 43°); 0 opens all six."""
     max_turn_rate: float = 0.6
     """Cap on the rate at which the handle turns, rad/s: on a path of curvature κ (the handle's
     measured turn rate over its speed) the pull speed is at most max_turn_rate/κ. A turning
-    contact lags the feedback by its rate over K_R and slips a little with it: a 0.2 m-radius
-    door at 0.2 m/s (1 rad/s) slipped 1.0–1.7 mm, at 0.12 m/s 0.6–1.0 mm."""
+    contact lags the feedback by its rate over K_R and slips a little with it (during development,
+    before the other limits here, 0.2 m-radius doors at 1 rad/s slipped 1.0–1.7 mm)."""
     max_acceleration: float = 0.8
     """Cap on the change of the pull speed, m/s²: the handle's inertia must be accelerated through
     the gel's shear, so a step in speed would read as deviation."""
@@ -109,8 +110,8 @@ class ServoParams:
     back_off: float = 0.0
     """Past the α-bound the pull may reverse, at most this fraction of max_speed (0: it only stops).
     Reversing relieves a pull that overloads the shear, but when the bound is reached by the
-    handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: 0.25 lost
-    the bottom-hinged door's contact at 1.1 s."""
+    handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: during
+    development 0.25 lost the bottom-hinged door's contact at 1.1 s."""
     rotation_gain: float = 10.0
     """K_R, 1/s: rate at which the contact's rotation error is taken out."""
     translation_gain: float = 10.0
