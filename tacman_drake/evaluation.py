@@ -5,9 +5,15 @@ and never handed to a controller.
 """
 
 import dataclasses
+import functools
+import hashlib
+import importlib.metadata
+import json
+import subprocess
 import sys
 import time
 import zlib
+from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
@@ -23,7 +29,7 @@ from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.priors import make_prior
-from tacman_drake.scenario import Scenario
+from tacman_drake.scenario import Scenario, scenario_to_dict
 from tacman_drake.servo import TacManServo, servo_scenario
 from tacman_drake.station import MakeTacManStation
 
@@ -67,6 +73,36 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
 
 
+@functools.lru_cache(maxsize=1)
+def _code_versions() -> dict:
+    """The package's and Drake's versions and the git commit of the package's source tree
+    ("unknown" outside a git checkout, e.g. an installed wheel; "+dirty" with uncommitted changes)."""
+    def version(dist):
+        try:
+            return importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            return "unknown"
+
+    commit = "unknown"
+    src = Path(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        if out:
+            commit = out + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"package_version": version("tacman-drake"), "drake_version": version("drake"), "git_commit": commit}
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """SHA-256 (first 16 hex digits) of the fully resolved scenario: every field, defaults included."""
+    text = json.dumps(scenario_to_dict(scenario), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def is_tactile(controller) -> bool:
     """True for the tactile methods (``tacman``, ``servo``): the systems with the tactile inputs
     and the stage / constraints / termination outputs."""
@@ -95,8 +131,6 @@ class EpisodeLog:
 
     def save(self, path, *, markers_rest, bounds, meta: dict):
         """Writes atomically (temporary file + rename): an interrupted run never leaves half a file."""
-        import json
-
         arrays = {k: np.array(v) for k, v in self.rows.items()}
         with atomic_output(path) as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, markers_rest=np.asarray(markers_rest), bounds=np.asarray(bounds),
@@ -294,6 +328,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
     }
+    record.update(_code_versions())
+    record["scenario_hash"] = scenario_hash(scenario)
     ik_status = station.GetOutputPort("diff_ik_status").Eval(station_context)
     record["ik_holds"] = int(ik_status[1])  # differential-IK periods that held the arm
     if controller.HasOutputPort("articulation"):

@@ -431,7 +431,8 @@ class TacManServo(LeafSystem):
             s.speed = min(s.speed, max(g, 0.0) * v_cap)
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
-        w = p.rotation_gain * Rotation.from_matrix(R_E).as_rotvec()
+        rv_E = Rotation.from_matrix(R_E).as_rotvec()
+        w = p.rotation_gain * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
         wn = np.linalg.norm(w)
@@ -459,8 +460,8 @@ class TacManServo(LeafSystem):
         step = RigidTransform(RotationMatrix(Rotation.from_rotvec(w * dt).as_matrix()), v * dt)
         s.X_WG_cmd = (RigidTransform(s.X_WG_cmd) @ step).GetAsMatrix4()
         s.travel += abs(s.speed) * dt
-        s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist,
-                            np.linalg.norm(Rotation.from_matrix(R_E).as_rotvec()), np.linalg.norm(t_perp)])
+        s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist, np.linalg.norm(rv_E),
+                            np.linalg.norm(t_perp)])
 
         self._record_motion(s, X_star, t)
         if s.stage != Stage.EXECUTE:
