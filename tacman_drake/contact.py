@@ -44,10 +44,12 @@ def adaptive_epsilon(p_SM: np.ndarray, *, min_markers: int = MIN_CONTACT_MARKERS
     rejecting the shallow transition ring of a round handle (Fig. 5). Raises ValueError when
     fewer than ``min_markers`` markers are pressed deeper than ``floor``.
     """
-    dN = np.abs(np.asarray(p_SM)[:, 0])
+    dN = np.nan_to_num(np.abs(np.asarray(p_SM)[:, 0]), nan=0.0)  # a missing marker is not pressed
     order = np.argsort(-dN, kind="stable")
     k = min_markers
-    while k <= len(dN) and not is_non_collinear(np.asarray(p_SM)[order[:k], 1:], collinear_tol):
+    # (Growing k past the floor cannot help: the test below then fails whatever k is.)
+    while k <= len(dN) and dN[order[k - 1]] >= floor and \
+            not is_non_collinear(np.asarray(p_SM)[order[:k], 1:], collinear_tol):
         k += 1
     if k > len(dN) or dN[order[k - 1]] < floor:
         raise ValueError(f"fewer than {min_markers} non-collinear markers pressed deeper than "

@@ -176,9 +176,13 @@ def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
     return ports
 
 
-def read_tactile_inputs(ports: dict, context, n_markers: int):
+def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: bool = False):
     """(p_SM per pad (n, 3), X_GS per pad, X_WG) from the ports of :func:`declare_tactile_inputs`;
-    raises ValueError naming the bad input (unconnected, wrong length, non-finite)."""
+    raises ValueError naming the bad input (unconnected, wrong length, non-finite).
+
+    ``allow_missing``: a marker with a non-finite coordinate is *missing* (a tracker lost it): its
+    row is returned as NaN, which no contact mask admits (``contact.contact_mask``), so the
+    method carries on with the rest; only a pad with no marker left is an error."""
     p_SM, X_GS = [], []
     for side in ("left", "right"):
         port = ports[f"markers_{side}"]
@@ -188,7 +192,13 @@ def read_tactile_inputs(ports: dict, context, n_markers: int):
         if m.shape != (3 * n_markers,):
             raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * n_markers}")
         if not np.all(np.isfinite(m)):
-            raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
+            if not allow_missing:
+                raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
+            m = m.reshape(n_markers, 3).copy()
+            missing = ~np.all(np.isfinite(m), axis=1)
+            if np.all(missing):
+                raise ValueError(f"markers_{side}: every marker is missing (non-finite)")
+            m[missing] = np.nan
         p_SM.append(m.reshape(n_markers, 3))
         port = ports[f"X_GS_{side}"]
         if not port.HasValue(context):
@@ -203,17 +213,17 @@ def read_tactile_inputs(ports: dict, context, n_markers: int):
     return p_SM, X_GS, X_WG
 
 
-def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str):
+def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, allow_missing: bool = False):
     """Fills a tactile controller's initial state ``s`` (fields X_WG_cmd, p_SM0, stage,
     termination, fault): hold where the gripper is, and C_0, the reading before any contact — or
     FAULT_MARKERS naming the bad input. An unconnected X_WG_measured is a wiring error (nothing to
-    hold): RuntimeError naming ``who``."""
+    hold): RuntimeError naming ``who``. ``allow_missing`` as :func:`read_tactile_inputs`."""
     port = ports["X_WG_measured"]
     if not port.HasValue(context):
         raise RuntimeError(f"{who}: X_WG_measured is not connected")
     s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
     try:
-        p_SM, _, _ = read_tactile_inputs(ports, context, n_markers)
+        p_SM, _, _ = read_tactile_inputs(ports, context, n_markers, allow_missing=allow_missing)
         s.p_SM0 = [p.copy() for p in p_SM]
     except ValueError as e:
         s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
@@ -234,8 +244,9 @@ def markers_in_G(p_SM, X_GS) -> np.ndarray:
 
 def contact_constraints(p_SM, p_SM0, epsilon: float):
     """The §III-C quantities of the current reading over its contact set: (masks per pad,
-    ΔN_max, ΔS_max, f_s), each pad against its no-contact reference C_0 (m, m, –)."""
-    masks = [contact.contact_mask(m, epsilon) for m in p_SM]
+    ΔN_max, ΔS_max, f_s), each pad against its no-contact reference C_0 (m, m, –). A marker
+    missing now (NaN) or in C_0 is in no contact set."""
+    masks = [contact.contact_mask(m, epsilon) & np.isfinite(m0[:, 0]) for m, m0 in zip(p_SM, p_SM0)]
     dN = dS = fs = 0.0
     for m, m0, k in zip(p_SM, p_SM0, masks):
         a, b = contact.f_e(m, m0, k)

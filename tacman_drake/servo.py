@@ -313,7 +313,8 @@ class TacManServo(LeafSystem):
 
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
-        s = initial_tactile_state(_ServoState(), self._ports, context, self._n, "TacManServo")
+        s = initial_tactile_state(_ServoState(), self._ports, context, self._n, "TacManServo",
+                                  allow_missing=True)
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
@@ -322,7 +323,7 @@ class TacManServo(LeafSystem):
         s = copy.deepcopy(self._s(context))
         t = context.get_time()
         try:
-            p_SM, X_GS, X_WG = read_tactile_inputs(self._ports, context, self._n)
+            p_SM, X_GS, X_WG = read_tactile_inputs(self._ports, context, self._n, allow_missing=True)
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
@@ -350,7 +351,7 @@ class TacManServo(LeafSystem):
         s.level1 = np.minimum([dN, dS, fs, 0.0], self._p.max_calibrated_level * self._limits)
         s.p_SM1 = [m.copy() for m in p_SM]
         s.p_GM1 = markers_in_G(p_SM, X_GS)
-        s.mask1 = np.concatenate([contact.contact_mask(m, eps) for m in p_SM])
+        s.mask1 = np.concatenate(masks)
         s.X_WG_cmd = X_WG.GetAsMatrix4()
         s.r_G = self._r.copy()
         s.t_start = t

@@ -150,3 +150,19 @@ def test_tilt_rotation_of_a_rigid_turn_seen_by_both_pads():
     ones = np.ones(len(y), bool)
     est = contact.tilt_rotation_G(contact.normal_slopes(left, ones), contact.normal_slopes(right, ones))
     np.testing.assert_allclose(est, [w_y, w_z], atol=1e-12)
+
+
+def test_missing_markers_are_in_no_contact_set_and_do_not_break_epsilon():
+    from tacman_drake.controller import contact_constraints
+
+    rest = GelParams().marker_positions()
+    p = rest.copy()
+    p[np.abs(rest[:, 2]) <= 0.0061, 0] = 1.0e-3  # a flat bar on the middle five rows
+    q = p.copy()
+    q[[8, 10, 17]] = np.nan  # three pressed markers (rows 1-2) lost by the tracker
+    assert contact.adaptive_epsilon(q) == pytest.approx(contact.adaptive_epsilon(p))
+    r0 = rest.copy()
+    r0[24] = np.nan  # and one missing in C_0
+    masks, dN, dS, fs = contact_constraints([q, p], [r0, rest], 0.5e-3)
+    assert masks[0].sum() == 35 - 4 and masks[1].sum() == 35
+    assert dN == pytest.approx(1e-3) and dS == 0 and fs == 0

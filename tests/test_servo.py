@@ -179,3 +179,36 @@ def test_no_contact_at_calibration_faults():
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         TacManServo(params=ServoParams(**{field: value}))
+
+
+def _with_missing(p, fraction, seed):
+    """The reading with ``fraction`` of its markers reported missing (NaN), as a tracker loses them."""
+    q = p.copy()
+    lost = np.random.default_rng(seed).choice(len(q), int(round(fraction * len(q))), replace=False)
+    q[lost] = np.nan
+    return q
+
+
+def test_missing_markers_are_left_out_and_the_pull_carries_on():
+    p = ServoParams()
+    rig = Rig(p)
+    rig.set_markers(_with_missing(REST, 0.2, 1), REST)  # C_0 itself has holes
+    rig.sim.Initialize()
+    rig.set_markers(_with_missing(pressed(), 0.2, 2), _with_missing(pressed(), 0.2, 3))
+    rig.advance(GRASP_DONE + 1e-6)
+    assert rig.stage() == Stage.EXECUTE  # calibrated on the markers it has
+    X0 = rig.command()
+    rig.advance(GRASP_DONE + p.period + 1e-6)
+    assert 35 <= rig.out("constraints")[5] < 70  # of 70 pressed markers, those seen
+    rig.set_markers(_with_missing(pressed(), 0.2, 4), _with_missing(pressed(), 0.2, 5))  # others lost now
+    rig.advance(GRASP_DONE + 10 * p.period + 1e-6)
+    assert rig.stage() == Stage.EXECUTE and rig.termination() == Termination.RUNNING
+    X = rig.command()
+    assert np.all(np.isfinite(X.GetAsMatrix4()))
+    d_G = X0.inverse().multiply(X).translation()
+    r = np.array(TacManParams().direction_G)
+    assert d_G @ r > 0  # still pulling along r
+    # The same contact with different markers missing is the same contact: no correction.
+    assert np.linalg.norm(d_G - (d_G @ r) * r) < 1e-9
+    dN, dS, fs, fd, eps, n = rig.out("constraints")
+    assert dN == pytest.approx(1e-3) and dS == 0 and fd == 0 and n < 70
