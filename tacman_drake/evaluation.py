@@ -103,6 +103,13 @@ def scenario_hash(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _finite_max(values, default: float = 0.0) -> float:
+    """The largest finite value (markers a tracker lost read NaN), or ``default`` if none."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else default
+
+
 def is_tactile(controller) -> bool:
     """True for the tactile methods (``tacman``, ``servo``): the systems with the tactile inputs
     and the stage / constraints / termination outputs."""
@@ -266,16 +273,16 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             initial_contact = {
                 "n_markers_left": int(np.sum(ml[:, 0] >= CONTACT_EPSILON)),
                 "n_markers_right": int(np.sum(mr[:, 0] >= CONTACT_EPSILON)),
-                "dN_max_mm": round(1e3 * float(max(ml[:, 0].max(), mr[:, 0].max())), 4),
+                "dN_max_mm": round(1e3 * max(_finite_max(ml[:, 0]), _finite_max(mr[:, 0])), 4),
             }
             p_PH_ref = X_PH.translation()
         if p_PH_ref is not None:
             max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
             for m, m0 in zip(m_now, C_0):  # what the sensors saw, after the grasp settled
                 touching = contact.contact_mask(m, CONTACT_EPSILON)
-                max_dN = max(max_dN, float(m[:, 0].max()))
+                max_dN = max(max_dN, _finite_max(m[:, 0]))
                 if np.any(touching):
-                    max_dS = max(max_dS, float(contact.shear(m, m0)[touching].max()))
+                    max_dS = max(max_dS, _finite_max(contact.shear(m, m0)[touching]))
         if log is not None:
             log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
                                  t, q, m_now))

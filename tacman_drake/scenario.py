@@ -111,6 +111,9 @@ class SensorParams:
     """Sampling period, s (100 Hz)."""
     noise_std: float = 0.0
     """Standard deviation ζ of the Gaussian noise on every marker coordinate, m."""
+    dropout: float = 0.0
+    """Fraction of the markers reported missing (NaN) in each frame, drawn anew per frame, in
+    [0, 1): a tracker that loses markers. The servo leaves them out; the paper's method faults."""
     seed: int = 0
 
 
@@ -193,6 +196,8 @@ class Scenario:
             raise ValueError("sensor.period must be > 0")
         if not self.sensor.noise_std >= 0:  # also rejects NaN
             raise ValueError("sensor.noise_std must be >= 0")
+        if not 0 <= self.sensor.dropout < 1:
+            raise ValueError(f"sensor.dropout must be in [0, 1), got {self.sensor.dropout}")
         if self.sensor.seed < 0:
             raise ValueError("sensor.seed must be >= 0")
         if self.run.seed < 0:

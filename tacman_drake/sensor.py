@@ -157,11 +157,13 @@ class GelSightSensor(LeafSystem):
 
     All outputs are state (sampled every ``period`` seconds, and at initialization), so the
     sensor adds no direct feedthrough. Gaussian noise N(0, noise_std²) is added to every marker
-    coordinate, reproducibly from ``seed`` and the sample index.
+    coordinate, reproducibly from ``seed`` and the sample index. ``dropout`` (a fraction in
+    [0, 1)) of the markers, drawn anew every frame from their own seeded stream, are reported
+    missing, as a marker tracker loses markers: their three coordinates and pressure read NaN.
     """
 
     def __init__(self, plant: MultibodyPlant, side: str, gel: GelParams, *, period: float = 0.01,
-                 noise_std: float = 0.0, seed: int = 0, gripper_instance=None):
+                 noise_std: float = 0.0, seed: int = 0, gripper_instance=None, dropout: float = 0.0):
         super().__init__()
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -171,6 +173,9 @@ class GelSightSensor(LeafSystem):
             raise ValueError(f"noise_std must be >= 0, got {noise_std}")
         if int(seed) < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
+        if not 0 <= dropout < 1:  # also rejects NaN
+            raise ValueError(f"dropout must be in [0, 1), got {dropout}")
+        self._dropout = float(dropout)
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
         self._period = float(period)
@@ -265,5 +270,14 @@ class GelSightSensor(LeafSystem):
             side = 0 if self._side == "left" else 1
             rng = np.random.default_rng([self._seed, side, tick])
             p_SM = p_SM + rng.normal(0.0, self._noise_std, p_SM.shape)
+        if self._dropout > 0:
+            tick = int(round(context.get_time() / self._period))
+            side = 0 if self._side == "left" else 1
+            rng = np.random.default_rng([self._seed, side, tick, 1])  # its own stream: noise unchanged
+            lost = rng.random(self._n) < self._dropout
+            p_SM = p_SM.copy()
+            press = press.copy()
+            p_SM[lost] = np.nan
+            press[lost] = np.nan
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             np.concatenate([p_SM.ravel(), press, _transform_to_array(X_GS)]))

@@ -444,7 +444,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     for k, side in enumerate(SIDES if sensors else ()):
         sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
             plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
-            gripper_instance=gripper))
+            gripper_instance=gripper, dropout=s.dropout))
         builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.ExportOutput(sensor.get_markers_output_port(), f"markers_{side}")

@@ -465,3 +465,31 @@ def test_sensor_rejects_bad_arguments():
         GelSightSensor(rig.plant, "left", rig.gel, noise_std=-1.0, gripper_instance=rig.gripper)
     with pytest.raises(ValueError):
         GelSightSensor(rig.plant, "middle", rig.gel, gripper_instance=rig.gripper)
+
+
+def _dropout_run(dropout: float, seed: int = 11, t_end: float = 0.2, period: float = 0.01):
+    rig = Rig(sensor_kw=dict(noise_std=NOISE, seed=seed, period=period, dropout=dropout)).build()
+    rig.hold_fingers(0.02)
+    out, press = [], []
+    for k in range(1, int(round(t_end / period)) + 1):
+        rig.simulator.AdvanceTo(k * period)
+        out.append([rig.markers("left"), rig.markers("right")])
+        press.append([rig.pressure("left"), rig.pressure("right")])
+    return np.array(out), np.array(press)
+
+
+def test_dropout_reports_a_fraction_of_markers_missing_each_frame():
+    m, p = _dropout_run(0.2)
+    lost = np.any(np.isnan(m), axis=3)  # (ticks, side, n)
+    assert np.array_equal(lost, np.all(np.isnan(m), axis=3))  # a lost marker loses all three
+    assert np.array_equal(lost, np.isnan(p))  # and its pressure
+    assert abs(lost.mean() - 0.2) < 0.05  # 20 ticks × 2 pads × 49 markers
+    assert not np.all(lost[1:] == lost[:-1], axis=(1, 2)).any()  # drawn anew every frame
+    again, _ = _dropout_run(0.2)
+    np.testing.assert_array_equal(np.isnan(again), np.isnan(m))  # reproducible from the seed
+    # Its own random stream: the markers it keeps carry exactly the noise they had without it.
+    clean, _ = _dropout_run(0.0)
+    np.testing.assert_array_equal(m[~np.isnan(m)], clean[~np.isnan(m)])
+    rig = Rig()
+    with pytest.raises(ValueError, match="dropout"):
+        GelSightSensor(rig.plant, "left", rig.gel, dropout=1.0, gripper_instance=rig.gripper)
