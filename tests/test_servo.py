@@ -6,27 +6,14 @@ contact the servo sees and checks what it commands.
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from tacman_drake.articulation import PORT_SIZE
 from tacman_drake.controller import Stage, TacManParams, Termination
-from tacman_drake.gripper import GelParams
 from tacman_drake.servo import SERVO_STATE_NAMES, ServoParams, TacManServo
 
-REST = GelParams().marker_positions()
-Q = 0.0088  # half opening, m
-X_GS = {"left": RigidTransform([Q, 0, 0]),
-        "right": RigidTransform(RotationMatrix.MakeZRotation(np.pi), [-Q, 0, 0])}
-X_WG0 = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.7, 0.05, 0.35])
-GRASP_DONE = 0.6  # ramp 0.2 s + settle 0.4 s
-
-
-def pressed(depth=1.0e-3):
-    """A flat bar across the middle five rows (|z| ≤ 6 mm) at the given depth."""
-    p = REST.copy()
-    p[np.abs(REST[:, 2]) <= 0.0061, 0] = depth
-    return p
+from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, pressed
 
 
 def turned_about_x_G(p_S, side, angle):
