@@ -12,6 +12,9 @@ def test_scenarios_lists_the_builtins(capsys):
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
     assert "drawer" in out and "cabinet_left" in out
+    assert "cabinet_bottom" in out and "cabinet_right" in out  # every paper object has a name
+    assert "prismatic_K" in out and "pbN_SEED" in out
+    assert "suite paper  150 objects" in out and "suite smoke    6 objects" in out
 
 
 def test_unknown_scenario_is_a_clear_error(capsys):
