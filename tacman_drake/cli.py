@@ -4,16 +4,14 @@ import argparse
 import json
 import sys
 
-
 # The episode methods (tacman_drake.evaluation.METHODS; repeated here so that `--help` does not
 # import Drake; tests/test_cli.py checks they agree).
 METHODS = ("tacman", "servo", "preplanned", "impedance")
 
 
 def _cmd_scenarios(args) -> int:
-    from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
-
     from tacman_drake.objects import library
+    from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
 
     for name in builtin_scenarios():
         s = load_scenario(name)

@@ -217,7 +217,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
 
         meshcat = Meshcat(MeshcatParams(host="localhost"))
     diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
-    is_tacman = is_tactile(controller)
+    tactile = is_tactile(controller)
 
     context = diagram.CreateDefaultContext()
     station_context = station.GetMyContextFromRoot(context)
@@ -284,7 +284,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
                 if np.any(touching):
                     max_dS = max(max_dS, _finite_max(contact.shear(m, m0)[touching]))
         if log is not None:
-            log.append(**_sample(station, station_context, controller, controller_context, is_tacman,
+            log.append(**_sample(station, station_context, controller, controller_context, tactile,
                                  t, q, m_now))
         if monitor is not None:
             monitor(t, view)
@@ -292,7 +292,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             progress(t, t_end, q)
         if stop_on_success and time_to_success is not None:
             break
-        if is_tacman:
+        if tactile:
             stage = int(controller.GetOutputPort("stage").Eval(controller_context)[0])
             if stage in (Stage.DONE, Stage.FAULT):
                 break
@@ -304,7 +304,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     q = object_progress()
     success = bool(q >= target)
     cycles = None
-    if is_tacman:
+    if tactile:
         code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
         termination = Termination(code).name.lower() if code else (
             "success" if stop_on_success and success else "timeout")
@@ -376,15 +376,15 @@ def articulation_record(estimate: ArticulationEstimate, kinematics: ObjectKinema
     return out
 
 
-def _sample(station, station_context, controller, controller_context, is_tacman, t, q, m_now) -> dict:
+def _sample(station, station_context, controller, controller_context, tactile, t, q, m_now) -> dict:
     def out(name):
         return controller.GetOutputPort(name).Eval(controller_context)
 
     return dict(
         t=t, q_object=q,
-        stage=out("stage")[0] if is_tacman else -1,
-        cycles=out("cycles")[0] if is_tacman else -1,
-        constraints=out("constraints") if is_tacman else np.full(6, np.nan),
+        stage=out("stage")[0] if tactile else -1,
+        cycles=out("cycles")[0] if tactile else -1,
+        constraints=out("constraints") if tactile else np.full(6, np.nan),
         X_WG_command=out("X_WG_command").GetAsMatrix4(),
         X_WG_measured=station.GetOutputPort("X_WG_measured").Eval(station_context).GetAsMatrix4(),
         markers_left=m_now[0],

@@ -265,18 +265,14 @@ class GelSightSensor(LeafSystem):
 
     def _update(self, context, discrete_state):
         p_SM, press, X_GS = self.read(self._contact_port.Eval(context), self._poses_port.Eval(context))
+        tick = int(round(context.get_time() / self._period))
+        side = 0 if self._side == "left" else 1
         if self._noise_std > 0:
-            tick = int(round(context.get_time() / self._period))
-            side = 0 if self._side == "left" else 1
             rng = np.random.default_rng([self._seed, side, tick])
             p_SM = p_SM + rng.normal(0.0, self._noise_std, p_SM.shape)
-        if self._dropout > 0:
-            tick = int(round(context.get_time() / self._period))
-            side = 0 if self._side == "left" else 1
+        if self._dropout > 0:  # read() returns fresh arrays: marked in place
             rng = np.random.default_rng([self._seed, side, tick, 1])  # its own stream: noise unchanged
             lost = rng.random(self._n) < self._dropout
-            p_SM = p_SM.copy()
-            press = press.copy()
             p_SM[lost] = np.nan
             press[lost] = np.nan
         discrete_state.get_mutable_vector(self._state).SetFromVector(
