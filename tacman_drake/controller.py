@@ -20,7 +20,7 @@ X = T⁻¹ and the new command X_WG' = X_WG_cmd·T⁻¹.
 import copy
 import enum
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Optional
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -57,6 +57,10 @@ class Termination(enum.IntEnum):
     """The arm could not follow its command (differential IK held, or a joint or reach limit)."""
     HANDLE_STOPPED = 8
     """The handle stopped moving under the pull (end of travel or a blocked mechanism)."""
+    SENSOR_STALE = 9
+    """A pad stopped publishing: its frame stayed bit-identical while the gripper moved."""
+    FAULT_FIT = 10
+    """The contact fit had fewer than 3 correspondences (Kabsch is undetermined)."""
 
 
 CONSTRAINT_NAMES = ("dN_max", "dS_max", "f_s", "f_d", "epsilon", "n_contact")
@@ -76,7 +80,7 @@ class TacManParams:
     """Bound on the mean deviation from C_1, m."""
     alpha: float = 0.6
     """Safety margin: a constraint 'reaches its bound' at α × bound."""
-    direction_G: List[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
+    direction_G: list[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
     """Preliminary direction r in the gripper frame G (default: straight back from the handle)."""
     period: float = 0.02
     """Control period, s. One execution increment per tick."""
@@ -126,13 +130,25 @@ class TacManParams:
     """Lowest contact threshold, m (the paper's simulated ε)."""
     epsilon_fraction: float = 0.5
     """ε = max(floor, fraction·ΔN₍₈₎), see contact.adaptive_epsilon."""
+    direction_min_chord: float = 0.5e-3
+    """m: a cycle whose travelled chord is shorter than this leaves r as it was (the direction of
+    a shorter chord is mostly the recovery's noise)."""
+    stale_timeout: float = 0.25
+    """s: a pad whose frame stays bit-identical for this long while the gripper moves at least
+    ``stale_motion`` has stopped publishing (a live sensor in contact never repeats a frame
+    exactly: the gel moves with the gripper, and a real tracker's noise alone changes it):
+    the command is held and the episode ends ``sensor_stale``."""
+    stale_motion: float = 0.5e-3
+    """m: how far the measured gripper must move under a frozen frame to call it stale."""
 
     def validate(self) -> None:
         if self.increment_scale is not None and not self.increment_scale > 0:
             raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
         check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
                      "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction"))
+                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_motion"))
+        if not self.direction_min_chord >= 0:
+            raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
         if not 0 < self.alpha < 1:
             raise ValueError(f"controller.alpha must be in (0, 1), got {self.alpha}")
         if len(self.direction_G) != 3 or not np.linalg.norm(self.direction_G) > 0:
@@ -162,6 +178,35 @@ class _State:
     cycle_positions: list = field(default_factory=list)
     r_G: np.ndarray = None  # current execution direction in G (unit)
     fault: str = ""
+    stale: "StaleWatch" = None
+
+
+@dataclass
+class StaleWatch:
+    """Detects a pad that stopped publishing (see ``TacManParams.stale_timeout``): per pad, the
+    last frame, when it last changed and where the gripper was then."""
+
+    frames: list = field(default_factory=lambda: [None, None])
+    changed_t: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    changed_p: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+
+    def copy(self) -> "StaleWatch":
+        return StaleWatch([None if f is None else f.copy() for f in self.frames], self.changed_t.copy(),
+                          self.changed_p.copy())
+
+    def update(self, p_SM, p_WG: np.ndarray, t: float, timeout: float, motion: float) -> str:
+        """Feeds this tick's frames; returns a message naming a stale pad, or ``""``."""
+        for k, (side, m) in enumerate(zip(("left", "right"), p_SM)):
+            last = self.frames[k]
+            if last is None or not np.array_equal(m, last, equal_nan=True):
+                self.frames[k] = np.array(m, copy=True)
+                self.changed_t[k], self.changed_p[k] = t, p_WG
+                continue
+            moved = float(np.linalg.norm(p_WG - self.changed_p[k]))
+            if t - self.changed_t[k] >= timeout - 1e-9 and moved >= motion:
+                return (f"markers_{side} unchanged for {t - self.changed_t[k]:.2f} s while the gripper "
+                        f"moved {1e3 * moved:.1f} mm: the pad stopped publishing")
+        return ""
 
 
 def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
@@ -334,8 +379,14 @@ class TacManController(LeafSystem):
         output.SetFromVector([self._grasp(context.get_time())])
 
     def _read(self, context):
-        """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input."""
-        return read_tactile_inputs(self._ports, context, self._n)
+        """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input. Markers
+        reported missing (non-finite) are left out of every contact set; a pad with none left is
+        an error."""
+        return read_tactile_inputs(self._ports, context, self._n, allow_missing=True)
+
+    def fault_message(self, context) -> str:
+        """Why the controller faulted ("" if it did not)."""
+        return self._s(context).fault
 
     @staticmethod
     def _to_G(p_SM, X_GS) -> np.ndarray:
@@ -343,7 +394,9 @@ class TacManController(LeafSystem):
 
     # -- events --------------------------------------------------------------------------------
     def _initialize(self, context, state):
-        s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController")
+        s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController",
+                                  allow_missing=True)
+        s.stale = StaleWatch()
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
@@ -358,6 +411,12 @@ class TacManController(LeafSystem):
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
         p = self._p
+        if s.stage in (Stage.EXECUTE, Stage.RECOVER):
+            stale = s.stale.update(p_SM, X_WG.translation(), t, p.stale_timeout, p.stale_motion)
+            if stale:
+                s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
+                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                return
 
         if s.stage == Stage.GRASP:
             if t >= self._grasp.ramp_time + self._settle_time - 1e-9:
@@ -425,8 +484,12 @@ class TacManController(LeafSystem):
     def _recover(self, s: _State, p_SM, X_GS, t: float):
         k = np.concatenate([contact.contact_mask(m, s.epsilon) for m in p_SM]) & s.mask1
         tilt = self._p.tilt_from_normal
-        T = contact.restoring_transform(self._to_G(p_SM, X_GS), s.p_GM1, k, p_SM if tilt else None,
-                                        s.p_SM1 if tilt else None)
+        try:
+            T = contact.restoring_transform(self._to_G(p_SM, X_GS), s.p_GM1, k, p_SM if tilt else None,
+                                            s.p_SM1 if tilt else None)
+        except ValueError as e:  # < 3 correspondences: hold, and say why
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_FIT), f"recovery: {e}"
+            return
         X_T = RigidTransform(RotationMatrix(T.R), T.t)
         s.X_WG_goal = (RigidTransform(s.X_WG_cmd) @ X_T.inverse()).GetAsMatrix4()
         s.recovery_iterations += 1
@@ -459,7 +522,7 @@ class TacManController(LeafSystem):
         s.cycle_positions.append(X_WG.translation().copy())
         if p.direction_adaptation > 0:
             chord_W = s.cycle_positions[-1] - s.cycle_positions[-2]
-            if np.linalg.norm(chord_W) > 0.5e-3:
+            if np.linalg.norm(chord_W) > p.direction_min_chord:
                 chord_G = X_WG.rotation().inverse().multiply(chord_W / np.linalg.norm(chord_W))
                 r = (1 - p.direction_adaptation) * s.r_G + p.direction_adaptation * chord_G
                 s.r_G = r / np.linalg.norm(r)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -28,6 +28,7 @@ from tacman_drake.controller import Stage, TacManController, Termination
 from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
+from tacman_drake.perturb import apply_perturbations
 from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario, scenario_to_dict
 from tacman_drake.servo import TacManServo, servo_scenario
@@ -43,12 +44,14 @@ object's handle path (the longest playboard groove is 0.93 m, a 60° door arc �
 straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""
 
 
-def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
+def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform, draws: Optional[dict] = None):
     """The controller system of ``method`` for ``scenario``, starting from the grasp X_WG0.
 
     ``preplanned`` follows :func:`tacman_drake.priors.make_prior` of the object, corrupted by
     ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed`` and the scenario name) and
-    ``run.prior_radius_scale``.
+    ``run.prior_radius_scale``; under a ``perturb.direction_deg`` (``draws`` from
+    :func:`tacman_drake.perturb.apply_perturbations`) its whole path is turned about the initial
+    grasp point by the rotation that turned the tactile methods' r.
     """
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
     t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
@@ -66,8 +69,14 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
                            radius_scale=run.prior_radius_scale,
                            rng=np.random.default_rng([run.seed, zlib.crc32(scenario.name.encode())]))
         X_HG = prior.X_WH(0.0).inverse() @ X_WG0
-        return PreplannedController(lambda s: prior.X_WH(s) @ X_HG, prior.s_end,
-                                    run.pull_speed / prior.handle_speed, t_start, grasp)
+        path = (lambda s: prior.X_WH(s) @ X_HG)
+        if draws and "direction_rotation_G" in draws:  # the model misaligned like r: about p_WG0
+            R_WG0 = X_WG0.rotation()
+            R_W = RotationMatrix(R_WG0.matrix() @ np.asarray(draws["direction_rotation_G"]) @ R_WG0.matrix().T)
+            X_turn = (RigidTransform(X_WG0.translation()) @ RigidTransform(R_W)
+                      @ RigidTransform(-X_WG0.translation()))
+            path = (lambda s, f=path: X_turn @ f(s))
+        return PreplannedController(path, prior.s_end, run.pull_speed / prior.handle_speed, t_start, grasp)
     if method == "impedance":
         return make_impedance_pull(scenario, X_WG0, distance=IMPEDANCE_PULL_DISTANCE)
     raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
@@ -158,12 +167,14 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
 
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
+    The scenario's ``perturb`` block is resolved first (:func:`apply_perturbations`), once, for
+    both the station and the method.
     """
-    scenario = station_scenario(scenario, method)
+    scenario, draws = apply_perturbations(station_scenario(scenario, method))
     station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
-    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
+    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0, draws))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
     if is_tactile(controller):
@@ -208,6 +219,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
                                        sensor=dataclasses.replace(scenario.sensor, seed=seed))
     seed = scenario.run.seed
+    scenario, draws = apply_perturbations(scenario)  # one resolved world for station, method, record
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
     if not T > 0:
         raise ValueError(f"simulation_time must be > 0 s, got {T}")
@@ -228,7 +240,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     def object_progress() -> float:
         return kinematics.progress(plant.GetPositions(plant_context, info.object_instance))
 
-    pad = plant.GetBodyByName("left_pad", info.gripper)
+    pads = [plant.GetBodyByName(f"{side}_pad", info.gripper) for side in ("left", "right")]
     handle = plant.GetBodyByName("handle", info.object_instance)
     target = kinematics.target
 
@@ -254,19 +266,32 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     finish = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else T
     t_end = min(T, finish)
     initial_contact = None
-    p_PH_ref = None
-    max_slip = 0.0
+    X_PH_ref = None  # per pad, the handle's pose in the pad once the grasp settled
+    max_slip = max_twist = 0.0
     max_dN = max_dS = 0.0
-    time_to_success = None
+    t_above = None  # since when the object has been at or past its target (None: it is not)
+    failure = None  # (termination, message) of an episode the simulation could not finish
+    q = float("nan")
     t = 0.0
     while t < t_end - 1e-9:
-        t = min(t + MONITOR_PERIOD, t_end)
-        simulator.AdvanceTo(t)
+        t_next = min(t + MONITOR_PERIOD, t_end)
+        try:
+            simulator.AdvanceTo(t_next)
+        except Exception as e:  # noqa: BLE001 — a failed step ends the episode in an error record
+            failure = (_failure_kind(e, controller), f"{type(e).__name__}: {e}")
+            t = float(context.get_time())
+            break
+        t = t_next
         q = object_progress()
-        if time_to_success is None and q >= target:
-            time_to_success = t
-        X_PH = plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ plant.EvalBodyPoseInWorld(
-            plant_context, handle)
+        if not np.isfinite(q):
+            failure = ("nonfinite_state", f"ground-truth progress is {q} at t = {t:.3f} s")
+            break
+        if q >= target:
+            t_above = t if t_above is None else t_above
+        else:
+            t_above = None
+        X_PHs = [plant.EvalBodyPoseInWorld(plant_context, pad).inverse()
+                 @ plant.EvalBodyPoseInWorld(plant_context, handle) for pad in pads]
         m_now = markers()
         if initial_contact is None and t >= t_settled - 1e-9:
             ml, mr = m_now
@@ -275,9 +300,11 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
                 "n_markers_right": int(np.sum(mr[:, 0] >= CONTACT_EPSILON)),
                 "dN_max_mm": round(1e3 * max(_finite_max(ml[:, 0]), _finite_max(mr[:, 0])), 4),
             }
-            p_PH_ref = X_PH.translation()
-        if p_PH_ref is not None:
-            max_slip = max(max_slip, float(np.linalg.norm(X_PH.translation()[1:] - p_PH_ref[1:])))
+            X_PH_ref = X_PHs
+        if X_PH_ref is not None:
+            for X, X0 in zip(X_PHs, X_PH_ref):  # slip: the handle moving in each pad's frame P
+                max_slip = max(max_slip, float(np.linalg.norm(X.translation()[1:] - X0.translation()[1:])))
+                max_twist = max(max_twist, _twist_angle(X0.rotation().inverse() @ X.rotation()))
             for m, m0 in zip(m_now, C_0):  # what the sensors saw, after the grasp settled
                 touching = contact.contact_mask(m, CONTACT_EPSILON)
                 max_dN = max(max_dN, _finite_max(m[:, 0]))
@@ -290,7 +317,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
             monitor(t, view)
         if progress is not None:
             progress(t, t_end, q)
-        if stop_on_success and time_to_success is not None:
+        if stop_on_success and t_above is not None:
             break
         if tactile:
             stage = int(controller.GetOutputPort("stage").Eval(controller_context)[0])
@@ -301,25 +328,33 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         meshcat.StopRecording()
         meshcat.PublishRecording()
         write_text_atomic(html_path, meshcat.StaticHtml())
-    q = object_progress()
-    success = bool(q >= target)
+    if failure is None:
+        q = object_progress()
+    success = bool(failure is None and q >= target)
+    time_to_success = t_above if success else None  # the final stretch at or past the target
     cycles = None
     if tactile:
-        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
-        termination = Termination(code).name.lower() if code else (
-            "success" if stop_on_success and success else "timeout")
         cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
+    if failure is not None:
+        termination = failure[0]
+    elif tactile and int(controller.GetOutputPort("termination").Eval(controller_context)[0]):
+        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
+        termination = Termination(code).name.lower()
     elif stop_on_success and success:
         termination = "success"
+    elif tactile:
+        termination = "timeout"
     else:
         termination = "completed" if finish <= T else "timeout"
+    finite_q = bool(np.isfinite(q))
+    X_cmd = controller.GetOutputPort("X_WG_command").Eval(controller_context).GetAsMatrix4()
     record = {
         "scenario": scenario.name,
         "method": method,
         "seed": int(seed),
         "success": success,
-        "sr_w": round(float(min(max(q, 0.0), target) / target), 4),
-        "progress": round(float(q), 5),
+        "sr_w": round(float(min(max(q, 0.0), target) / target), 4) if finite_q else None,
+        "progress": round(float(q), 5) if finite_q else None,
         "target": round(float(target), 5),
         "joint_type": joint_type(scenario.object.kind),
         "unit": progress_unit(scenario.object.kind),
@@ -330,15 +365,34 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "termination": termination,
         "cycles": cycles,
         "max_slip_mm": round(1e3 * max_slip, 4),
+        "max_twist_slip_deg": round(float(np.degrees(max_twist)), 4),
         "max_dN_mm": round(1e3 * max_dN, 4),
         "max_dS_mm": round(1e3 * max_dS, 4),
         "initial_contact": initial_contact,
         "time_step": scenario.plant_config.time_step,
+        "command_finite": bool(np.all(np.isfinite(X_cmd))),
     }
+    if failure is not None:  # an error record: not a result, retried by a resumed suite
+        record["error"] = failure[1]
+    if tactile:
+        fault = controller.fault_message(controller_context) if hasattr(controller, "fault_message") else ""
+        if fault:
+            record["fault"] = fault
+    if draws:
+        draws = dict(draws)
+        draws.pop("direction_rotation_G", None)  # its axis and the turned r say the same
+        if station.HasSubsystemNamed("handle_push"):
+            push = station.GetSubsystemByName("handle_push")
+            t_push = float(push.GetMyContextFromRoot(context).get_discrete_state(0).value()[0])
+            draws["push_time_s"] = round(t_push, 4) if np.isfinite(t_push) else None  # None: never reached
+        record["perturbation"] = draws
     record.update(_code_versions())
     record["scenario_hash"] = scenario_hash(scenario)
-    ik_status = station.GetOutputPort("diff_ik_status").Eval(station_context)
-    record["ik_holds"] = int(ik_status[1])  # differential-IK periods that held the arm
+    try:
+        ik_status = station.GetOutputPort("diff_ik_status").Eval(station_context)
+        record["ik_holds"] = int(ik_status[1])  # differential-IK periods that held the arm
+    except Exception:  # noqa: BLE001 — a failed plant state cannot be evaluated any more
+        record["ik_holds"] = None
     if controller.HasOutputPort("articulation"):
         estimate = ArticulationEstimate.from_vector(
             controller.GetOutputPort("articulation").Eval(controller_context))
@@ -351,6 +405,29 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         log.save(log_path, markers_rest=scenario.gel.marker_positions(),
                  bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
     return record
+
+
+def _twist_angle(R) -> float:
+    """|rotation about the pad normal x| of the relative rotation R (rad): the handle's twist
+    in the grip (the in-plane tilts are the squeeze's, not slip)."""
+    return abs(float(R.ToAngleAxis().axis()[0] * R.ToAngleAxis().angle()))
+
+
+_METHOD_MODULES = ("controller", "servo", "baselines", "impedance", "contact", "articulation")
+
+
+def _failure_kind(error: BaseException, controller) -> str:
+    """``controller_error`` when the exception was raised inside a method's code (a tactile
+    controller, a baseline, or the numerics they call), else ``simulator_error`` (the plant, SAP,
+    geometry, a station system)."""
+    import traceback
+
+    method_files = {str(Path(__file__).with_name(f"{m}.py")) for m in _METHOD_MODULES}
+    method_files.add(str(Path(sys.modules[type(controller).__module__].__file__)))
+    for frame in traceback.extract_tb(error.__traceback__):
+        if str(Path(frame.filename).resolve()) in method_files:
+            return "controller_error"
+    return "simulator_error"
 
 
 def articulation_record(estimate: ArticulationEstimate, kinematics: ObjectKinematics, X_WG0) -> dict:

@@ -13,7 +13,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import List, Optional
+from typing import Optional
 
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -21,6 +21,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from tacman_drake.controller import TacManParams
 from tacman_drake.gripper import GelParams, GripperParams
 from tacman_drake.objects import ObjectParams
+from tacman_drake.perturb import HandlePushParams, PerturbParams
 from tacman_drake.servo import ServoParams
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -39,13 +40,13 @@ def _default_plant_config() -> MultibodyPlantConfig:
 class ArmParams:
     """The 7-DoF arm and its Cartesian command path."""
 
-    base_xyz: List[float] = field(default_factory=lambda: [-0.2, 0.15, 0.0])
+    base_xyz: list[float] = field(default_factory=lambda: [-0.2, 0.15, 0.0])
     """World position of the arm's base_link, m. With the default objects (front at x = 0.75 m)
     this keeps the whole drawer stroke (0.35 m) and a door swing to ≈ 70° inside the arm's
     joint limits."""
     base_yaw: float = 0.3
     """Rotation of the base about world z, rad."""
-    q_nominal: List[float] = field(
+    q_nominal: list[float] = field(
         default_factory=lambda: [0.0, 0.6, math.pi, -1.9, 0.0, -0.9, math.pi / 2])
     """Seed and centering posture for IK, rad (elbow up, wrist forward)."""
     diff_ik_period: float = 0.01
@@ -103,6 +104,29 @@ class ArmParams:
                 raise ValueError(f"arm.{name} must be a number >= 0, got {value!r}")
 
 
+SENSOR_FAULTS = ("", "stale", "lost", "nan", "inf")
+
+
+@dataclass
+class SensorFaultParams:
+    """A failing sensor: from ``start_time`` (s) on, pad ``side`` (left | right) stops publishing
+    (``stale``: its last frame is repeated for ever), loses every marker (``lost``: all NaN),
+    or reports corrupt values (``nan`` / ``inf`` in every marker coordinate). ``kind: ""``: none."""
+
+    kind: str = ""
+    side: str = "left"
+    start_time: float = 1.0
+
+    def validate(self) -> None:
+        if self.kind not in SENSOR_FAULTS:
+            raise ValueError(f"sensor.fault.kind must be one of {', '.join(map(repr, SENSOR_FAULTS))}, "
+                             f"got {self.kind!r}")
+        if self.side not in ("left", "right"):
+            raise ValueError(f"sensor.fault.side must be left or right, got {self.side!r}")
+        if not (math.isfinite(self.start_time) and self.start_time >= 0):
+            raise ValueError(f"sensor.fault.start_time must be >= 0 s, got {self.start_time}")
+
+
 @dataclass
 class SensorParams:
     """GelSightSensor sampling and noise."""
@@ -113,8 +137,14 @@ class SensorParams:
     """Standard deviation ζ of the Gaussian noise on every marker coordinate, m."""
     dropout: float = 0.0
     """Fraction of the markers reported missing (NaN) in each frame, drawn anew per frame, in
-    [0, 1): a tracker that loses markers. The servo leaves them out; the paper's method faults."""
+    [0, 1): a tracker that loses markers. The tactile methods leave them out and carry on."""
+    latency: float = 0.0
+    """Delay of every published frame (markers, pressure, X_GS), s; rounded to whole periods."""
+    frame_drop: float = 0.0
+    """Probability in [0, 1) that a frame is not refreshed: the previous one is repeated, stale."""
     seed: int = 0
+    fault: SensorFaultParams = field(default_factory=SensorFaultParams)
+    """An injected sensor fault (none by default), for fault tests and studies."""
 
 
 @dataclass
@@ -131,7 +161,7 @@ class GraspParams:
     """Initial gap between each pad face and the handle, m."""
     settle_time: float = 0.4
     """Time after the ramp before the grasp counts as settled, s."""
-    offset_G: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    offset_G: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     """Offset of the grasp point from the handle centre, in the gripper frame G, m."""
 
 
@@ -167,6 +197,12 @@ class Scenario:
     """The paper's method (``tacman``), and the §III bounds every tactile method answers to."""
     servo: ServoParams = field(default_factory=ServoParams)
     """The continuous tactile servo's gains and limits (``servo``)."""
+    perturb: PerturbParams = field(default_factory=PerturbParams)
+    """Requested perturbations (rough direction, grasp offset, sensor noise / dropout / latency /
+    frame drops, friction, mass, damping, a push), drawn from the episode seed; see
+    :mod:`tacman_drake.perturb`. Resolved into the fields above by ``apply_perturbations``."""
+    handle_push: HandlePushParams = field(default_factory=HandlePushParams)
+    """A push on the handle body (the environment's), by default none; ``perturb.push_n`` sets it."""
 
     @property
     def gel(self) -> GelParams:
@@ -198,6 +234,13 @@ class Scenario:
             raise ValueError("sensor.noise_std must be >= 0")
         if not 0 <= self.sensor.dropout < 1:
             raise ValueError(f"sensor.dropout must be in [0, 1), got {self.sensor.dropout}")
+        if not 0 <= self.sensor.frame_drop < 1:
+            raise ValueError(f"sensor.frame_drop must be in [0, 1), got {self.sensor.frame_drop}")
+        if not (math.isfinite(self.sensor.latency) and self.sensor.latency >= 0):
+            raise ValueError(f"sensor.latency must be >= 0 s, got {self.sensor.latency}")
+        self.sensor.fault.validate()
+        self.perturb.validate()
+        self.handle_push.validate()
         if self.sensor.seed < 0:
             raise ValueError("sensor.seed must be >= 0")
         if self.run.seed < 0:
@@ -268,7 +311,7 @@ def _check_tree(data, schema, path: str) -> None:
             return
         schema = args[0]
         origin = typing.get_origin(schema)
-    if origin in (list, List):
+    if origin is list:
         if not isinstance(data, list):
             raise ScenarioError(f"{path}: expected a list, got {data!r}")
         (item,) = typing.get_args(schema) or (None,)
@@ -301,10 +344,12 @@ def _check_tree(data, schema, path: str) -> None:
         raise ScenarioError(f"{path}: expected true/false, got {data!r}")
 
 
-def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -> Scenario:
+def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None,
+                  validate: bool = True) -> Scenario:
     """Loads a built-in scenario by name, a YAML file by path, or YAML ``text``.
 
     Raises ScenarioError naming the file and the offending field for malformed input.
+    ``validate=False`` checks the schema (field names and types) only, not the values.
     """
     import yaml
 
@@ -338,10 +383,19 @@ def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None) -
     except (RuntimeError, TypeError, ValueError) as e:
         raise ScenarioError(f"{source}: {e}") from None
     try:
-        scenario.validate()
+        if validate:
+            scenario.validate()
     except ValueError as e:
         raise ScenarioError(f"{source}: {e}") from None
     return scenario
+
+
+def scenario_to_yaml(scenario: Scenario) -> str:
+    """The scenario as YAML (``yaml_dump_typed``), every field written; ``load_scenario(text=...)``
+    reads it back equal."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return yaml_dump_typed(scenario)
 
 
 def scenario_to_dict(scenario: Scenario) -> dict:

@@ -160,10 +160,19 @@ class GelSightSensor(LeafSystem):
     coordinate, reproducibly from ``seed`` and the sample index. ``dropout`` (a fraction in
     [0, 1)) of the markers, drawn anew every frame from their own seeded stream, are reported
     missing, as a marker tracker loses markers: their three coordinates and pressure read NaN.
+
+    Timing, as a camera and tracker deliver frames: ``latency`` (s, rounded to whole periods)
+    delays every published frame — markers, pressure and X_GS together — through a FIFO of frames
+    in the discrete state; ``frame_drop`` (a probability in [0, 1)) repeats the previous published
+    frame instead of a new one, from its own seeded stream. ``fault`` (an object with ``kind``,
+    ``side``, ``start_time``, e.g. ``SensorFaultParams``) injects a failure on this side from
+    ``start_time`` on: ``stale`` (the last frame repeated for ever), ``lost`` (every marker NaN),
+    ``nan`` / ``inf`` (every marker's y coordinate corrupt).
     """
 
     def __init__(self, plant: MultibodyPlant, side: str, gel: GelParams, *, period: float = 0.01,
-                 noise_std: float = 0.0, seed: int = 0, gripper_instance=None, dropout: float = 0.0):
+                 noise_std: float = 0.0, seed: int = 0, gripper_instance=None, dropout: float = 0.0,
+                 latency: float = 0.0, frame_drop: float = 0.0, fault=None):
         super().__init__()
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -176,6 +185,13 @@ class GelSightSensor(LeafSystem):
         if not 0 <= dropout < 1:  # also rejects NaN
             raise ValueError(f"dropout must be in [0, 1), got {dropout}")
         self._dropout = float(dropout)
+        if not (np.isfinite(latency) and latency >= 0):
+            raise ValueError(f"latency must be >= 0 s, got {latency}")
+        if not 0 <= frame_drop < 1:
+            raise ValueError(f"frame_drop must be in [0, 1), got {frame_drop}")
+        self._delay = int(round(latency / period))  # frames
+        self._frame_drop = float(frame_drop)
+        self._fault = fault if fault is not None and getattr(fault, "kind", "") and fault.side == side else None
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
         self._period = float(period)
@@ -200,8 +216,10 @@ class GelSightSensor(LeafSystem):
         self._poses_port = self.DeclareAbstractInputPort(
             "body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
         n = self._n
-        x0 = np.concatenate([self._p_PM.ravel(), np.zeros(n), _transform_to_array(RigidTransform())])
-        self._state = self.DeclareDiscreteState(x0)
+        frame0 = np.concatenate([self._p_PM.ravel(), np.zeros(n), _transform_to_array(RigidTransform())])
+        self._frame_size = len(frame0)
+        # State: the published frame, then the ``delay`` frames still in flight (oldest first).
+        self._state = self.DeclareDiscreteState(np.tile(frame0, 1 + self._delay))
         self._markers_port = self.DeclareVectorOutputPort(
             "markers", 3 * n, lambda ctx, out: out.SetFromVector(
                 ctx.get_discrete_state(self._state).value()[: 3 * n]),
@@ -214,7 +232,7 @@ class GelSightSensor(LeafSystem):
             "X_GS", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_GS,
             prerequisites_of_calc={self.xd_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
 
     # Convenience accessors in the Drake style.
     def get_contact_results_input_port(self):
@@ -263,7 +281,8 @@ class GelSightSensor(LeafSystem):
         p_SM[:, 0] = depth
         return p_SM, press, X_WG.inverse() @ X_WS
 
-    def _update(self, context, discrete_state):
+    def _frame(self, context) -> np.ndarray:
+        """This tick's frame as the tracker reports it: noise, dropout and any fault applied."""
         p_SM, press, X_GS = self.read(self._contact_port.Eval(context), self._poses_port.Eval(context))
         tick = int(round(context.get_time() / self._period))
         side = 0 if self._side == "left" else 1
@@ -275,5 +294,40 @@ class GelSightSensor(LeafSystem):
             lost = rng.random(self._n) < self._dropout
             p_SM[lost] = np.nan
             press[lost] = np.nan
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([p_SM.ravel(), press, _transform_to_array(X_GS)]))
+        f = self._fault
+        if f is not None and f.kind != "stale" and context.get_time() >= f.start_time - 1e-9:
+            if f.kind == "lost":
+                p_SM[:] = np.nan
+                press[:] = np.nan
+            else:  # "nan" / "inf": a corrupt coordinate in every marker
+                p_SM[:, 1] = np.nan if f.kind == "nan" else np.inf
+        return np.concatenate([p_SM.ravel(), press, _transform_to_array(X_GS)])
+
+    def _update(self, context, discrete_state):
+        frame = self._frame(context)
+        F = self._frame_size
+        x = context.get_discrete_state(self._state).value()
+        if self._delay > 0:
+            queue = np.concatenate([x[F:], frame])  # in flight, then the new frame at the back
+            frame, queue = queue[:F], queue[F:]
+        t = context.get_time()
+        publish = True
+        f = self._fault
+        if f is not None and f.kind == "stale" and t >= f.start_time - 1e-9:
+            publish = False
+        elif self._frame_drop > 0 and t > 0:
+            tick = int(round(t / self._period))
+            side = 0 if self._side == "left" else 1
+            publish = np.random.default_rng([self._seed, side, tick, 2]).random() >= self._frame_drop
+        out = np.array(x, copy=True)
+        if publish:
+            out[:F] = frame
+        if self._delay > 0:
+            out[F:] = queue
+        discrete_state.get_mutable_vector(self._state).SetFromVector(out)
+
+    def _initialize(self, context, discrete_state):
+        """The first frame, published and filling the latency queue (the tracker has seen nothing
+        older)."""
+        frame = self._frame(context)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.tile(frame, 1 + self._delay))

@@ -50,6 +50,7 @@ from tacman_drake import articulation, contact
 from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.controller import (
     CONSTRAINT_NAMES,
+    StaleWatch,
     Stage,
     TacManParams,
     Termination,
@@ -204,6 +205,7 @@ class _ServoState:
     art_n: int = 0
     art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
+    stale: StaleWatch = field(default_factory=StaleWatch)
 
     def __deepcopy__(self, memo):
         """A field-by-field copy (arrays copied, lists of arrays copied element-wise): the state is
@@ -215,6 +217,8 @@ class _ServoState:
                 setattr(out, name, value.copy())
             elif isinstance(value, list):
                 setattr(out, name, [v.copy() for v in value])
+            elif isinstance(value, StaleWatch):
+                setattr(out, name, value.copy())
         return out
 
 
@@ -308,6 +312,10 @@ class TacManServo(LeafSystem):
     def _s(self, context) -> _ServoState:
         return context.get_abstract_state(self._state_index).get_value()
 
+    def fault_message(self, context) -> str:
+        """Why the servo faulted ("" if it did not)."""
+        return self._s(context).fault
+
     def articulation_estimate(self, context) -> articulation.ArticulationEstimate:
         return articulation.ArticulationEstimate.from_vector(self._s(context).art)
 
@@ -328,6 +336,13 @@ class TacManServo(LeafSystem):
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
+        if s.stage == Stage.EXECUTE:
+            b = self._b
+            stale = s.stale.update(p_SM, X_WG.translation(), t, b.stale_timeout, b.stale_motion)
+            if stale:
+                s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
+                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                return
         # The markers were sampled at the previous tick; pair them with the pose of that instant.
         X_WG_sample = RigidTransform(s.X_WG_prev) if s.X_WG_prev is not None else X_WG
         s.X_WG_prev = X_WG.GetAsMatrix4()
@@ -378,7 +393,12 @@ class TacManServo(LeafSystem):
             return
         k = mask & s.mask1
         tilt = b.tilt_from_normal
-        T = contact.restoring_transform(p_GM, s.p_GM1, k, p_SM if tilt else None, s.p_SM1 if tilt else None)
+        try:
+            T = contact.restoring_transform(p_GM, s.p_GM1, k, p_SM if tilt else None,
+                                            s.p_SM1 if tilt else None)
+        except ValueError as e:  # < 3 correspondences: hold, and say why
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_FIT), f"servo fit: {e}"
+            return
         R_E = T.R.T  # E = T⁻¹: the gripper motion (in G) that restores C_1
         t_E = -R_E @ T.t
         r = s.r_G

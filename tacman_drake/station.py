@@ -66,6 +66,7 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 from tacman_drake.gripper import SIDES, make_gripper_sdf
 from tacman_drake.impedance import CartesianImpedanceController
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
+from tacman_drake.perturb import apply_perturbations
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
@@ -338,13 +339,76 @@ class BasePush(LeafSystem):
                                        lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
                                        self._calc)
 
-    def _calc(self, context, output):
-        k = self._push.magnitude_scale(context.get_time())
+    def forces(self, t: float) -> list:
+        """The push's ExternallyAppliedSpatialForce list at time t (empty outside the push)."""
+        k = self._push.magnitude_scale(t)
         if k <= 0.0:
-            output.set_value([])
-            return
+            return []
         self._force.F_Bq_W = SpatialForce(np.zeros(3), k * self._F)
-        output.set_value([self._force])
+        return [self._force]
+
+    def _calc(self, context, output):
+        output.set_value(self.forces(context.get_time()))
+
+
+class HandlePush(LeafSystem):
+    """A push on the object's handle body mid-task (``Scenario.handle_push``, set by
+    ``perturb.push_n``): the environment, not a method.
+
+    Watches the object's ground-truth progress in the plant's state (the world's own state: no
+    controller sees this system) and, from the first time it reaches ``start_fraction`` of the
+    success target, applies ``force_W`` (N, world frame) at the handle frame's origin for
+    ``duration`` s. The trigger time is discrete state (NaN until it fires), updated at 1 kHz.
+    Its output lists the base push too (``BasePush``), so one port feeds the plant.
+
+    .. pydrake_system::
+
+        name: HandlePush
+        input_ports:
+        - plant_state
+        output_ports:
+        - applied_spatial_force
+    """
+
+    PERIOD = 0.001  # s
+
+    def __init__(self, plant: MultibodyPlant, object_instance, object_params, push, base_push=None):
+        super().__init__()
+        self._push = push
+        self._base = base_push
+        self._plant = plant
+        self._instance = object_instance
+        self._kinematics = ObjectKinematics(object_params)
+        self._plant_context = plant.CreateDefaultContext()
+        self._force = ExternallyAppliedSpatialForce()
+        self._force.body_index = plant.GetBodyByName("handle", object_instance).index()
+        self._force.p_BoBq_B = np.zeros(3)
+        self._F = np.asarray(push.force_W, dtype=float)
+        self._state_port = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
+        self._t0 = self.DeclareDiscreteState([np.nan])
+        self.DeclarePeriodicDiscreteUpdateEvent(self.PERIOD, 0.0, self._update)
+        self.DeclareAbstractOutputPort("applied_spatial_force",
+                                       lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                                       self._calc, prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state):
+        if np.isfinite(context.get_discrete_state(self._t0).value()[0]):
+            return
+        self._plant.SetPositionsAndVelocities(self._plant_context, self._state_port.Eval(context))
+        q = self._kinematics.progress(self._plant.GetPositions(self._plant_context, self._instance))
+        if q >= self._push.start_fraction * self._kinematics.target:
+            discrete_state.get_mutable_vector(self._t0).SetFromVector([context.get_time()])
+
+    def _calc(self, context, output):
+        forces = []
+        t = context.get_time()
+        if self._base is not None:
+            forces += self._base.forces(t)
+        t0 = context.get_discrete_state(self._t0).value()[0]
+        if np.isfinite(t0) and t0 <= t < t0 + self._push.duration:
+            self._force.F_Bq_W = SpatialForce(np.zeros(3), self._F)
+            forces.append(self._force)
+        output.set_value(forces)
 
 
 @dataclass
@@ -376,6 +440,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     """
     scenario.validate()
     scenario.arm.validate()
+    scenario, _ = apply_perturbations(scenario)  # requested perturbations → concrete fields
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
@@ -385,8 +450,14 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     if scenario.arm.control == "impedance":
         _remove_pd_gains(plant, arm)
     plant.Finalize()
-    if scenario.object.base_push.active:  # the environment pushes the (sliding) carcass
-        push = builder.AddNamedSystem("base_push", BasePush(plant, obj, scenario.object.base_push))
+    base_push = BasePush(plant, obj, scenario.object.base_push) if scenario.object.base_push.active else None
+    if scenario.handle_push.active:  # the environment pushes the handle mid-task (and the base)
+        push = builder.AddNamedSystem("handle_push", HandlePush(plant, obj, scenario.object,
+                                                                scenario.handle_push, base_push))
+        builder.Connect(plant.get_state_output_port(), push.GetInputPort("plant_state"))
+        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+    elif base_push is not None:  # the environment pushes the (sliding) carcass
+        push = builder.AddNamedSystem("base_push", base_push)
         builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
 
     # Start state: IK for the initial grasp, fingers open around the handle.
@@ -444,7 +515,8 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     for k, side in enumerate(SIDES if sensors else ()):
         sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
             plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
-            gripper_instance=gripper, dropout=s.dropout))
+            gripper_instance=gripper, dropout=s.dropout, latency=s.latency, frame_drop=s.frame_drop,
+            fault=s.fault))
         builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.ExportOutput(sensor.get_markers_output_port(), f"markers_{side}")

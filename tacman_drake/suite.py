@@ -39,8 +39,44 @@ from tacman_drake import jobs
 from tacman_drake.categories import CATEGORIES
 from tacman_drake.io import write_text_atomic
 
-KNOWN_SUITES = ("paper", "smoke")
-"""Suites named when the library cannot be asked (its ``SUITES``, if it has one, wins)."""
+KNOWN_SUITES = ("paper", "smoke", "robust")
+"""The suites: the library's ``paper`` and ``smoke`` object lists, and ``robust`` (below)."""
+
+ZETA_MM = 0.05
+"""mm: the marker noise ζ of the robustness suite's noise rows (ζ and 2ζ). The paper adds
+N(0, ζ²) to its simulated markers (App. A) without stating ζ; 0.05 mm is a fifth of its
+simulated contact threshold ε = 0.25 mm and at the top of a GelSight tracker's sub-pixel
+marker noise."""
+
+ROBUST_OBJECTS_PER_CATEGORY = 4
+"""The robustness suite runs the first 4 objects of each ``paper`` category (24 objects)."""
+
+ROBUST_ROWS = (
+    ("direction_10deg", {"direction_deg": 10.0}),
+    ("direction_20deg", {"direction_deg": 20.0}),
+    ("direction_30deg", {"direction_deg": 30.0}),
+    ("offset_5mm", {"grasp_offset_mm": 5.0}),
+    ("offset_10mm", {"grasp_offset_mm": 10.0}),
+    ("noise_1zeta", {"noise_mm": ZETA_MM}),
+    ("noise_2zeta", {"noise_mm": 2 * ZETA_MM}),
+    ("dropout_10pct", {"dropout": 0.1}),
+    ("dropout_20pct", {"dropout": 0.2}),
+    ("latency_20ms", {"latency_ms": 20.0}),
+    ("latency_50ms", {"latency_ms": 50.0}),
+    ("mu_x0.5", {"mu_scale": 0.5}),
+    ("mu_x1.5", {"mu_scale": 1.5}),
+    ("mass_x3", {"mass_scale": 3.0}),
+    ("damping_x3", {"damping_scale": 3.0}),
+    ("push_5N", {"push_n": 5.0}),
+    ("push_15N", {"push_n": 15.0}),
+)
+"""(row, perturbation) of ``--suite robust``, each on every object for the tactile methods."""
+
+ROBUST_TACTILE = ("tacman", "servo")
+ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg", "noise_1zeta",
+                        "noise_2zeta", "push_5N", "push_15N")
+"""The rows the baselines (``preplanned``, ``impedance``) run in ``robust``: the direction (their
+model / pull direction turned like r), noise (they read no markers: a control) and push rows."""
 
 METHOD_ORDER = ("tacman", "servo", "preplanned", "impedance")
 METHOD_LABELS = {"tacman": "Tac-Man", "servo": "Tac-Man servo", "preplanned": "pre-planned", "impedance": "impedance"}
@@ -69,15 +105,33 @@ def _library():
 
 
 def known_suites() -> tuple:
-    try:
-        return tuple(getattr(_library(), "SUITES", KNOWN_SUITES))
-    except SuiteError:
-        return KNOWN_SUITES
+    return KNOWN_SUITES
 
 
 def suite_names(suite: str) -> list:
     """The scenario names of ``suite``, in the library's order."""
+    if suite == "robust":
+        names, taken = [], {}
+        for name in _library().suite_names("paper"):
+            cat = category(name)
+            taken[cat] = taken.get(cat, 0) + 1
+            if taken[cat] <= ROBUST_OBJECTS_PER_CATEGORY:
+                names.append(name)
+        return names
     return list(_library().suite_names(suite))
+
+
+def robust_rows(rows=None) -> list:
+    """The (row, perturbation) pairs of ``robust``, all or those named in ``rows``."""
+    known = dict(ROBUST_ROWS)
+    if rows is None:
+        return list(ROBUST_ROWS)
+    if isinstance(rows, str):
+        rows = parse_list(rows, "--rows")
+    for r in rows:
+        if r not in known:
+            raise SuiteError(f"--rows: unknown row {r!r}; choose from {', '.join(known)}")
+    return [(r, v) for r, v in ROBUST_ROWS if r in rows]
 
 
 def category(name: str) -> str:
@@ -116,11 +170,14 @@ def order_methods(methods) -> list:
 
 
 def episode_key(scenario: str, method: str, seed: Optional[int] = None,
-                simulation_time: Optional[float] = None) -> str:
-    """Identity of one episode — compact JSON of (scenario, method, seed, simulation_time) as
-    requested (``None``: the scenario's own value); the suite is not part of it."""
-    return json.dumps({"scenario": scenario, "method": method, "seed": seed,
-                       "simulation_time": simulation_time}, sort_keys=True, separators=(",", ":"))
+                simulation_time: Optional[float] = None, perturb: Optional[dict] = None) -> str:
+    """Identity of one episode — compact JSON of (scenario, method, seed, simulation_time, and
+    the perturbation if any) as requested (``None``: the scenario's own value); the suite is not
+    part of it."""
+    key = {"scenario": scenario, "method": method, "seed": seed, "simulation_time": simulation_time}
+    if perturb:
+        key["perturb"] = perturb
+    return json.dumps(key, sort_keys=True, separators=(",", ":"))
 
 
 def parse_list(text: str, option: str) -> list:
@@ -160,12 +217,15 @@ def _short_list(names, n: int = 8) -> str:
 
 def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
              simulation_time: Optional[float] = None, limit: Optional[int] = None,
-             only=None) -> list:
+             only=None, perturb: Optional[dict] = None, rows=None) -> list:
     """The episode specs of ``suite`` (scenario-major: every method of one scenario together).
 
     ``limit``: only the first ``limit`` scenarios of each category (a balanced subset).
-    ``only``: only these scenario names (each must be in the suite). Each spec holds plain data:
-    scenario, method, seed, simulation_time, suite, category, key. SuiteError names a bad value.
+    ``only``: only these scenario names (each must be in the suite). ``perturb``: one
+    perturbation for every episode (``--perturb``). ``robust``: every object × every row of
+    :data:`ROBUST_ROWS` (``rows``: only these) for the tactile methods, and the baselines on
+    :data:`ROBUST_BASELINE_ROWS`. Each spec holds plain data: scenario, method, seed,
+    simulation_time, perturb, row, suite, category, key. SuiteError names a bad value.
     """
     suites = known_suites()
     if suite not in suites:
@@ -208,10 +268,29 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
             if taken[cats[name]] <= limit:
                 kept.append(name)
         names = kept
+    if perturb:
+        from tacman_drake.perturb import PerturbParams
+
+        try:
+            PerturbParams(**perturb).validate()
+        except (TypeError, ValueError) as e:
+            raise SuiteError(f"--perturb: {e}") from None
+    if suite != "robust":
+        if rows is not None:
+            raise SuiteError("--rows applies to --suite robust only")
+        grid = [(None, dict(perturb) if perturb else None)]
+    else:
+        if perturb:
+            raise SuiteError("--perturb and --suite robust exclude each other (the suite has its rows)")
+        grid = robust_rows(rows)
+
+    def runs(method, row):
+        return row is None or method in ROBUST_TACTILE or row in ROBUST_BASELINE_ROWS
+
     return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,
-             "suite": suite, "category": cats[name],
-             "key": episode_key(name, m, seed, simulation_time)}
-            for name in names for m in methods]
+             "perturb": pert, "row": row, "suite": suite, "category": cats[name],
+             "key": episode_key(name, m, seed, simulation_time, pert)}
+            for name in names for row, pert in grid for m in methods if runs(m, row)]
 
 
 def run_suite_episode(spec: dict) -> dict:
@@ -223,18 +302,29 @@ def run_suite_episode(spec: dict) -> dict:
     from tacman_drake.evaluation import run_episode
     from tacman_drake.scenario import load_scenario
 
-    return run_episode(load_scenario(spec["scenario"]), spec["method"], seed=spec["seed"],
+    scenario = load_scenario(spec["scenario"])
+    if spec.get("perturb"):
+        from tacman_drake.perturb import with_perturbations
+
+        scenario = with_perturbations(scenario, spec["perturb"])
+    return run_episode(scenario, spec["method"], seed=spec["seed"],
                        simulation_time=spec["simulation_time"], stop_on_success=True)
 
 
 def _describe(spec: dict) -> str:
-    return f"{spec['scenario']}/{spec['method']}" + (f" seed={spec['seed']}" if spec["seed"] is not None
-                                                      else "")
+    return (f"{spec['scenario']}/{spec['method']}" + (f" seed={spec['seed']}" if spec["seed"] is not None
+                                                       else "")
+            + (f" [{spec['row']}]" if spec.get("row") else "")
+            + (f" perturb={spec['perturb']}" if spec.get("perturb") and not spec.get("row") else ""))
 
 
 def _decorate(spec: dict, record: dict) -> dict:
     record = {**record, "suite": spec["suite"]}
     record["category"] = record_category({**record, "category": spec["category"]})
+    if spec.get("row"):
+        record["row"] = spec["row"]
+    if spec.get("perturb"):
+        record["perturb"] = spec["perturb"]
     return record
 
 
@@ -252,7 +342,8 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
               backend: str = "process", seed: Optional[int] = None,
               simulation_time: Optional[float] = None, limit: Optional[int] = None, only=None,
               runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
-              stream=None, ray_init: Optional[dict] = None) -> SuiteResult:
+              stream=None, ray_init: Optional[dict] = None, perturb: Optional[dict] = None,
+              rows=None) -> SuiteResult:
     """Runs every episode of ``suite`` × ``methods`` not yet in ``out``; writes the table.
 
     ``backend="process"``: ``workers`` > 1 a spawn process pool, 1 in-process; ``"ray"``: Ray
@@ -266,7 +357,8 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
     workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SuiteError(f"--workers must be an integer >= 1, got {workers!r}")
-    specs = episodes(suite, methods, seed=seed, simulation_time=simulation_time, limit=limit, only=only)
+    specs = episodes(suite, methods, seed=seed, simulation_time=simulation_time, limit=limit, only=only,
+                     perturb=perturb, rows=rows)
     if backend == "ray":
         jobs.import_ray()  # a clear error before the file is touched
     out = Path(out) if out is not None else default_out(suite)
@@ -280,7 +372,10 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
     got = [r for r in rows if r is not None]
     title = (f"Suite `{suite}`" + (f", {simulation_time:g} s cap" if simulation_time is not None else "")
              + (f", seed {seed}" if seed is not None else "") + f", from `{out.name}`")
-    write_table(got, table, title=title)
+    if suite == "robust":
+        write_text_atomic(table, robust_table_markdown(got, title=title))
+    else:
+        write_table(got, table, title=title)
     return SuiteResult(out=out, table=table, total=len(specs), skipped=batch.skipped, **batch.tally(),
                        records=rows, stats=summarize(got),
                        summary=batch.summary(f"eval {suite}", "episodes", out, table),
@@ -416,3 +511,45 @@ def table_markdown(records_or_stats, *, title: Optional[str] = None, flowbot: bo
 def write_table(records, path, *, title: Optional[str] = None) -> Path:
     """Writes :func:`table_markdown` to ``path`` atomically."""
     return write_text_atomic(path, table_markdown(records, title=title))
+
+
+# ---------------------------------------------------------------------------------------------
+# The robustness suite's table: one row per perturbation, SR_W per category and method
+
+
+def summarize_rows(records) -> dict:
+    """``{row: {(category, method): CategoryStats}}`` for records with a ``row`` (``robust``),
+    in :data:`ROBUST_ROWS` order; each as :func:`summarize`."""
+    by_row: dict = {}
+    for r in latest_records(records):
+        if r.get("row"):
+            by_row.setdefault(r["row"], []).append(r)
+    order = [row for row, _ in ROBUST_ROWS if row in by_row] + sorted(
+        row for row in by_row if row not in dict(ROBUST_ROWS))
+    return {row: summarize(by_row[row]) for row in order}
+
+
+def robust_table_markdown(records, *, title: Optional[str] = None) -> str:
+    """Markdown: per perturbation row and method, SR_W (mean ± std %, n) per category, then the
+    row's success count and errors."""
+    rows = summarize_rows(records)
+    cats = order_categories({c for stats in rows.values() for c, _ in stats})
+    lines = [f"### {title}", ""] if title else []
+    lines += ["SR_W per category, mean ± std over the objects (%), n = episodes with a result; "
+              "success = episodes at the target:", "",
+              "| row | method | " + " | ".join(cats) + " | success | errors |",
+              "|---|---|" + "---:|" * len(cats) + "---:|---:|"]
+    for row, stats in rows.items():
+        for m in order_methods({m for _, m in stats}):
+            cells, wins, n, errors = [], 0, 0, 0
+            for c in cats:
+                st = stats.get((c, m))
+                if st is None:
+                    cells.append("—")
+                    continue
+                cells.append("—" if st.n == 0 else f"{_pct(st.mean_sr_w, st.std_sr_w)} ({st.n})")
+                wins, n, errors = wins + st.successes, n + st.n, errors + st.errors
+            lines.append(f"| {row} | {method_label(m)} | " + " | ".join(cells) + f" | {wins}/{n} | {errors} |")
+    n = sum(st.n for stats in rows.values() for st in stats.values())
+    lines += ["", f"{n} episodes with a result over {len(rows)} rows."]
+    return "\n".join(lines) + "\n"

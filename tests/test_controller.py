@@ -191,12 +191,13 @@ def test_recovery_glides_within_its_speed_limits():
 
 
 @pytest.mark.parametrize("where", ["left", "right"])
-def test_nan_markers_fault_and_hold(where):
+@pytest.mark.parametrize("bad_value", [np.nan, np.inf])
+def test_a_pad_with_every_marker_corrupt_faults_and_holds(where, bad_value):
     rig = Rig().calibrated()
     rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
     X_hold = rig.command()
     bad = pressed()
-    bad[7, 1] = np.nan
+    bad[:, 1] = bad_value  # every marker of the pad
     rig.set_markers(bad if where == "left" else pressed(), bad if where == "right" else pressed())
     rig.advance(GRASP_DONE + 10 * 0.02)
     assert rig.stage() == Stage.FAULT
@@ -207,6 +208,24 @@ def test_nan_markers_fault_and_hold(where):
     rig.set_markers(pressed(), pressed())
     rig.advance(GRASP_DONE + 20 * 0.02)
     assert rig.stage() == Stage.FAULT and _close(rig.command(), X_hold)
+
+
+@pytest.mark.parametrize("bad_value", [np.nan, np.inf])
+def test_single_missing_markers_are_left_out_and_the_method_carries_on(bad_value):
+    """A tracker that loses a few markers: they leave the contact set, execution goes on, and
+    the step is the same as with the full set (the constraints are far from their bounds)."""
+    full, holey = Rig().calibrated(), Rig().calibrated()
+    for rig in (full, holey):
+        rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
+    bad = pressed()
+    bad[[7, 24, 30], 1] = bad_value
+    holey.set_markers(bad, pressed())
+    for rig in (full, holey):
+        rig.advance(GRASP_DONE + 10 * 0.02)
+    assert holey.stage() == Stage.EXECUTE and holey.termination() == Termination.RUNNING
+    assert np.all(np.isfinite(holey.command().GetAsMatrix4()))
+    assert _close(holey.command(), full.command())
+    assert not _close(holey.command(), X_WG0, tol=1e-5)  # it stepped along r
 
 
 def test_missing_marker_input_faults_at_start():

@@ -65,7 +65,7 @@ Base mount (``ObjectParams.base_mount``; the obsolescent-prior experiment, Fig. 
 """
 
 
-from typing import List, Optional
+from typing import Optional
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -183,8 +183,8 @@ class BasePushParams:
         ramp_time: rise and fall time, <= duration / 2 [s].
     """
 
-    force: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    point: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     start_time: float = 8.0
     duration: float = 0.0
     ramp_time: float = 0.05
@@ -287,7 +287,7 @@ class ObjectParams:
     max_angle: float = 1.92
     handle: HandleParams = field(default_factory=HandleParams)
     hinge_inset: Optional[float] = None
-    handle_offset: Optional[List[float]] = None
+    handle_offset: Optional[list[float]] = None
     slide_tilt_ratio: float = 6.0
     screw_pitch: float = 0.10
     crank_radius: float = 0.10

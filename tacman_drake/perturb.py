@@ -1,0 +1,257 @@
+"""Perturbations a real robot meets, as scenario fields (``perturb:``) and ``--perturb K=V``.
+
+Each perturbation is one physical knob with a unit, drawn reproducibly from the episode seed
+(``run.seed``) and the scenario name, each from its own random stream (adding one perturbation
+never changes another's draw). :func:`apply_perturbations` turns the requested ``perturb`` block
+into the concrete fields of an ordinary scenario (a turned ``controller.direction_G``, a grasp
+``offset_G``, sensor noise / dropout / latency / frame drops, a handle μ, a moving mass, a joint
+damping, a :class:`HandlePushParams` push) and clears the block, so that the station, the
+methods and the result record's ``scenario_hash`` all see one resolved world; the draws go into
+the record (``perturbation``).
+
+Nothing here imports pydrake: the CLI parses ``--perturb`` without Drake.
+"""
+
+
+import dataclasses
+import math
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PERTURB_FIELDS = ("direction_deg", "grasp_offset_mm", "noise_mm", "dropout", "latency_ms",
+                  "frame_drop", "mu_scale", "mass_scale", "damping_scale", "push_n")
+
+
+@dataclass
+class PerturbParams:
+    """Requested perturbations of one episode (all off by default).
+
+    Every draw uses ``numpy.random.default_rng([run.seed, crc32(scenario name), stream])``.
+    """
+
+    direction_deg: float = 0.0
+    """deg: the preliminary direction r (``controller.direction_G``) turned by this angle about
+    a random axis ⟂ r (the paper's Fig. 15 misaligned direction). The pre-planned baseline's
+    whole model path is turned by the same rotation about the initial grasp point."""
+    grasp_offset_mm: float = 0.0
+    """mm: the initial grasp moved by this much in a random direction of the bar's plane
+    (G's y–z plane: along the bar and across it, the approach depth), added to
+    ``grasp.offset_G``."""
+    noise_mm: float = 0.0
+    """mm: standard deviation ζ of Gaussian noise on every marker coordinate (combined with
+    ``sensor.noise_std`` as a root sum of squares). The paper's simulation uses ζ = 0.05 mm."""
+    dropout: float = 0.0
+    """Fraction in [0, 1) of the markers a tracker loses in each frame (reported NaN), combined
+    with ``sensor.dropout`` as independent losses."""
+    latency_ms: float = 0.0
+    """ms: every frame (markers, pressure, X_GS) is published this much late, rounded to whole
+    sensor periods (``sensor.latency``)."""
+    frame_drop: float = 0.0
+    """Probability in [0, 1) that a frame is not refreshed and the previous one is repeated,
+    stale (``sensor.frame_drop``)."""
+    mu_scale: float = 1.0
+    """Factor on the gel–handle contact's friction coefficient (Drake's combined
+    2μ_gμ_h/(μ_g + μ_h)), realised by setting the handle's μ_h; must stay below 2μ_g/μ_c."""
+    mass_scale: float = 1.0
+    """Factor on the moving part's mass (drawer/door front, playboard train)."""
+    damping_scale: float = 1.0
+    """Factor on the object's joint damping (N·s/m or N·m·s/rad; playboards: both)."""
+    push_n: float = 0.0
+    """N: a push of this magnitude on the handle body, in a random world direction, for
+    ``push_duration`` s, starting when the object has moved a random fraction in
+    ``push_window`` of its success target (mid-task for every method, however fast)."""
+    push_duration: float = 0.2
+    """s: how long the push lasts."""
+    push_window: list[float] = field(default_factory=lambda: [0.25, 0.75])
+    """[lo, hi], fractions of the target: the push starts when the ground-truth progress first
+    reaches a fraction drawn uniformly in it."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the offending ``perturb.`` field."""
+        for name in PERTURB_FIELDS + ("push_duration",):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"perturb.{name} must be a finite number, got {v!r}")
+        for name in ("direction_deg", "grasp_offset_mm", "noise_mm", "latency_ms", "push_n"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"perturb.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.direction_deg < 90:
+            raise ValueError(f"perturb.direction_deg must be in [0, 90) deg, got {self.direction_deg}")
+        for name in ("dropout", "frame_drop"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"perturb.{name} must be in [0, 1), got {getattr(self, name)}")
+        for name in ("mu_scale", "mass_scale", "damping_scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"perturb.{name} must be > 0, got {getattr(self, name)}")
+        if not self.push_duration > 0:
+            raise ValueError(f"perturb.push_duration must be > 0 s, got {self.push_duration}")
+        w = self.push_window
+        if len(w) != 2 or not (0 <= w[0] <= w[1] <= 1):
+            raise ValueError(f"perturb.push_window must be [lo, hi] with 0 <= lo <= hi <= 1, got {w!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.requested() != {}
+
+    def requested(self) -> dict:
+        """The perturbations that differ from 'off', by name (for the record)."""
+        off = PerturbParams()
+        return {k: getattr(self, k) for k in PERTURB_FIELDS if getattr(self, k) != getattr(off, k)}
+
+
+@dataclass
+class HandlePushParams:
+    """A push on the handle body: the environment, not a method (see :class:`PerturbParams`).
+
+    The station applies ``force_W`` (N, world frame, at the handle frame's origin) for
+    ``duration`` s from the first time the object's progress reaches ``start_fraction`` of its
+    success target. Zero force: no push.
+    """
+
+    force_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    start_fraction: float = 0.5
+    duration: float = 0.2
+
+    @property
+    def active(self) -> bool:
+        return self.duration > 0 and any(x != 0 for x in self.force_W)
+
+    def validate(self) -> None:
+        if len(self.force_W) != 3 or not all(math.isfinite(x) for x in self.force_W):
+            raise ValueError(f"handle_push.force_W must be a finite 3-vector (N), got {self.force_W!r}")
+        if not 0 <= self.start_fraction <= 1:
+            raise ValueError(f"handle_push.start_fraction must be in [0, 1], got {self.start_fraction}")
+        if not self.duration >= 0:
+            raise ValueError(f"handle_push.duration must be >= 0 s, got {self.duration}")
+
+
+# Stream tags: one independent stream per perturbation.
+_STREAMS = {name: k + 1 for k, name in enumerate(PERTURB_FIELDS)}
+
+
+def _rng(scenario, name: str) -> np.random.Generator:
+    return np.random.default_rng([int(scenario.run.seed), zlib.crc32(scenario.name.encode()), _STREAMS[name]])
+
+
+def _unit_perpendicular(r: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A unit vector ⟂ r, uniform on the circle."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(r[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(r, a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(r, e1)
+    phi = rng.uniform(0.0, 2 * math.pi)
+    return math.cos(phi) * e1 + math.sin(phi) * e2
+
+
+def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues: the 3×3 rotation by ``angle`` (rad) about the unit ``axis``."""
+    k = np.asarray(axis, dtype=float)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def handle_mu_for_contact_scale(mu_gel: float, mu_handle: float, scale: float) -> float:
+    """The handle μ_h' giving the contact the combined coefficient scale·2μ_gμ_h/(μ_g + μ_h)."""
+    c = scale * 2 * mu_gel * mu_handle / (mu_gel + mu_handle)
+    if not c < 2 * mu_gel:
+        raise ValueError(f"perturb.mu_scale={scale}: a combined μ of {c:.3g} needs a handle μ above any "
+                         f"finite value with the gel's μ = {mu_gel} (the combination saturates at 2μ_g)")
+    return c * mu_gel / (2 * mu_gel - c)
+
+
+def apply_perturbations(scenario):
+    """(resolved scenario, draws): the scenario with ``perturb`` realised in concrete fields and
+    cleared, and the drawn values (JSON-ready; ``{}`` when nothing is perturbed). The input is
+    not modified; a resolved scenario resolves to itself."""
+    p = scenario.perturb
+    p.validate()
+    if not p.active:
+        return scenario, {}
+    s = _deepcopy(scenario)
+    draws: dict = {"requested": p.requested()}
+    if p.direction_deg > 0:
+        r = np.asarray(s.controller.direction_G, dtype=float)
+        r = r / np.linalg.norm(r)
+        axis = _unit_perpendicular(r, _rng(scenario, "direction_deg"))
+        R = rotation_about(axis, math.radians(p.direction_deg))
+        s.controller.direction_G = [float(x) for x in R @ r]
+        draws["direction_axis_G"] = [round(float(x), 6) for x in axis]
+        draws["direction_G"] = [round(float(x), 6) for x in s.controller.direction_G]
+        draws["direction_rotation_G"] = [[float(x) for x in row] for row in R]
+    if p.grasp_offset_mm > 0:
+        phi = _rng(scenario, "grasp_offset_mm").uniform(0.0, 2 * math.pi)
+        d_G = 1e-3 * p.grasp_offset_mm * np.array([0.0, math.cos(phi), math.sin(phi)])
+        s.grasp.offset_G = [float(a + b) for a, b in zip(s.grasp.offset_G, d_G)]
+        draws["grasp_offset_G_mm"] = [round(1e3 * float(x), 4) for x in d_G]
+    if p.noise_mm > 0:
+        s.sensor.noise_std = float(math.hypot(s.sensor.noise_std, 1e-3 * p.noise_mm))
+    if p.dropout > 0:
+        s.sensor.dropout = float(1 - (1 - s.sensor.dropout) * (1 - p.dropout))
+    if p.latency_ms > 0:
+        s.sensor.latency = float(s.sensor.latency + 1e-3 * p.latency_ms)
+    if p.frame_drop > 0:
+        s.sensor.frame_drop = float(1 - (1 - s.sensor.frame_drop) * (1 - p.frame_drop))
+    if p.mu_scale != 1.0:
+        s.object.handle.mu = float(handle_mu_for_contact_scale(s.gel.mu, s.object.handle.mu, p.mu_scale))
+        draws["handle_mu"] = round(s.object.handle.mu, 6)
+    if p.mass_scale != 1.0:
+        if s.object.kind == "playboard":
+            s.object.playboard.train_mass = float(p.mass_scale * s.object.playboard.train_mass)
+        else:
+            s.object.moving_mass = float(p.mass_scale * s.object.resolved_moving_mass)
+    if p.damping_scale != 1.0:
+        if s.object.kind == "playboard":
+            pb = s.object.playboard
+            pb.translational_damping = float(p.damping_scale * pb.translational_damping)
+            pb.rotational_damping = float(p.damping_scale * pb.rotational_damping)
+        else:
+            s.object.joint_damping = float(p.damping_scale * s.object.resolved_joint_damping)
+    if p.push_n > 0:
+        rng = _rng(scenario, "push_n")
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        frac = float(rng.uniform(*p.push_window))
+        s.handle_push = HandlePushParams(force_W=[float(p.push_n * x) for x in u], start_fraction=frac,
+                                         duration=float(p.push_duration))
+        draws["push_force_W"] = [round(float(x), 4) for x in s.handle_push.force_W]
+        draws["push_start_fraction"] = round(frac, 4)
+    s.perturb = PerturbParams()
+    return s, draws
+
+
+def _deepcopy(scenario):
+    import copy
+
+    return copy.deepcopy(scenario)
+
+
+def parse_perturb(text: str) -> dict:
+    """``"direction_deg=20,noise_mm=0.05"`` → ``{"direction_deg": 20.0, "noise_mm": 0.05}``;
+    ValueError naming a bad item (unknown key, not a number, given twice)."""
+    out: dict = {}
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            raise ValueError(f"--perturb {text!r}: empty item (expected K=V[,K=V...])")
+        if "=" not in item:
+            raise ValueError(f"--perturb {item!r}: expected K=V, e.g. direction_deg=20")
+        key, value = (x.strip() for x in item.split("=", 1))
+        if key not in PERTURB_FIELDS:
+            raise ValueError(f"--perturb: unknown perturbation {key!r}; choose from {', '.join(PERTURB_FIELDS)}")
+        if key in out:
+            raise ValueError(f"--perturb: {key!r} given twice")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            raise ValueError(f"--perturb {key}: expected a number, got {value!r}") from None
+    return out
+
+
+def with_perturbations(scenario, values: dict):
+    """A copy of ``scenario`` whose ``perturb`` block has ``values`` set (then validated)."""
+    s = _deepcopy(scenario)
+    s.perturb = dataclasses.replace(s.perturb, **values)
+    s.perturb.validate()
+    return s
