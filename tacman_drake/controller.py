@@ -133,7 +133,7 @@ class TacManParams:
     direction_min_chord: float = 0.5e-3
     """m: a cycle whose travelled chord is shorter than this leaves r as it was (the direction of
     a shorter chord is mostly the recovery's noise)."""
-    stale_timeout: float = 0.25
+    stale_timeout: float = 0.1
     """s: a pad whose frame stays bit-identical for this long while the gripper moves at least
     ``stale_motion`` has stopped publishing (a live sensor in contact never repeats a frame
     exactly: the gel moves with the gripper, and a real tracker's noise alone changes it):

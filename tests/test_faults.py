@@ -1,0 +1,145 @@
+"""Injected faults, closed loop: each ends in a named termination or an error record, the held
+command stays finite (and held), and a suite carries on with the next episode."""
+
+import numpy as np
+import pytest
+
+from tacman_drake import suite
+from tacman_drake.evaluation import run_episode
+from tacman_drake.scenario import load_scenario
+from tacman_drake.servo import TacManServo
+
+FAULT_TIME = 1.0  # s: after the grasp settled (0.6 s), mid-execution
+
+
+def _with_fault(kind, side="left", name="drawer"):
+    s = load_scenario(name)
+    s.sensor.fault.kind, s.sensor.fault.side, s.sensor.fault.start_time = kind, side, FAULT_TIME
+    s.validate()
+    return s
+
+
+class CommandLog:
+    """A run_episode monitor: the commanded pose at every sample."""
+
+    def __init__(self):
+        self.t, self.X = [], []
+
+    def __call__(self, t, view):
+        self.t.append(t)
+        self.X.append(view.controller.GetOutputPort("X_WG_command").Eval(view.controller_context).GetAsMatrix4())
+
+
+
+@pytest.mark.parametrize("method", ["tacman", "servo"])
+@pytest.mark.parametrize("kind, side, termination", [
+    ("stale", "left", "sensor_stale"),
+    ("lost", "right", "fault_markers"),
+    ("nan", "left", "fault_markers"),
+    ("inf", "right", "fault_markers"),
+])
+def test_sensor_fault_ends_named_with_the_command_held(method, kind, side, termination):
+    log = CommandLog()
+    record = run_episode(_with_fault(kind, side), method, simulation_time=2.5, monitor=log)
+    assert record["termination"] == termination
+    assert "error" not in record and record["command_finite"]
+    assert record["fault"]  # says why
+    assert record["sim_time_s"] < 2.5  # it stopped on the fault, not on the time cap
+    assert f"markers_{side}" in record["fault"]
+    assert all(np.all(np.isfinite(X)) for X in log.X)
+    # Held, not thrown: the last command is near the one before the fault (a stale pad is only
+    # noticed after stale_timeout = 0.1 s, which the servo covers at up to 0.12 m/s).
+    before = [X for t, X in zip(log.t, log.X) if t <= FAULT_TIME][-1]
+    assert np.linalg.norm(log.X[-1][:3, 3] - before[:3, 3]) < 0.02
+    if kind == "stale":  # detected within stale_timeout + a few ticks of the freeze
+        assert record["sim_time_s"] <= FAULT_TIME + 0.1 + 0.1
+
+
+def test_every_marker_lost_from_the_start_faults_at_once():
+    s = _with_fault("lost", "left")
+    s.sensor.fault.start_time = 0.0
+    record = run_episode(s, "tacman", simulation_time=1.0)
+    assert record["termination"] == "fault_markers" and record["command_finite"]
+    assert record["sim_time_s"] <= 0.1
+
+
+def test_reach_limit_ends_the_servo_named():
+    """cabinet_right from the default placement: the arm's reach ends at ≈ 47°; differential IK
+    holds and the servo ends reach_limit (not a crash, not a time-out)."""
+    record = run_episode(load_scenario("cabinet_right"), "servo", simulation_time=8.0)
+    assert record["termination"] == "reach_limit"
+    assert record["ik_holds"] > 0 and record["command_finite"] and not record["success"]
+
+
+def _explode_at(t_fault):
+    """A monitor that gives the plant an absurd velocity at t_fault: its next discrete update
+    (the SAP step and the mass matrix it factors) throws inside the simulator."""
+    def monitor(t, view):
+        if abs(t - t_fault) < 1e-9:
+            v = np.full(view.plant.num_velocities(), 1e12)
+            view.plant.SetVelocities(view.plant_context, v)
+    return monitor
+
+
+@pytest.mark.parametrize("method", ["servo", "preplanned"])
+def test_plant_failure_mid_episode_is_an_error_record(method):
+    record = run_episode(load_scenario("drawer"), method, simulation_time=2.0, monitor=_explode_at(1.0))
+    assert record["termination"] == "simulator_error"
+    assert "RuntimeError" in record["error"]
+    assert record["success"] is False and record["time_to_success_s"] is None
+    assert record["sim_time_s"] == pytest.approx(1.0, abs=0.05)
+    assert record["command_finite"]
+
+
+def test_controller_exception_is_an_error_record(monkeypatch):
+    original = TacManServo._servo
+
+    def broken(self, s, *args):
+        if args[-1] > FAULT_TIME:
+            raise ZeroDivisionError("injected")
+        return original(self, s, *args)
+
+    monkeypatch.setattr(TacManServo, "_servo", broken)
+    record = run_episode(load_scenario("drawer"), "servo", simulation_time=2.0)
+    assert record["termination"] == "controller_error"
+    assert "ZeroDivisionError: injected" in record["error"]
+    assert record["success"] is False and record["command_finite"]
+
+
+def test_non_finite_progress_is_an_error_record_not_a_result(monkeypatch):
+    from tacman_drake.objects import ObjectKinematics
+
+    original = ObjectKinematics.progress
+    calls = [0]
+
+    def nan_after(self, q):  # the ground truth turns non-finite after half a second
+        calls[0] += 1
+        return float("nan") if calls[0] > 10 else original(self, q)
+
+    monkeypatch.setattr(ObjectKinematics, "progress", nan_after)
+    record = run_episode(load_scenario("drawer"), "servo", simulation_time=1.5)
+    assert record["termination"] == "nonfinite_state" and "error" in record
+    assert record["sr_w"] is None and record["progress"] is None and record["success"] is False
+    stats = suite.summarize([{**record, "category": "prismatic", "key": "k"}])
+    (cell,) = stats.values()
+    assert cell.n == 0 and cell.errors == 1  # never averaged
+
+
+def _faulty_runner(spec):
+    """A real episode; the first scenario's plant explodes mid-episode."""
+    from tacman_drake.perturb import with_perturbations  # noqa: F401 (the runner's imports)
+
+    monitor = _explode_at(0.5) if spec["scenario"] == "prismatic_0" else None
+    return run_episode(load_scenario(spec["scenario"]), spec["method"], simulation_time=0.8,
+                       stop_on_success=True, monitor=monitor)
+
+
+def test_eval_carries_on_after_a_failed_episode(tmp_path):
+    out = tmp_path / "e.jsonl"
+    result = suite.run_suite("smoke", ["servo"], workers=1, out=out, only="prismatic_0,revolute_0",
+                             runner=_faulty_runner, progress=False)
+    records = [r for r in result.records]
+    assert [r["scenario"] for r in records] == ["prismatic_0", "revolute_0"]
+    assert records[0]["termination"] == "simulator_error" and "error" in records[0]
+    assert "error" not in records[1] and records[1]["sim_time_s"] == pytest.approx(0.8)
+    assert result.errors == 1
