@@ -323,3 +323,19 @@ def test_non_finite_pad_pose_faults_and_holds():
     rig.advance(GRASP_DONE + 4 * 0.02)
     assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_MARKERS
     assert _close(rig.command(), X_hold)
+
+
+def test_fewer_than_three_correspondences_in_a_recovery_is_a_fit_fault_not_a_crash():
+    """With min_correspondences lowered to 1, a contact shrunk to one marker per pad still counts
+    as held; the recovery's Kabsch then has 2 points: the controller faults FAULT_FIT and holds."""
+    rig = Rig(TacManParams(min_correspondences=1)).calibrated()
+    rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
+    one = pressed()
+    keep = 24  # the centre marker
+    one[[k for k in range(len(one)) if k != keep], 0] = 0.0
+    one[keep, 1] += 1e-3  # the contact moved 1 mm: f_d over the bound → recover
+    rig.set_markers(one, one)
+    rig.advance(GRASP_DONE + 12 * 0.02)
+    assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_FIT
+    assert "at least 3" in rig.c.fault_message(rig.ctx)
+    assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
