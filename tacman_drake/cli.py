@@ -13,6 +13,18 @@ def _cmd_scenarios(args) -> int:
     from tacman_drake.objects import library
     from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
 
+    if args.check_reach:
+        from tacman_drake.suite import suite_names
+
+        names = suite_names(args.check_reach)
+        bad = []
+        for k, name in enumerate(names, 1):
+            ok = library.reachable(load_scenario(name))
+            bad += [] if ok else [name]
+            print(f"[{k}/{len(names)}] {name}: {'reachable' if ok else 'NOT reachable'}", file=sys.stderr)
+        print(f"{len(names) - len(bad)}/{len(names)} reachable" + (f"; not: {', '.join(bad)}" if bad else ""))
+        return 1 if bad else 0
+
     for name in builtin_scenarios():
         s = load_scenario(name)
         print(f"{name:16s} object={s.object.kind:14s} {SCENARIO_DIR / (name + '.yaml')}")
@@ -221,6 +233,8 @@ def main(argv=None) -> int:
     p.set_defaults(func=_cmd_diagram)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.add_argument("--check-reach", metavar="SUITE", default=None,
+                   help="check that the arm's IK reaches the grasp along every SUITE object's true path")
     p.set_defaults(func=_cmd_scenarios)
 
     p = sub.add_parser("bench", help="measure the sensor's cost per call, the episode's real-time factor "

@@ -254,3 +254,18 @@ def test_bad_object_combinations_are_named():
         ObjectParams(kind="drawer", hinge_inset=0.05)
     with pytest.raises(ValueError, match="handle_offset"):
         ObjectParams(kind="vise", handle_offset=[0.0, 0.1])
+
+
+def test_smoke_playboards_are_reachable_along_the_whole_groove(capsys):
+    """Playboards are not redrawn; the CLI's check runs the same IK along each groove (all 100
+    of the paper suite pass: README, Object library)."""
+    from tacman_drake.cli import main
+
+    assert main(["scenarios", "--check-reach", "smoke"]) == 0
+    assert capsys.readouterr().out.strip().endswith("6/6 reachable")
+
+
+def test_a_playboard_out_of_reach_is_reported():
+    s = library.make_scenario("pb2_0")
+    s.arm.base_xyz = [-0.9, 0.0, 0.0]  # the arm moved back out of reach of the board
+    assert not library.reachable(s)

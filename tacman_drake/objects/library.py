@@ -20,10 +20,12 @@ Joint Coulomb friction is not varied: Drake's SDFormat parser has no joint frict
     Bézier playboards of order 2–5 (Appendix C), :mod:`tacman_drake.objects.playboard`. The arm
     base stands at the world origin for them and grasps the train's bar from above.
 
-Every generated object is checked to be reachable: the arm's inverse kinematics must find the
-grasp along the object's true path from closed to 1.1× its success threshold; a candidate that
-fails is redrawn (the next draw of the same index's generator), so ``prismatic_7`` is always
-the same object. The suites:
+Every generated drawer and door is checked to be reachable: the arm's inverse kinematics must
+find the grasp along the object's true path from closed to 1.1× its success threshold; a
+candidate that fails is redrawn (the next draw of the same index's generator), so
+``prismatic_7`` is always the same object. A playboard is fixed by its seed (no redraw); the
+same check along its groove to the far end (:func:`reachable`, ``tacman-drake scenarios
+--check-reach paper``) passes for all 100 of the ``paper`` suite. The suites:
 
 ``paper``: ``prismatic_0..24``, ``revolute_0..24``, ``pb{2,3,4,5}_0..24`` (150 objects).
 ``smoke``: one of each category (6 objects), for CI.
@@ -128,6 +130,12 @@ def _draw_revolute(rng) -> ObjectParams:
         handle=handle,
         handle_offset=[free * _u(rng, 0.0, 1.0) * reach,
                        _u(rng, -1, 1) * (h / 2 - along_z / 2 - 0.02)])
+
+
+def reachable(scenario) -> bool:
+    """True if the arm's IK reaches the grasp along the object's true path: to 1.1× the target
+    for a drawer or door, to the groove's far end (the target) for a playboard."""
+    return _reachable(scenario)
 
 
 def _reachable(scenario) -> bool:
