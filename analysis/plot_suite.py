@@ -12,11 +12,18 @@ episode key wins, a partial last line is ignored) and writes:
 - ``--table``: the markdown table of :func:`tacman_drake.suite.table_markdown` (SR_W per
   category and method, the FlowBot3D row kept as not run, success rate and time to success).
 
+With ``--robust`` (results of ``--suite robust``): ``--out`` is one heat-map panel per method,
+SR_W (mean over the category's objects, %) per perturbation row and category, each cell
+labelled with its mean and, where not every episode reached the target, successes / episodes
+(grey: not run yet); ``--table`` is :func:`tacman_drake.suite.robust_table_markdown`.
+
 Categories or methods absent from the file are simply absent from the figures. Never
 re-simulates; PNGs are reduced to a 256-colour palette and written atomically.
 
     python analysis/plot_suite.py results/eval_paper.jsonl --out docs/figures/suite_srw.png \\
         --time_out docs/figures/suite_time.png --table docs/figures/suite.md
+    python analysis/plot_suite.py docs/results/eval_robust.jsonl --robust --out docs/figures/robust.png \
+        --table docs/results/eval_robust.md
 """
 
 import argparse
@@ -39,7 +46,9 @@ from tacman_drake.suite import (  # noqa: E402
     method_label,
     order_categories,
     order_methods,
+    robust_table_markdown,
     summarize,
+    summarize_rows,
     table_markdown,
 )
 
@@ -168,6 +177,41 @@ def plot_time(stats, out, *, dpi: int = 100, source: str = "") -> Path:
     return save_png(fig, out, dpi)
 
 
+def plot_robust(records, out, *, dpi: int = 100, source: str = "") -> Path:
+    rows = summarize_rows(records)
+    if not rows:
+        raise SystemExit("plot_robust: no record with a perturbation row (run --suite robust)")
+    cats = order_categories({c for stats in rows.values() for c, _ in stats})
+    methods = order_methods({m for stats in rows.values() for _, m in stats})
+    names = list(rows)
+    fig, axes = plt.subplots(1, len(methods), figsize=(1.2 + 1.05 * len(cats) * len(methods) + 1.2,
+                                                       0.9 + 0.34 * len(names)),
+                             squeeze=False, sharey=True)
+    cmap = plt.get_cmap("RdYlGn").copy()
+    cmap.set_bad("0.85")
+    for ax, m in zip(axes[0], methods):
+        grid = np.full((len(names), len(cats)), np.nan)
+        for i, row in enumerate(names):
+            for j, c in enumerate(cats):
+                st = rows[row].get((c, m))
+                if st is None or st.n == 0:
+                    continue
+                grid[i, j] = 100 * st.mean_sr_w
+                label = f"{grid[i, j]:.0f}" + ("" if st.successes == st.n else f"\n{st.successes}/{st.n}")
+                ax.text(j, i, label, ha="center", va="center", fontsize=7,
+                        color="black" if grid[i, j] > 35 else "white")
+        ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=0, vmax=100, aspect="auto")
+        ax.set_xticks(range(len(cats)), cats, fontsize=8)
+        ax.set_yticks(range(len(names)), names, fontsize=8)
+        ax.set_title(method_label(m), fontsize=10)
+        ax.tick_params(length=0)
+    fig.suptitle("Robustness suite: SR_W (%) per perturbation row and category; "
+                 "k/n where not every episode succeeded; grey: not run"
+                 + (f"\n{source}" if source else ""), fontsize=9)
+    fig.tight_layout()
+    return save_png(fig, out, dpi)
+
+
 def save_png(fig, out, dpi: int) -> Path:
     """PNG reduced to a 256-colour palette, written to a temporary file next to ``out`` and
     renamed over it."""
@@ -195,7 +239,18 @@ def main(argv=None) -> int:
                         help="time-to-success plot (PNG; default: beside --out, suite_time.png)")
     parser.add_argument("--table", type=Path, default=None, help="markdown table (default: --out with .md)")
     parser.add_argument("--dpi", type=int, default=100)
+    parser.add_argument("--robust", action="store_true",
+                        help="the robustness suite's figure instead: a heat map per method of SR_W per "
+                             "perturbation row and category at --out, its table at --table")
     args = parser.parse_args(argv)
+    if args.robust:
+        records = load(args.jsonl)
+        source = f"{len(records)} episodes from {', '.join(Path(p).name for p in args.jsonl)}"
+        table = args.table or args.out.with_suffix(".md")
+        plot_robust(records, args.out, dpi=args.dpi, source=source)
+        write_text_atomic(table, robust_table_markdown(records, title=f"Suite `robust`: {source}"))
+        print(f"wrote {args.out} and {table}")
+        return 0
     time_out = args.time_out or args.out.with_name("suite_time.png")
     table = args.table or args.out.with_suffix(".md")
     records = load(args.jsonl)

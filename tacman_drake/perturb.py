@@ -47,7 +47,10 @@ class PerturbParams:
     with ``sensor.dropout`` as independent losses."""
     latency_ms: float = 0.0
     """ms: every frame (markers, pressure, X_GS) is published this much late, rounded to whole
-    sensor periods (``sensor.latency``)."""
+    sensor periods (``sensor.latency``). A real tracker stamps its frames, so the robot knows
+    how old they are: the servo is told (``servo.frame_latency``) and pairs each frame with the
+    gripper pose of its capture time (without it, 50 ms late frames stop the servo on every
+    object, see README, Robustness). The paper's method has no use for it."""
     frame_drop: float = 0.0
     """Probability in [0, 1) that a frame is not refreshed and the previous one is repeated,
     stale (``sensor.frame_drop``)."""
@@ -191,6 +194,7 @@ def apply_perturbations(scenario):
         s.sensor.dropout = float(1 - (1 - s.sensor.dropout) * (1 - p.dropout))
     if p.latency_ms > 0:
         s.sensor.latency = float(s.sensor.latency + 1e-3 * p.latency_ms)
+        s.servo.frame_latency = float(s.servo.frame_latency + 1e-3 * p.latency_ms)  # the frame stamps
     if p.frame_drop > 0:
         s.sensor.frame_drop = float(1 - (1 - s.sensor.frame_drop) * (1 - p.frame_drop))
     if p.mu_scale != 1.0:

@@ -85,6 +85,11 @@ class ServoParams:
     but the vertical-bar door revolute_1 slips 1.24 mm (0.97 at 0.12), and the playboards pb3_1 /
     pb4_0 gain 0.65 / 1.05 s for twice the slip (0.42 / 0.44 mm) and ΔN up to 1.38 / 1.63 mm, past
     α·e_n = 1.2 mm."""
+    frame_latency: float = 0.0
+    """s: how old a marker frame is when it arrives, beyond the sensor's one period (a camera's
+    exposure-to-delivery delay, which a real tracker's frame stamps give). The servo pairs each
+    frame with the gripper pose it measured that long before (its own proprioception history),
+    rounded to whole periods."""
     latency_ticks: int = 0
     """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
     this many ticks stops the pull now (0: only one at its bound). Measured during development: 2 ticks (the sensor's
@@ -164,6 +169,8 @@ class ServoParams:
             raise ValueError(f"servo.max_calibrated_level must be in [0, 1), got {self.max_calibrated_level}")
         if not 0 <= self.back_off <= 1:
             raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
+        if not (np.isfinite(self.frame_latency) and self.frame_latency >= 0):
+            raise ValueError(f"servo.frame_latency must be >= 0 s, got {self.frame_latency}")
         if not self.latency_ticks >= 0:
             raise ValueError("servo.latency_ticks must be >= 0")
         if self.joint_centering_gain is not None and not self.joint_centering_gain >= 0:
@@ -179,7 +186,7 @@ class _ServoState:
     stage: int = int(Stage.GRASP)
     termination: int = int(Termination.RUNNING)
     X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))
-    X_WG_prev: Optional[np.ndarray] = None  # measured pose at the previous tick (markers' sample time)
+    X_WG_prev: Optional[np.ndarray] = None  # measured poses of the last 1 + frame-latency ticks, oldest first
     p_SM0: list = None
     p_SM1: list = None
     p_GM1: np.ndarray = None
@@ -279,6 +286,7 @@ class TacManServo(LeafSystem):
         self._limits = self._b.alpha * np.array([self._b.e_n, self._b.e_s, self._b.delta0, self._b.d])
         self._window = max(2, int(round(self._p.velocity_window / self._p.period)) + 1)
         self._stop_len = max(2, int(round(self._p.stop_window / self._p.period)) + 1)
+        self._pose_delay = 1 + int(round(self._p.frame_latency / self._p.period))  # ticks
         self._ports = declare_tactile_inputs(self, self._n)
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(_ServoState()))
         deps = {self.abstract_state_ticket(self._state_index)}
@@ -344,8 +352,10 @@ class TacManServo(LeafSystem):
                 state.get_mutable_abstract_state(self._state_index).set_value(s)
                 return
         # The markers were sampled at the previous tick; pair them with the pose of that instant.
-        X_WG_sample = RigidTransform(s.X_WG_prev) if s.X_WG_prev is not None else X_WG
-        s.X_WG_prev = X_WG.GetAsMatrix4()
+        if s.X_WG_prev is None:  # nothing older measured yet: the frames saw this pose
+            s.X_WG_prev = np.tile(X_WG.GetAsMatrix4(), (self._pose_delay, 1, 1))
+        X_WG_sample = RigidTransform(s.X_WG_prev[0])
+        s.X_WG_prev = np.concatenate([s.X_WG_prev[1:], X_WG.GetAsMatrix4()[None]])
         if s.stage == Stage.GRASP and t >= self._grasp.ramp_time + self._settle_time - 1e-9:
             self._calibrate(s, p_SM, X_GS, X_WG, t)
         elif s.stage == Stage.EXECUTE:

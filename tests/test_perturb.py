@@ -190,3 +190,22 @@ def test_handle_push_gives_the_drawer_the_impulse_of_a_damped_mass():
     t_on = 0.2 - 0.001  # the push starts at the first 1 kHz update after t = 0
     expected = 10.0 / c * (1 - math.exp(-c * t_on / m)) if c > 0 else 10.0 * t_on / m
     assert abs(v[0]) == pytest.approx(expected, rel=0.05)
+
+
+def test_latency_tells_the_servo_the_frames_age():
+    s, _ = _resolved(latency_ms=50)
+    assert s.sensor.latency == pytest.approx(0.05) and s.servo.frame_latency == pytest.approx(0.05)
+
+
+def test_servo_pairs_late_frames_with_the_pose_of_their_capture_time():
+    """Frames 50 ms late: with their age known the servo opens prismatic_0 as fast as without
+    latency; told nothing, it pairs each frame with the wrong pose and stops short (measured:
+    handle_stopped at 77 %)."""
+    from tacman_drake.evaluation import run_episode
+
+    s, _ = _resolved("prismatic_0", latency_ms=50)
+    told = run_episode(s, "servo", stop_on_success=True)
+    s.servo.frame_latency = 0.0
+    blind = run_episode(s, "servo", stop_on_success=True, simulation_time=6.0)
+    assert told["success"] and told["time_to_success_s"] < 3.5
+    assert not blind["success"]
