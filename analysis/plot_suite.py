@@ -205,8 +205,8 @@ def plot_robust(records, out, *, dpi: int = 100, source: str = "") -> Path:
         ax.set_yticks(range(len(names)), names, fontsize=8)
         ax.set_title(method_label(m), fontsize=10)
         ax.tick_params(length=0)
-    fig.suptitle("Robustness suite: SR_W (%) per perturbation row and category; "
-                 "k/n where not every episode succeeded; grey: not run"
+    fig.suptitle("Robustness suite: SR_W (%) per perturbation and category\n"
+                 "k/n: successes, where not every episode succeeded; grey: not run"
                  + (f"\n{source}" if source else ""), fontsize=9)
     fig.tight_layout()
     return save_png(fig, out, dpi)
@@ -245,7 +245,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.robust:
         records = load(args.jsonl)
-        source = f"{len(records)} episodes from {', '.join(Path(p).name for p in args.jsonl)}"
+        source = f"from {', '.join(Path(p).name for p in args.jsonl)}"
         table = args.table or args.out.with_suffix(".md")
         plot_robust(records, args.out, dpi=args.dpi, source=source)
         write_text_atomic(table, robust_table_markdown(records, title=f"Suite `robust`: {source}"))

@@ -517,15 +517,27 @@ def write_table(records, path, *, title: Optional[str] = None) -> Path:
 # The robustness suite's table: one row per perturbation, SR_W per category and method
 
 
+NOMINAL_ROW = "nominal"
+"""The row of unperturbed records (e.g. the ``paper`` suite's) given beside ``robust``'s: the
+reference each perturbation is read against."""
+
+
 def summarize_rows(records) -> dict:
     """``{row: {(category, method): CategoryStats}}`` for records with a ``row`` (``robust``),
-    in :data:`ROBUST_ROWS` order; each as :func:`summarize`."""
+    in :data:`ROBUST_ROWS` order; each as :func:`summarize`. Unperturbed records (no ``row``, no
+    ``perturb``) form the :data:`NOMINAL_ROW`, first, kept only for (scenario, method) pairs that
+    also have a perturbed record."""
+    latest = latest_records(records)
+    perturbed = {(r["scenario"], r["method"]) for r in latest if r.get("row")}
     by_row: dict = {}
-    for r in latest_records(records):
+    for r in latest:
         if r.get("row"):
             by_row.setdefault(r["row"], []).append(r)
-    order = [row for row, _ in ROBUST_ROWS if row in by_row] + sorted(
-        row for row in by_row if row not in dict(ROBUST_ROWS))
+        elif not r.get("perturb") and (r.get("scenario"), r.get("method")) in perturbed:
+            by_row.setdefault(NOMINAL_ROW, []).append(r)
+    order = ([NOMINAL_ROW] if NOMINAL_ROW in by_row else []) + \
+        [row for row, _ in ROBUST_ROWS if row in by_row] + sorted(
+            row for row in by_row if row not in dict(ROBUST_ROWS) and row != NOMINAL_ROW)
     return {row: summarize(by_row[row]) for row in order}
 
 
