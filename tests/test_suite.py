@@ -357,3 +357,79 @@ def test_process_and_ray_backends_run_real_episodes_alike(real_library, tmp_path
     err = ra[episode_key("no_such_scenario", "preplanned", None, 0.5)]
     assert err["error"].startswith("ScenarioError: unknown scenario 'no_such_scenario'")
     assert err["termination"] == "error" and err["category"] == "other"
+
+
+# -- the robustness suite -----------------------------------------------------------------------
+
+def test_robust_enumeration_rows_and_methods():
+    specs = suite.episodes("robust")
+    assert len(suite.suite_names("robust")) == 24
+    n_rows, n_base = len(suite.ROBUST_ROWS), len(suite.ROBUST_BASELINE_ROWS)
+    assert len(specs) == 24 * (2 * n_rows + 2 * n_base)
+    assert {s["row"] for s in specs if s["method"] == "preplanned"} == set(suite.ROBUST_BASELINE_ROWS)
+    assert len({s["key"] for s in specs}) == len(specs)
+    few = suite.episodes("robust", ["servo"], limit=1, rows="push_5N,noise_2zeta")
+    assert [(s["scenario"], s["row"]) for s in few[:2]] == [("prismatic_0", "noise_2zeta"), ("prismatic_0", "push_5N")]
+    assert len(few) == 12 and few[0]["perturb"] == {"noise_mm": 2 * suite.ZETA_MM}
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(suite="robust", rows="bogus"), "unknown row 'bogus'"),
+    (dict(suite="paper", rows="push_5N"), "--rows applies to --suite robust only"),
+    (dict(suite="robust", perturb={"push_n": 5.0}), "exclude each other"),
+    (dict(suite="paper", perturb={"push_n": -1.0}), "perturb.push_n"),
+])
+def test_robust_bad_input_is_named(kwargs, words):
+    name = kwargs.pop("suite")
+    with pytest.raises(SuiteError, match=words):
+        suite.episodes(name, ["servo"], **kwargs)
+
+
+def test_unperturbed_keys_are_unchanged_so_committed_results_resume():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval_paper_servo.jsonl"
+    first = json.loads(path.read_text().splitlines()[0])
+    assert first["key"] == episode_key(first["scenario"], "servo")
+    assert episode_key("drawer", "servo", perturb={"push_n": 5.0}) != episode_key("drawer", "servo")
+
+
+def _row_record(scenario, method, row, sr_w, cat="prismatic"):
+    ok = sr_w >= 1.0
+    return {"scenario": scenario, "method": method, "row": row, "perturb": {"x": 1} if row else None,
+            "category": cat, "sr_w": sr_w, "success": ok, "time_to_success_s": 3.0 if ok else None,
+            "key": f"{scenario}/{method}/{row}"}
+
+
+def test_robust_table_against_hand_computed_numbers():
+    records = [
+        _row_record("prismatic_0", "servo", "push_5N", 1.0),
+        _row_record("prismatic_1", "servo", "push_5N", 0.5),
+        _row_record("revolute_0", "servo", "push_5N", 1.0, cat="revolute"),
+        _row_record("prismatic_0", "servo", None, 1.0),  # nominal: same object → kept
+        _row_record("prismatic_7", "servo", None, 0.0),  # nominal, no perturbed twin → left out
+    ]
+    rows = suite.summarize_rows(records)
+    assert list(rows) == [suite.NOMINAL_ROW, "push_5N"]
+    cell = rows["push_5N"][("prismatic", "servo")]
+    assert cell.mean_sr_w == pytest.approx(0.75) and cell.std_sr_w == pytest.approx(0.25)
+    assert rows[suite.NOMINAL_ROW][("prismatic", "servo")].n == 1
+    text = suite.robust_table_markdown(records)
+    assert "| push_5N | Tac-Man servo | 75.0 ± 25.0 (2) | 100.0 ± 0.0 (1) | 2/3 | 0 |" in text
+    assert "| nominal | Tac-Man servo | 100.0 ± 0.0 (1) | — | 1/1 | 0 |" in text
+
+
+def test_plot_suite_robust_writes_the_heat_map_and_table(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = tmp_path / "r.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in [
+        _row_record("prismatic_0", "servo", "push_5N", 1.0), _row_record("prismatic_0", "tacman", "push_5N", 0.2)]))
+    script = Path(__file__).resolve().parents[1] / "analysis" / "plot_suite.py"
+    out = subprocess.run([sys.executable, str(script), str(path), "--robust", "--out", str(tmp_path / "r.png")],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "r.png").stat().st_size > 5000
+    assert "20.0 ± 0.0 (1)" in (tmp_path / "r.md").read_text()
