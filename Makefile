@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench install clean
+.PHONY: demo test bench install clean wheel-check
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,21 @@ demo: $(STAMP)
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
+# The wheel, installed with its dependencies into a fresh venv outside the source tree, run from a
+# temporary folder: the scenarios listed and a 1 s episode (exit 1: the drawer is not open yet).
+WHEEL_DIR := build/wheel-check
+wheel-check: $(STAMP)
+	rm -rf $(WHEEL_DIR) && mkdir -p $(WHEEL_DIR)
+	$(BIN)/pip wheel --quiet --no-deps --no-build-isolation -w $(WHEEL_DIR) .
+	$(PYTHON) -m venv $(WHEEL_DIR)/venv
+	$(WHEEL_DIR)/venv/bin/pip install --quiet $(WHEEL_DIR)/tacman_drake-*.whl
+	cd "$$(mktemp -d)" && $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake scenarios | tail -3 && \
+		{ $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake run drawer --simulation_time 1 --quiet --json | tail -1; \
+		  test $$? -le 1; }
+	@echo "wheel-check: the installed wheel runs outside the source tree"
+
 bench: $(STAMP)
 	$(BIN)/tacman-drake bench
 
 clean:
-	rm -rf $(VENV) *.egg-info
+	rm -rf $(VENV) *.egg-info build

@@ -95,6 +95,10 @@ def _code_versions() -> dict:
     commit = "unknown"
     src = Path(__file__).resolve().parent.parent
     try:
+        top = subprocess.run(["git", "-C", str(src), "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        if Path(top).resolve() != src:  # an installed copy that happens to sit inside some repository
+            raise subprocess.SubprocessError
         out = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no"],

@@ -58,7 +58,7 @@ class ArmParams:
     """Null-space pull towards q_nominal in differential IK, 1/s."""
     control: str = "position"
     """How the arm follows ``X_WG_command``: ``position`` (differential IK → the joints' stiff
-    implicit PD, gains in models/gen3/gen3.sdf, + gravity feed-forward) or ``impedance``
+    implicit PD, gains in tacman_drake/models/gen3/gen3.sdf, + gravity feed-forward) or ``impedance``
     (torque control, the joint PD gains removed: τ = J_Gᵀ·F + g(q) + null-space posture torque, with
     F = K·e − D·V_WG the Cartesian impedance wrench at the grasp frame G about the commanded
     pose; see tacman_drake.impedance). The ``impedance_*`` fields apply only to ``impedance``."""

@@ -10,7 +10,7 @@ Pure functions (numpy only; pydrake is imported by :func:`run_slip_trial` alone)
 
 - :func:`fit_delta0` — least-squares line through the origin and its R²;
 - :func:`combine_mu` — Drake's friction combination 2μ₁μ₂/(μ₁+μ₂);
-- :func:`predicted_delta0` — what the gel physics predicts (models/gripper/README.md): at
+- :func:`predicted_delta0` — what the gel physics predicts (tacman_drake/models/gripper/README.md): at
   incipient slip each pad carries μF_n in shear, ΔS = μF_n/k_s, and indents ΔN = F_n/k_n with
   k_n = E·A/H for a flat contact of area A, so ΔS/ΔN = μ·E·A/(H·k_s).
 

@@ -67,21 +67,21 @@ from tacman_drake.gripper import SIDES, make_gripper_sdf
 from tacman_drake.impedance import CartesianImpedanceController
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.perturb import apply_perturbations
+from tacman_drake.resources import GEN3_URL, add_package, model_path
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-GEN3_SDF = MODELS_DIR / "gen3" / "gen3.sdf"
+GEN3_SDF = model_path("gen3/gen3.sdf")  # package://tacman_drake/gen3/gen3.sdf
 # Grasp frame G in the gripper's approach convention: fingers close along world z (left finger
 # on top), approach along world +x. Columns are G's axes in W.
 R_WG_FRONTAL = RotationMatrix(np.column_stack([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]))
 
 
-def _gen3_path() -> Path:
-    if not GEN3_SDF.exists():
-        raise FileNotFoundError(f"arm model not found at {GEN3_SDF}; install tacman-drake from its "
-                                "source tree (pip install -e .)")
-    return GEN3_SDF
+def _add_gen3(plant: MultibodyPlant):
+    """The arm, parsed from ``package://tacman_drake/gen3/gen3.sdf`` (its model instance)."""
+    parser = Parser(plant, "arm")
+    add_package(parser)
+    return parser.AddModels(url=GEN3_URL)[0]
 
 
 def _X_WBase(scenario: Scenario) -> RigidTransform:
@@ -90,7 +90,7 @@ def _X_WBase(scenario: Scenario) -> RigidTransform:
 
 def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario):
     """Adds the arm (welded at its base) and the gel gripper (welded to the flange)."""
-    arm = Parser(plant, "arm").AddModels(str(_gen3_path()))[0]
+    arm = _add_gen3(plant)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", arm), _X_WBase(scenario))
     gripper = Parser(plant, "gripper").AddModelsFromString(make_gripper_sdf(scenario.gripper), "sdf")[0]
     plant.WeldFrames(plant.GetFrameByName("tool_frame", arm), plant.GetFrameByName("gripper_base", gripper))
@@ -107,7 +107,7 @@ def make_arm_control_plant(scenario: Scenario, payload: SpatialInertia | None = 
     to G (the real gripper's centre of mass is nearer the flange).
     """
     plant = MultibodyPlant(0.0)
-    arm = Parser(plant, "arm").AddModels(str(_gen3_path()))[0]
+    arm = _add_gen3(plant)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", arm), _X_WBase(scenario))
     tool = plant.GetFrameByName("tool_frame", arm)
     L = scenario.gripper.finger_length

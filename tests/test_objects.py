@@ -35,7 +35,7 @@ from tacman_drake.objects.articulated import (
     success_threshold,
 )
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models" / "objects"
+MODELS_DIR = Path(__file__).resolve().parents[1] / "tacman_drake" / "models" / "objects"
 
 
 def _build(sdf: str):
@@ -352,7 +352,7 @@ def test_committed_sdf_matches_generator(default_kind):
     # If this fails after an intentional generator change, regenerate with:
     #   python -c \
     #     "from tacman_drake.objects import write_default_sdfs; \
-    #      write_default_sdfs('models/objects')"
+    #      write_default_sdfs("tacman_drake/models/objects")"
     path = MODELS_DIR / f"{default_kind}.sdf"
     assert path.read_text() == make_object_sdf(ObjectParams(kind=default_kind))
     # And the committed file loads on its own.

@@ -935,7 +935,7 @@ def make_object_sdf(params: ObjectParams) -> str:
         "</sdf>\n")
 
 
-#: Kinds whose default SDF is committed under models/objects/.
+#: Kinds whose default SDF is committed under tacman_drake/models/objects/.
 DEFAULT_SDF_KINDS = ("drawer", "cabinet_left")
 
 
