@@ -1,4 +1,4 @@
-"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval`` (see README, "Command line")."""
+"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval|station|control|lcm-hub`` (see README, "Command line")."""
 
 import argparse
 import json
@@ -189,6 +189,44 @@ def _cmd_eval(args) -> int:
     return 0 if result.complete else 1
 
 
+def _cmd_station(args) -> int:
+    """The simulated robot on LCM: sensors published, commands obeyed; prints its ground truth."""
+    from tacman_drake.evaluation import stderr_progress
+    from tacman_drake.hardware import run_lcm_station
+
+    scenario = _load(args)
+    T = args.simulation_time if args.simulation_time is not None else scenario.run.simulation_time
+    record = run_lcm_station(scenario, args.lcm, simulation_time=T, stop_on_success=args.stop_on_success,
+                             wait=args.wait, realtime_rate=args.realtime_rate, lockstep=args.lockstep,
+                             progress=None if args.quiet else stderr_progress(f"{scenario.name}/station"))
+    print(json.dumps(record))
+    return 0 if record["success"] else 1
+
+
+def _cmd_control(args) -> int:
+    """A tactile method alone on LCM: tactile frames and gripper state in, the command out."""
+    from tacman_drake.hardware import run_lcm_control
+
+    scenario = _load(args)
+    T = args.simulation_time if args.simulation_time is not None else scenario.run.simulation_time
+    record = run_lcm_control(scenario, args.method, args.lcm, duration=T, wait=args.wait)
+    print(json.dumps(record))
+    return 0 if record["stage"] != "fault" else 1
+
+
+def _cmd_lcm_hub(args) -> int:
+    """A loopback hub for LCM's tcpq:// provider, until interrupted."""
+    from tacman_drake.lcm_hub import LcmHub
+
+    hub = LcmHub(args.port)
+    print(f"LCM hub on {hub.url} (Ctrl-C to stop)", flush=True)
+    try:
+        hub.serve_forever()
+    except KeyboardInterrupt:
+        hub.close()
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -303,6 +341,36 @@ def main(argv=None) -> int:
     subset.add_argument("--only", default=None, metavar="NAME,...", help="only these scenarios of the suite")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_eval)
+
+    def lcm_flags(p, realtime=True):
+        p.add_argument("--lcm", required=True, metavar="URL",
+                       help="LCM URL on the loopback: tcpq://127.0.0.1:PORT (with `tacman-drake lcm-hub`) "
+                            "or memq://; never the default multicast udpm://239.255.76.67")
+        p.add_argument("--wait", type=float, default=60.0, help="how long to wait for the other side, s")
+        if realtime:
+            p.add_argument("--realtime_rate", type=float, default=1.0,
+                           help="target real-time rate of the simulated station")
+
+    p = sub.add_parser("station", help="run the simulated station on LCM: sensors published, commands "
+                                       "obeyed (README, Hardware boundary)")
+    common(p)
+    lcm_flags(p)
+    p.add_argument("--stop_on_success", action="store_true")
+    p.add_argument("--lockstep", action="store_true",
+                   help="step 10 ms at a time, each after the method's command for the previous one "
+                        "(deterministic co-simulation; a real robot does not wait)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=_cmd_station)
+
+    p = sub.add_parser("control", help="run a tactile method alone on LCM channels (on the robot's clock)")
+    common(p)
+    lcm_flags(p, realtime=False)
+    p.add_argument("--method", default="tacman", choices=["tacman", "servo"])
+    p.set_defaults(func=_cmd_control)
+
+    p = sub.add_parser("lcm-hub", help="a loopback hub for LCM's tcpq:// provider")
+    p.add_argument("--port", type=int, default=7700)
+    p.set_defaults(func=_cmd_lcm_hub)
 
     args = parser.parse_args(argv)
     try:
