@@ -175,7 +175,7 @@ def _cmd_eval(args) -> int:
         result = run_suite(args.suite, methods, workers=args.workers, out=args.out, table=args.table,
                            backend=args.backend, seed=args.seed, simulation_time=args.simulation_time,
                            limit=args.limit, only=only, progress=not args.quiet, perturb=perturb,
-                           rows=rows)
+                           rows=rows, ray_init={"address": args.ray_address} if args.ray_address else None)
     except KeyboardInterrupt:  # finished episodes are on disk; the same command resumes
         return 130
     if args.suite == "robust":
@@ -326,6 +326,9 @@ def main(argv=None) -> int:
     p.add_argument("--backend", default="process", metavar="process|ray",
                    help="process: a local spawn process pool (default); ray: Ray remote tasks on a "
                         "local Ray instance with --workers CPUs (pip install tacman-drake[ray])")
+    p.add_argument("--ray_address", default=None, metavar="ADDR",
+                   help="--backend ray: connect to this Ray cluster instead of starting a local "
+                        "instance on 127.0.0.1")
     p.add_argument("--out", metavar="EVAL.jsonl", default=None,
                    help="results, one line per episode; episodes already in it are skipped "
                         "(default: results/eval_<suite>.jsonl)")

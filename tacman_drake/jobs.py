@@ -240,8 +240,10 @@ def run_ray(todo, runner, workers, finish, bar, stream, *, payload, on_error, de
             init_kwargs: Optional[dict] = None) -> dict:
     """Runs the jobs as Ray remote tasks (one CPU each) on a local Ray instance of ``workers`` CPUs.
 
-    Starts Ray (``ray.init(num_cpus=workers)``, no dashboard, workers' output not forwarded,
-    plus ``init_kwargs``) unless it is already initialized, and shuts down what it started. A
+    Starts Ray (``ray.init(num_cpus=workers, _node_ip_address="127.0.0.1")``: a local instance
+    on the loopback, no dashboard, workers' output not forwarded; with ``init_kwargs["address"]``
+    it connects to that cluster instead) unless it is already initialized, and shuts down what it
+    started. A
     task that raised becomes ``on_error(spec, cause)`` with the original exception, as in the
     process pool; a task lost to Ray itself (worker crash, out of memory) is reported and left
     unsaved. On Ctrl-C the pending tasks are cancelled.
@@ -255,8 +257,11 @@ def run_ray(todo, runner, workers, finish, bar, stream, *, payload, on_error, de
         t0 = time.perf_counter()
         import logging
 
-        kwargs = dict(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                      logging_level=logging.WARNING)
+        if (init_kwargs or {}).get("address"):  # the user's cluster: connect, as given
+            kwargs = dict(log_to_driver=False, logging_level=logging.WARNING)
+        else:  # a local instance bound to the loopback (these machines allow 127.0.0.1 only)
+            kwargs = dict(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                          logging_level=logging.WARNING, _node_ip_address="127.0.0.1")
         kwargs.update(init_kwargs or {})
         ray.init(**kwargs)
         info["ray_init_s"] = round(time.perf_counter() - t0, 2)
