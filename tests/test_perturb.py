@@ -209,3 +209,17 @@ def test_servo_pairs_late_frames_with_the_pose_of_their_capture_time():
     blind = run_episode(s, "servo", stop_on_success=True, simulation_time=6.0)
     assert told["success"] and told["time_to_success_s"] < 3.5
     assert not blind["success"]
+
+
+def test_cli_perturb_flag(capsys):
+    import json
+
+    from tacman_drake.cli import main
+
+    assert main(["run", "drawer", "--perturb", "bogus=1", "--quiet"]) == 2
+    assert "unknown perturbation 'bogus'" in capsys.readouterr().err
+    assert main(["run", "drawer", "--method", "servo", "--perturb", "direction_deg=20,push_n=5",
+                 "--simulation_time", "0.3", "--json", "--quiet"]) == 1
+    record = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert record["perturbation"]["requested"] == {"direction_deg": 20.0, "push_n": 5.0}
+    assert record["perturbation"]["push_time_s"] is None  # the drawer had not moved a quarter yet
