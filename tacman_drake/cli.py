@@ -131,8 +131,20 @@ def _cmd_diagram(args) -> int:
     return 0
 
 
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (``kill``, a job scheduler's stop) ends a batch as Ctrl-C does: the finished episodes
+    are on disk, the pool's workers are terminated with it, and the same command resumes."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def _cmd_sweep(args) -> int:
     """A cartesian grid of scenario overrides, resumable, in a spawn process pool; markdown table."""
+    _terminate_as_interrupt()
     from tacman_drake.sweep import SweepError, parse_seeds, parse_set, run_sweep, table_from_jsonl
 
     if args.table_only:
@@ -163,6 +175,7 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_eval(args) -> int:
     """Every scenario of a suite × every method, resumable; SR_W per category (Fig. 14)."""
+    _terminate_as_interrupt()
     from tacman_drake.suite import parse_list, run_suite, table_markdown
 
     from tacman_drake.perturb import parse_perturb

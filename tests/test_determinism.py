@@ -87,3 +87,37 @@ def test_the_tactile_controllers_read_only_what_the_robot_has(method):
             assert sys_out is station
             wired[controller.get_input_port(i).get_name()] = station.get_output_port(j).get_name()
     assert wired == {n: n for n in TACTILE_INPUTS}
+
+
+def test_sigterm_ends_eval_like_ctrl_c_and_takes_the_pool_with_it(tmp_path):
+    out = tmp_path / "eval.jsonl"
+    cmd = [sys.executable, "-m", "tacman_drake.cli", "eval", "--suite", "smoke", "--methods", "servo",
+           "--simulation_time", "0.4", "--workers", "2", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while len(_lines(out)) < 1 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the suite finished before it could be stopped"
+        children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        assert children  # the pool's workers
+        proc.send_signal(signal.SIGTERM)  # the parent only
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err[-1500:]
+    assert "interrupted" in err and "rerun the same command to resume" in err
+    def alive(pid):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split()[2] != "Z"  # a zombie has exited
+        except FileNotFoundError:
+            return False
+
+    deadline = time.monotonic() + 15
+    while any(alive(p) for p in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(p) for p in children)  # no orphaned worker keeps computing
+    keys = [r["key"] for r in _lines(out)]
+    assert len(keys) == len(set(keys)) >= 1
