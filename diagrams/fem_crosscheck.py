@@ -41,7 +41,7 @@ from tacman_drake.fem import (  # noqa: E402
     run_crosscheck,
 )
 from tacman_drake.io import atomic_output
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 SMOKE_RESOLUTION = (4, 4, 1)
 SMOKE_TIME = 0.03

@@ -53,7 +53,7 @@ from analysis.plot_experiment import (
 )
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 EXPERIMENT = "imperfect_grasp"
 OBJECTS = ("drawer", "cabinet_left")

@@ -58,7 +58,7 @@ from tacman_drake import contact
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics, hinge_line
 from tacman_drake.priors import make_prior
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 EXPERIMENT = "imperfect_priors"
 OBJECTS = ("microwave", "off_axis_door")

@@ -64,7 +64,7 @@ from analysis.plot_experiment import (
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.objects.articulated import BasePushParams
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 EXPERIMENT = "obsolescent_priors"
 OBJECTS = ("cabinet_left", "drawer")

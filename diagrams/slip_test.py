@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tacman_drake.scenario import Scenario, load_scenario
+from tacman_drake.scenario import Scenario
+from tacman_drake.catalog import load_scenario
 from tacman_drake.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
 from tacman_drake.io import atomic_output
 

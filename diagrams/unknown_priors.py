@@ -46,7 +46,7 @@ from analysis.plot_experiment import (
 )
 from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 EXPERIMENT = "unknown_priors"
 OBJECTS = ("ice_machine", "vise")

@@ -1,7 +1,7 @@
 """The paper's object categories (Fig. 14's columns), Drake-free so that the evaluation and the
 analysis scripts can name them without importing pydrake.
 
-The library (:mod:`tacman_drake.objects.library`) builds its objects from these; the suite
+The library (:mod:`tacman_drake.library`) builds its objects from these; the suite
 (:mod:`tacman_drake.suite`) orders its tables by them.
 """
 

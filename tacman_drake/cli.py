@@ -10,8 +10,9 @@ METHODS = ("tacman", "servo", "preplanned", "impedance")
 
 
 def _cmd_scenarios(args) -> int:
-    from tacman_drake.objects import library
-    from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios, load_scenario
+    from tacman_drake import library
+    from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios
+    from tacman_drake.catalog import load_scenario
 
     if args.check_reach:
         from tacman_drake.suite import suite_names
@@ -44,7 +45,7 @@ def _cmd_scenarios(args) -> int:
 
 
 def _load(args):
-    from tacman_drake.scenario import load_scenario
+    from tacman_drake.catalog import load_scenario
 
     scenario = load_scenario(args.scenario)
     if getattr(args, "perturb", None):

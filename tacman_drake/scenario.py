@@ -2,9 +2,13 @@
 
 A scenario is one YAML document whose keys mirror :class:`Scenario`. Every omitted field takes
 its default (the paper's values, see DESIGN.md); an unknown or ill-typed field is an error that
-names it. Built-in scenarios live in ``tacman_drake/scenarios/*.yaml`` and are picked by name::
+names it. Built-in scenarios live in ``tacman_drake/scenarios/*.yaml``. This module is the schema
+and its YAML only (it imports no station and no library); resolving any name — built-in, library
+object, path — is :func:`tacman_drake.catalog.load_scenario`::
 
+    from tacman_drake.catalog import load_scenario
     scenario = load_scenario("drawer")            # built-in
+    scenario = load_scenario("prismatic_7")       # library object
     scenario = load_scenario("my_scene.yaml")     # any path
 """
 
@@ -344,26 +348,16 @@ def _check_tree(data, schema, path: str) -> None:
         raise ScenarioError(f"{path}: expected true/false, got {data!r}")
 
 
-def load_scenario(name_or_path: str = "drawer", *, text: Optional[str] = None,
-                  validate: bool = True) -> Scenario:
-    """Loads a built-in scenario by name, a YAML file by path, or YAML ``text``.
+def load_scenario_yaml(name_or_path: str = "drawer", *, text: Optional[str] = None,
+                       validate: bool = True) -> Scenario:
+    """Loads a built-in scenario by name, a YAML file by path, or YAML ``text`` (library names
+    such as ``prismatic_7`` are resolved a layer up, by :func:`tacman_drake.catalog.load_scenario`).
 
     Raises ScenarioError naming the file and the offending field for malformed input.
     ``validate=False`` checks the schema (field names and types) only, not the values.
     """
     import yaml
 
-    if text is None and not Path(str(name_or_path)).exists() and \
-            not (SCENARIO_DIR / f"{name_or_path}.yaml").exists():
-        from tacman_drake.objects import library
-
-        if library.is_library_name(str(name_or_path)):  # prismatic_K, revolute_K, pbN_SEED
-            try:
-                scenario = library.make_scenario(str(name_or_path))
-                scenario.validate()
-                return scenario
-            except ValueError as e:
-                raise ScenarioError(str(e)) from None
     source = "<text>" if text is not None else str(_resolve(name_or_path))
     try:
         raw = yaml.safe_load(text if text is not None else Path(source).read_text())

@@ -5,7 +5,7 @@
     tacman-drake eval --suite paper --methods tacman,preplanned,impedance --workers 8 \\
         --out results/eval_paper.jsonl
 
-A suite is a list of scenario names from :mod:`tacman_drake.objects.library` (``paper``: 25
+A suite is a list of scenario names from :mod:`tacman_drake.library` (``paper``: 25
 prismatic, 25 revolute and 25 Bézier play-boards of each order 2–5; ``smoke``: a few of each), each
 name in one category (``prismatic``, ``revolute``, ``PB-2`` … ``PB-5``). Every (scenario, method)
 pair is one episode, run with ``stop_on_success=True`` by :func:`run_suite_episode` — locally in a
@@ -92,14 +92,14 @@ class SuiteError(jobs.JobError):
 
 
 # ---------------------------------------------------------------------------------------------
-# Suites and categories (tacman_drake.objects.library)
+# Suites and categories (tacman_drake.library)
 
 
 def _library():
     try:
-        from tacman_drake.objects import library
+        from tacman_drake import library
     except ImportError as e:
-        raise SuiteError(f"evaluation suites need tacman_drake.objects.library, which cannot be "
+        raise SuiteError(f"evaluation suites need tacman_drake.library, which cannot be "
                          f"imported ({e})") from None
     return library
 
@@ -300,7 +300,7 @@ def run_suite_episode(spec: dict) -> dict:
     Drake diagram are built here. Always ``stop_on_success=True``.
     """
     from tacman_drake.evaluation import run_episode
-    from tacman_drake.scenario import load_scenario
+    from tacman_drake.catalog import load_scenario
 
     scenario = load_scenario(spec["scenario"])
     if spec.get("perturb"):

@@ -34,7 +34,8 @@ from typing import Any, Callable, Optional
 
 from tacman_drake import jobs
 from tacman_drake.io import write_text_atomic
-from tacman_drake.scenario import Scenario, _schema_fields, load_scenario
+from tacman_drake.scenario import Scenario, _schema_fields
+from tacman_drake.catalog import load_scenario
 
 SHORTHANDS = {"gel": "gripper.gel"}
 """Path prefixes accepted as shorthand (``Scenario.gel`` is ``Scenario.gripper.gel``)."""

@@ -11,7 +11,7 @@ import pytest
 
 from tacman_drake.controller import TacManParams
 from tacman_drake.evaluation import run_episode
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 PARAMS = TacManParams()
 PARAMS_BEFORE = copy.deepcopy(PARAMS)

@@ -13,7 +13,7 @@ import pytest
 
 from tacman_drake import suite
 from tacman_drake.evaluation import build_episode_diagram
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 
 VOLATILE = ("wall_time_s", "rtf")  # how long it took, not what happened
 

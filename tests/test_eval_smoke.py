@@ -12,7 +12,7 @@ import json
 import pytest
 
 from tacman_drake import suite
-from tacman_drake.objects import library
+from tacman_drake import library
 
 METHODS = ("tacman", "preplanned", "impedance")
 

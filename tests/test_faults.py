@@ -6,7 +6,7 @@ import pytest
 
 from tacman_drake import suite
 from tacman_drake.evaluation import run_episode
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 from tacman_drake.servo import TacManServo
 
 FAULT_TIME = 1.0  # s: after the grasp settled (0.6 s), mid-execution

@@ -34,7 +34,8 @@ from tacman_drake.impedance import (
     stiffness_matrix,
 )
 from tacman_drake.objects import joint_name
-from tacman_drake.scenario import ArmParams, load_scenario
+from tacman_drake.scenario import ArmParams
+from tacman_drake.catalog import load_scenario
 from tacman_drake.station import MakeTacManStation
 
 CONTACT_EPSILON = 0.25e-3  # m: a marker with ΔN above this touches

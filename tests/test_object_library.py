@@ -18,9 +18,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from tacman_drake.objects import (HandleParams, ObjectKinematics, ObjectParams, hinge_line,
                                   joint_type, make_object_sdf, progress_unit, success_threshold)
-from tacman_drake.objects import library
+from tacman_drake import library
 from tacman_drake.priors import PAPER_XI_STD, make_prior
-from tacman_drake.scenario import Scenario, ScenarioError, load_scenario
+from tacman_drake.scenario import Scenario, ScenarioError
+from tacman_drake.catalog import load_scenario
 from tacman_drake.station import initial_grasp_pose
 
 

@@ -10,7 +10,8 @@ from pydrake.systems.analysis import Simulator
 
 from tacman_drake.perturb import (PERTURB_FIELDS, PerturbParams, apply_perturbations, parse_perturb,
                                   with_perturbations)
-from tacman_drake.scenario import ScenarioError, load_scenario
+from tacman_drake.scenario import ScenarioError
+from tacman_drake.catalog import load_scenario
 from tacman_drake.station import MakeTacManStation
 
 

@@ -9,12 +9,12 @@ import math
 import pytest
 
 from tacman_drake.objects import OBJECT_KINDS
+from tacman_drake.catalog import load_scenario
 from tacman_drake.scenario import (
     SCENARIO_DIR,
     Scenario,
     ScenarioError,
     builtin_scenarios,
-    load_scenario,
     scenario_to_dict,
 )
 
@@ -334,3 +334,21 @@ def test_missing_file(tmp_path, suffix):
 ])
 def test_sensor_noise_and_seed_validated(text, field):
     assert field in _error(text)
+
+
+def test_the_schema_layer_imports_no_station_and_no_library():
+    """scenario.py is dataclasses + YAML: importing it loads neither the station nor the library
+    (a name like prismatic_7 is the catalog's to resolve, a layer up)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, tacman_drake.scenario as s; "
+            "print(sorted(m for m in sys.modules if m in ('tacman_drake.station', 'tacman_drake.library', "
+            "'tacman_drake.catalog', 'tacman_drake.evaluation')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+    from tacman_drake.scenario import ScenarioError, load_scenario_yaml
+
+    with pytest.raises(ScenarioError, match="unknown scenario 'prismatic_7'"):
+        load_scenario_yaml("prismatic_7")
+    assert load_scenario("prismatic_7").name == "prismatic_7"

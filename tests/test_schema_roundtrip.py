@@ -6,7 +6,8 @@ import typing
 import pytest
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from tacman_drake.scenario import Scenario, load_scenario, scenario_to_dict, scenario_to_yaml
+from tacman_drake.scenario import Scenario, scenario_to_dict, scenario_to_yaml
+from tacman_drake.catalog import load_scenario
 
 
 def _changed(value, tp):

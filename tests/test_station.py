@@ -20,7 +20,8 @@ from pydrake.common.value import AbstractValue
 
 from tacman_drake.evaluation import run_episode
 from tacman_drake.objects import FRONT_KINDS, OBJECT_KINDS, ObjectParams, joint_name
-from tacman_drake.scenario import Scenario, load_scenario
+from tacman_drake.scenario import Scenario
+from tacman_drake.catalog import load_scenario
 from tacman_drake.station import MakeTacManStation, StationInfo
 
 N_MARKERS = 49

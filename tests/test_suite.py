@@ -24,7 +24,7 @@ def _fake_category(name):
 
 @pytest.fixture
 def fake_library(monkeypatch):
-    """Stands in for tacman_drake.objects.library (suite names and categories)."""
+    """Stands in for tacman_drake.library (suite names and categories)."""
     def names(s):
         if s not in FAKE_SUITE:
             raise KeyError(s)
@@ -187,19 +187,19 @@ def test_ray_missing_is_a_clear_error(fake_library, monkeypatch, tmp_path, capsy
 def test_no_library_is_a_clear_error(monkeypatch, tmp_path, capsys):
     import sys
 
-    import tacman_drake.objects
+    import tacman_drake
 
-    monkeypatch.setitem(sys.modules, "tacman_drake.objects.library", None)  # `import` raises
-    monkeypatch.delattr(tacman_drake.objects, "library", raising=False)  # set by an earlier import
+    monkeypatch.setitem(sys.modules, "tacman_drake.library", None)  # `import` raises
+    monkeypatch.delattr(tacman_drake, "library", raising=False)  # set by an earlier import
     out = tmp_path / "e.jsonl"
     assert main(["eval", "--suite", "paper", "--methods", "preplanned", "--limit", "1", "--workers", "1",
                  "--simulation_time", "0.1", "--quiet", "--out", str(out)]) == 2
-    assert "evaluation suites need tacman_drake.objects.library" in capsys.readouterr().err
+    assert "evaluation suites need tacman_drake.library" in capsys.readouterr().err
     assert not out.exists()
 
 
 def test_the_real_library_suites():
-    """The interface of tacman_drake.objects.library as this module uses it."""
+    """The interface of tacman_drake.library as this module uses it."""
     specs = episodes("paper", ["tacman"])
     cats = [s["category"] for s in specs]
     assert len(specs) == 150 and [cats.count(c) for c in suite.CATEGORIES] == [25] * 6

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from tacman_drake.cli import main
-from tacman_drake.scenario import load_scenario
+from tacman_drake.catalog import load_scenario
 from tacman_drake.sweep import (
     SweepError,
     apply,

@@ -41,7 +41,11 @@ import numpy as np
 
 from tacman_drake.categories import CATEGORIES, FAMILY_SIZE, PLAYBOARD_ORDERS  # noqa: F401 (re-exported)
 from tacman_drake.objects.articulated import HandleParams, ObjectParams
+from tacman_drake.objects.kinematics import ObjectKinematics
+from tacman_drake.objects.playboard import Playboard, PlayboardParams
 from tacman_drake.priors import PAPER_XI_STD
+from tacman_drake.scenario import Scenario
+from tacman_drake.station import initial_grasp_pose, make_arm_control_plant, solve_arm_ik
 
 _NAME = re.compile(r"^(?:(prismatic|revolute)_(0|[1-9]\d*)|pb([2-5])_(0|[1-9]\d*))$")  # no "07"
 _FAMILY_SEED = 20240613  # fixes the families; changing it changes every generated object
@@ -140,8 +144,6 @@ def reachable(scenario) -> bool:
 
 def _reachable(scenario) -> bool:
     """True if the arm's IK reaches the grasp along the object's true path to 1.1× target."""
-    from tacman_drake.objects.kinematics import ObjectKinematics
-    from tacman_drake.station import initial_grasp_pose, make_arm_control_plant, solve_arm_ik
 
     kin = ObjectKinematics(scenario.object)
     plant = make_arm_control_plant(scenario)
@@ -162,7 +164,6 @@ def _reachable(scenario) -> bool:
 
 @functools.lru_cache(maxsize=None)
 def _family_object(family: str, k: int) -> ObjectParams:
-    from tacman_drake.scenario import Scenario
 
     rng = np.random.default_rng([_FAMILY_SEED, 0 if family == "prismatic" else 1, k])
     draw = _draw_prismatic if family == "prismatic" else _draw_revolute
@@ -176,7 +177,6 @@ def _family_object(family: str, k: int) -> ObjectParams:
 def make_scenario(name: str, base=None):
     """The Scenario of a library object (``prismatic_{k}``, ``revolute_{k}``,
     ``pb{order}_{seed}``), on top of ``base`` (default: ``Scenario()``)."""
-    from tacman_drake.scenario import Scenario
 
     m = _NAME.match(str(name))
     if m is None:
@@ -197,7 +197,6 @@ def make_scenario(name: str, base=None):
 
 
 def _playboard_scenario(name: str, order: int, seed: int, base):
-    from tacman_drake.objects.playboard import PlayboardParams
 
     board = PlayboardParams(order=order, seed=seed)
     params = ObjectParams(kind="playboard", handle=dataclasses.replace(base.object.handle),
@@ -207,7 +206,6 @@ def _playboard_scenario(name: str, order: int, seed: int, base):
     # The handle frame's y is the curve's tangent at the start; G y = −H y for the grasp
     # R_HG = R_WG_FRONTAL, so "pull forwards along the bar" is −y in G.
     controller = dataclasses.replace(base.controller, direction_G=[0.0, -1.0, 0.0])
-    from tacman_drake.objects.playboard import Playboard
 
     d_E = Playboard(params.resolved_playboard).target
     run = dataclasses.replace(base.run, simulation_time=round(
