@@ -50,15 +50,14 @@ from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from tacman_drake.io import atomic_output  # noqa: E402
+from tacman_drake.schema import LOG_KEYS, Stage  # noqa: E402  (pydrake-free)
 
-# Controller stage codes (tacman_drake.controller.Stage; kept literal so this script needs no
-# pydrake import — tests/test_plot_episode.py checks they stay in sync).
-GRASP, CALIBRATE, EXECUTE, RECOVER, DONE, FAULT = 0, 1, 2, 3, 4, 5
+# Controller stage codes, from the one definition.
+GRASP, CALIBRATE, EXECUTE, RECOVER, DONE, FAULT = (int(s) for s in Stage)
 NO_STAGE = -1
 DEFAULT_EPSILON = 0.25e-3  # m; contact threshold when the log carries none (baselines)
 
-SERIES_KEYS = ("t", "q_object", "stage", "cycles", "constraints", "X_WG_command", "X_WG_measured",
-               "markers_left", "markers_right", "grasp_force")
+SERIES_KEYS = LOG_KEYS  # the log's time series (tacman_drake.schema)
 CONSTANT_KEYS = ("markers_rest", "bounds", "meta")
 REQUIRED_KEYS = SERIES_KEYS + CONSTANT_KEYS
 

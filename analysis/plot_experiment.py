@@ -36,11 +36,11 @@ from matplotlib.patches import Patch
 
 from analysis.plot_episode import EXECUTE, RECOVER, load_log, runs, save_atomic
 from tacman_drake.io import write_text_atomic
+from tacman_drake.schema import TACTILE_METHODS
 
 EXPERIMENTS = ("ambiguous_priors", "imperfect_priors", "unknown_priors", "obsolescent_priors",
                "imperfect_grasp")
 METHOD_COLOUR = {"tacman": "#1f3b73", "servo": "#2a9d8f", "preplanned": "#d1495b"}
-TACTILE_METHODS = ("tacman", "servo")
 SHADE = {"execute": "#cfe0f5", "recover": "#fbc98e", "push": "#b2df8a"}
 DPI = 110
 

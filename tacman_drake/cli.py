@@ -4,9 +4,7 @@ import argparse
 import json
 import sys
 
-# The episode methods (tacman_drake.evaluation.METHODS; repeated here so that `--help` does not
-# import Drake; tests/test_cli.py checks they agree).
-METHODS = ("tacman", "servo", "preplanned", "impedance")
+from tacman_drake.schema import METHODS  # pydrake-free: `--help` does not import Drake
 
 
 def _cmd_scenarios(args) -> int:

@@ -18,7 +18,6 @@ X = T⁻¹ and the new command X_WG' = X_WG_cmd·T⁻¹.
 """
 
 import copy
-import enum
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -30,40 +29,12 @@ from pydrake.systems.framework import LeafSystem
 
 from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp
+from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination  # noqa: F401 (re-exported)
 from tacman_drake.validation import check_positive
 
 
-class Stage(enum.IntEnum):
-    """Controller stages. CALIBRATE lasts no time: C_1 and ε are taken in the tick that ends the
-    grasp, which then executes (or faults), so logs go GRASP → EXECUTE."""
+# Stage, Termination and CONSTRAINT_NAMES live in tacman_drake.schema (pydrake-free, one definition).
 
-    GRASP = 0
-    CALIBRATE = 1
-    EXECUTE = 2
-    RECOVER = 3
-    DONE = 4
-    FAULT = 5
-
-
-class Termination(enum.IntEnum):
-    RUNNING = 0
-    TRAVEL_BUDGET = 1
-    STALLED = 2
-    CONTACT_LOST = 3
-    FAULT_MARKERS = 4
-    FAULT_CALIBRATION = 5
-    MAX_CYCLES = 6
-    REACH_LIMIT = 7
-    """The arm could not follow its command (differential IK held, or a joint or reach limit)."""
-    HANDLE_STOPPED = 8
-    """The handle stopped moving under the pull (end of travel or a blocked mechanism)."""
-    SENSOR_STALE = 9
-    """A pad stopped publishing: its frame stayed bit-identical while the gripper moved."""
-    FAULT_FIT = 10
-    """The contact fit had fewer than 3 correspondences (Kabsch is undetermined)."""
-
-
-CONSTRAINT_NAMES = ("dN_max", "dS_max", "f_s", "f_d", "epsilon", "n_contact")
 
 
 @dataclass

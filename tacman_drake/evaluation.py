@@ -31,10 +31,10 @@ from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import apply_perturbations
 from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario, scenario_to_dict
+from tacman_drake.schema import LOG_KEYS, METHODS  # noqa: F401 (METHODS re-exported)
 from tacman_drake.servo import TacManServo, servo_scenario
 from tacman_drake.station import MakeTacManStation
 
-METHODS = ("tacman", "servo", "preplanned", "impedance")
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
 MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
 IMPEDANCE_PULL_DISTANCE = 1.2
@@ -139,8 +139,7 @@ class EpisodeLog:
     ``markers_rest`` (n, 3); ``bounds``: α·(e_n, e_s, δ0, d); ``meta``: JSON text.
     """
 
-    KEYS = ("t", "q_object", "stage", "cycles", "constraints", "X_WG_command", "X_WG_measured",
-            "markers_left", "markers_right", "grasp_force")
+    KEYS = LOG_KEYS
 
     def __init__(self):
         self.rows = {k: [] for k in self.KEYS}

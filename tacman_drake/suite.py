@@ -38,6 +38,7 @@ from typing import Callable, Optional
 from tacman_drake import jobs
 from tacman_drake.categories import CATEGORIES
 from tacman_drake.io import write_text_atomic
+from tacman_drake.schema import METHODS
 
 KNOWN_SUITES = ("paper", "smoke", "robust")
 """The suites: the library's ``paper`` and ``smoke`` object lists, and ``robust`` (below)."""
@@ -78,7 +79,7 @@ ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg",
 """The rows the baselines (``preplanned``, ``impedance``) run in ``robust``: the direction (their
 model / pull direction turned like r), noise (they read no markers: a control) and push rows."""
 
-METHOD_ORDER = ("tacman", "servo", "preplanned", "impedance")
+METHOD_ORDER = METHODS
 METHOD_LABELS = {"tacman": "Tac-Man", "servo": "Tac-Man servo", "preplanned": "pre-planned", "impedance": "impedance"}
 
 FLOWBOT = "FlowBot3D"

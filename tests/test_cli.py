@@ -56,7 +56,14 @@ def test_diagram_writes_graphviz(tmp_path):
     assert svg.read_text().lstrip().startswith("<?xml")
 
 
-def test_cli_methods_match_the_evaluator():
-    from tacman_drake import cli, evaluation
+def test_help_and_the_shared_schema_import_no_drake():
+    """The CLI's `--help`, the schema (methods, stages, terminations, log keys) and the plots'
+    imports stay pydrake-free: one definition, no copies kept in sync by hand."""
+    import subprocess
+    import sys
 
-    assert tuple(cli.METHODS) == tuple(evaluation.METHODS)
+    code = ("import sys, tacman_drake.schema, tacman_drake.suite, tacman_drake.cli as c\n"
+            "try:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print('pydrake' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False"

@@ -172,9 +172,4 @@ def test_not_an_npz_and_empty_log(plot_episode, tmp_path):
     assert "empty episode log" in str(e.value.code)
 
 
-def test_stage_codes_match_controller(plot_episode):
-    from tacman_drake.controller import Stage
 
-    assert (plot_episode.GRASP, plot_episode.CALIBRATE, plot_episode.EXECUTE, plot_episode.RECOVER,
-            plot_episode.DONE, plot_episode.FAULT) == tuple(int(s) for s in Stage)
-    assert set(EpisodeLog.KEYS) == set(plot_episode.SERIES_KEYS)

@@ -1,0 +1,54 @@
+"""What the systems, the CLI and analysis/ share, defined once and free of pydrake: the methods,
+the controllers' stages and terminations, the constraint vector's names, the episode log's keys.
+
+``tacman_drake.controller`` re-exports :class:`Stage`, :class:`Termination` and
+:data:`CONSTRAINT_NAMES`; ``tacman-drake --help`` and the plots import this module without
+importing Drake.
+"""
+
+import enum
+
+METHODS = ("tacman", "servo", "preplanned", "impedance")
+"""The episode methods: the paper's tactile controller, the continuous tactile servo, and the two
+baselines (a pre-planned trajectory from a kinematic prior, a Cartesian impedance pull)."""
+TACTILE_METHODS = ("tacman", "servo")
+"""The methods with the tactile inputs and the stage / constraints / termination outputs."""
+
+
+class Stage(enum.IntEnum):
+    """Controller stages. CALIBRATE lasts no time: C_1 and ε are taken in the tick that ends the
+    grasp, which then executes (or faults), so logs go GRASP → EXECUTE."""
+
+    GRASP = 0
+    CALIBRATE = 1
+    EXECUTE = 2
+    RECOVER = 3
+    DONE = 4
+    FAULT = 5
+
+
+class Termination(enum.IntEnum):
+    RUNNING = 0
+    TRAVEL_BUDGET = 1
+    STALLED = 2
+    CONTACT_LOST = 3
+    FAULT_MARKERS = 4
+    FAULT_CALIBRATION = 5
+    MAX_CYCLES = 6
+    REACH_LIMIT = 7
+    """The arm could not follow its command (differential IK held, or a joint or reach limit)."""
+    HANDLE_STOPPED = 8
+    """The handle stopped moving under the pull (end of travel or a blocked mechanism)."""
+    SENSOR_STALE = 9
+    """A pad stopped publishing: its frame stayed bit-identical while the gripper moved."""
+    FAULT_FIT = 10
+    """The contact fit had fewer than 3 correspondences (Kabsch is undetermined)."""
+
+
+CONSTRAINT_NAMES = ("dN_max", "dS_max", "f_s", "f_d", "epsilon", "n_contact")
+"""The tactile methods' ``constraints`` output: ΔN_max, ΔS_max, f_s, f_d, ε, contact count
+(m, m, –, m, m, –)."""
+
+LOG_KEYS = ("t", "q_object", "stage", "cycles", "constraints", "X_WG_command", "X_WG_measured",
+            "markers_left", "markers_right", "grasp_force")
+"""The time series of an episode log (``run --log RUN.npz``; ``evaluation.EpisodeLog``)."""
