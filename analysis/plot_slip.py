@@ -32,7 +32,7 @@ matplotlib.use("Agg")  # before pyplot: never needs a display
 import matplotlib.pyplot as plt
 from tacman_drake.io import write_bytes_atomic  # noqa: E402
 
-PAPER_DELTA0 = 1.5  # tacman_drake.slip.PAPER_DELTA0 (kept literal: this script needs no pydrake)
+PAPER_DELTA0 = 1.5  # tacman_drake.studies.slip.PAPER_DELTA0 (kept literal: this script needs no pydrake)
 TRIAL_KEYS = ("grasp_force", "t", "t_pull", "dN", "dS", "slip", "onset_index", "contact", "time_step",
               "sensor_period", "mu_combined", "delta0_predicted")
 MARKERS = ("o", "s", "^", "D", "v")
@@ -76,7 +76,7 @@ def load(path: Path) -> dict:
 
 
 def _peak_index(tr: dict, pull_index: int) -> int:
-    """Same rule as tacman_drake.slip.SlipTrial.peak_index: the last sample showing the block held."""
+    """Same rule as tacman_drake.studies.slip.SlipTrial.peak_index: the last sample showing the block held."""
     lag = 0 if tr["sensor_period"] <= tr["time_step"] * (1 + 1e-9) else 1
     return max(pull_index, min(tr["onset_index"] - 1 + lag, len(tr["t"]) - 1))
 

@@ -34,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tacman_drake.fem import (  # noqa: E402
+from tacman_drake.studies.fem import (  # noqa: E402
     LOADS,
     FemParams,
     LoadParams,

@@ -2,7 +2,7 @@
 it at constant slow speed until it slips, and fit δ^M = δ0·ΔN over every contact marker of every
 trial.
 
-Each trial is tacman_drake.slip.run_slip_trial: the station's gripper and gel (3 ms SAP step,
+Each trial is tacman_drake.studies.slip.run_slip_trial: the station's gripper and gel (3 ms SAP step,
 GelSightSensor at the plant step), a rigid-hydroelastic block 15 mm deep along the pull and as
 wide as the pad (the drawer bar's contact, A = 15 mm × 24 mm), pulled by a stiff PD at 5 mm/s.
 Slip is Drake's Coulomb friction; onset is detected from ground truth (block-vs-pad speed above
@@ -36,7 +36,7 @@ import numpy as np
 
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
-from tacman_drake.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
+from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
 from tacman_drake.io import atomic_output
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces

@@ -91,7 +91,7 @@ class GelParams:
 
         ``mu`` is the *combined* friction of the contact (Drake: 2μ₁μ₂/(μ₁+μ₂)); by default the
         gel's own μ, which is the combined value against a material of the same μ (the default
-        handle). For other materials see ``tacman_drake.slip.predicted_delta0``.
+        handle). For other materials see ``tacman_drake.studies.slip.predicted_delta0``.
         """
         mu = self.mu if mu is None else mu
         return mu * self.normal_stiffness(contact_area) / self.shear_stiffness

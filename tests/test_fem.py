@@ -1,4 +1,4 @@
-"""The FEM cross-check (tacman_drake/fem.py, diagrams/fem_crosscheck.py, analysis/plot_fem.py).
+"""The FEM cross-check (tacman_drake/studies/fem.py, diagrams/fem_crosscheck.py, analysis/plot_fem.py).
 
 Mesh tests are pure geometry (expected values from the block's dimensions); the smoke test runs
 the real script with ``--smoke`` (4×4×1 cells, 30 ms per load) and checks the outputs are finite
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tacman_drake.fem import (
+from tacman_drake.studies.fem import (
     LOADS,
     LoadParams,
     covered_mask,

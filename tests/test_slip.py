@@ -22,7 +22,7 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from tacman_drake.gripper import GelParams
-from tacman_drake.slip import (
+from tacman_drake.studies.slip import (
     SlipTrial,
     combine_mu,
     contact_area_of,
