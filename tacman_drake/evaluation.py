@@ -166,14 +166,17 @@ def station_scenario(scenario: Scenario, method: str) -> Scenario:
     return scenario
 
 
-def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
+def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None, *,
+                          draws: Optional[dict] = None):
     """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
 
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
     The scenario's ``perturb`` block is resolved first (:func:`apply_perturbations`), once, for
-    both the station and the method.
+    both the station and the method; a caller that resolved it already passes its ``draws``
+    (the pre-planned baseline turns its model by them).
     """
-    scenario, draws = apply_perturbations(station_scenario(scenario, method))
+    scenario, own = apply_perturbations(station_scenario(scenario, method))
+    draws = draws if draws is not None else own
     station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
@@ -231,7 +234,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         from pydrake.geometry import Meshcat, MeshcatParams
 
         meshcat = Meshcat(MeshcatParams(host="localhost"))
-    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
+    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat, draws=draws)
     tactile = is_tactile(controller)
 
     context = diagram.CreateDefaultContext()

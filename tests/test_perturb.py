@@ -224,3 +224,25 @@ def test_cli_perturb_flag(capsys):
     record = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert record["perturbation"]["requested"] == {"direction_deg": 20.0, "push_n": 5.0}
     assert record["perturbation"]["push_time_s"] is None  # the drawer had not moved a quarter yet
+
+
+def test_the_preplanned_model_is_turned_like_r():
+    """direction_deg turns the pre-planned baseline's whole path about the initial grasp point by
+    the rotation that turned r: its commanded displacement turns by that angle."""
+    from tacman_drake.evaluation import run_episode
+
+    def displacement(scenario):
+        seen = {}
+
+        def monitor(t, view):
+            X = view.controller.GetOutputPort("X_WG_command").Eval(view.controller_context).translation()
+            seen.setdefault(round(t, 2), X.copy())
+        run_episode(scenario, "preplanned", simulation_time=1.4, monitor=monitor)
+        return seen[1.4] - seen[0.0]
+
+    base = load_scenario("drawer")
+    straight = displacement(base)
+    turned = displacement(with_perturbations(base, {"direction_deg": 20.0}))
+    cos = straight @ turned / (np.linalg.norm(straight) * np.linalg.norm(turned))
+    assert np.linalg.norm(straight) > 0.02  # it pulled 3 cm
+    assert math.degrees(math.acos(np.clip(cos, -1, 1))) == pytest.approx(20.0, abs=0.5)
