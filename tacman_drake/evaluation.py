@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -44,14 +45,13 @@ object's handle path (the longest playboard groove is 0.93 m, a 60Â° door arc â‰
 straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""
 
 
-def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform, draws: Optional[dict] = None):
+def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
     """The controller system of ``method`` for ``scenario``, starting from the grasp X_WG0.
 
     ``preplanned`` follows :func:`tacman_drake.priors.make_prior` of the object, corrupted by
     ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed`` and the scenario name) and
-    ``run.prior_radius_scale``; under a ``perturb.direction_deg`` (``draws`` from
-    :func:`tacman_drake.perturb.apply_perturbations`) its whole path is turned about the initial
-    grasp point by the rotation that turned the tactile methods' r.
+    ``run.prior_radius_scale``, its whole path turned about the initial grasp point by
+    ``run.prior_turn_G`` (what ``perturb.direction_deg`` sets).
     """
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
     t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
@@ -70,9 +70,10 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform, draws: O
                            rng=np.random.default_rng([run.seed, zlib.crc32(scenario.name.encode())]))
         X_HG = prior.X_WH(0.0).inverse() @ X_WG0
         path = (lambda s: prior.X_WH(s) @ X_HG)
-        if draws and "direction_rotation_G" in draws:  # the model misaligned like r: about p_WG0
+        if any(run.prior_turn_G):  # the model misaligned like r: about p_WG0
             R_WG0 = X_WG0.rotation()
-            R_W = RotationMatrix(R_WG0.matrix() @ np.asarray(draws["direction_rotation_G"]) @ R_WG0.matrix().T)
+            R_G = Rotation.from_rotvec(run.prior_turn_G).as_matrix()
+            R_W = RotationMatrix(R_WG0.matrix() @ R_G @ R_WG0.matrix().T)
             X_turn = (RigidTransform(X_WG0.translation()) @ RigidTransform(R_W)
                       @ RigidTransform(-X_WG0.translation()))
             path = (lambda s, f=path: X_turn @ f(s))
@@ -166,21 +167,18 @@ def station_scenario(scenario: Scenario, method: str) -> Scenario:
     return scenario
 
 
-def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None, *,
-                          draws: Optional[dict] = None):
+def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
     """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
 
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
     The scenario's ``perturb`` block is resolved first (:func:`apply_perturbations`), once, for
-    both the station and the method; a caller that resolved it already passes its ``draws``
-    (the pre-planned baseline turns its model by them).
+    both the station and the method (a resolved scenario resolves to itself).
     """
-    scenario, own = apply_perturbations(station_scenario(scenario, method))
-    draws = draws if draws is not None else own
+    scenario, _ = apply_perturbations(station_scenario(scenario, method))
     station, info = MakeTacManStation(scenario, meshcat, return_info=True)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
-    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0, draws))
+    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
     if is_tactile(controller):
@@ -234,7 +232,7 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         from pydrake.geometry import Meshcat, MeshcatParams
 
         meshcat = Meshcat(MeshcatParams(host="localhost"))
-    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat, draws=draws)
+    diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
     tactile = is_tactile(controller)
 
     context = diagram.CreateDefaultContext()
@@ -341,10 +339,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     cycles = None
     if tactile:
         cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
+    code = int(controller.GetOutputPort("termination").Eval(controller_context)[0]) if tactile else 0
     if failure is not None:
         termination = failure[0]
-    elif tactile and int(controller.GetOutputPort("termination").Eval(controller_context)[0]):
-        code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
+    elif code:
         termination = Termination(code).name.lower()
     elif stop_on_success and success:
         termination = "success"
@@ -385,12 +383,10 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         if fault:
             record["fault"] = fault
     if draws:
-        draws = dict(draws)
-        draws.pop("direction_rotation_G", None)  # its axis and the turned r say the same
         if station.HasSubsystemNamed("handle_push"):
             push = station.GetSubsystemByName("handle_push")
-            t_push = float(push.GetMyContextFromRoot(context).get_discrete_state(0).value()[0])
-            draws["push_time_s"] = round(t_push, 4) if np.isfinite(t_push) else None  # None: never reached
+            t_push = push.start_time(push.GetMyContextFromRoot(context))
+            draws["push_time_s"] = None if t_push is None else round(t_push, 4)  # None: never reached
         record["perturbation"] = draws
     record.update(_code_versions())
     record["scenario_hash"] = scenario_hash(scenario)
@@ -416,7 +412,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
 def _twist_angle(R) -> float:
     """|rotation about the pad normal x| of the relative rotation R (rad): the handle's twist
     in the grip (the in-plane tilts are the squeeze's, not slip)."""
-    return abs(float(R.ToAngleAxis().axis()[0] * R.ToAngleAxis().angle()))
+    aa = R.ToAngleAxis()
+    return abs(float(aa.axis()[0] * aa.angle()))
 
 
 _METHOD_MODULES = ("controller", "servo", "baselines", "impedance", "contact", "articulation")
@@ -428,8 +425,9 @@ def _failure_kind(error: BaseException, controller) -> str:
     geometry, a station system)."""
     import traceback
 
-    method_files = {str(Path(__file__).with_name(f"{m}.py")) for m in _METHOD_MODULES}
-    method_files.add(str(Path(sys.modules[type(controller).__module__].__file__)))
+    here = Path(__file__).resolve()
+    method_files = {str(here.with_name(f"{m}.py")) for m in _METHOD_MODULES}
+    method_files.add(str(Path(sys.modules[type(controller).__module__].__file__).resolve()))
     for frame in traceback.extract_tb(error.__traceback__):
         if str(Path(frame.filename).resolve()) in method_files:
             return "controller_error"

@@ -13,12 +13,14 @@ Nothing here imports pydrake: the CLI parses ``--perturb`` without Drake.
 """
 
 
+import copy
 import dataclasses
 import math
 import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 PERTURB_FIELDS = ("direction_deg", "grasp_offset_mm", "noise_mm", "dropout", "latency_ms",
                   "frame_drop", "mu_scale", "mass_scale", "damping_scale", "push_n")
@@ -34,7 +36,8 @@ class PerturbParams:
     direction_deg: float = 0.0
     """deg: the preliminary direction r (``controller.direction_G``) turned by this angle about
     a random axis ⟂ r (the paper's Fig. 15 misaligned direction). The pre-planned baseline's
-    whole model path is turned by the same rotation about the initial grasp point."""
+    whole model path is turned by the same rotation about the initial grasp point
+    (``run.prior_turn_G``)."""
     grasp_offset_mm: float = 0.0
     """mm: the initial grasp moved by this much in a random direction of the bar's plane
     (G's y–z plane: along the bar and across it, the approach depth), added to
@@ -172,7 +175,7 @@ def apply_perturbations(scenario):
     p.validate()
     if not p.active:
         return scenario, {}
-    s = _deepcopy(scenario)
+    s = copy.deepcopy(scenario)
     draws: dict = {"requested": p.requested()}
     if p.direction_deg > 0:
         r = np.asarray(s.controller.direction_G, dtype=float)
@@ -180,9 +183,10 @@ def apply_perturbations(scenario):
         axis = _unit_perpendicular(r, _rng(scenario, "direction_deg"))
         R = rotation_about(axis, math.radians(p.direction_deg))
         s.controller.direction_G = [float(x) for x in R @ r]
+        turn = Rotation.from_matrix(R) * Rotation.from_rotvec(s.run.prior_turn_G)
+        s.run.prior_turn_G = [float(x) for x in turn.as_rotvec()]  # the pre-planned model, turned alike
         draws["direction_axis_G"] = [round(float(x), 6) for x in axis]
         draws["direction_G"] = [round(float(x), 6) for x in s.controller.direction_G]
-        draws["direction_rotation_G"] = [[float(x) for x in row] for row in R]
     if p.grasp_offset_mm > 0:
         phi = _rng(scenario, "grasp_offset_mm").uniform(0.0, 2 * math.pi)
         d_G = 1e-3 * p.grasp_offset_mm * np.array([0.0, math.cos(phi), math.sin(phi)])
@@ -225,12 +229,6 @@ def apply_perturbations(scenario):
     return s, draws
 
 
-def _deepcopy(scenario):
-    import copy
-
-    return copy.deepcopy(scenario)
-
-
 def parse_perturb(text: str) -> dict:
     """``"direction_deg=20,noise_mm=0.05"`` → ``{"direction_deg": 20.0, "noise_mm": 0.05}``;
     ValueError naming a bad item (unknown key, not a number, given twice)."""
@@ -255,7 +253,7 @@ def parse_perturb(text: str) -> dict:
 
 def with_perturbations(scenario, values: dict):
     """A copy of ``scenario`` whose ``perturb`` block has ``values`` set (then validated)."""
-    s = _deepcopy(scenario)
+    s = copy.deepcopy(scenario)
     s.perturb = dataclasses.replace(s.perturb, **values)
     s.perturb.validate()
     return s

@@ -183,6 +183,10 @@ class RunParams:
     see tacman_drake.priors). The paper's §V-B uses variance 0.01, i.e. σ = 0.1."""
     prior_radius_scale: float = 1.0
     """Factor on the pre-planned baseline's revolute radius (Fig. 8's imperfect prior: 1.1)."""
+    prior_turn_G: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """The pre-planned baseline's whole model path turned about the initial grasp point by this
+    rotation, a rotation vector in the grasp frame G, rad (``perturb.direction_deg`` sets it to the
+    turn it gives r, so the model is misaligned as the tactile methods' direction is)."""
 
 
 @dataclass
@@ -255,6 +259,8 @@ class Scenario:
             raise ValueError("run.prior_xi_std must be >= 0")
         if not self.run.prior_radius_scale > 0:
             raise ValueError("run.prior_radius_scale must be > 0")
+        if len(self.run.prior_turn_G) != 3 or not all(math.isfinite(x) for x in self.run.prior_turn_G):
+            raise ValueError(f"run.prior_turn_G must be a finite 3-vector (rad), got {self.run.prior_turn_G!r}")
         if not 0 < self.grasp.force <= self.gripper.max_force:
             raise ValueError(f"grasp.force must be in (0, gripper.max_force={self.gripper.max_force}] N")
         for name in ("ramp_time", "settle_time", "clearance"):

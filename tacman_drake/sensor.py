@@ -194,6 +194,7 @@ class GelSightSensor(LeafSystem):
         self._fault = fault if fault is not None and getattr(fault, "kind", "") and fault.side == side else None
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
+        self._stream = 0 if side == "left" else 1  # the side's index in every random stream
         self._period = float(period)
         self._noise_std = float(noise_std)
         self._seed = int(seed)
@@ -285,12 +286,11 @@ class GelSightSensor(LeafSystem):
         """This tick's frame as the tracker reports it: noise, dropout and any fault applied."""
         p_SM, press, X_GS = self.read(self._contact_port.Eval(context), self._poses_port.Eval(context))
         tick = int(round(context.get_time() / self._period))
-        side = 0 if self._side == "left" else 1
         if self._noise_std > 0:
-            rng = np.random.default_rng([self._seed, side, tick])
+            rng = np.random.default_rng([self._seed, self._stream, tick])
             p_SM = p_SM + rng.normal(0.0, self._noise_std, p_SM.shape)
         if self._dropout > 0:  # read() returns fresh arrays: marked in place
-            rng = np.random.default_rng([self._seed, side, tick, 1])  # its own stream: noise unchanged
+            rng = np.random.default_rng([self._seed, self._stream, tick, 1])  # its own stream: noise unchanged
             lost = rng.random(self._n) < self._dropout
             p_SM[lost] = np.nan
             press[lost] = np.nan
@@ -317,8 +317,7 @@ class GelSightSensor(LeafSystem):
             publish = False
         elif self._frame_drop > 0 and t > 0:
             tick = int(round(t / self._period))
-            side = 0 if self._side == "left" else 1
-            publish = np.random.default_rng([self._seed, side, tick, 2]).random() >= self._frame_drop
+            publish = np.random.default_rng([self._seed, self._stream, tick, 2]).random() >= self._frame_drop
         out = np.array(x, copy=True)
         if publish:
             out[:F] = frame

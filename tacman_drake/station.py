@@ -358,7 +358,8 @@ class HandlePush(LeafSystem):
     Watches the object's ground-truth progress in the plant's state (the world's own state: no
     controller sees this system) and, from the first time it reaches ``start_fraction`` of the
     success target, applies ``force_W`` (N, world frame) at the handle frame's origin for
-    ``duration`` s. The trigger time is discrete state (NaN until it fires), updated at 1 kHz.
+    ``duration`` s. The trigger time is discrete state (NaN until it fires), checked once per
+    plant step (the state changes at no other time).
     Its output lists the base push too (``BasePush``), so one port feeds the plant.
 
     .. pydrake_system::
@@ -370,7 +371,6 @@ class HandlePush(LeafSystem):
         - applied_spatial_force
     """
 
-    PERIOD = 0.001  # s
 
     def __init__(self, plant: MultibodyPlant, object_instance, object_params, push, base_push=None):
         super().__init__()
@@ -386,7 +386,7 @@ class HandlePush(LeafSystem):
         self._F = np.asarray(push.force_W, dtype=float)
         self._state_port = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
         self._t0 = self.DeclareDiscreteState([np.nan])
-        self.DeclarePeriodicDiscreteUpdateEvent(self.PERIOD, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(plant.time_step(), 0.0, self._update)
         self.DeclareAbstractOutputPort("applied_spatial_force",
                                        lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
                                        self._calc, prerequisites_of_calc={self.xd_ticket()})
@@ -398,6 +398,11 @@ class HandlePush(LeafSystem):
         q = self._kinematics.progress(self._plant.GetPositions(self._plant_context, self._instance))
         if q >= self._push.start_fraction * self._kinematics.target:
             discrete_state.get_mutable_vector(self._t0).SetFromVector([context.get_time()])
+
+    def start_time(self, context):
+        """When the push began, s (None if the object never reached the trigger)."""
+        t0 = float(context.get_discrete_state(self._t0).value()[0])
+        return t0 if np.isfinite(t0) else None
 
     def _calc(self, context, output):
         forces = []
