@@ -34,11 +34,8 @@ are named) or an empty log stop with a message and exit status 1.
 """
 
 import argparse
-import io
-import json
 import math
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -49,17 +46,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
-from tacman_drake.io import atomic_output  # noqa: E402
-from tacman_drake.schema import LOG_KEYS, Stage  # noqa: E402  (pydrake-free)
+from tacman_drake import episode_log  # noqa: E402  (pydrake-free)
+from tacman_drake.episode_log import EpisodeLogError, runs  # noqa: E402
+from tacman_drake.io import save_png_atomic  # noqa: E402
+from tacman_drake.schema import Stage  # noqa: E402
 
 # Controller stage codes, from the one definition.
 GRASP, CALIBRATE, EXECUTE, RECOVER, DONE, FAULT = (int(s) for s in Stage)
-NO_STAGE = -1
 DEFAULT_EPSILON = 0.25e-3  # m; contact threshold when the log carries none (baselines)
 
-SERIES_KEYS = LOG_KEYS  # the log's time series (tacman_drake.schema)
-CONSTANT_KEYS = ("markers_rest", "bounds", "meta")
-REQUIRED_KEYS = SERIES_KEYS + CONSTANT_KEYS
 
 COLOUR = {"execute": "#cfe0f5", "recover": "#fbc98e", "grasp": "#e6e6e6", "progress": "#1f3b73",
           "bound": "#c62828", "cycles": "#6a3d9a", "arrow": "#e8710a", "rest": "#3465a4",
@@ -71,72 +66,15 @@ CMAP = "viridis"
 # Loading and validation.
 
 def load_log(path) -> dict:
-    """Reads and checks an episode log; raises SystemExit with a clear message if it is unusable."""
-    path = Path(path)
-    if not path.exists():
-        raise SystemExit(f"error: {path}: no such file")
-    if not path.is_file():
-        raise SystemExit(f"error: {path}: not a file")
+    """:func:`tacman_drake.episode_log.load_log`; SystemExit with its message if the file is unusable."""
     try:
-        with open(path, "rb") as f:
-            head = f.read(4)
-    except OSError as e:
-        raise SystemExit(f"error: {path}: cannot read: {e}")
-    if head[:2] != b"PK":
-        what = "a single .npy array" if head == b"\x93NUM" else "not a zip/.npz archive"
-        raise SystemExit(f"error: {path}: not an episode log ({what}; expected the .npz written by "
-                         "EpisodeLog.save)")
-    try:
-        npz = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise SystemExit(f"error: {path}: not an episode log (cannot be read as .npz: {e})")
-    if not isinstance(npz, np.lib.npyio.NpzFile):
-        raise SystemExit(f"error: {path}: not an episode log (a single .npy array, not an .npz archive)")
-    with npz:
-        missing = [k for k in REQUIRED_KEYS if k not in npz.files]
-        if missing:
-            raise SystemExit(f"error: {path}: not an episode log: missing key(s) {', '.join(missing)}"
-                             f" (found: {', '.join(sorted(npz.files)) or 'none'})")
-        try:
-            log = {k: npz[k] for k in REQUIRED_KEYS}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-            raise SystemExit(f"error: {path}: not an episode log (unreadable array: {e})")
-
-    try:
-        log["meta"] = json.loads(str(log["meta"])) if log["meta"].size else {}
-    except json.JSONDecodeError as e:
-        raise SystemExit(f"error: {path}: 'meta' is not JSON text: {e}")
-    if not isinstance(log["meta"], dict):
-        raise SystemExit(f"error: {path}: 'meta' is not a JSON object")
-
-    T = log["t"].shape[0] if log["t"].ndim == 1 else -1
-    if T == 0:
-        raise SystemExit(f"error: {path}: empty episode log (0 samples)")
-    n = log["markers_rest"].shape[0] if log["markers_rest"].ndim == 2 else -1
-    expected = {"t": (T,), "q_object": (T,), "stage": (T,), "cycles": (T,), "grasp_force": (T,),
-                "constraints": (T, 6), "X_WG_command": (T, 4, 4), "X_WG_measured": (T, 4, 4),
-                "markers_left": (T, n, 3), "markers_right": (T, n, 3), "markers_rest": (n, 3),
-                "bounds": (4,)}
-    bad = [f"{k} has shape {log[k].shape}, expected {tuple('?' if d < 0 else d for d in s)}"
-           for k, s in expected.items() if log[k].shape != s or min(s, default=0) < 0]
-    if bad:
-        raise SystemExit(f"error: {path}: not a consistent episode log: " + "; ".join(bad))
-    for k in expected:
-        log[k] = np.asarray(log[k], dtype=float)
-    log["stage"] = np.where(np.isfinite(log["stage"]), log["stage"], NO_STAGE).astype(int)
-    log["cycles"] = np.where(np.isfinite(log["cycles"]), log["cycles"], -1).astype(int)
-    return log
+        return episode_log.load_log(path)
+    except EpisodeLogError as e:
+        raise SystemExit(f"error: {e}") from None
 
 
 # ------------------------------------------------------------------------------------------
 # Episode structure.
-
-def runs(mask: np.ndarray):
-    """(start, stop) index pairs (stop exclusive) of the contiguous True runs of mask."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    d = np.flatnonzero(np.diff(m.astype(int)))
-    return list(zip(d[::2], d[1::2]))
-
 
 def has_controller(log) -> bool:
     return bool(np.any(log["stage"] >= 0))
@@ -496,34 +434,10 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
 
 
 def save_atomic(fig, out: Path, dpi: float):
-    """Renders the PNG, reduces it to a 256-colour palette (about a third of the size of the
-    RGBA PNG, visually the same), writes it to a temporary file in the destination folder and
-    renames that over ``out``."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
-    small = _palette_png(buf)
-    with atomic_output(out) as tmp:
-        small.save(tmp, format="PNG", optimize=True)
-
-
-def _palette_png(buf):
-    """256-colour version of a rendered PNG: the 96 most frequent colours (flat areas stay
-    exact), 96 colours fitted to the rest (anti-aliasing, markers) and 64 of the ΔN colour map
-    (a smooth colour bar)."""
-    from PIL import Image  # a matplotlib dependency
-
-    buf.seek(0)
-    with Image.open(buf) as im:
-        rgb = im.convert("RGB")
-    counts = sorted(rgb.getcolors(maxcolors=rgb.width * rgb.height), key=lambda c: -c[0])
-    frequent = [v for _, colour in counts[:96] for v in colour]
-    fitted = rgb.quantize(96, method=Image.Quantize.MAXCOVERAGE).getpalette()[:96 * 3]
-    ramp = np.round(255 * np.asarray(plt.get_cmap(CMAP)(np.linspace(0, 1, 64)))[:, :3]).astype(int)
-    palette = Image.new("P", (1, 1))
-    palette.putpalette(frequent + fitted + ramp.ravel().tolist())
-    return rgb.quantize(palette=palette, dither=Image.Dither.NONE)
+    """The PNG in a 256-colour palette that keeps the ΔN colour map smooth
+    (:func:`tacman_drake.io.save_png_atomic`)."""
+    ramp = np.asarray(plt.get_cmap(CMAP)(np.linspace(0, 1, 64)))[:, :3]
+    save_png_atomic(fig, out, dpi, ramp=ramp)
 
 
 def parse_args(argv=None):

@@ -1,29 +1,18 @@
-"""Figures and tables of the §IV experiment scripts (diagrams/*_priors.py, diagrams/imperfect_grasp.py).
+"""Figures of the §IV experiment scripts (diagrams/*_priors.py, diagrams/imperfect_grasp.py).
 
-Every experiment script writes one results folder::
-
-    DIR/results.jsonl    one result record per episode (tacman_drake.evaluation.run_episode's record
-                         plus ``experiment``, ``case``, ``object`` and the case's own fields)
-    DIR/results.json     {"experiment", "command", "simulation_time", "cases": [records], "extra": {...}}
-    DIR/results.md       the experiment's markdown table
-    DIR/logs/CASE.npz    the episode logs (tacman_drake.evaluation.EpisodeLog)
-    DIR/paths.npz        reference curves the figure needs (true / prior handle paths, base poses)
-    DIR/EXPERIMENT.png   the figure
-
-This module draws the figure and the table from those files only (it never simulates and never
-imports pydrake), so a figure can be redrawn from a results folder::
+Every experiment script writes one results folder (results.json, logs/CASE.npz, paths.npz, …;
+see :mod:`tacman_drake.batch.experiments`, which runs them). This script draws the figure from
+those files only (it never simulates and never imports pydrake), so a figure can be redrawn from a
+results folder::
 
     python analysis/plot_experiment.py results/ambiguous_priors [-o FIG.png]
 
-It also holds the small, pydrake-free output helpers the scripts share (atomic JSON / JSONL /
-markdown writers, argument types). Exit status: 0, or 1 with a message for a folder that is not
-an experiment's results.
+Exit status: 0, or 1 with a message for a folder that is not an experiment's results.
 """
 
 import argparse
 import json
 import math
-import shlex
 import sys
 from pathlib import Path
 
@@ -34,181 +23,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import Patch
 
-from analysis.plot_episode import EXECUTE, RECOVER, load_log, runs, save_atomic
-from tacman_drake.io import write_text_atomic
-from tacman_drake.schema import TACTILE_METHODS
+from tacman_drake.batch.experiments import progress_display
+from tacman_drake.episode_log import EpisodeLogError, load_log, runs
+from tacman_drake.io import save_png_atomic
+from tacman_drake.schema import Stage
+
+EXECUTE, RECOVER = int(Stage.EXECUTE), int(Stage.RECOVER)
 
 EXPERIMENTS = ("ambiguous_priors", "imperfect_priors", "unknown_priors", "obsolescent_priors",
                "imperfect_grasp")
 METHOD_COLOUR = {"tacman": "#1f3b73", "servo": "#2a9d8f", "preplanned": "#d1495b"}
 SHADE = {"execute": "#cfe0f5", "recover": "#fbc98e", "push": "#b2df8a"}
 DPI = 110
-
-
-# ------------------------------------------------------------------------------------------
-# Shared helpers of the experiment scripts (no pydrake).
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def case_list(known):
-    """argparse type factory: a comma-separated subset of ``known`` (order kept as given)."""
-
-    def parse(text: str) -> list:
-        names = [x.strip() for x in text.split(",") if x.strip()]
-        bad = [n for n in names if n not in known]
-        if not names or bad:
-            raise argparse.ArgumentTypeError(
-                f"unknown case(s) {', '.join(bad) or repr(text)}; choose from {', '.join(known)}")
-        return names
-
-    return parse
-
-
-def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: float,
-                      per: str = "episode", stop_help: str = "end an episode at success",
-                      tactile_method: bool = True):
-    """The arguments every experiment script shares: ``--simulation_time`` (cap per ``per``, s),
-    ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``),
-    ``--stop_on_success`` and, with ``tactile_method``, ``--method`` (the tactile method the
-    script runs: tacman or servo). The script adds its own before ``parse_args``."""
-    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--simulation_time", type=positive_float, default=simulation_time,
-                        help=f"cap on simulated time per {per}, s (default {simulation_time:g})")
-    parser.add_argument("--out", type=Path, default=Path("results") / experiment,
-                        help=f"output folder (default results/{experiment})")
-    parser.add_argument("--html", action="store_true",
-                        help=f"also save a Meshcat replay per {per} (OUT/html/CASE.html)")
-    parser.add_argument("--objects", type=case_list(objects), default=list(objects),
-                        help=f"comma-separated subset of {','.join(objects)} "
-                             f"(default {'both' if len(objects) == 2 else 'all'})")
-    parser.add_argument("--stop_on_success", action="store_true", help=stop_help)
-    if tactile_method:
-        parser.add_argument("--method", choices=TACTILE_METHODS, default="tacman",
-                            help="the tactile method the experiment runs: tacman (the paper's, "
-                                 "default) or servo (the continuous tactile servo)")
-    return parser
-
-
-def experiment_command(experiment: str, argv) -> str:
-    """The command line that reproduces a run, as results.md and results.json quote it."""
-    return f"python diagrams/{experiment}.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-
-
-def write_json(path, obj) -> Path:
-    return write_text_atomic(path, json.dumps(obj, indent=1, default=_jsonable) + "\n")
-
-
-def write_jsonl(path, records) -> Path:
-    return write_text_atomic(path, "".join(json.dumps(r, default=_jsonable) + "\n" for r in records))
-
-
-def _jsonable(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x)}")
-
-
-def run_cases(experiment: str, cases: list, run_episode, folder, *, html: bool = False,
-              progress=None) -> list:
-    """Runs each case with ``run_episode`` (tacman_drake.evaluation.run_episode, passed in so
-    that this module stays pydrake-free) and returns the records.
-
-    A case is a dict: ``case`` (name), ``object``, ``method``, ``scenario``, ``simulation_time``,
-    ``stop_on_success`` and optional ``info`` (JSON fields copied into the record). The log goes
-    to FOLDER/logs/CASE.npz, a replay (``html``) to FOLDER/html/CASE.html; FOLDER/results.jsonl
-    is rewritten (atomically) after every episode. An episode that raises becomes a record with
-    ``termination: "error"`` and the message; the others still run.
-    """
-    folder = Path(folder)
-    records = []
-    for c in cases:
-        name = c["case"]
-        head = {"experiment": experiment, "case": name, "object": c["object"], "method": c["method"]}
-        head.update(c.get("info", {}))
-        try:
-            r = run_episode(c["scenario"], c["method"], simulation_time=c["simulation_time"],
-                            stop_on_success=c.get("stop_on_success", False),
-                            log_path=folder / "logs" / f"{name}.npz",
-                            html_path=(folder / "html" / f"{name}.html") if html else None,
-                            progress=progress(name) if progress else None)
-        except Exception as e:  # noqa: BLE001 — recorded, reported, and the exit status says so
-            sys.stderr.write(f"\n{name}: episode failed: {type(e).__name__}: {e}\n")
-            r = {"termination": "error", "error": f"{type(e).__name__}: {e}", "method": c["method"]}
-        records.append({**head, **r})
-        write_jsonl(folder / "results.jsonl", records)
-    return records
-
-
-def finish(experiment: str, folder, records: list, *, command: str, simulation_time: float,
-           columns: list, extra: dict | None = None, paths: dict | None = None,
-           notes: str = "") -> int:
-    """Writes results.json, results.md, paths.npz and the figure; prints the table; returns the
-    exit status (1 if an episode raised, else 0)."""
-    folder = Path(folder)
-    if paths:
-        from tacman_drake.io import atomic_output
-
-        with atomic_output(folder / "paths.npz") as tmp, open(tmp, "wb") as f:
-            np.savez_compressed(f, **{k: np.asarray(v, dtype=float) for k, v in paths.items()})
-    res = {"experiment": experiment, "command": command, "simulation_time": simulation_time,
-           "cases": records, "extra": extra or {}}
-    write_json(folder / "results.json", res)
-    table = markdown_table(records, columns)
-    write_text_atomic(folder / "results.md", f"# {experiment}\n\n`{command}`\n\n{table}\n{notes}")
-    print(table, end="")
-    try:
-        print(f"wrote {make_figure(folder)}")
-    except Exception as e:  # noqa: BLE001 — the records are saved; a figure failure is reported
-        sys.stderr.write(f"figure failed: {type(e).__name__}: {e}\n")
-        return 1
-    errors = [r["case"] for r in records if r.get("termination") == "error"]
-    if errors:
-        sys.stderr.write(f"episodes that raised: {', '.join(errors)}\n")
-        return 1
-    return 0
-
-
-def markdown_table(rows: list, columns: list) -> str:
-    """``columns``: [(header, key or callable(row) -> value)]; floats printed as given."""
-    head = "| " + " | ".join(h for h, _ in columns) + " |\n"
-    rule = "|" + "|".join("---" for _ in columns) + "|\n"
-    body = ""
-    for row in rows:
-        cells = []
-        for _, key in columns:
-            v = key(row) if callable(key) else row.get(key)
-            cells.append("–" if v is None else str(v))
-        body += "| " + " | ".join(cells) + " |\n"
-    return head + rule + body
-
-
-def progress_display(record) -> str:
-    """The record's final joint position in display units (° or mm)."""
-    q = record.get("progress")
-    if q is None:
-        return None
-    return f"{math.degrees(q):.1f}°" if record.get("unit") == "rad" else f"{1e3 * q:.1f} mm"
-
-
-COMMON_COLUMNS = [
-    ("case", "case"), ("method", "method"),
-    ("progress", progress_display),
-    ("success", lambda r: None if r.get("success") is None else ("yes" if r["success"] else "no")),
-    ("SR_W", "sr_w"), ("cycles", "cycles"),
-    ("time to success (s)", "time_to_success_s"), ("sim time (s)", "sim_time_s"),
-    ("termination", "termination"), ("max slip (mm)", "max_slip_mm"),
-]
 
 
 # ------------------------------------------------------------------------------------------
@@ -231,7 +57,10 @@ def load_results(folder) -> dict:
     for r in res.get("cases", []):
         log = folder / "logs" / f"{r['case']}.npz"
         if log.is_file() and r.get("termination") != "error":
-            res["logs"][r["case"]] = load_log(log)
+            try:
+                res["logs"][r["case"]] = load_log(log)
+            except EpisodeLogError as e:
+                raise SystemExit(f"error: {e}") from None
     paths = folder / "paths.npz"
     res["paths"] = dict(np.load(paths)) if paths.is_file() else {}
     return res
@@ -520,7 +349,7 @@ def make_figure(folder, out=None) -> Path:
     res = load_results(folder)
     fig = FIGURES[res["experiment"]](res)
     out = Path(out) if out is not None else Path(folder) / f"{res['experiment']}.png"
-    save_atomic(fig, out, DPI)
+    save_png_atomic(fig, out, DPI)
     plt.close(fig)
     return out
 

@@ -19,7 +19,6 @@ keys are named) stop with a message and exit status 1.
 """
 
 import argparse
-import io
 import json
 import sys
 from pathlib import Path
@@ -30,7 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
-from tacman_drake.io import atomic_output  # noqa: E402
+from tacman_drake.io import save_png_atomic  # noqa: E402
 
 MODELS = (("fem", "FEM"), ("hydro", "hydroelastic"))
 
@@ -153,21 +152,6 @@ def draw(d: dict, dpi: float = 90):
     return fig
 
 
-def save_atomic(fig, out: Path, dpi: float):
-    """PNG reduced to a 256-colour palette, written to a temporary file next to ``out`` and
-    renamed over it."""
-    from PIL import Image  # a matplotlib dependency
-
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
-    buf.seek(0)
-    img = Image.open(buf).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
-    with atomic_output(out) as tmp:
-        img.save(tmp, format="PNG", optimize=True)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1],
@@ -182,7 +166,7 @@ def main(argv=None) -> int:
         print(f"plot_fem: {exc}", file=sys.stderr)
         return 1
     fig = draw(d, args.dpi)
-    save_atomic(fig, args.out, args.dpi)
+    save_png_atomic(fig, args.out, args.dpi)
     plt.close(fig)
     print(f"wrote {args.out}")
     return 0

@@ -9,13 +9,13 @@ episode key wins, a partial last line is ignored) and writes:
   episode count n under every category (Fig. 14);
 - ``--time_out``: simulated time to success per category and method, a box over the successful
   episodes with every success drawn as a dot, and the failures counted under it (Fig. 17);
-- ``--table``: the markdown table of :func:`tacman_drake.suite.table_markdown` (SR_W per
+- ``--table``: the markdown table of :func:`tacman_drake.batch.suite.table_markdown` (SR_W per
   category and method, the FlowBot3D row kept as not run, success rate and time to success).
 
 With ``--robust`` (results of ``--suite robust``): ``--out`` is one heat-map panel per method,
 SR_W (mean over the category's objects, %) per perturbation row and category, each cell
 labelled with its mean and, where not every episode reached the target, successes / episodes
-(grey: not run yet); ``--table`` is :func:`tacman_drake.suite.robust_table_markdown`.
+(grey: not run yet); ``--table`` is :func:`tacman_drake.batch.suite.robust_table_markdown`.
 
 Categories or methods absent from the file are simply absent from the figures. Never
 re-simulates; PNGs are reduced to a 256-colour palette and written atomically.
@@ -37,9 +37,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tacman_drake import jobs  # noqa: E402
+from tacman_drake.batch import store  # noqa: E402
 from tacman_drake.io import atomic_output, write_text_atomic  # noqa: E402
-from tacman_drake.suite import (  # noqa: E402
+from tacman_drake.batch.suite import (  # noqa: E402
     FLOWBOT,
     FLOWBOT_NOTE,
     latest_records,
@@ -66,7 +66,7 @@ def load(paths) -> list:
         path = Path(path)
         if not path.is_file():
             raise SystemExit(f"plot_suite: no such file: {path}")
-        records += jobs.read_jsonl(path, who="plot_suite")
+        records += store.read_jsonl(path, who="plot_suite")
     records = latest_records(records)
     if not records:
         raise SystemExit(f"plot_suite: no eval records in {', '.join(str(p) for p in paths)}")

@@ -26,8 +26,8 @@ arguments.
 
 Command (full length, ≈ 4 min wall at real time, one episode at a time):
 
-    PYTHONPATH=. python diagrams/ambiguous_priors.py --simulation_time 60
-    PYTHONPATH=. python diagrams/ambiguous_priors.py --simulation_time 60 --arm_base centred \\
+    python diagrams/ambiguous_priors.py --simulation_time 60
+    python diagrams/ambiguous_priors.py --simulation_time 60 --arm_base centred \\
         --out results/ambiguous_priors_centred
 """
 
@@ -37,14 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.plot_experiment import COMMON_COLUMNS, experiment_command, experiment_parser, finish, run_cases
-from tacman_drake.evaluation import run_episode, stderr_progress
+from tacman_drake.batch.experiments import COMMON_COLUMNS, experiment_command, experiment_parser, finish, run_cases
 from tacman_drake.objects import FRONT_KINDS, ObjectParams
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import initial_grasp_pose
 
+FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "ambiguous_priors"
 ARM_BASES = {  # base_xyz (m), base_yaw (rad)
     "default": (None, None),
@@ -91,8 +89,7 @@ def main(argv=None) -> int:
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"arm_base": args.arm_base}}
              for k in args.objects]
-    records = run_cases(EXPERIMENT, cases, run_episode, args.out, html=args.html,
-                        progress=lambda name: stderr_progress(name))
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
     columns = [c for c in COMMON_COLUMNS if c[0] != "method"]
     s0 = next(iter(scs.values()))
     extra = {"X_WG1": X_WG1.tolist(), "direction_G": list(s0.controller.direction_G),
@@ -102,7 +99,7 @@ def main(argv=None) -> int:
              f"direction r_G = {list(s0.controller.direction_G)} for every object; arm base "
              f"{list(s0.arm.base_xyz)} m, yaw {s0.arm.base_yaw} rad.\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, notes=notes)
+                  columns=columns, extra=extra, figure=FIGURE, expected=len(cases), notes=notes)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ arguments.
 
 Command (full length):
 
-    PYTHONPATH=. python diagrams/imperfect_grasp.py --simulation_time 90 --stop_on_success
+    python diagrams/imperfect_grasp.py --simulation_time 90 --stop_on_success
 """
 
 import dataclasses
@@ -39,22 +39,20 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.plot_episode import EXECUTE, load_log
-from analysis.plot_experiment import (
+from tacman_drake.episode_log import load_log
+from tacman_drake.schema import Stage
+from tacman_drake.batch.experiments import (
     COMMON_COLUMNS,
     case_list,
     experiment_command,
     experiment_parser,
     finish,
     run_cases,
-    write_jsonl,
 )
-from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.catalog import load_scenario
 
+FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "imperfect_grasp"
 OBJECTS = ("drawer", "cabinet_left")
 OFFSET_G = [0.0, 0.008, 0.005]  # m, in G: 8 mm along the bar, 5 mm along the approach axis
@@ -79,7 +77,7 @@ def first_execution_direction(log, min_step: float = 50e-6) -> np.ndarray | None
     first execution stage comes before any cycle, so r has not been adapted yet); None if
     there is none."""
     stage, X = log["stage"], log["X_WG_command"]
-    for i in np.flatnonzero((stage[:-1] == EXECUTE) & (stage[1:] == EXECUTE)):
+    for i in np.flatnonzero((stage[:-1] == Stage.EXECUTE) & (stage[1:] == Stage.EXECUTE)):
         d_W = X[i + 1][:3, 3] - X[i][:3, 3]
         if np.linalg.norm(d_W) >= min_step:
             return X[i][:3, :3].T @ d_W / np.linalg.norm(d_W)
@@ -118,8 +116,7 @@ def main(argv=None) -> int:
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"variant": v, "offset_G_mm": [1e3 * x for x in offset],
                                    "direction_rotation_deg": theta, "direction_G": r}})
-    records = run_cases(EXPERIMENT, cases, run_episode, args.out, html=args.html,
-                        progress=lambda name: stderr_progress(name))
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
     for rec in records:
         log_file = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") == "error" or not log_file.is_file():
@@ -134,14 +131,13 @@ def main(argv=None) -> int:
             rec["first_execution_vs_true_path_deg"] = round(angle_deg(d_G, true_G), 2)
         p_GH = R_WG0.T @ (paths[f"{rec['object']}_true"][0] - log["X_WG_measured"][0][:3, 3])
         rec["initial_grasp_offset_mm"] = [round(-1e3 * x, 3) for x in p_GH]  # handle → G, in G
-    write_jsonl(args.out / "results.jsonl", records)
     columns = [("case", "case"), ("offset_G (mm)", "offset_G_mm"),
                ("r rotated (°)", "direction_rotation_deg"),
                ("first execution vs true path (°)", "first_execution_vs_true_path_deg")] + \
         [c for c in COMMON_COLUMNS if c[0] not in ("case", "method")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths)
+                  columns=columns, paths=paths, figure=FIGURE, expected=len(cases))
 
 
 if __name__ == "__main__":

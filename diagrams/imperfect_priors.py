@@ -33,7 +33,7 @@ arguments.
 
 Command (full length; microwave Tac-Man ≈ 100 s of simulated time):
 
-    PYTHONPATH=. python diagrams/imperfect_priors.py --simulation_time 120
+    python diagrams/imperfect_priors.py --simulation_time 120
 """
 
 import dataclasses
@@ -43,23 +43,20 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.plot_episode import load_log
-from analysis.plot_experiment import (
+from tacman_drake.episode_log import load_log
+from tacman_drake.batch.experiments import (
     COMMON_COLUMNS,
     experiment_command,
     experiment_parser,
     finish,
     run_cases,
-    write_jsonl,
 )
 from tacman_drake import contact
-from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics, hinge_line
 from tacman_drake.priors import make_prior
 from tacman_drake.catalog import load_scenario
 
+FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "imperfect_priors"
 OBJECTS = ("microwave", "off_axis_door")
 MICROWAVE_RADIUS_SCALE = 1.1  # the paper's +10 % radius error
@@ -126,13 +123,11 @@ def main(argv=None) -> int:
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"prior_radius_scale": round(sc, 6) if method == "preplanned" else None,
                                    "r_true_m": round(r, 6)}})
-    records = run_cases(EXPERIMENT, cases, run_episode, args.out, html=args.html,
-                        progress=lambda name: stderr_progress(name))
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
     for rec in records:
         log = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") != "error" and log.is_file():
             rec["final_contact_markers"] = final_contact(log)
-    write_jsonl(args.out / "results.jsonl", records)
     columns = COMMON_COLUMNS[:2] + [("prior radius ×", "prior_radius_scale")] + COMMON_COLUMNS[2:] + [
         ("markers in contact at the end (L, R)", "final_contact_markers")]
     command = experiment_command(EXPERIMENT, argv)
@@ -140,7 +135,7 @@ def main(argv=None) -> int:
                     f"(×{e['radius_scale']:.4f}); the prior's handle point is {1e3 * e['offset_at_60deg_m']:.1f} "
                     "mm off the true arc at 60°.\n" for o, e in extra.items())
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=FIGURE, expected=len(cases), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":

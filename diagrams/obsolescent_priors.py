@@ -40,7 +40,7 @@ arguments.
 
 Command (full length):
 
-    PYTHONPATH=. python diagrams/obsolescent_priors.py --simulation_time 60 --controls
+    python diagrams/obsolescent_priors.py --simulation_time 60 --controls
 """
 
 import dataclasses
@@ -50,22 +50,21 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.plot_experiment import (
+from tacman_drake.batch.experiments import (
     COMMON_COLUMNS,
     case_list,
     experiment_command,
     experiment_parser,
     finish,
+    run_cases,
     positive_float,
-    write_jsonl,
 )
-from tacman_drake.evaluation import CONTACT_EPSILON, run_episode, stderr_progress
+from tacman_drake.evaluation import CONTACT_EPSILON, run_episode
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.objects.articulated import BasePushParams
 from tacman_drake.catalog import load_scenario
 
+FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "obsolescent_priors"
 OBJECTS = ("cabinet_left", "drawer")
 METHODS = ("tacman", "servo", "preplanned")
@@ -135,6 +134,22 @@ def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop
     return record, {"t": np.array(ts), "base_xyyaw": poses}
 
 
+def run_case_monitored(spec: dict) -> dict:
+    """The batch runner's job for one case: :func:`run_monitored_episode`, the carcass's series
+    saved beside the episode log (LOGS/CASE_base.npz: ``t``, ``base_xyyaw``)."""
+    from tacman_drake.evaluation import stderr_progress
+    from tacman_drake.io import atomic_output
+
+    record, series = run_monitored_episode(
+        spec["config"], spec["method"], simulation_time=spec["simulation_time"],
+        stop_on_success=spec["stop_on_success"], log_path=spec["log_path"], html_path=spec["html_path"],
+        progress=stderr_progress(spec["case"]) if spec["progress"] else None)
+    with atomic_output(Path(spec["log_path"]).with_name(f"{spec['case']}_base.npz")) as tmp, \
+            open(tmp, "wb") as f:
+        np.savez_compressed(f, **series)
+    return record
+
+
 def moved_path(path: np.ndarray, origin_xy, dxy, yaw: float) -> np.ndarray:
     """World points fixed on the carcass, after the carcass (planar joint at ``origin_xy``, the
     front's outer-face centre) moved by ``dxy`` [m] and yawed by ``yaw`` [rad]."""
@@ -172,24 +187,21 @@ def main(argv=None) -> int:
     cases = [(obj, m, True) for obj in args.objects for m in args.methods]
     if args.controls:
         cases += [(obj, "tacman", False) for obj in args.objects]
-    records, paths = [], {}
+    specs = []
     for obj, method, push in cases:
         scenario = make_scenario(obj, method, args, push)
-        name = scenario.name
-        head = {"experiment": EXPERIMENT, "case": name, "object": obj, "method": method, "pushed": push}
-        try:
-            rec, series = run_monitored_episode(
-                scenario, method, simulation_time=args.simulation_time,
-                stop_on_success=args.stop_on_success, log_path=args.out / "logs" / f"{name}.npz",
-                html_path=(args.out / "html" / f"{name}.html") if args.html else None,
-                progress=stderr_progress(name))
-            paths[f"{name}_t"] = series["t"]
-            paths[f"{name}_base_xyyaw"] = series["base_xyyaw"]
-        except Exception as e:  # noqa: BLE001 — recorded; the exit status says so
-            sys.stderr.write(f"\n{name}: episode failed: {type(e).__name__}: {e}\n")
-            rec = {"termination": "error", "error": f"{type(e).__name__}: {e}"}
-        records.append({**head, **rec})
-        write_jsonl(args.out / "results.jsonl", records)
+        specs.append({"case": scenario.name, "object": obj, "method": method, "scenario": scenario,
+                      "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
+                      "info": {"pushed": push}})
+    records = run_cases(EXPERIMENT, specs, args.out, html=args.html, workers=args.workers,
+                        runner=run_case_monitored)
+    paths = {}
+    for rec in records:
+        series = args.out / "logs" / f"{rec['case']}_base.npz"
+        if rec.get("termination") != "error" and series.is_file():
+            with np.load(series) as s:
+                paths[f"{rec['case']}_t"] = s["t"]
+                paths[f"{rec['case']}_base_xyyaw"] = s["base_xyyaw"]
     for obj in args.objects:
         o = load_scenario(obj).object
         kin = ObjectKinematics(o)
@@ -218,7 +230,7 @@ def main(argv=None) -> int:
              f"{args.base_mass:g} kg on feet with μ = {args.base_mu:g} (sliding needs "
              f"{args.base_mu * args.base_mass * 9.81:.0f} N).\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=FIGURE, expected=len(specs), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ arguments.
 
 Command (full length):
 
-    PYTHONPATH=. python diagrams/unknown_priors.py --simulation_time 90
+    python diagrams/unknown_priors.py --simulation_time 90
 """
 
 import sys
@@ -33,21 +33,18 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.plot_episode import load_log
-from analysis.plot_experiment import (
+from tacman_drake.episode_log import load_log
+from tacman_drake.batch.experiments import (
     COMMON_COLUMNS,
     experiment_command,
     experiment_parser,
     finish,
     run_cases,
-    write_jsonl,
 )
-from tacman_drake.evaluation import run_episode, stderr_progress
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.catalog import load_scenario
 
+FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "unknown_priors"
 OBJECTS = ("ice_machine", "vise")
 
@@ -76,8 +73,7 @@ def main(argv=None) -> int:
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"direction_G": list(scs[obj].controller.direction_G)}}
              for obj in args.objects]
-    records = run_cases(EXPERIMENT, cases, run_episode, args.out, html=args.html,
-                        progress=lambda name: stderr_progress(name))
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
     paths = {}
     for obj in args.objects:
         reached = max([r.get("progress") or 0.0 for r in records if r["object"] == obj] + [0.0])
@@ -92,14 +88,13 @@ def main(argv=None) -> int:
         gap = np.linalg.norm(log["X_WG_measured"][:, :3, 3] - h, axis=1)
         rec["gripper_handle_gap_end_mm"] = round(1e3 * float(gap[-1]), 3)
         rec["gripper_handle_gap_max_mm"] = round(1e3 * float(gap.max()), 3)
-    write_jsonl(args.out / "results.jsonl", records)
     columns = [c for c in COMMON_COLUMNS if c[0] != "method"] + [
         ("gripper–handle gap end / max (mm)",
          lambda r: None if "gripper_handle_gap_end_mm" not in r else
          f"{r['gripper_handle_gap_end_mm']:.1f} / {r['gripper_handle_gap_max_mm']:.1f}")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths)
+                  columns=columns, paths=paths, figure=FIGURE, expected=len(cases))
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 analysis scripts can name them without importing pydrake.
 
 The library (:mod:`tacman_drake.library`) builds its objects from these; the suite
-(:mod:`tacman_drake.suite`) orders its tables by them.
+(:mod:`tacman_drake.batch.suite`) orders its tables by them.
 """
 
 FAMILY_SIZE = 25

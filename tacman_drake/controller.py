@@ -30,104 +30,11 @@ from pydrake.systems.framework import LeafSystem
 from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination  # noqa: F401 (re-exported)
-from tacman_drake.validation import check_positive
+from tacman_drake.params import TacManParams  # noqa: F401 (re-exported: the controller's parameters)
 
 
 # Stage, Termination and CONSTRAINT_NAMES live in tacman_drake.schema (pydrake-free, one definition).
 
-
-
-@dataclass
-class TacManParams:
-    """Table I of the paper, plus the controller's timing. Lengths in m, times in s."""
-
-    e_n: float = 2.0e-3
-    """Normal elastic limit, m."""
-    e_s: float = 3.0e-3
-    """Shear elastic limit (e_n·δ0), m."""
-    delta0: float = 1.5
-    """No-slip bound on ΔS/ΔN, dimensionless."""
-    d: float = 0.4e-3
-    """Bound on the mean deviation from C_1, m."""
-    alpha: float = 0.6
-    """Safety margin: a constraint 'reaches its bound' at α × bound."""
-    direction_G: list[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
-    """Preliminary direction r in the gripper frame G (default: straight back from the handle)."""
-    period: float = 0.02
-    """Control period, s. One execution increment per tick."""
-    direction_adaptation: float = 0.5
-    """Beyond the paper (0 = the paper's fixed r; default 0.5): after each cycle, blend r towards the
-    direction the gripper actually travelled over that cycle (proprioception, expressed in G) with
-    this gain in [0, 1]. The travelled chord includes the recovery's correction, so r converges to
-    the handle's local path tangent."""
-    tilt_from_normal: bool = True
-    """Beyond the paper (False = the paper's plain Kabsch): in a recovery, take the rotation about
-    G's in-plane axes (y, along the bar; z, the approach) from the change of each pad's ΔN plane
-    (``contact.normal_slopes``), keep Kabsch's twist about the closing axis x and re-fit the
-    translation. Kabsch mixes the normal field with the tangential marker motion; when the handle
-    rolls about its own bar without shearing the gel (edge-loaded, the contact slides), the
-    missing shear outvotes the ΔN gradient and Kabsch sees ≈ 3 % of the roll (the bottom-hinged
-    door, vertical bars on side doors, the ice machine's lid)."""
-    increment_scale: Optional[float] = None
-    """Execution increment = increment_scale·ε per tick; None: δ0, the paper's ε·δ0."""
-    max_speed: float = 0.02
-    """Cap on the execution speed, m/s: the increment per tick is min(ε·δ0, max_speed·period).
-    The method is quasi-static; a faster pull makes the gel's dynamic lag (handle inertia on the
-    shear stiffness) read as deviation."""
-    speed_ramp_time: float = 0.25
-    """Execution starts from rest: the speed ramps linearly to max_speed over this time, s."""
-    recovery_speed: float = 0.01
-    """Translational speed limit of the recovery motion, m/s (the command glides to T_r·T⁻¹)."""
-    recovery_angular_speed: float = 0.15
-    """Rotational speed limit of the recovery motion, rad/s."""
-    recover_settle_time: float = 0.06
-    """Wait after each recovery command before the contact is measured again, s."""
-    resume_fraction: float = 0.5
-    """Leave recovery when f_d < resume_fraction·α·d and no other constraint is at its bound."""
-    max_recovery_iterations: int = 6
-    """Kabsch iterations per recovery before execution resumes anyway."""
-    min_correspondences: int = 4
-    """Per pad: fewer markers in contact in both C_i and C_1 means the contact is lost."""
-    travel_budget: float = 3.0
-    """Total commanded execution travel before stopping, m: a safety cap set by the operator, not
-    a model of the object. Execution travel is mostly undone by the recoveries that follow it (a
-    door opened 60° commands ≈ 0.5 m; a 0.66 m playboard groove ≈ 0.65 m), so the cap sits well
-    above the longest task (0.6 m stopped `cabinet_right` at 50° and `pb2_0` at 90 %)."""
-    stall_cycles: int = 8
-    """Stop when the measured gripper moved less than stall_distance over this many cycles."""
-    stall_distance: float = 3.0e-3
-    max_cycles: int = 1000
-    epsilon_floor: float = contact.SIM_EPSILON
-    """Lowest contact threshold, m (the paper's simulated ε)."""
-    epsilon_fraction: float = 0.5
-    """ε = max(floor, fraction·ΔN₍₈₎), see contact.adaptive_epsilon."""
-    direction_min_chord: float = 0.5e-3
-    """m: a cycle whose travelled chord is shorter than this leaves r as it was (the direction of
-    a shorter chord is mostly the recovery's noise)."""
-    stale_timeout: float = 0.1
-    """s: a pad whose frame stays bit-identical for this long while the gripper moves at least
-    ``stale_motion`` has stopped publishing (a live sensor in contact never repeats a frame
-    exactly: the gel moves with the gripper, and a real tracker's noise alone changes it):
-    the command is held and the episode ends ``sensor_stale``."""
-    stale_motion: float = 0.5e-3
-    """m: how far the measured gripper must move under a frozen frame to call it stale."""
-
-    def validate(self) -> None:
-        if self.increment_scale is not None and not self.increment_scale > 0:
-            raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
-        check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
-                     "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_motion"))
-        if not self.direction_min_chord >= 0:
-            raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
-        if not 0 < self.alpha < 1:
-            raise ValueError(f"controller.alpha must be in (0, 1), got {self.alpha}")
-        if len(self.direction_G) != 3 or not np.linalg.norm(self.direction_G) > 0:
-            raise ValueError("controller.direction_G must be a non-zero 3-vector")
-        if not 0 <= self.direction_adaptation <= 1:
-            raise ValueError("controller.direction_adaptation must be in [0, 1]")
-        if not 0 < self.resume_fraction <= 1:
-            raise ValueError("controller.resume_fraction must be in (0, 1]")
 
 
 @dataclass

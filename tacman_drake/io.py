@@ -42,3 +42,36 @@ def write_text_atomic(path, text: str) -> Path:
     with atomic_output(path) as tmp:
         tmp.write_text(text)
     return Path(path)
+
+
+def save_png_atomic(fig, out, dpi: float, *, ramp=None) -> Path:
+    """Saves a matplotlib figure as a 256-colour PNG (about a third of the RGBA PNG's size,
+    visually the same) written whole or not at all.
+
+    Palette: the 96 most frequent colours (flat areas stay exact), 96 fitted to the rest
+    (anti-aliasing, markers) and, with ``ramp`` (N × 3 RGB in [0, 1], e.g. a colour map's
+    samples), those N colours so that a colour bar stays smooth; without it the remaining
+    entries are fitted too. Pillow comes with matplotlib and is imported here only.
+    """
+    import io
+
+    from PIL import Image
+
+    out = Path(out)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png", facecolor="white")
+    buf.seek(0)
+    with Image.open(buf) as im:
+        rgb = im.convert("RGB")
+    ramp_rgb = [] if ramp is None else [int(round(255 * float(v))) for row in ramp for v in row[:3]]
+    n_ramp = len(ramp_rgb) // 3
+    n_fit = 256 - 96 - n_ramp
+    counts = sorted(rgb.getcolors(maxcolors=rgb.width * rgb.height), key=lambda c: -c[0])
+    frequent = [v for _, colour in counts[:96] for v in colour]
+    fitted = rgb.quantize(n_fit, method=Image.Quantize.MAXCOVERAGE).getpalette()[:n_fit * 3]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(frequent + fitted + ramp_rgb)
+    small = rgb.quantize(palette=palette, dither=Image.Dither.NONE)
+    with atomic_output(out) as tmp:
+        small.save(tmp, format="PNG", optimize=True)
+    return out

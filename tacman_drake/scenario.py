@@ -22,11 +22,10 @@ from typing import Optional
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from tacman_drake.controller import TacManParams
 from tacman_drake.gripper import GelParams, GripperParams
 from tacman_drake.objects import ObjectParams
+from tacman_drake.params import ServoParams, TacManParams
 from tacman_drake.perturb import HandlePushParams, PerturbParams
-from tacman_drake.servo import ServoParams
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 

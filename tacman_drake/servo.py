@@ -52,7 +52,6 @@ from tacman_drake.controller import (
     CONSTRAINT_NAMES,
     StaleWatch,
     Stage,
-    TacManParams,
     Termination,
     calibrated_epsilon,
     contact_constraints,
@@ -61,7 +60,7 @@ from tacman_drake.controller import (
     markers_in_G,
     read_tactile_inputs,
 )
-from tacman_drake.validation import check_positive
+from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
 
 SERVO_STATE_NAMES = ("speed", "schedule_c", "handle_speed", "f_d_perp", "pull_shear", "tracking_error",
                      "rotation_error", "cross_error")
@@ -69,116 +68,6 @@ SERVO_STATE_NAMES = ("speed", "schedule_c", "handle_speed", "f_d_perp", "pull_sh
 it, the measured speed of X_WG* (m/s), the cross-pull deviation f_d⊥ (m), the pull's shear
 −t_E·r (m), the command-to-measured distance of G (m), the angle of the contact's rotation error
 R_E (rad) and the size of its translation error across the pull (m)."""
-
-
-@dataclass
-class ServoParams:
-    """The continuous servo's gains and limits. The constraint bounds (e_n, e_s, δ0, d, α), ε, the
-    preliminary direction r, the correspondence floor and the travel budget are the paper
-    method's, in ``controller`` (TacManParams): both methods answer to the same §III limits."""
-
-    period: float = 0.01
-    """Control period, s: the sensor's rate (100 Hz)."""
-    max_speed: float = 0.12
-    """Cap on the pull speed along r, m/s. Measured (`tacman-drake sweep NAME --method servo --set
-    servo.max_speed=0.12,0.2 --stop_on_success`): at 0.2 the drawer opens in 2.0 s instead of 2.8,
-    but the vertical-bar door revolute_1 slips 1.24 mm (0.97 at 0.12), and the playboards pb3_1 /
-    pb4_0 gain 0.65 / 1.05 s for twice the slip (0.42 / 0.44 mm) and ΔN up to 1.38 / 1.63 mm, past
-    α·e_n = 1.2 mm."""
-    frame_latency: float = 0.0
-    """s: how old a marker frame is when it arrives, beyond the sensor's one period (a camera's
-    exposure-to-delivery delay, which a real tracker's frame stamps give). The servo pairs each
-    frame with the gripper pose it measured that long before (its own proprioception history),
-    rounded to whole periods."""
-    latency_ticks: int = 0
-    """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
-    this many ticks stops the pull now (0: only one at its bound). Measured during development: 2 ticks (the sensor's
-    sample and the command's differential-IK period) cut the gel's overshoot at the drawer's end
-    stop, but its false stops on the doors' jittery ratio slowed revolute_0–5 by 0.3–0.5 s and
-    steered revolute_1's arm into its wrist singularity (reach_limit at 43°); 0 opens all six."""
-    max_turn_rate: float = 0.6
-    """Cap on the rate at which the handle turns, rad/s: on a path of curvature κ (the handle's
-    measured turn rate over its speed) the pull speed is at most max_turn_rate/κ. A turning
-    contact lags the feedback by its rate over K_R and slips a little with it (during development,
-    before the other limits here, 0.2 m-radius doors at 1 rad/s slipped 1.0–1.7 mm)."""
-    max_acceleration: float = 0.8
-    """Cap on the change of the pull speed, m/s²: the handle's inertia must be accelerated through
-    the gel's shear, so a step in speed would read as deviation."""
-    speed_time_constant: float = 0.1
-    """The speed follows its scheduled value through a first-order lag of this time constant, s
-    (besides the acceleration cap): a contact reading that flickers must not shake the handle."""
-    schedule_start: float = 0.5
-    """The speed starts to fall when the nearest constraint has used this fraction of the margin
-    between its level at calibration (C_1) and its α-bound."""
-    max_calibrated_level: float = 0.9
-    """A calibrated level counts as at most this fraction of its α-bound (a grasp squeezed nearly to
-    the bound still leaves the schedule a margin to work in)."""
-    back_off: float = 0.0
-    """Past the α-bound the pull may reverse, at most this fraction of max_speed (0: it only stops).
-    Reversing relieves a pull that overloads the shear, but when the bound is reached by the
-    handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: during
-    development 0.25 lost the bottom-hinged door's contact at 1.1 s."""
-    rotation_gain: float = 10.0
-    """K_R, 1/s: rate at which the contact's rotation error is taken out."""
-    translation_gain: float = 10.0
-    """K_t, 1/s: rate at which the translation error across the pull is taken out."""
-    velocity_window: float = 0.08
-    """Window over which the handle's velocity (X_WG*'s rate) is estimated, s."""
-    direction_time_constant: float = 0.05
-    """Time constant with which r follows the handle's measured direction of motion, s."""
-    min_direction_speed: float = 0.01
-    """The handle's direction steers r only while it moves faster than this, m/s."""
-    max_angular_speed: float = 1.5
-    """Cap on the commanded angular speed of G, rad/s."""
-    feedforward_rotation: bool = True
-    """Turn G at the handle's estimated angular velocity (False: feedback only)."""
-    stop_window: float = 1.0
-    """``handle_stopped`` when X_WG* moved less than stop_distance over this time, s."""
-    stop_distance: float = 2.0e-3
-    """m."""
-    start_distance: float = 5.0e-3
-    """The handle counts as moving once X_WG* is this far from its start, m."""
-    start_timeout: float = 3.0
-    """``handle_stopped`` also when the handle has not moved start_distance this long after the pull
-    began, s."""
-    reach_error: float = 0.01
-    """``reach_limit`` when G lags its command by more than this, m, …"""
-    reach_angle: float = 0.08
-    """… or this, rad, …"""
-    reach_time: float = 0.3
-    """… for this long, s."""
-    joint_centering_gain: Optional[float] = 0.5
-    """The arm's null-space pull towards its nominal posture while the servo drives it, 1/s (the
-    station's ``arm.joint_centering_gain``, 0.05 by default, suits the quasi-static method's 30–90 s
-    episodes); None keeps the station's. A 5 s door leaves a 0.05/s centring no time to act: the
-    redundancy drifted and revolute_14's wrist (J6) reached its −2.23 rad limit at 54°
-    (reach_limit); at 0.5 it opens."""
-    articulation_spacing: float = 2.0e-3
-    """A new X_WG* sample for the articulation fit every this much travel, m."""
-    articulation_max_samples: int = 600
-
-    def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain",
-                                        "translation_gain", "velocity_window", "direction_time_constant",
-                                        "min_direction_speed", "max_angular_speed", "stop_window",
-                                        "stop_distance", "start_distance", "start_timeout", "reach_error",
-                                        "reach_angle", "reach_time", "articulation_spacing"))
-        if not 0 <= self.schedule_start < 1:
-            raise ValueError(f"servo.schedule_start must be in [0, 1), got {self.schedule_start}")
-        if not 0 <= self.max_calibrated_level < 1:
-            raise ValueError(f"servo.max_calibrated_level must be in [0, 1), got {self.max_calibrated_level}")
-        if not 0 <= self.back_off <= 1:
-            raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
-        if not (np.isfinite(self.frame_latency) and self.frame_latency >= 0):
-            raise ValueError(f"servo.frame_latency must be >= 0 s, got {self.frame_latency}")
-        if not self.latency_ticks >= 0:
-            raise ValueError("servo.latency_ticks must be >= 0")
-        if self.joint_centering_gain is not None and not self.joint_centering_gain >= 0:
-            raise ValueError(f"servo.joint_centering_gain must be >= 0 or null, got {self.joint_centering_gain}")
-        if not self.articulation_max_samples >= 5:
-            raise ValueError("servo.articulation_max_samples must be >= 5")
-        if self.velocity_window < self.period:
-            raise ValueError("servo.velocity_window must be at least one period")
 
 
 @dataclass

@@ -62,7 +62,7 @@ def test_help_and_the_shared_schema_import_no_drake():
     import subprocess
     import sys
 
-    code = ("import sys, tacman_drake.schema, tacman_drake.suite, tacman_drake.cli as c\n"
+    code = ("import sys, tacman_drake.schema, tacman_drake.batch.suite, tacman_drake.cli as c\n"
             "try:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n"
             "print('pydrake' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from tacman_drake import suite
+from tacman_drake.batch import suite
 from tacman_drake.evaluation import build_episode_diagram
 from tacman_drake.catalog import load_scenario
 

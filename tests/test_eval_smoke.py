@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from tacman_drake import suite
+from tacman_drake.batch import suite
 from tacman_drake import library
 
 METHODS = ("tacman", "preplanned", "impedance")

@@ -4,7 +4,7 @@ command stays finite (and held), and a suite carries on with the next episode.""
 import numpy as np
 import pytest
 
-from tacman_drake import suite
+from tacman_drake.batch import suite
 from tacman_drake.evaluation import run_episode
 from tacman_drake.catalog import load_scenario
 from tacman_drake.servo import TacManServo

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from tacman_drake.suite import episode_key
+from tacman_drake.batch.suite import episode_key
 
 SCRIPT = Path(__file__).resolve().parent.parent / "analysis" / "plot_suite.py"
 spec = importlib.util.spec_from_file_location("plot_suite", SCRIPT)

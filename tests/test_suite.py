@@ -8,10 +8,10 @@ import math
 
 import pytest
 
-from tacman_drake import jobs, suite
+from tacman_drake.batch import store, suite
 from tacman_drake.cli import main
 from tacman_drake.evaluation import METHODS
-from tacman_drake.suite import SuiteError, episode_key, episodes, run_suite, summarize, table_markdown
+from tacman_drake.batch.suite import SuiteError, episode_key, episodes, run_suite, summarize, table_markdown
 
 FAKE_SUITE = {"smoke": ["prismatic_0", "prismatic_1", "revolute_0", "pb2_0", "pb2_1", "pb2_2"]}
 
@@ -83,7 +83,7 @@ def test_summarize_against_hand_computed_numbers(tmp_path):
     ]
     path = tmp_path / "eval.jsonl"
     path.write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"key": "cut sho')  # a partial line
-    records = jobs.read_jsonl(path, warn=lambda m: None)
+    records = store.read_jsonl(path, warn=lambda m: None)
     assert len(records) == 9
     stats = summarize(records)
     assert list(stats) == [("prismatic", "tacman"), ("prismatic", "preplanned"), ("revolute", "preplanned"),
@@ -304,7 +304,7 @@ def test_interrupt_keeps_finished_episodes(fake_library, tmp_path):
 def test_a_second_run_on_the_same_file_is_refused(fake_library, tmp_path):
     out = tmp_path / "e.jsonl"
     with open(out, "ab") as fh:
-        jobs.lock(fh, out, "test")
+        store.lock(fh, out, "test")
         with pytest.raises(SuiteError, match="another tacman-drake eval is writing this file"):
             run_suite("smoke", ["tacman"], workers=1, out=out, runner=Counting(), progress=False)
 

@@ -8,7 +8,7 @@ import pytest
 
 from tacman_drake.cli import main
 from tacman_drake.catalog import load_scenario
-from tacman_drake.sweep import (
+from tacman_drake.batch.sweep import (
     SweepError,
     apply,
     cell_key,
@@ -37,7 +37,7 @@ from tacman_drake.sweep import (
     ("plant_config.discrete_contact_approximation=sap,lagged",
      "plant_config.discrete_contact_approximation", ["sap", "lagged"]),
     ("object.moving_mass=null,3", "object.moving_mass", [None, 3.0]),  # Optional[float]
-    ("gel.torsional_stiffness=None,0.5", "gripper.gel.torsional_stiffness", [None, 0.5]),
+    ("gel.torsional_stiffness=~,0.5", "gripper.gel.torsional_stiffness", [None, 0.5]),  # YAML null
     ("controller.direction_G=[0,0,-1],[0, 0.1, -1]", "controller.direction_G",
      [[0.0, 0.0, -1.0], [0.0, 0.1, -1.0]]),
 ])
@@ -61,10 +61,17 @@ def test_unknown_path_names_it_and_the_known_fields():
 
 
 @pytest.mark.parametrize("arg, words", [
-    ("grasp.force=12,strong", ["grasp.force", "'strong'", "expected a number"]),
-    ("controller.stall_cycles=1.5", ["controller.stall_cycles", "'1.5'", "expected an integer"]),
-    ("plant_config.use_sampled_output_ports=maybe", ["use_sampled_output_ports", "'maybe'", "true or false"]),
-    ("grasp.force=null", ["grasp.force", "null is not allowed"]),  # not Optional
+    # the values are typed by yaml_load_typed, as in a scenario file; the message names the path,
+    # the value as given, the loader's reason and the field's type
+    ("grasp.force=12,strong", ["grasp.force", "'strong'", "could not convert string to float",
+                               "(field type: float)"]),
+    ("controller.stall_cycles=1.5", ["controller.stall_cycles", "'1.5'", "Expected a <class 'int'>"]),
+    ("plant_config.use_sampled_output_ports=maybe", ["use_sampled_output_ports", "'maybe'",
+                                                     "Expected a <class 'bool'>"]),
+    ("grasp.force=null", ["grasp.force", "NoneType"]),  # not Optional
+    ("gel.torsional_stiffness=None", ["'None'", "float or null"]),  # YAML's null is null or ~
+    ("grasp.force=[1", ["grasp.force", "unbalanced '['"]),
+    ("grasp.force={a", ["grasp.force", "not a YAML value"]),
     ("controller.direction_G=0,0,-1", ["controller.direction_G", "list in brackets"]),
     ("grasp.force=", ["grasp.force", "no values"]),
     ("grasp.force", ["expected PATH=v1,v2"]),

@@ -15,7 +15,7 @@ from its name.
 
 Only the parent writes ``--out``: each finished episode is appended as one JSON line — the
 ``run --json`` record plus ``category``, ``suite`` and ``key`` — in one fsynced write, under an
-exclusive lock (:mod:`tacman_drake.jobs`, shared with ``tacman-drake sweep``). An interrupted
+exclusive lock (:mod:`tacman_drake.batch.runner`, shared with ``tacman-drake sweep`` and the experiments). An interrupted
 run loses only the episodes in flight; rerunning skips every episode whose key — (scenario,
 method, seed, simulation_time), independent of the suite — is in the file. An episode that raised
 is recorded with ``termination: "error"`` and ``error``, does not stop the run, and is retried
@@ -35,9 +35,10 @@ import os
 from pathlib import Path
 from typing import Callable, Optional
 
-from tacman_drake import jobs
+from tacman_drake.batch import runner as jobs
+from tacman_drake.batch import store, tables
+from tacman_drake.batch.tables import markdown_table
 from tacman_drake.categories import CATEGORIES
-from tacman_drake.io import write_text_atomic
 from tacman_drake.schema import METHODS
 
 KNOWN_SUITES = ("paper", "smoke", "robust")
@@ -88,7 +89,7 @@ FLOWBOT_NOTE = "not run: needs PartNet-Mobility and trained weights, unavailable
 BACKENDS = jobs.BACKENDS
 
 
-class SuiteError(jobs.JobError):
+class SuiteError(store.JobError):
     """Bad evaluation input (suite, method, scenario name, option); the message names it."""
 
 
@@ -374,7 +375,7 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
     title = (f"Suite `{suite}`" + (f", {simulation_time:g} s cap" if simulation_time is not None else "")
              + (f", seed {seed}" if seed is not None else "") + f", from `{out.name}`")
     if suite == "robust":
-        write_text_atomic(table, robust_table_markdown(got, title=title))
+        tables.write_table(table, robust_table_markdown(got, title=title))
     else:
         write_table(got, table, title=title)
     return SuiteResult(out=out, table=table, total=len(specs), skipped=batch.skipped, **batch.tally(),
@@ -476,12 +477,7 @@ def table_markdown(records_or_stats, *, title: Optional[str] = None, flowbot: bo
     stats = records_or_stats if isinstance(records_or_stats, dict) else summarize(records_or_stats)
     cats = order_categories(c for c, _ in stats)
     methods = order_methods(m for _, m in stats)
-    lines = []
-    if title:
-        lines += [f"### {title}", ""]
-    lines += ["SR_W per category, mean ± std over the category's objects (%), n = episodes:", ""]
-    lines.append("| method | " + " | ".join(cats) + " |")
-    lines.append("|---|" + "---:|" * len(cats))
+    body = []
     for m in methods:
         cells = []
         for c in cats:
@@ -491,17 +487,22 @@ def table_markdown(records_or_stats, *, title: Optional[str] = None, flowbot: bo
             else:
                 cells.append(f"{_pct(s.mean_sr_w, s.std_sr_w)} (n={s.n})"
                              + (f", {_errors(s.errors)}" if s.errors else ""))
-        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
+        body.append([method_label(m)] + cells)
     if flowbot:
-        lines.append(f"| {FLOWBOT} | " + " | ".join([FLOWBOT_NOTE] + ["—"] * (len(cats) - 1)) + " |"
-                     if cats else f"| {FLOWBOT} | {FLOWBOT_NOTE} |")
-    lines += ["", "| category | method | n | success | success rate (%) | SR_W (%) | "
-              "time to success (s) | errors |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+        body.append([FLOWBOT] + ([FLOWBOT_NOTE] + ["—"] * (len(cats) - 1) if cats else [FLOWBOT_NOTE]))
+    header = ["method"] + (cats or [""])  # no categories: only the FlowBot3D row
+    text = markdown_table(header, body, align="l" + "r" * (len(header) - 1), title=title,
+                          caption="SR_W per category, mean ± std over the category's objects (%), "
+                                  "n = episodes:")
+    per = []
     for (c, m), s in stats.items():
         rate = "—" if s.success_rate is None else f"{100 * s.success_rate:.1f}"
-        lines.append(f"| {c} | {method_label(m)} | {s.n} | {s.successes}/{s.n} | {rate} | "
-                     f"{_pct(s.mean_sr_w, s.std_sr_w)} | "
-                     f"{_secs(s.mean_time_to_success_s, s.std_time_to_success_s)} | {s.errors} |")
+        per.append([c, method_label(m), str(s.n), f"{s.successes}/{s.n}", rate,
+                    _pct(s.mean_sr_w, s.std_sr_w),
+                    _secs(s.mean_time_to_success_s, s.std_time_to_success_s), str(s.errors)])
+    lines = [text.rstrip("\n"), "", markdown_table(
+        ["category", "method", "n", "success", "success rate (%)", "SR_W (%)", "time to success (s)",
+         "errors"], per, align="llrrrrrr").rstrip("\n")]
     n = sum(s.n for s in stats.values())
     e = sum(s.errors for s in stats.values())
     lines += ["", f"{n} episodes with a result" + (f", {_errors(e)} (not counted in n)" if e else "")
@@ -511,7 +512,7 @@ def table_markdown(records_or_stats, *, title: Optional[str] = None, flowbot: bo
 
 def write_table(records, path, *, title: Optional[str] = None) -> Path:
     """Writes :func:`table_markdown` to ``path`` atomically."""
-    return write_text_atomic(path, table_markdown(records, title=title))
+    return tables.write_table(path, table_markdown(records, title=title))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -547,11 +548,7 @@ def robust_table_markdown(records, *, title: Optional[str] = None) -> str:
     row's success count and errors."""
     rows = summarize_rows(records)
     cats = order_categories({c for stats in rows.values() for c, _ in stats})
-    lines = [f"### {title}", ""] if title else []
-    lines += ["SR_W per category, mean ± std over the objects (%), n = episodes with a result; "
-              "success = episodes at the target:", "",
-              "| row | method | " + " | ".join(cats) + " | success | errors |",
-              "|---|---|" + "---:|" * len(cats) + "---:|---:|"]
+    body = []
     for row, stats in rows.items():
         for m in order_methods({m for _, m in stats}):
             cells, wins, n, errors = [], 0, 0, 0
@@ -562,7 +559,11 @@ def robust_table_markdown(records, *, title: Optional[str] = None) -> str:
                     continue
                 cells.append("—" if st.n == 0 else f"{_pct(st.mean_sr_w, st.std_sr_w)} ({st.n})")
                 wins, n, errors = wins + st.successes, n + st.n, errors + st.errors
-            lines.append(f"| {row} | {method_label(m)} | " + " | ".join(cells) + f" | {wins}/{n} | {errors} |")
+            body.append([row, method_label(m)] + cells + [f"{wins}/{n}", str(errors)])
+    lines = [markdown_table(["row", "method"] + cats + ["success", "errors"], body,
+                            align="ll" + "r" * (len(cats) + 2), title=title,
+                            caption="SR_W per category, mean ± std over the objects (%), n = episodes "
+                                    "with a result; success = episodes at the target:").rstrip("\n")]
     n = sum(st.n for stats in rows.values() for st in stats.values())
     lines += ["", f"{n} episodes with a result over {len(rows)} rows."]
     return "\n".join(lines) + "\n"

@@ -6,8 +6,10 @@
 
 Each ``--set PATH=v1,v2,...`` names one field of :class:`~tacman_drake.scenario.Scenario` by its
 dotted path (``gel.X`` is short for ``gripper.gel.X``) and the values it takes; the grid is the
-cartesian product (times ``--seeds``, if given). Every cell is checked — path, value types and
-``Scenario.validate()`` — before anything runs. A cell runs as its own episode
+cartesian product (times ``--seeds``, if given). A cell is a YAML overlay — ``--set gel.mu=0.6``
+is ``{gripper: {gel: {mu: 0.6}}}`` — laid over the base scenario by ``yaml_load_typed(schema=Scenario,
+defaults=base)`` (:func:`load_overlay`), so a value is typed and checked exactly as in a scenario
+file. Every cell is checked — path, value types and ``Scenario.validate()`` — before anything runs. A cell runs as its own episode
 (:func:`~tacman_drake.evaluation.run_episode`) in a ``spawn`` worker process that rebuilds the
 scenario from its name and the cell's assignments (no Drake object crosses a process boundary).
 
@@ -26,26 +28,23 @@ The pure pieces — :func:`parse_set`, :func:`apply`, :func:`grid`, :func:`cell_
 import copy
 import itertools
 import json
-import math
 import os
 import typing
 from pathlib import Path
 from typing import Any, Callable, Optional
 
-from tacman_drake import jobs
-from tacman_drake.io import write_text_atomic
-from tacman_drake.scenario import Scenario, _schema_fields
+from tacman_drake.batch import runner as jobs
+from tacman_drake.batch import store, tables
+from tacman_drake.batch.tables import markdown_table
 from tacman_drake.catalog import load_scenario
+from tacman_drake.scenario import Scenario, _schema_fields
 
 SHORTHANDS = {"gel": "gripper.gel"}
 """Path prefixes accepted as shorthand (``Scenario.gel`` is ``Scenario.gripper.gel``)."""
 
-_NULLS = ("null", "none", "~")
-_TRUE = ("true", "yes", "on", "1")
-_FALSE = ("false", "no", "off", "0")
 
 
-class SweepError(jobs.JobError):
+class SweepError(store.JobError):
     """Bad sweep input (path, value, grid cell or file); the message names what is wrong."""
 
 
@@ -107,50 +106,59 @@ def field_type(path: str):
     return schema
 
 
+def overlay(cell: dict) -> dict:
+    """``{"gripper.gel.mu": 0.6}`` → ``{"gripper": {"gel": {"mu": 0.6}}}``: the YAML overlay of a
+    cell (paths canonical)."""
+    tree: dict = {}
+    for path, value in cell.items():
+        names = canonical_path(path).split(".")
+        node = tree
+        for name in names[:-1]:
+            node = node.setdefault(name, {})
+        node[names[-1]] = value
+    return tree
+
+
+def load_overlay(base: Scenario, text: str) -> Scenario:
+    """``base`` with the YAML ``text`` laid over it by ``yaml_load_typed(schema=Scenario,
+    data=text, defaults=base)`` — the same loader and type checks as a scenario file; fields the
+    overlay does not name keep ``base``'s values. ``base`` itself is not modified."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    return yaml_load_typed(schema=Scenario, data=text, defaults=base)
+
+
+def _get(scenario: Scenario, path: str):
+    target = scenario
+    for name in canonical_path(path).split("."):
+        target = getattr(target, name)
+    return target
+
+
 def parse_value(path: str, tp, text: str):
-    """Parses one command-line value for a field of type ``tp``; SweepError names path and value."""
+    """Types one command-line value for the field at ``path`` the way a scenario file would:
+    ``PATH: TEXT`` is loaded as a YAML overlay onto the defaults (:func:`load_overlay`) and the
+    field read back. SweepError names the path, the value and the field's type."""
+    import yaml
+
     raw = text.strip()
-    inner, optional = _unwrap_optional(tp)
-
-    def bad(why: str):
-        return SweepError(f"{path}={raw!r}: {why} (field type: {_type_name(tp)})")
-
-    if raw.lower() in _NULLS:
-        if optional:
-            return None
-        if inner is not str:
-            raise bad("null is not allowed here")
-    if typing.get_origin(inner) is list:
-        (item,) = typing.get_args(inner) or (float,)
-        if not (raw.startswith("[") and raw.endswith("]")):
-            raise bad("expected a list in brackets, e.g. [0, 0, -1]")
-        body = raw[1:-1].strip()
-        parts = _split_top_level(body) if body else []
-        try:
-            return [parse_value(f"{path}[{k}]", item, p) for k, p in enumerate(parts)]
-        except SweepError as e:
-            raise bad(str(e)) from None
-    if inner is bool:
-        if raw.lower() in _TRUE:
-            return True
-        if raw.lower() in _FALSE:
-            return False
-        raise bad("expected true or false")
-    if inner is int:
-        try:
-            return int(raw)
-        except ValueError:
-            raise bad("expected an integer") from None
-    if inner is float:
-        try:
-            return float(raw)
-        except ValueError:
-            raise bad("expected a number") from None
-    if inner is str:
-        if not raw:
-            raise bad("expected a non-empty string")
-        return raw
-    raise bad("fields of this type cannot be swept")
+    names = canonical_path(path).split(".")
+    doc = raw or "''"
+    for name in reversed(names):
+        doc = "{" + name + ": " + doc + "}"
+    try:
+        yaml.safe_load(doc)
+        value = _get(load_overlay(Scenario(), doc), path)
+    except yaml.YAMLError as e:
+        raise SweepError(f"{path}={raw!r}: not a YAML value ({str(e).splitlines()[0]})") from None
+    except TypeError:  # a scalar where the loader iterates a list
+        raise SweepError(f"{path}={raw!r}: expected a list in brackets, e.g. [0, 0, -1] "
+                         f"(field type: {_type_name(tp)})") from None
+    except (RuntimeError, ValueError) as e:
+        raise SweepError(f"{path}={raw!r}: {e} (field type: {_type_name(tp)})") from None
+    if not raw:
+        raise SweepError(f"{path}: empty value (field type: {_type_name(tp)})")
+    return copy.deepcopy(value)
 
 
 def _split_top_level(text: str) -> list:
@@ -200,29 +208,29 @@ def parse_set(arg: str) -> tuple:
 
 
 def apply(scenario: Scenario, path: str, value) -> Scenario:
-    """A deep copy of ``scenario`` with the field at ``path`` set to ``value`` (not validated)."""
-    out = copy.deepcopy(scenario)
-    _set(out, path, value)
-    return out
-
-
-def _set(scenario: Scenario, path: str, value) -> None:
+    """``scenario`` with the field at ``path`` set to ``value`` through a YAML overlay (a new
+    scenario; not validated)."""
     field_type(path)  # the same errors as parse_set for a bad path
-    names = canonical_path(path).split(".")
-    target = scenario
-    for name in names[:-1]:
-        target = getattr(target, name)
-    setattr(target, names[-1], copy.deepcopy(value))
+    return _lay(scenario, {path: value})
+
+
+def _lay(base: Scenario, cell: dict) -> Scenario:
+    import yaml
+
+    try:
+        return load_overlay(base, yaml.safe_dump(overlay(cell), default_flow_style=True))
+    except (RuntimeError, TypeError, ValueError) as e:
+        raise SweepError(f"cell {format_cell(cell)}: {e}") from None
 
 
 def cell_scenario(base: Scenario, cell: dict, *, label: Optional[str] = None) -> Scenario:
-    """A validated deep copy of ``base`` with every assignment of ``cell`` applied.
+    """``base`` with the cell's YAML overlay laid over it (:func:`load_overlay`), validated.
 
     ``Scenario.validate()``'s ValueError becomes a SweepError naming the cell.
     """
-    scenario = copy.deepcopy(base)
-    for path, value in cell.items():
-        _set(scenario, path, value)
+    for path in cell:
+        field_type(path)
+    scenario = _lay(base, cell)
     try:
         scenario.validate()
     except ValueError as e:
@@ -290,14 +298,14 @@ def default_out(scenario: str) -> Path:
 
 
 def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], None]] = None) -> list:
-    """The records in a sweep JSONL file, in file order (:func:`tacman_drake.jobs.read_jsonl`).
+    """The records in a sweep JSONL file, in file order (:func:`tacman_drake.batch.store.read_jsonl`).
 
     A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
     warning and, with ``repair``, cut off the file (a complete last line that only lacks its
     newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
     warning.
     """
-    return jobs.read_jsonl(path, repair=repair, warn=warn, who="tacman-drake sweep")
+    return store.read_jsonl(path, repair=repair, warn=warn, who="tacman-drake sweep")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -385,16 +393,6 @@ COLUMNS = ("success", "SR_W", "cycles", "t success (s)", "wall (s)", "RTF", "max
            "max ΔS (mm)", "max slip (mm)", "termination")
 
 
-def _num(value, fmt: str = "{:g}") -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "—"
-    return fmt.format(value)
-
-
-def _cell_md(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
-
-
 def table_markdown(records, *, paths=None, title: Optional[str] = None) -> str:
     """Markdown table, one row per record: swept values, then the result columns.
 
@@ -416,39 +414,36 @@ def table_markdown(records, *, paths=None, title: Optional[str] = None) -> str:
             paths.append("seed")
         if len({r.get("method") for r in rows}) > 1:
             paths.append("method")
-    lines = []
-    if title:
-        lines += [f"### {title}", ""]
     header = list(paths) + list(COLUMNS)
-    lines.append("| " + " | ".join(_cell_md(h) for h in header) + " |")
     left = set(range(len(paths))) | {len(paths), len(header) - 1}  # swept values, success, termination
-    lines.append("|" + "|".join("---" if k in left else "---:" for k in range(len(header))) + "|")
+    body = []
     for r in rows:
         swept = []
         for p in paths:
             if p in ("seed", "method"):
-                swept.append(_num(r.get(p), "{}"))
+                swept.append(r.get(p))
             else:
-                cell = r.get("cell", {})
-                swept.append(format_value(cell[p]) if p in cell else "—")
+                c = r.get("cell", {})
+                swept.append(format_value(c[p]) if p in c else None)
         if "error" in r:
-            results = ["error"] + ["—"] * (len(COLUMNS) - 2) + [f"error: {r['error']}"]
+            results = ["error"] + [None] * (len(COLUMNS) - 2) + [f"error: {r['error']}"]
         else:
             results = [
                 "yes" if r.get("success") else "no",
-                _num(r.get("sr_w"), "{:.3f}"),
-                _num(r.get("cycles"), "{}"),
-                _num(r.get("time_to_success_s"), "{:.2f}"),
-                _num(r.get("wall_time_s"), "{:.1f}"),
-                _num(r.get("rtf"), "{:.2f}"),
-                _num(r.get("max_dN_mm"), "{:.3f}"),
-                _num(r.get("max_dS_mm"), "{:.3f}"),
-                _num(r.get("max_slip_mm"), "{:.3f}"),
-                _num(r.get("termination"), "{}"),
+                tables.cell(r.get("sr_w"), "{:.3f}"),
+                r.get("cycles"),
+                tables.cell(r.get("time_to_success_s"), "{:.2f}"),
+                tables.cell(r.get("wall_time_s"), "{:.1f}"),
+                tables.cell(r.get("rtf"), "{:.2f}"),
+                tables.cell(r.get("max_dN_mm"), "{:.3f}"),
+                tables.cell(r.get("max_dS_mm"), "{:.3f}"),
+                tables.cell(r.get("max_slip_mm"), "{:.3f}"),
+                r.get("termination"),
             ]
-        lines.append("| " + " | ".join(_cell_md(x) for x in swept + results) + " |")
-    lines += ["", summarize(rows)]
-    return "\n".join(lines) + "\n"
+        body.append([tables.cell(x) for x in swept + results])
+    table = markdown_table(header, body, title=title,
+                           align="".join("l" if k in left else "r" for k in range(len(header))))
+    return table + "\n" + summarize(rows) + "\n"
 
 
 def summarize(records) -> str:
@@ -465,7 +460,7 @@ def summarize(records) -> str:
 
 def write_table(records, path, *, paths=None, title: Optional[str] = None) -> Path:
     """Writes :func:`table_markdown` to ``path`` atomically."""
-    return write_text_atomic(path, table_markdown(records, paths=paths, title=title))
+    return tables.write_table(path, table_markdown(records, paths=paths, title=title))
 
 
 def table_from_jsonl(jsonl, table=None) -> tuple:

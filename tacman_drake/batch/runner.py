@@ -1,106 +1,28 @@
-"""Resumable batches of independent episodes whose records go to one JSONL file.
+"""The one resumable runner: independent jobs whose records go to one JSONL store.
 
-Shared by ``tacman-drake sweep`` (:mod:`tacman_drake.sweep`) and ``tacman-drake eval``
-(:mod:`tacman_drake.suite`): reading the file (tolerating the partial last line of an interrupted
-write), appending one record as one fsynced write, an exclusive lock on the file, the progress
-bar on stderr, and the three ways of running the jobs — in-process, a ``spawn`` process pool, or
-Ray remote tasks. Only the parent process writes the file.
+Used by ``tacman-drake eval`` (:mod:`.suite`), ``tacman-drake sweep`` (:mod:`.sweep`) and the
+experiment scripts (:mod:`.experiments`): the store (:mod:`.store`: the file locked, its partial
+last line repaired, one fsynced line per finished job), the progress bar on stderr, and the three
+ways of running the jobs — in-process, a ``spawn`` process pool, or Ray remote tasks. Only the
+parent process writes the file.
 
 A job is a ``spec`` dict; ``runner(payload(spec)) -> record`` runs it (a picklable top-level
 function); ``finish(spec, record)`` is called in the parent for every job that ended, in
 completion order; a job that raised becomes ``on_error(spec, exception)``; a job whose worker
 died (not the job's own doing) is reported on the stream and left unsaved, so a rerun retries it.
 
-Standard library only at import time (the analysis scripts read JSONL files through here).
+Standard library only at import time (Ray is imported for the ray backend alone).
 """
 
 import dataclasses
-import json
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Callable, Optional
 
+from tacman_drake.batch.store import JobError, append_line, format_error, lock, read_jsonl
+
 RAY_HINT = "pip install tacman-drake[ray]"
-
-
-class JobError(ValueError):
-    """Bad input for a batch (file, backend, worker count); the message names what is wrong."""
-
-
-def format_error(exc: BaseException) -> str:
-    """``"RuntimeError: solver blew up"``: the ``error`` field of an error record."""
-    return f"{type(exc).__name__}: {exc}"
-
-
-# ---------------------------------------------------------------------------------------------
-# The JSONL file
-
-
-def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], None]] = None,
-               who: str = "tacman-drake") -> list:
-    """The records (dicts with a ``key``) in a JSONL result file, in file order.
-
-    A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
-    warning and, with ``repair``, cut off the file (a complete last line that only lacks its
-    newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
-    warning. A missing file has no records.
-    """
-    warn = warn or (lambda msg: print(f"{who}: warning: {msg}", file=sys.stderr))
-    path = Path(path)
-    if not path.exists():
-        return []
-    data = path.read_bytes()
-    records, offset = [], 0
-    lines = data.split(b"\n")
-    if lines and lines[-1] == b"":
-        lines.pop()
-    for number, line in enumerate(lines, start=1):
-        start, offset = offset, offset + len(line) + 1
-        if not line.strip():
-            continue
-        last = number == len(lines)
-        try:
-            record = json.loads(line)
-            if not isinstance(record, dict):
-                raise ValueError
-        except ValueError:
-            if last:
-                warn(f"{path}: ignored a partial last line ({len(line)} bytes, an interrupted write)"
-                     + ("; removed it" if repair else ""))
-                if repair:
-                    os.truncate(path, start)
-            else:
-                warn(f"{path}:{number}: not a JSON record, ignored")
-            continue
-        if "key" not in record:
-            warn(f"{path}:{number}: no 'key' (not a result record), ignored")
-            continue
-        records.append(record)
-        if last and repair and not data.endswith(b"\n"):
-            with open(path, "ab") as f:
-                f.write(b"\n")
-    return records
-
-
-def append_line(fh, record: dict) -> None:
-    """Appends ``record`` as one JSON line in one write, flushed and fsynced."""
-    fh.write((json.dumps(record) + "\n").encode())
-    fh.flush()
-    os.fsync(fh.fileno())
-
-
-def lock(fh, path, what: str = "run") -> None:
-    """An exclusive, non-blocking lock on the open file ``fh``; JobError if another holds it."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no protection against two runs on one file
-        return
-    try:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        raise JobError(f"{path}: another {what} is writing this file") from None
 
 
 # ---------------------------------------------------------------------------------------------
