@@ -32,9 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tacman_drake.studies.fem import (  # noqa: E402
+from tacman_drake.studies.fem import (
     LOADS,
     FemParams,
     LoadParams,

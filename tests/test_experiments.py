@@ -8,7 +8,7 @@ present and parseable (results.jsonl / .json / .md, one log per episode, the fig
 physical or geometric check per script whose expected value is computed here, by hand, from
 the geometry — not read back from the code under test. ≈ 60 s on 2 cores in all.
 
-Run: make test   (or: PYTHONPATH=. MPLBACKEND=Agg python -m pytest tests/test_experiments.py -q)
+Run: make test   (or: MPLBACKEND=Agg python -m pytest tests/test_experiments.py -q)
 """
 
 import json
@@ -26,7 +26,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def _run(script: str, out: Path, *args, expect: int = 0) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    env = dict(os.environ, MPLBACKEND="Agg")  # no PYTHONPATH: the scripts import the installed package only
     proc = subprocess.run([sys.executable, str(ROOT / "diagrams" / script), "--out", str(out), *args],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == expect, f"{script} exit {proc.returncode}\n{proc.stdout}\n{proc.stderr[-3000:]}"
@@ -253,7 +253,7 @@ def test_base_push_params():
 
 
 def test_plot_experiment_redraws_and_rejects(ambiguous, tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    env = dict(os.environ, MPLBACKEND="Agg")  # no PYTHONPATH: the scripts import the installed package only
     out = tmp_path / "redrawn.png"
     proc = subprocess.run([sys.executable, str(ROOT / "analysis" / "plot_experiment.py"), str(ambiguous),
                            "-o", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=False)
