@@ -61,7 +61,7 @@ from tacman_drake.batch.experiments import (
 )
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode
 from tacman_drake.objects import ObjectKinematics
-from tacman_drake.objects.articulated import BasePushParams
+from tacman_drake.objects.params import BasePushParams
 from tacman_drake.catalog import load_scenario
 
 FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"

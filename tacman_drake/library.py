@@ -40,9 +40,10 @@ import re
 import numpy as np
 
 from tacman_drake.categories import CATEGORIES, FAMILY_SIZE, PLAYBOARD_ORDERS  # noqa: F401 (re-exported)
-from tacman_drake.objects.articulated import HandleParams, ObjectParams
+from tacman_drake.objects.params import HandleParams, ObjectParams
 from tacman_drake.objects.kinematics import ObjectKinematics
-from tacman_drake.objects.playboard import Playboard, PlayboardParams
+from tacman_drake.objects.playboard import PlayboardParams
+from tacman_drake.objects.playboard_model import Playboard
 from tacman_drake.priors import PAPER_XI_STD
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import initial_grasp_pose, make_arm_control_plant, solve_arm_ik

@@ -23,7 +23,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from tacman_drake.objects import ObjectKinematics
-from tacman_drake.objects.articulated import ObjectParams, hinge_line, joint_type
+from tacman_drake.objects.params import ObjectParams, hinge_line, joint_type
 
 #: σ of the paper's ξ: variance 0.01 → standard deviation 0.1 (m or rad).
 PAPER_XI_STD = 0.1

@@ -42,7 +42,6 @@ zero desired state: their PD gains are the gel's stiffness.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue

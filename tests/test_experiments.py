@@ -236,7 +236,7 @@ def test_sliding_mount_sdf_and_rest():
 
 def test_base_push_params():
     from tacman_drake.objects import ObjectParams
-    from tacman_drake.objects.articulated import BasePushParams
+    from tacman_drake.objects.params import BasePushParams
 
     bp = BasePushParams(force=[0, 60, 0], point=[0.42, -0.2, 0], start_time=8.0, duration=0.5,
                         ramp_time=0.05)

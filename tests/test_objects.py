@@ -27,13 +27,8 @@ from tacman_drake.objects import (
     ObjectParams,
     make_object_sdf,
 )
-from tacman_drake.objects.articulated import (
-    DEFAULT_SDF_KINDS,
-    joint_name,
-    joint_type,
-    moving_link_name,
-    success_threshold,
-)
+from tacman_drake.objects.articulated import DEFAULT_SDF_KINDS
+from tacman_drake.objects.params import joint_name, joint_type, moving_link_name, success_threshold
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "tacman_drake" / "models" / "objects"
 

@@ -20,14 +20,9 @@ from pydrake.multibody.tree import PlanarJoint
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from tacman_drake.objects.playboard import (
-    TRAIN_JOINT_NAME,
-    BezierCurve,
-    Playboard,
-    PlayboardParams,
-    make_playboard_sdf,
-    sample_control_points,
-)
+from tacman_drake.objects.curves import BezierCurve, sample_control_points
+from tacman_drake.objects.playboard import TRAIN_JOINT_NAME, PlayboardParams, make_playboard_sdf
+from tacman_drake.objects.playboard_model import Playboard
 
 # --------------------------------------------------------------------------------------------
 # Pure geometry.

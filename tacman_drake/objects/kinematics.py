@@ -13,13 +13,9 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from tacman_drake.objects.articulated import (
-    ObjectParams,
-    joint_name,
-    joint_type,
-    make_object_sdf,
-    success_threshold,
-)
+from tacman_drake.objects.articulated import make_object_sdf
+from tacman_drake.objects.params import ObjectParams, joint_name, joint_type, success_threshold
+from tacman_drake.objects.playboard_model import Playboard
 
 
 class ObjectKinematics:
@@ -34,8 +30,6 @@ class ObjectKinematics:
         self._handle = self._plant.GetFrameByName("handle_frame")
         self._board = None
         if params.kind == "playboard":
-            from tacman_drake.objects.playboard import Playboard
-
             self._board = Playboard(params.resolved_playboard)
             self._primary = None
         else:
