@@ -239,7 +239,8 @@ def _cmd_lcm_hub(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``tacman-drake`` argument parser, every subcommand in it (each with ``func`` set)."""
     parser = argparse.ArgumentParser(prog="tacman-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -386,8 +387,11 @@ def main(argv=None) -> int:
     p = sub.add_parser("lcm-hub", help="a loopback hub for LCM's tcpq:// provider")
     p.add_argument("--port", type=int, default=7700)
     p.set_defaults(func=_cmd_lcm_hub)
+    return parser
 
-    args = parser.parse_args(argv)
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as e:  # bad scenario/parameters/paths: one clear line

@@ -1,0 +1,98 @@
+"""The README stays true: its layout names every module, script and plot (and each module's layer
+as tests/test_layers.py has it), and every flag its command-line reference shows exists."""
+
+import importlib.util
+import re
+from pathlib import Path
+
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def _section(title: str) -> str:
+    m = re.search(rf"^## {re.escape(title)}\n(.*?)(?=^## |\Z)", README, re.S | re.M)
+    assert m, f"README has no section {title!r}"
+    return m.group(1)
+
+
+def _code_block(text: str) -> str:
+    m = re.search(r"^```\n(.*?)^```", text, re.S | re.M)
+    assert m, "no code block"
+    return m.group(1)
+
+
+def _layout() -> dict:
+    rows = {}
+    for line in _code_block(_section("Layout")).splitlines():
+        if line.strip():
+            path, layer, _ = line.split(None, 2)
+            rows[path] = layer
+    return rows
+
+
+def _layers():
+    spec = importlib.util.spec_from_file_location("test_layers", ROOT / "tests" / "test_layers.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_layout_lists_every_file_and_only_files_that_exist():
+    rows = _layout()
+    for path in rows:
+        assert (ROOT / path).exists(), f"README layout names {path}, which does not exist"
+    expected = set()
+    for f in (ROOT / "tacman_drake").rglob("*.py"):
+        rel = f.relative_to(ROOT).as_posix()
+        if f.name == "__init__.py" or "/lcmtypes/" in rel:
+            continue
+        expected.add(rel)
+    for folder in ("diagrams", "analysis"):
+        expected |= {f.relative_to(ROOT).as_posix() for f in (ROOT / folder).glob("*.py")
+                     if f.name != "__init__.py"}
+    missing = sorted(expected - set(rows))
+    assert not missing, f"README layout does not list: {missing}"
+    for folder in ("tacman_drake/lcmtypes/", "tacman_drake/scenarios/", "tacman_drake/models/", "tests/"):
+        assert folder in rows, folder
+
+
+def test_layout_layers_match_the_spine_test():
+    layer_of = _layers().LAYER_OF
+    for path, layer in _layout().items():
+        if not path.startswith("tacman_drake/") or layer == "-":
+            continue
+        module = path[len("tacman_drake/"):].removesuffix(".py").rstrip("/").replace("/", ".")
+        assert module in layer_of, f"{path}: not in tests/test_layers.py's LAYERS"
+        assert int(layer) == layer_of[module], f"{path}: README says layer {layer}, the spine {layer_of[module]}"
+
+
+def _flags(argv: list) -> set:
+    """The long options a subcommand's parser knows (argparse, from the CLI itself)."""
+    from tacman_drake import cli
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    p = sub.choices[argv[0]]
+    return {s for a in p._actions for s in a.option_strings}
+
+
+def test_every_flag_in_the_command_line_reference_exists():
+    block = _code_block(_section("Command line"))
+    checked = 0
+    for line in block.splitlines():
+        line = line.split("  #")[0]
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "tacman-drake":
+            command = words[1]
+            known = _flags([command])
+        elif words[0] != "python" and not words[0].startswith("["):
+            continue
+        if words[0] == "python":
+            continue  # the analysis scripts: checked by their own tests
+        for flag in re.findall(r"(?<![\w-])(--[a-z][\w-]*)", line):
+            assert flag in known, f"README shows {flag} for `tacman-drake {command}`, which has no such option"
+            checked += 1
+    assert checked > 30
