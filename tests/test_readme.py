@@ -96,3 +96,41 @@ def test_every_flag_in_the_command_line_reference_exists():
             assert flag in known, f"README shows {flag} for `tacman-drake {command}`, which has no such option"
             checked += 1
     assert checked > 30
+
+
+def test_the_quick_start_script_opens_the_drawer(tmp_path):
+    """The README's own diagram script, run as a user would: it prints the drawer's opening."""
+    import subprocess
+    import sys
+
+    m = re.search(r"^```python\n(.*?)^```", _section("Quick start: your own diagram"), re.S | re.M)
+    assert m, "no python block in Quick start"
+    script = tmp_path / "quick.py"
+    script.write_text(m.group(1))
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    opened = float(re.search(r"drawer open (\d+) mm", proc.stdout).group(1))
+    assert opened >= 250.0, proc.stdout  # the paper's success: 0.25 m
+
+
+def test_the_scenario_example_loads_and_its_errors_are_as_shown(tmp_path):
+    from tacman_drake.catalog import load_scenario
+    from tacman_drake.scenario import ScenarioError, load_scenario_yaml
+
+    text = _section("Scenarios")
+    m = re.search(r"^```yaml\n(.*?)^```", text, re.S | re.M)
+    path = tmp_path / "my_drawer.yaml"
+    path.write_text(m.group(1))
+    s = load_scenario(str(path))
+    assert (s.name, s.grasp.force, s.object.handle.mu, s.perturb.noise_mm) == ("my_drawer", 12.0, 0.6, 0.05)
+    assert s.gripper.gel.hydroelastic_modulus == 1.5e5 and s.gripper.gel.shear_stiffness == 4000.0
+    for body, shown in (("object:\n  handle: {muu: 0.6}\n", "unknown field 'object.handle.muu'"),
+                        ("grasp: {force: strong}\n", "grasp.force: expected a number, got 'strong'")):
+        assert shown in " ".join(text.split())  # the README wraps lines
+        try:
+            load_scenario_yaml(text=body)
+        except ScenarioError as e:
+            assert shown in str(e)
+        else:
+            raise AssertionError(f"{body!r} loaded")
