@@ -40,7 +40,7 @@ import numpy as np
 from tacman_drake.batch.experiments import COMMON_COLUMNS, experiment_command, experiment_parser, finish, run_cases
 from tacman_drake.objects import FRONT_KINDS, ObjectParams
 from tacman_drake.scenario import Scenario
-from tacman_drake.station import initial_grasp_pose
+from tacman_drake.arm import initial_grasp_pose
 
 FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
 EXPERIMENT = "ambiguous_priors"

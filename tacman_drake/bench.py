@@ -33,7 +33,7 @@ from pydrake.trajectories import PiecewisePose
 from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.evaluation import run_episode, station_scenario
 from tacman_drake.scenario import Scenario
-from tacman_drake.station import MakeTacManStation
+from tacman_drake.station import MakeTacManStation, station_info
 
 
 class CommandReplay(LeafSystem):
@@ -138,7 +138,8 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``."""
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     context = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(context, [scenario.grasp.force])

@@ -34,7 +34,7 @@ from tacman_drake.priors import make_prior
 from tacman_drake.scenario import Scenario, scenario_to_dict
 from tacman_drake.schema import LOG_KEYS, METHODS  # noqa: F401 (METHODS re-exported)
 from tacman_drake.servo import TacManServo, servo_scenario
-from tacman_drake.station import MakeTacManStation
+from tacman_drake.station import MakeTacManStation, station_info
 
 CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
 MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
@@ -175,7 +175,8 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     both the station and the method (a resolved scenario resolves to itself).
     """
     scenario, _ = apply_perturbations(station_scenario(scenario, method))
-    station, info = MakeTacManStation(scenario, meshcat, return_info=True)
+    station = MakeTacManStation(scenario, meshcat)
+    info = station_info(station, scenario)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))

@@ -257,9 +257,11 @@ def MakeLcmStation(scenario, lcm):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
-    from tacman_drake.station import MakeTacManStation
+    from tacman_drake.station import MakeTacManStation, station_info
 
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+
+    info = station_info(station, scenario)
     n = scenario.gel.marker_rows * scenario.gel.marker_cols
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))

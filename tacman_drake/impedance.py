@@ -197,7 +197,7 @@ class CartesianImpedanceController(LeafSystem):
     clamps it to the actuators' effort limits, 39 / 9 N·m); ``F_G_W`` = the impedance wrench
     [torque; force] (N·m, N) at G in W, a diagnostic. Both are direct feedthrough: the plant
     samples τ(x_n) at each of its steps. Kinematics, M, g come from ``control_plant`` (the
-    robot's own arm-only model with the gripper lumped, ``station.make_arm_control_plant``).
+    robot's own arm-only model with the gripper lumped, ``arm.make_arm_control_plant``).
     """
 
     def __init__(self, control_plant: MultibodyPlant, *, K_t: float, K_r: float, damping_ratio: float,
@@ -218,6 +218,11 @@ class CartesianImpedanceController(LeafSystem):
         self._pose_port = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
         self.DeclareVectorOutputPort("actuation", self._n, self._calc_actuation)
         self.DeclareVectorOutputPort("F_G_W", 6, self._calc_wrench)
+
+    @property
+    def nullspace_damping(self) -> float:
+        """D_null, N·m·s/rad: the null-space posture damping this law applies."""
+        return self._D_n
 
     def _terms(self, context):
         x = self._state_port.Eval(context)

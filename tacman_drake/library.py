@@ -46,7 +46,7 @@ from tacman_drake.objects.playboard import PlayboardParams
 from tacman_drake.objects.playboard_model import Playboard
 from tacman_drake.priors import PAPER_XI_STD
 from tacman_drake.scenario import Scenario
-from tacman_drake.station import initial_grasp_pose, make_arm_control_plant, solve_arm_ik
+from tacman_drake.arm import initial_grasp_pose, make_arm_control_plant, solve_arm_ik
 
 _NAME = re.compile(r"^(?:(prismatic|revolute)_(0|[1-9]\d*)|pb([2-5])_(0|[1-9]\d*))$")  # no "07"
 _FAMILY_SEED = 20240613  # fixes the families; changing it changes every generated object

@@ -36,7 +36,7 @@ from tacman_drake.impedance import (
 from tacman_drake.objects import joint_name
 from tacman_drake.scenario import ArmParams
 from tacman_drake.catalog import load_scenario
-from tacman_drake.station import MakeTacManStation
+from tacman_drake.station import MakeTacManStation, station_info
 
 CONTACT_EPSILON = 0.25e-3  # m: a marker with ΔN above this touches
 
@@ -225,7 +225,8 @@ def _impedance(name="drawer", **arm):
 @pytest.fixture(scope="module")
 def drawer_station():
     scenario = _impedance()
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     return scenario, station, info
 
 
@@ -263,7 +264,8 @@ def test_unstable_gains_are_rejected():
 def test_default_is_position_control():
     scenario = load_scenario("drawer")
     assert scenario.arm.control == "position"
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     assert station.HasSubsystemNamed("diff_ik") and not station.HasSubsystemNamed("arm_impedance")
     plant = station.GetSubsystemByName("plant")
     assert all(plant.get_joint_actuator(i).has_controller() for i in plant.GetJointActuatorIndices(info.arm))
@@ -361,7 +363,8 @@ def test_static_deflection_matches_the_stiffness(drawer_station):
 
 def _pull_episode(name, distance, t_end, stop):
     scenario = _impedance(name)
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     pull = builder.AddNamedSystem("impedance_pull", make_impedance_pull(scenario, info.X_WG0, distance))
@@ -428,12 +431,12 @@ def test_nullspace_damping_is_halved_where_the_wrist_makes_it_unstable():
     from tacman_drake.evaluation import run_episode
     from tacman_drake.impedance import impedance_scenario
 
-    _, info = MakeTacManStation(impedance_scenario(load_scenario("prismatic_6")), return_info=True)
-    assert info.impedance_nullspace_damping == 0.5
-    _, info = MakeTacManStation(_impedance(), return_info=True)
-    assert info.impedance_nullspace_damping == ArmParams().impedance_nullspace_damping
-    _, info = MakeTacManStation(load_scenario("drawer"), return_info=True)
-    assert info.impedance_nullspace_damping is None  # position control has no such law
+    def info(s):
+        return station_info(MakeTacManStation(s), s)
+
+    assert info(impedance_scenario(load_scenario("prismatic_6"))).impedance_nullspace_damping == 0.5
+    assert info(_impedance()).impedance_nullspace_damping == ArmParams().impedance_nullspace_damping
+    assert info(load_scenario("drawer")).impedance_nullspace_damping is None  # position control: no such law
     record = run_episode(load_scenario("prismatic_6"), "impedance", simulation_time=1.0)
     assert record["impedance_nullspace_damping_used"] == 0.5
     assert "impedance_nullspace_damping_used" not in run_episode(load_scenario("drawer"), "impedance",

@@ -10,7 +10,7 @@ The layers, bottom up (README "Layout"):
    objects (params, SDFormat, kinematics);
 2. scenario: the dataclasses and their YAML;
 3. systems: sensor, proximity, the methods (controller, servo, baselines, impedance), priors,
-   station;
+   arm (IK, the pose commander), station;
 4. library and catalog (families, playboards, reachability, resolving a name);
 5. episode and rigs: evaluation, bench, hardware, studies;
 6. batch users: batch.suite (eval), batch.sweep, batch.experiments;
@@ -34,7 +34,7 @@ LAYERS = [
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
      "objects.playboard_model", "objects.params", "objects.articulated", "objects.kinematics", "objects"],
     ["scenario"],
-    ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "station"],
+    ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "station"],
     ["library", "catalog"],
     ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem"],
     ["batch.suite", "batch.sweep", "batch.experiments"],

@@ -22,7 +22,7 @@ from tacman_drake import library
 from tacman_drake.priors import PAPER_XI_STD, make_prior
 from tacman_drake.scenario import Scenario, ScenarioError
 from tacman_drake.catalog import load_scenario
-from tacman_drake.station import initial_grasp_pose
+from tacman_drake.arm import initial_grasp_pose
 
 
 def _radius(params) -> float:

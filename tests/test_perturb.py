@@ -12,7 +12,7 @@ from tacman_drake.perturb import (PERTURB_FIELDS, PerturbParams, apply_perturbat
                                   with_perturbations)
 from tacman_drake.scenario import ScenarioError
 from tacman_drake.catalog import load_scenario
-from tacman_drake.station import MakeTacManStation
+from tacman_drake.station import MakeTacManStation, station_info
 
 
 def _resolved(name="drawer", seed=0, **values):
@@ -141,7 +141,8 @@ def test_every_perturbation_is_a_documented_scenario_field():
 
 def _open_loop_markers(scenario, T=0.5):
     """markers_left at every 10 ms of an open-loop grasp (the command held at the start pose)."""
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     ctx = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(ctx, [scenario.grasp.force])
@@ -177,7 +178,8 @@ def test_handle_push_gives_the_drawer_the_impulse_of_a_damped_mass():
     s = load_scenario("drawer")
     s.grasp.clearance = 0.01  # well clear of the bar
     s.handle_push.force_W, s.handle_push.start_fraction, s.handle_push.duration = [-10.0, 0.0, 0.0], 0.0, 0.2
-    station, info = MakeTacManStation(s, return_info=True)
+    station = MakeTacManStation(s)
+    info = station_info(station, s)
     ctx = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(ctx, [0.0])

@@ -22,7 +22,7 @@ from tacman_drake.evaluation import run_episode
 from tacman_drake.objects import FRONT_KINDS, OBJECT_KINDS, ObjectParams, joint_name
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
-from tacman_drake.station import MakeTacManStation, StationInfo
+from tacman_drake.station import MakeTacManStation, StationInfo, station_info
 
 N_MARKERS = 49
 CONTACT_EPSILON = 0.25e-3  # m, ΔN threshold of a marker "in contact"
@@ -67,7 +67,8 @@ class ForceRamp(LeafSystem):
 @pytest.fixture(scope="module")
 def drawer_station():
     scenario = load_scenario("drawer")
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     return scenario, station, info
 
 
@@ -81,7 +82,8 @@ def resting_stations():
     out = {}
     for kind in STATION_KINDS:
         scenario = dataclasses.replace(Scenario(), name=kind, object=ObjectParams(kind=kind))
-        station, info = MakeTacManStation(scenario, return_info=True)
+        station = MakeTacManStation(scenario)
+        info = station_info(station, scenario)
         context = station.CreateDefaultContext()
         station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
         station.GetInputPort("grasp_force").FixValue(context, [0.0])
@@ -98,7 +100,8 @@ def resting_stations():
 def grasp():
     """Drawer: command held at X_WG0, grasp force ramped; settled readings + 1 s at rest."""
     scenario = load_scenario("drawer")
-    station, info = MakeTacManStation(scenario, return_info=True)
+    station = MakeTacManStation(scenario)
+    info = station_info(station, scenario)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     ramp = builder.AddNamedSystem("ramp", ForceRamp(scenario.grasp.force, scenario.grasp.ramp_time))
@@ -146,8 +149,12 @@ def test_return_types(drawer_station):
     assert info.q_arm0.shape == (7,)
     assert np.all(np.isfinite(info.q_arm0))
     assert info.finger_q0 == pytest.approx(scenario.object.handle.height / 2 + scenario.grasp.clearance)
-    # without return_info: just the diagram
-    assert isinstance(MakeTacManStation(scenario), Diagram)
+    # the start grasp read back is where the plant's default configuration puts G (IK solved)
+    plant = station.GetSubsystemByName("plant")
+    X_WG = plant.CalcRelativeTransform(plant.CreateDefaultContext(), plant.world_frame(),
+                                       plant.GetFrameByName("grasp_frame", info.gripper))
+    assert np.allclose(X_WG.translation(), info.X_WG0.translation(), atol=1e-4)
+    assert plant.GetModelInstanceName(info.object_instance) == f"object::{scenario.object.kind}"
 
 
 def test_station_name_and_subsystems(drawer_station):
