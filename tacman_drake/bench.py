@@ -101,7 +101,7 @@ def _profile_split(scenario: Scenario, method: str, simulation_time) -> dict:
     method_file = {"tacman": "tacman_drake/controller.py", "servo": "tacman_drake/servo.py"}.get(method)
     parts = {"sensor": _find(stats, "tacman_drake/sensor.py", "_update"),
              "controller": _find(stats, method_file, "_update") if method_file else (0, 0.0),
-             "diff_ik": _find(stats, "tacman_drake/station.py", "_update")}
+             "diff_ik": _find(stats, "tacman_drake/arm.py", "_update")}
     inside = sum(cum for _, cum in parts.values())
     plant = max(advance - inside, 0.0)
     total = max(advance, 1e-12)
