@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench install clean wheel-check
+.PHONY: demo test bench install clean wheel-check browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,13 @@ wheel-check: $(STAMP)
 		{ $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake run drawer --simulation_time 1 --quiet --json | tail -1; \
 		  test $$? -le 1; }
 	@echo "wheel-check: the installed wheel runs outside the source tree"
+
+# Debian's Chromium for the replay's browser test (tests/test_replay.py); needs root (CI runs as
+# root). Installs nothing when /usr/bin/chromium is already there.
+browser:
+	@if [ -x /usr/bin/chromium ]; then echo "browser: $$(/usr/bin/chromium --version)"; else \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium \
+		&& /usr/bin/chromium --version; fi
 
 bench: $(STAMP)
 	$(BIN)/tacman-drake bench

@@ -31,6 +31,7 @@ from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import apply_perturbations
 from tacman_drake.priors import make_prior
+from tacman_drake.replay import add_replay_visualizers, replay_html
 from tacman_drake.scenario import Scenario, scenario_to_dict
 from tacman_drake.schema import LOG_KEYS, METHODS  # noqa: F401 (METHODS re-exported)
 from tacman_drake.servo import TacManServo, servo_scenario
@@ -184,6 +185,8 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     if is_tactile(controller):
         for name in ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"):
             builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
+    if meshcat is not None:  # the replay: camera framing and both pads' marker fields
+        add_replay_visualizers(builder, station, scenario, info, meshcat)
     diagram = builder.Build()
     diagram.set_name("tacman_episode")
     return diagram, station, controller, info
@@ -331,7 +334,6 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-        write_text_atomic(html_path, meshcat.StaticHtml())
     if failure is None:
         q = object_progress()
     success = bool(failure is None and q >= target)
@@ -402,6 +404,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     D_null = info.impedance_nullspace_damping
     if D_null is not None and D_null != scenario.arm.impedance_nullspace_damping:
         record["impedance_nullspace_damping_used"] = D_null  # N·m·s/rad, lowered for stability
+    if meshcat is not None:
+        write_text_atomic(html_path, replay_html(meshcat, record))  # titled with the episode
     if log is not None:
         p = scenario.controller
         log.save(log_path, markers_rest=scenario.gel.marker_positions(),

@@ -68,6 +68,7 @@ from tacman_drake.impedance import CartesianImpedanceController
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.perturb import apply_perturbations
 from tacman_drake.resources import GEN3_URL, add_package, model_path
+from tacman_drake.replay import add_contact_visualizer
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
@@ -540,6 +541,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, ret
     if meshcat is not None:
         MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                        MeshcatVisualizerParams(role=Role.kIllustration))
+        add_contact_visualizer(builder, plant, meshcat)  # contact forces, into the same recording
 
     diagram = builder.Build()
     diagram.set_name("station")

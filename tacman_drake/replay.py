@@ -1,0 +1,202 @@
+"""The Meshcat replay (``run_episode(html_path=...)``, ``tacman-drake run --html``): what the method
+sees, recorded into one animation.
+
+- The camera framed on the gripper and the handle at the start grasp (:func:`camera_pose`).
+- Drake's ``ContactVisualizer``: the hydroelastic contact forces (red) and moments (blue) at each
+  contact surface's centroid, 1 cm per 2 N (:func:`add_contact_visualizer`, in the station).
+- Both pads' marker fields (:class:`MarkerVisualizer`) as the tracker reports them — the station's
+  ``markers_*`` outputs, noise, dropout and latency included — on two panels that float above the
+  gripper facing the camera (the true marker field lies between the gel and the handle, hidden
+  from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in the episode plot, drawn
+  ×2.5, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's normal bound; grey: missing).
+  The left pad's panel is on the screen's left.
+- The page titled with the episode: scenario, method, outcome (:func:`replay_html`).
+
+Meshcat records ``SetTransform`` / ``SetProperty`` calls made with a time while it records; the
+markers are fixed spheres whose transforms and ``material.color`` are animated.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Box, Meshcat, Rgba, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+MARKER_PREFIX = "/tacman/markers"
+CONTACT_PREFIX = "contact_forces"
+SHEAR_SCALE = 5.0  # as analysis/plot_episode.py's --scale default
+PANEL_SCALE = 2.5  # the marker field drawn this many times its size (18 mm → 45 mm)
+CAMERA_DISTANCE = 0.34  # m from the start grasp
+PANEL_HEIGHT = 0.075  # m above G, along the screen's up
+PANEL_SIDE = 0.03  # m from the panels' midpoint to each panel's centre, along the screen's right
+PANEL_SHIFT = -0.03  # m from G to the panels' midpoint, along the screen's right (off the object)
+PANEL_FORWARD = 0.08  # m from G towards the camera (clear of the object's front)
+VIRIDIS = np.array([[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551],
+                    [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]])  # matplotlib's, 5 stops
+MISSING_RGB = [0.55, 0.55, 0.55]
+
+
+def viridis(u: np.ndarray) -> np.ndarray:
+    """Viridis colours (n, 3) for u in [0, 1] (clipped), interpolated between five stops."""
+    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * (len(VIRIDIS) - 1)
+    s = np.arange(len(VIRIDIS))
+    return np.stack([np.interp(u, s, VIRIDIS[:, c]) for c in range(3)], axis=-1)
+
+
+def camera_pose(X_WG0: RigidTransform, distance: float = CAMERA_DISTANCE) -> tuple[np.ndarray, np.ndarray]:
+    """(p_WC, p_WT): a camera ``distance`` from the start grasp G0, looking at it from behind the
+    gripper (−z_G, the approach reversed), to the side along the bar (y_G) and from above (z_W)."""
+    R = X_WG0.rotation().matrix()
+    p_WT = X_WG0.translation() + np.array([0.0, 0.0, 0.5 * PANEL_HEIGHT])
+    up = np.array([0.0, 0.0, 1.0])
+    side = R[:, 1] - up * R[2, 1]  # y_G, levelled
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([0.0, -1.0, 0.0])
+    back = -R[:, 2] - up * (-R[2, 2])  # −z_G, levelled
+    back = back / np.linalg.norm(back) if np.linalg.norm(back) > 1e-6 else np.zeros(3)
+    d = 0.3 * back + 0.85 * side + 0.45 * up
+    return p_WT + distance * d / np.linalg.norm(d), p_WT
+
+
+def frame_camera(meshcat: Meshcat, X_WG0: RigidTransform) -> None:
+    """Points Meshcat's camera at the start grasp (see :func:`camera_pose`)."""
+    p_WC, p_WT = camera_pose(X_WG0)
+    meshcat.SetCameraPose(p_WC, p_WT)
+
+
+def screen_rotation(p_WC: np.ndarray, p_WT: np.ndarray) -> RotationMatrix:
+    """R_WD of a panel facing the camera: x_D towards the camera, y_D the screen's right, z_D up."""
+    v = (p_WT - p_WC) / np.linalg.norm(p_WT - p_WC)
+    right = np.cross(v, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, v)
+    return RotationMatrix(np.column_stack([-v, right, up]))
+
+
+def add_contact_visualizer(builder, plant, meshcat: Meshcat):
+    """Drake's ContactVisualizer on ``plant``'s contact results (recorded with the animation)."""
+    from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+
+    params = ContactVisualizerParams()
+    params.prefix = CONTACT_PREFIX
+    params.newtons_per_meter = 200.0  # the 18 N grasp → 9 cm
+    params.newton_meters_per_meter = 20.0
+    params.radius = 0.0015
+    params.publish_period = 1.0 / 32
+    return ContactVisualizer.AddToBuilder(builder, plant, meshcat, params)
+
+
+class MarkerVisualizer(LeafSystem):
+    """Both pads' marker fields in Meshcat, as the method reads them, on camera-facing panels.
+
+    .. pydrake_system::
+
+        name: MarkerVisualizer
+        input_ports:
+        - markers_left
+        - markers_right
+        - X_WG
+
+    - ``markers_left``, ``markers_right``: the station's outputs of the same names, p_SM (3n).
+    - ``X_WG``: the grasp frame's measured pose (the station's ``X_WG_measured``).
+
+    Each pad's panel hangs at X_WG's origin + ``PANEL_HEIGHT`` up the screen, ``PANEL_FORWARD``
+    towards the camera and ``PANEL_SHIFT`` ∓ ``PANEL_SIDE`` along the screen (left pad on the
+    screen's left), with rotation R_WD (:func:`screen_rotation`). Marker
+    k sits at p_DM = ``PANEL_SCALE``·(0, rest_y + s·(y − rest_y), rest_z + s·(z − rest_z)), s =
+    ``shear_scale``, in the colour of ΔN / ``dN_max``; a missing (NaN) marker sits at rest, grey.
+    Publishes every ``period`` s and at initialization; while Meshcat records, each publish is a
+    keyframe at the context time.
+    """
+
+    def __init__(self, meshcat: Meshcat, p_SM_rest: np.ndarray, R_WD: RotationMatrix, *,
+                 dN_max: float, shear_scale: float = SHEAR_SCALE, period: float = 1.0 / 30,
+                 prefix: str = MARKER_PREFIX):
+        super().__init__()
+        if not dN_max > 0:
+            raise ValueError(f"dN_max must be > 0 m, got {dN_max}")
+        self._meshcat = meshcat
+        self._rest = np.asarray(p_SM_rest, dtype=float).reshape(-1, 3)
+        self._n = len(self._rest)
+        self._R_WD = R_WD
+        self._dN_max = float(dN_max)
+        self._s = float(shear_scale)
+        self._prefix = prefix
+        self._paths = {side: [f"{prefix}/{side}/m{k}" for k in range(self._n)] for side in ("left", "right")}
+        self._ports = [self.DeclareVectorInputPort(f"markers_{side}", 3 * self._n) for side in ("left", "right")]
+        self._X_WG_port = self.DeclareAbstractInputPort("X_WG", AbstractValue.Make(RigidTransform()))
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclareInitializationPublishEvent(self._initialize)
+        pitch = np.min(np.linalg.norm(self._rest[1:, 1:] - self._rest[0, 1:], axis=1)) if self._n > 1 else 3e-3
+        self._radius = 0.28 * pitch * PANEL_SCALE
+        span = np.ptp(self._rest[:, 1:], axis=0) * PANEL_SCALE + 4 * self._radius
+        self._plate = Box(0.001, float(span[0]), float(span[1]))
+
+    def _panel_poses(self, X_WG: RigidTransform) -> dict:
+        R = self._R_WD.matrix()
+        forward, right, up = R[:, 0], R[:, 1], R[:, 2]
+        p0 = X_WG.translation() + PANEL_HEIGHT * up + PANEL_FORWARD * forward
+        return {side: RigidTransform(self._R_WD, p0 + (PANEL_SHIFT + sign * PANEL_SIDE) * right)
+                for side, sign in (("left", -1.0), ("right", 1.0))}
+
+    def _initialize(self, context):
+        m = self._meshcat
+        for side in ("left", "right"):
+            m.SetObject(f"{self._prefix}/{side}/plate", self._plate, Rgba(0.15, 0.15, 0.18, 0.85))
+            m.SetTransform(f"{self._prefix}/{side}/plate", RigidTransform([-2 * self._radius, 0, 0]))
+            for path in self._paths[side]:
+                m.SetObject(path, Sphere(self._radius), Rgba(*MISSING_RGB, 1.0))
+        self._publish(context)
+
+    def _publish(self, context):
+        t = context.get_time()
+        m = self._meshcat
+        panels = self._panel_poses(self._X_WG_port.Eval(context))
+        for side, port in zip(("left", "right"), self._ports):
+            m.SetTransform(f"{self._prefix}/{side}", panels[side], t)
+            p = port.Eval(context).reshape(-1, 3)
+            ok = np.all(np.isfinite(p), axis=1)
+            yz = np.where(ok[:, None], self._rest[:, 1:] + self._s * (p[:, 1:] - self._rest[:, 1:]),
+                          self._rest[:, 1:]) * PANEL_SCALE
+            rgb = viridis(np.where(ok, p[:, 0], 0.0) / self._dN_max)
+            rgb[~ok] = MISSING_RGB
+            for k, path in enumerate(self._paths[side]):
+                m.SetTransform(path, RigidTransform([0.0, yz[k, 0], yz[k, 1]]), t)
+                m.SetProperty(path + "/<object>", "material.color", rgb[k].tolist(), t)
+
+
+def add_replay_visualizers(builder, station, scenario, info, meshcat: Meshcat) -> MarkerVisualizer:
+    """Frames the camera on the start grasp and adds a :class:`MarkerVisualizer` on ``station``'s
+    ``markers_*`` and ``X_WG_measured`` outputs (the station draws the bodies and contact forces)."""
+    frame_camera(meshcat, info.X_WG0)
+    p = scenario.controller
+    viz = builder.AddNamedSystem("marker_visualizer", MarkerVisualizer(
+        meshcat, scenario.gel.marker_positions(), screen_rotation(*camera_pose(info.X_WG0)),
+        dN_max=p.alpha * p.e_n, period=max(scenario.sensor.period, 1.0 / 30)))
+    for side in ("left", "right"):
+        builder.Connect(station.GetOutputPort(f"markers_{side}"), viz.GetInputPort(f"markers_{side}"))
+    builder.Connect(station.GetOutputPort("X_WG_measured"), viz.GetInputPort("X_WG"))
+    return viz
+
+
+def replay_title(record: dict) -> str:
+    """The page title: scenario, method, outcome (termination, progress / target)."""
+    outcome = "success" if record.get("success") else record.get("termination", "?")
+    q, target, unit = record.get("progress"), record.get("target"), record.get("unit", "")
+    prog = f", progress {q:g} / {target:g} {unit}" if q is not None and target is not None else ""
+    return (f"tacman-drake: {record.get('scenario')} · {record.get('method')} · seed {record.get('seed')}"
+            f" · {outcome}{prog} · {record.get('sim_time_s')} s")
+
+
+def replay_html(meshcat: Meshcat, record: dict) -> str:
+    """Meshcat's self-contained page of the recording, titled with the episode."""
+    page = meshcat.StaticHtml()
+    title = f"<title>{html.escape(replay_title(record))}</title>"
+    page, n = re.subn(r"<title>.*?</title>", lambda _: title, page, count=1, flags=re.S)
+    if n == 0:
+        page = page.replace("<head>", "<head>\n" + title, 1)
+    return page
