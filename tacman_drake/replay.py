@@ -1,14 +1,15 @@
 """The Meshcat replay (``run_episode(html_path=...)``, ``tacman-drake run --html``): what the method
 sees, recorded into one animation.
 
-- The camera framed on the gripper and the handle at the start grasp (:func:`camera_pose`).
+- The camera framed on the gripper and the handle over the task: from the start grasp to where G
+  would be at 1.2 × the success progress (:func:`replay_camera`).
 - Drake's ``ContactVisualizer``: the hydroelastic contact forces (red) and moments (blue) at each
   contact surface's centroid, 1 cm per 2 N (:func:`add_contact_visualizer`, in the station).
 - Both pads' marker fields (:class:`MarkerVisualizer`) as the tracker reports them — the station's
   ``markers_*`` outputs, noise, dropout and latency included — on two panels that float above the
   gripper facing the camera (the true marker field lies between the gel and the handle, hidden
   from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in the episode plot, drawn
-  ×2.5, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's normal bound; grey: missing).
+  ×3, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's normal bound; grey: missing).
   The left pad's panel is on the screen's left.
 - The page titled with the episode: scenario, method, outcome (:func:`replay_html`).
 
@@ -30,11 +31,12 @@ from pydrake.systems.framework import LeafSystem
 MARKER_PREFIX = "/tacman/markers"
 CONTACT_PREFIX = "contact_forces"
 SHEAR_SCALE = 5.0  # as analysis/plot_episode.py's --scale default
-PANEL_SCALE = 2.5  # the marker field drawn this many times its size (18 mm → 45 mm)
-CAMERA_DISTANCE = 0.34  # m from the start grasp
-PANEL_HEIGHT = 0.075  # m above G, along the screen's up
-PANEL_SIDE = 0.03  # m from the panels' midpoint to each panel's centre, along the screen's right
-PANEL_SHIFT = -0.03  # m from G to the panels' midpoint, along the screen's right (off the object)
+PANEL_SCALE = 3.0  # the marker field drawn this many times its size (18 mm → 54 mm)
+MARKER_PERIOD = 1.0 / 15  # s between marker keyframes (the sensor runs at 100 Hz)
+CAMERA_DISTANCE = 0.3  # m from the start grasp
+PANEL_HEIGHT = 0.085  # m from G on the screen, across the gripper's axis
+PANEL_SIDE = 0.036  # m from the panels' midpoint to each panel's centre, along the screen's right
+PANEL_SHIFT = -0.04  # m from G to the panels' midpoint along the gripper's axis on the screen
 PANEL_FORWARD = 0.08  # m from G towards the camera (clear of the object's front)
 VIRIDIS = np.array([[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551],
                     [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]])  # matplotlib's, 5 stops
@@ -48,24 +50,45 @@ def viridis(u: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(u, s, VIRIDIS[:, c]) for c in range(3)], axis=-1)
 
 
-def camera_pose(X_WG0: RigidTransform, distance: float = CAMERA_DISTANCE) -> tuple[np.ndarray, np.ndarray]:
-    """(p_WC, p_WT): a camera ``distance`` from the start grasp G0, looking at it from behind the
-    gripper (−z_G, the approach reversed), to the side along the bar (y_G) and from above (z_W)."""
+def camera_pose(X_WG0: RigidTransform, path_W: np.ndarray | None = None,
+                distance: float = CAMERA_DISTANCE) -> tuple[np.ndarray, np.ndarray]:
+    """(p_WC, p_WT): a camera looking from behind the gripper (−z_G, the approach reversed), to the
+    side along the bar (y_G) and from above (z_W) at the start grasp G0 — or, given the points
+    ``path_W`` (k, 3) G passes through, at their middle, backed off by their extent."""
     R = X_WG0.rotation().matrix()
-    p_WT = X_WG0.translation() + np.array([0.0, 0.0, 0.5 * PANEL_HEIGHT])
+    p = X_WG0.translation()[None, :] if path_W is None else np.vstack([X_WG0.translation(), path_W])
+    mid = 0.5 * (p.min(axis=0) + p.max(axis=0))
+    extent = float(np.max(np.linalg.norm(p - mid, axis=1)))
     up = np.array([0.0, 0.0, 1.0])
+    p_WT = mid + 0.5 * PANEL_HEIGHT * up
     side = R[:, 1] - up * R[2, 1]  # y_G, levelled
     side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([0.0, -1.0, 0.0])
     back = -R[:, 2] - up * (-R[2, 2])  # −z_G, levelled
     back = back / np.linalg.norm(back) if np.linalg.norm(back) > 1e-6 else np.zeros(3)
     d = 0.3 * back + 0.85 * side + 0.45 * up
-    return p_WT + distance * d / np.linalg.norm(d), p_WT
+    return p_WT + (distance + extent) * d / np.linalg.norm(d), p_WT
 
 
-def frame_camera(meshcat: Meshcat, X_WG0: RigidTransform) -> None:
-    """Points Meshcat's camera at the start grasp (see :func:`camera_pose`)."""
-    p_WC, p_WT = camera_pose(X_WG0)
-    meshcat.SetCameraPose(p_WC, p_WT)
+def grasp_path(scenario, X_WG0: RigidTransform, n: int = 9) -> np.ndarray:
+    """Where G goes if it holds the handle from closed to 1.2 × the success progress (or the end of
+    the object's travel): (≤ n, 3), from the object's kinematics (the scenario's geometry: for the camera, not for the method)."""
+    from tacman_drake.objects import ObjectKinematics
+
+    kin = ObjectKinematics(scenario.object)
+    X_WH0 = kin.X_WH(0.0)
+    X_HG = X_WH0.inverse() @ X_WG0
+    path = []
+    for s in np.linspace(0.0, 1.2 * kin.target, n):
+        try:
+            path.append((kin.X_WH(s) @ X_HG).translation())
+        except ValueError:  # past the end of the object's travel (a playboard's groove)
+            break
+    return np.array(path)
+
+
+def replay_camera(scenario, X_WG0: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+    """(p_WC, p_WT) of the replay's camera: framed on the gripper and handle over the task."""
+    return camera_pose(X_WG0, grasp_path(scenario, X_WG0))
 
 
 def screen_rotation(p_WC: np.ndarray, p_WT: np.ndarray) -> RotationMatrix:
@@ -75,6 +98,22 @@ def screen_rotation(p_WC: np.ndarray, p_WT: np.ndarray) -> RotationMatrix:
     right /= np.linalg.norm(right)
     up = np.cross(right, v)
     return RotationMatrix(np.column_stack([-v, right, up]))
+
+
+def panel_offset(R_WD: RotationMatrix, approach_W: np.ndarray) -> np.ndarray:
+    """From G to the panels' midpoint, in W: ``PANEL_FORWARD`` towards the camera, then on the
+    screen ``PANEL_HEIGHT`` (more when sideways) perpendicular to the gripper's axis (its approach
+    z_G as seen, at the start), upwards, and ``PANEL_SHIFT`` back along that axis (off the object)."""
+    R = R_WD.matrix()
+    forward, right, up = R[:, 0], R[:, 1], R[:, 2]
+    a = np.array([approach_W @ right, approach_W @ up])
+    a = a / np.linalg.norm(a) if np.linalg.norm(a) > 1e-6 else np.array([1.0, 0.0])
+    n = np.array([-a[1], a[0]])
+    if n[1] < 0 or (abs(n[1]) < 1e-6 and n[0] > 0):
+        n = -n  # upwards; sideways: to the left
+    height = PANEL_HEIGHT + abs(n[0]) * (PANEL_SIDE + 0.03)
+    on_screen = height * n + PANEL_SHIFT * a  # PANEL_SHIFT < 0: back from the object
+    return PANEL_FORWARD * forward + on_screen[0] * right + on_screen[1] * up
 
 
 def add_contact_visualizer(builder, plant, meshcat: Meshcat):
@@ -104,9 +143,8 @@ class MarkerVisualizer(LeafSystem):
     - ``markers_left``, ``markers_right``: the station's outputs of the same names, p_SM (3n).
     - ``X_WG``: the grasp frame's measured pose (the station's ``X_WG_measured``).
 
-    Each pad's panel hangs at X_WG's origin + ``PANEL_HEIGHT`` up the screen, ``PANEL_FORWARD``
-    towards the camera and ``PANEL_SHIFT`` ∓ ``PANEL_SIDE`` along the screen (left pad on the
-    screen's left), with rotation R_WD (:func:`screen_rotation`). Marker
+    The panels hang at X_WG's origin + :func:`panel_offset` (beside the gripper on the screen, not
+    over it), ∓``PANEL_SIDE`` along the screen's right (left pad on the screen's left), with rotation R_WD (:func:`screen_rotation`). Marker
     k sits at p_DM = ``PANEL_SCALE``·(0, rest_y + s·(y − rest_y), rest_z + s·(z − rest_z)), s =
     ``shear_scale``, in the colour of ΔN / ``dN_max``; a missing (NaN) marker sits at rest, grey.
     Publishes every ``period`` s and at initialization; while Meshcat records, each publish is a
@@ -114,9 +152,10 @@ class MarkerVisualizer(LeafSystem):
     """
 
     def __init__(self, meshcat: Meshcat, p_SM_rest: np.ndarray, R_WD: RotationMatrix, *,
-                 dN_max: float, shear_scale: float = SHEAR_SCALE, period: float = 1.0 / 30,
-                 prefix: str = MARKER_PREFIX):
+                 dN_max: float, shear_scale: float = SHEAR_SCALE, period: float = MARKER_PERIOD,
+                 approach_W=(1.0, 0.0, 0.0), prefix: str = MARKER_PREFIX):
         super().__init__()
+        self._offset = panel_offset(R_WD, np.asarray(approach_W, dtype=float))
         if not dN_max > 0:
             raise ValueError(f"dN_max must be > 0 m, got {dN_max}")
         self._meshcat = meshcat
@@ -137,10 +176,9 @@ class MarkerVisualizer(LeafSystem):
         self._plate = Box(0.001, float(span[0]), float(span[1]))
 
     def _panel_poses(self, X_WG: RigidTransform) -> dict:
-        R = self._R_WD.matrix()
-        forward, right, up = R[:, 0], R[:, 1], R[:, 2]
-        p0 = X_WG.translation() + PANEL_HEIGHT * up + PANEL_FORWARD * forward
-        return {side: RigidTransform(self._R_WD, p0 + (PANEL_SHIFT + sign * PANEL_SIDE) * right)
+        right = self._R_WD.matrix()[:, 1]
+        p0 = X_WG.translation() + self._offset
+        return {side: RigidTransform(self._R_WD, p0 + sign * PANEL_SIDE * right)
                 for side, sign in (("left", -1.0), ("right", 1.0))}
 
     def _initialize(self, context):
@@ -170,13 +208,15 @@ class MarkerVisualizer(LeafSystem):
 
 
 def add_replay_visualizers(builder, station, scenario, info, meshcat: Meshcat) -> MarkerVisualizer:
-    """Frames the camera on the start grasp and adds a :class:`MarkerVisualizer` on ``station``'s
+    """Frames the camera (:func:`replay_camera`) and adds a :class:`MarkerVisualizer` on ``station``'s
     ``markers_*`` and ``X_WG_measured`` outputs (the station draws the bodies and contact forces)."""
-    frame_camera(meshcat, info.X_WG0)
+    camera = replay_camera(scenario, info.X_WG0)
+    meshcat.SetCameraPose(*camera)
     p = scenario.controller
     viz = builder.AddNamedSystem("marker_visualizer", MarkerVisualizer(
-        meshcat, scenario.gel.marker_positions(), screen_rotation(*camera_pose(info.X_WG0)),
-        dN_max=p.alpha * p.e_n, period=max(scenario.sensor.period, 1.0 / 30)))
+        meshcat, scenario.gel.marker_positions(), screen_rotation(*camera),
+        dN_max=p.alpha * p.e_n, period=max(scenario.sensor.period, MARKER_PERIOD),
+        approach_W=info.X_WG0.rotation().matrix()[:, 2]))
     for side in ("left", "right"):
         builder.Connect(station.GetOutputPort(f"markers_{side}"), viz.GetInputPort(f"markers_{side}"))
     builder.Connect(station.GetOutputPort("X_WG_measured"), viz.GetInputPort("X_WG"))
