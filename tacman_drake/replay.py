@@ -6,9 +6,9 @@ sees, recorded into one animation.
 - Drake's ``ContactVisualizer``: the hydroelastic contact forces (red) and moments (blue) at each
   contact surface's centroid, 1 cm per 2 N (:func:`add_contact_visualizer`, in the station).
 - Both pads' marker fields (:class:`MarkerVisualizer`) as the tracker reports them — the station's
-  ``markers_*`` outputs, noise, dropout and latency included — on two panels that float above the
-  gripper facing the camera (the true marker field lies between the gel and the handle, hidden
-  from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in the episode plot, drawn
+  ``markers_*`` outputs, noise, dropout and latency included — on two panels that float beside
+  the gripper facing the camera (:func:`panel_offset`; the true marker field lies between the gel
+  and the handle, hidden from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in the episode plot, drawn
   ×3, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's normal bound; grey: missing).
   The left pad's panel is on the screen's left.
 - The page titled with the episode: scenario, method, outcome (:func:`replay_html`).
@@ -236,7 +236,7 @@ def replay_html(meshcat: Meshcat, record: dict) -> str:
     """Meshcat's self-contained page of the recording, titled with the episode."""
     page = meshcat.StaticHtml()
     title = f"<title>{html.escape(replay_title(record))}</title>"
-    page, n = re.subn(r"<title>.*?</title>", lambda _: title, page, count=1, flags=re.S)
+    page, n = re.subn(r"<title>.*?</title>", lambda _: title, page, count=1, flags=re.DOTALL)
     if n == 0:
         page = page.replace("<head>", "<head>\n" + title, 1)
     return page

@@ -67,8 +67,8 @@ from tacman_drake.gripper import SIDES, make_gripper_sdf
 from tacman_drake.impedance import CartesianImpedanceController
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.perturb import apply_perturbations
-from tacman_drake.resources import GEN3_URL, add_package, model_path
 from tacman_drake.replay import add_contact_visualizer
+from tacman_drake.resources import GEN3_URL, add_package, model_path
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 

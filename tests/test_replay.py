@@ -45,7 +45,7 @@ def _commands(page: str) -> list[bytes]:
 
 def test_title_names_the_episode(replay):
     record, page, _, _ = replay
-    title = re.search(r"<title>(.*?)</title>", page, re.S).group(1)
+    title = re.search(r"<title>(.*?)</title>", page, re.DOTALL).group(1)
     assert "Drake MeshCat" not in title
     assert title == replay_title(record).replace("&", "&amp;")
     for word in ("drawer", "tacman", record["termination"]):
@@ -81,7 +81,7 @@ def _render(html: Path, png: Path) -> np.ndarray:
                 subprocess.run([str(CHROMIUM), *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
                                 f"--window-size={WINDOW[0]},{WINDOW[1]}", "--timeout=5000",
                                 f"--screenshot={png}", html.resolve().as_uri()],
-                               timeout=60, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               check=False, timeout=60, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             except subprocess.TimeoutExpired:
                 continue
         if png.exists():
