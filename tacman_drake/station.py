@@ -67,6 +67,7 @@ from tacman_drake.arm import (
 from tacman_drake.gripper import SIDES
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
 from tacman_drake.perturb import apply_perturbations
+from tacman_drake.replay import add_contact_visualizer
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
 
@@ -317,6 +318,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
     if meshcat is not None:
         MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                        MeshcatVisualizerParams(role=Role.kIllustration))
+        add_contact_visualizer(builder, plant, meshcat)  # contact forces, into the same recording
 
     diagram = builder.Build()
     diagram.set_name("station")

@@ -34,7 +34,7 @@ LAYERS = [
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
      "objects.playboard_model", "objects.params", "objects.articulated", "objects.kinematics", "objects"],
     ["scenario"],
-    ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "station"],
+    ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
     ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem"],
     ["batch.suite", "batch.sweep", "batch.experiments"],
