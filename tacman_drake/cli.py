@@ -183,11 +183,22 @@ def _cmd_eval(args) -> int:
     only = parse_list(args.only, "--only") if args.only is not None else None
     rows = parse_list(args.rows, "--rows") if args.rows is not None else None
     perturb = parse_perturb(args.perturb) if args.perturb else None
+    overlay = {}
+    for arg in args.set:
+        from tacman_drake.overlay import parse_set
+
+        path, values = parse_set(arg)
+        if len(values) != 1:
+            raise ValueError(f"--set {arg}: eval takes one value per field (a grid is tacman-drake sweep's)")
+        if path in overlay:
+            raise ValueError(f"--set: {path} given twice")
+        overlay[path] = values[0]
     try:
         result = run_suite(args.suite, methods, workers=args.workers, out=args.out, table=args.table,
                            backend=args.backend, seed=args.seed, simulation_time=args.simulation_time,
                            limit=args.limit, only=only, progress=not args.quiet, perturb=perturb,
-                           rows=rows, ray_init={"address": args.ray_address} if args.ray_address else None)
+                           rows=rows, overlay=overlay or None,
+                           ray_init={"address": args.ray_address} if args.ray_address else None)
     except KeyboardInterrupt:  # finished episodes are on disk; the same command resumes
         return 130
     if args.suite == "robust":
@@ -332,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rows", default=None, metavar="ROW,...",
                    help="--suite robust: only these perturbation rows (e.g. direction_20deg,push_5N)")
     perturb_flag(p)
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="a scenario field set on every episode, typed as in a scenario file (a YAML "
+                        "overlay, e.g. gripper.gel.shear_model=distributed); repeatable")
     p.add_argument("--methods", default=None, metavar="M1,M2,...",
                    help="comma-separated methods (default: all, i.e. tacman,preplanned,impedance)")
     p.add_argument("--workers", type=int, default=None,

@@ -127,3 +127,32 @@ def test_sweep_cells_are_yaml_overlays_on_the_base():
     assert math.isinf(sweep.parse_set("grasp.force=.inf")[1][0])
     with pytest.raises(sweep.SweepError, match="grasp.force must be"):
         sweep.cell_scenario(base, {"grasp.force": -1.0})
+
+
+# --- eval --set: one overlay on every episode ------------------------------------------------------
+
+def test_eval_overlay_keys_specs_and_the_episode_scenario(monkeypatch):
+    from tacman_drake import evaluation
+    from tacman_drake.batch import suite
+
+    plain = suite.episodes("smoke", ["servo"], only="prismatic_0")
+    laid = suite.episodes("smoke", ["servo"], only="prismatic_0", overlay={"gel.mu": 0.6})
+    assert plain[0]["key"] != laid[0]["key"] and "overlay" not in json.loads(plain[0]["key"])
+    assert laid[0]["overlay"] == {"gripper.gel.mu": 0.6}  # the shorthand expanded
+    with pytest.raises(suite.SuiteError, match="unknown field 'gripper.gel.muu'"):
+        suite.episodes("smoke", ["servo"], only="prismatic_0", overlay={"gel.muu": 0.6})
+    with pytest.raises(suite.SuiteError, match="gripper.gel.mu must be"):
+        suite.episodes("smoke", ["servo"], only="prismatic_0", overlay={"gel.mu": -1.0})
+    seen = {}
+    monkeypatch.setattr(evaluation, "run_episode", lambda s, m, **kw: seen.setdefault("s", s) and {"ok": 1})
+    suite.run_suite_episode({k: v for k, v in laid[0].items() if k != "key"})
+    assert seen["s"].gripper.gel.mu == 0.6 and seen["s"].name == "prismatic_0"
+    assert suite._decorate(laid[0], {"scenario": "prismatic_0", "category": "prismatic"})["overlay"] == \
+        {"gripper.gel.mu": 0.6}
+
+
+def test_eval_set_on_the_command_line_is_checked():
+    from tacman_drake.cli import main
+
+    assert main(["eval", "--suite", "smoke", "--set", "gel.mu=0.5,0.6", "--only", "prismatic_0"]) == 2
+    assert main(["eval", "--suite", "smoke", "--set", "gel.muu=0.5", "--only", "prismatic_0"]) == 2

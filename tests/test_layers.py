@@ -8,7 +8,7 @@ The layers, bottom up (README "Layout"):
    resources, lcm_hub, lcmtypes, batch.store / tables / runner — no pydrake at import time;
 1. params and objects: the methods' parameter dataclasses, gripper (gel params + SDFormat),
    objects (params, SDFormat, kinematics);
-2. scenario: the dataclasses and their YAML;
+2. scenario: the dataclasses and their YAML; overlay (dotted-path fields laid over a scenario);
 3. systems: sensor, proximity, the methods (controller, servo, baselines, impedance), priors,
    arm (IK, the pose commander), station;
 4. library and catalog (families, playboards, reachability, resolving a name);
@@ -33,7 +33,7 @@ LAYERS = [
      "batch", "batch.store", "batch.tables", "batch.runner"],
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
      "objects.playboard_model", "objects.params", "objects.articulated", "objects.kinematics", "objects"],
-    ["scenario"],
+    ["scenario", "overlay"],
     ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
     ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem"],

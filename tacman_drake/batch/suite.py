@@ -172,13 +172,16 @@ def order_methods(methods) -> list:
 
 
 def episode_key(scenario: str, method: str, seed: Optional[int] = None,
-                simulation_time: Optional[float] = None, perturb: Optional[dict] = None) -> str:
+                simulation_time: Optional[float] = None, perturb: Optional[dict] = None,
+                overlay: Optional[dict] = None) -> str:
     """Identity of one episode — compact JSON of (scenario, method, seed, simulation_time, and
     the perturbation if any) as requested (``None``: the scenario's own value); the suite is not
     part of it."""
     key = {"scenario": scenario, "method": method, "seed": seed, "simulation_time": simulation_time}
     if perturb:
         key["perturb"] = perturb
+    if overlay:
+        key["overlay"] = dict(sorted(overlay.items()))
     return json.dumps(key, sort_keys=True, separators=(",", ":"))
 
 
@@ -219,12 +222,14 @@ def _short_list(names, n: int = 8) -> str:
 
 def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
              simulation_time: Optional[float] = None, limit: Optional[int] = None,
-             only=None, perturb: Optional[dict] = None, rows=None) -> list:
+             only=None, perturb: Optional[dict] = None, rows=None, overlay: Optional[dict] = None) -> list:
     """The episode specs of ``suite`` (scenario-major: every method of one scenario together).
 
     ``limit``: only the first ``limit`` scenarios of each category (a balanced subset).
     ``only``: only these scenario names (each must be in the suite). ``perturb``: one
-    perturbation for every episode (``--perturb``). ``robust``: every object × every row of
+    perturbation for every episode (``--perturb``). ``overlay``: ``{path: value}`` laid over every
+    episode's scenario (``--set``, :mod:`tacman_drake.overlay`; checked on the suite's first
+    scenario here). ``robust``: every object × every row of
     :data:`ROBUST_ROWS` (``rows``: only these) for the tactile methods, and the baselines on
     :data:`ROBUST_BASELINE_ROWS`. Each spec holds plain data: scenario, method, seed,
     simulation_time, perturb, row, suite, category, key. SuiteError names a bad value.
@@ -286,12 +291,23 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
             raise SuiteError("--perturb and --suite robust exclude each other (the suite has its rows)")
         grid = robust_rows(rows)
 
+    if overlay:
+        from tacman_drake import overlay as overlay_mod
+        from tacman_drake.catalog import load_scenario
+
+        overlay = {overlay_mod.canonical_path(k): v for k, v in overlay.items()}
+        try:
+            overlay_mod.cell_scenario(load_scenario(names[0]), overlay, label=overlay_mod.format_cell(overlay))
+        except overlay_mod.OverlayError as e:
+            raise SuiteError(f"--set: {e}") from None
+
     def runs(method, row):
         return row is None or method in ROBUST_TACTILE or row in ROBUST_BASELINE_ROWS
 
     return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,
              "perturb": pert, "row": row, "suite": suite, "category": cats[name],
-             "key": episode_key(name, m, seed, simulation_time, pert)}
+             "overlay": dict(overlay) if overlay else None,
+             "key": episode_key(name, m, seed, simulation_time, pert, overlay)}
             for name in names for row, pert in grid for m in methods if runs(m, row)]
 
 
@@ -305,6 +321,10 @@ def run_suite_episode(spec: dict) -> dict:
     from tacman_drake.catalog import load_scenario
 
     scenario = load_scenario(spec["scenario"])
+    if spec.get("overlay"):
+        from tacman_drake.overlay import cell_scenario
+
+        scenario = cell_scenario(scenario, spec["overlay"])
     if spec.get("perturb"):
         from tacman_drake.perturb import with_perturbations
 
@@ -317,7 +337,8 @@ def _describe(spec: dict) -> str:
     return (f"{spec['scenario']}/{spec['method']}" + (f" seed={spec['seed']}" if spec["seed"] is not None
                                                        else "")
             + (f" [{spec['row']}]" if spec.get("row") else "")
-            + (f" perturb={spec['perturb']}" if spec.get("perturb") and not spec.get("row") else ""))
+            + (f" perturb={spec['perturb']}" if spec.get("perturb") and not spec.get("row") else "")
+            + (f" set {' '.join(f'{k}={v}' for k, v in spec['overlay'].items())}" if spec.get("overlay") else ""))
 
 
 def _decorate(spec: dict, record: dict) -> dict:
@@ -327,6 +348,8 @@ def _decorate(spec: dict, record: dict) -> dict:
         record["row"] = spec["row"]
     if spec.get("perturb"):
         record["perturb"] = spec["perturb"]
+    if spec.get("overlay"):
+        record["overlay"] = spec["overlay"]
     return record
 
 
@@ -345,7 +368,7 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
               simulation_time: Optional[float] = None, limit: Optional[int] = None, only=None,
               runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
               stream=None, ray_init: Optional[dict] = None, perturb: Optional[dict] = None,
-              rows=None) -> SuiteResult:
+              rows=None, overlay: Optional[dict] = None) -> SuiteResult:
     """Runs every episode of ``suite`` × ``methods`` not yet in ``out``; writes the table.
 
     ``backend="process"``: ``workers`` > 1 a spawn process pool, 1 in-process; ``"ray"``: Ray
@@ -360,7 +383,7 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SuiteError(f"--workers must be an integer >= 1, got {workers!r}")
     specs = episodes(suite, methods, seed=seed, simulation_time=simulation_time, limit=limit, only=only,
-                     perturb=perturb, rows=rows)
+                     perturb=perturb, rows=rows, overlay=overlay)
     if backend == "ray":
         jobs.import_ray()  # a clear error before the file is touched
     out = Path(out) if out is not None else default_out(suite)
