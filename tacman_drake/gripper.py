@@ -29,6 +29,7 @@ from tacman_drake.validation import check_positive
 
 SIDES = ("left", "right")
 CHAIN_LINK_MASS = 0.001  # kg: each of the two small links of a pad's shear chain (y, then z)
+SHEAR_MODELS = ("rigid", "distributed")
 
 
 @dataclass
@@ -69,6 +70,28 @@ class GelParams:
     marker_cols: int = 7
     marker_spacing: float = 0.003
     """Marker pitch, m; the 7×7 grid spans 18 mm, leaving 3 mm to the pad edges."""
+    shear_model: str = "rigid"
+    """How the gel shears. ``rigid`` (default): one pad body on compliant y/z/twist joints, so
+    every marker shears by the same rigid translation + twist. ``distributed``: the segmented
+    (brush) pad of :mod:`tacman_drake.gel_field` — ``cells`` × ``cells`` bodies, each in its own
+    point contact (Winkler stiffness E·A_cell/H) and on its own PD shear joints to the backing
+    (the layer's foundation stiffness G·A_cell/H), so friction sticks or slips cell by cell; the
+    markers show the layer's elastic response to the cells' tractions (the lattice of
+    :mod:`tacman_drake.gel_field`, in-plane stiffness G·H/3). ``shear_stiffness`` and
+    ``torsional_stiffness`` apply to ``rigid`` only; ``distributed`` takes ``shear_modulus``."""
+    cells: int = 7
+    """Cells per side of the ``distributed`` pad (cells × cells), each width/cells × length/cells
+    (3.43 mm at 7)."""
+    cell_mass: float = 1.0e-3
+    """Mass of each ``distributed`` cell and of its y link, kg (numerical, not the gel's 50 mg
+    share). SAP regularises stiction: a stuck contact creeps at a speed ∝ (friction force)·δt/m of
+    the body it holds, and at 82 mg per cell the 8 N + 2 N FEM shear load crept 0.27 mm in 0.3 s;
+    at 1 g it creeps 24 µm in 0.5 s, as the rigid pad does (21.5 µm). A light cell also crosses
+    SAP's near-rigid limit (contact stiffness ≳ 4π²m/δt²), which cut its contact force to 38 %.
+    The inertia 1 g × 1 m/s² = 1 mN is 1 % of a cell's 0.08 N shear force in that load."""
+    shear_modulus: float = 6.9e4
+    """Shear modulus G of the gel layer for the ``distributed`` model, Pa: E/(2(1 + ν)) with
+    E = 2·10⁵ Pa and ν = 0.45, the FEM cross-check's gel (README "FEM cross-check")."""
 
     def k_theta(self) -> float:
         if self.torsional_stiffness is not None:
@@ -81,6 +104,33 @@ class GelParams:
     def torsional_damping(self) -> float:
         inertia = self.pad_mass * (self.width**2 + self.length**2) / 12.0
         return 2.0 * self.shear_damping_ratio * math.sqrt(self.k_theta() * inertia)
+
+    @property
+    def distributed(self) -> bool:
+        return self.shear_model == "distributed"
+
+    def cell_size(self) -> tuple[float, float]:
+        """(a_y, a_z) of a ``distributed`` cell, m."""
+        return self.width / self.cells, self.length / self.cells
+
+    def cell_stiffness(self) -> tuple[float, float, float]:
+        """(k_f, k_e, k_d), N/m: a cell's foundation shear stiffness per axis and its edge and
+        diagonal coupling springs (``gel_field.layer_stiffness``)."""
+        from tacman_drake.gel_field import layer_stiffness
+
+        return layer_stiffness(self.shear_modulus, self.thickness, self.width, self.length, self.cells)
+
+    def cell_damping(self) -> float:
+        """PD damping of a cell's shear joints, N·s/m: ``shear_damping_ratio`` of critical on the
+        cell mass."""
+        k_f = self.cell_stiffness()[0]
+        return 2.0 * self.shear_damping_ratio * math.sqrt(k_f * self.cell_mass)
+
+    def cell_normal_stiffness(self) -> float:
+        """Point-contact stiffness of a ``distributed`` cell, N/m: E·a_y·a_z/H, the Winkler column
+        of gel under the cell (the rigid pad's box field, p = E·d/H, over the cell's area)."""
+        a_y, a_z = self.cell_size()
+        return self.hydroelastic_modulus * a_y * a_z / self.thickness
 
     def normal_stiffness(self, contact_area: float) -> float:
         """Effective normal stiffness k_n = E·A/H of a flat contact of area A (m²), N/m."""
@@ -103,6 +153,12 @@ class GelParams:
             raise ValueError("gripper.gel.hunt_crossley_dissipation must be >= 0")
         if self.torsional_stiffness is not None and not self.torsional_stiffness > 0:
             raise ValueError("gripper.gel.torsional_stiffness must be positive or null")
+        if self.shear_model not in SHEAR_MODELS:
+            raise ValueError(f"gripper.gel.shear_model must be one of {', '.join(SHEAR_MODELS)}, "
+                             f"got {self.shear_model!r}")
+        if isinstance(self.cells, bool) or not isinstance(self.cells, int) or self.cells < 2:
+            raise ValueError(f"gripper.gel.cells must be an integer >= 2, got {self.cells!r}")
+        check_positive(self, "gripper.gel.", ("shear_modulus", "cell_mass"))
         if self.marker_rows < 2 or self.marker_cols < 2:
             raise ValueError("gripper.gel.marker_rows and gripper.gel.marker_cols must be >= 2")
         span_y = (self.marker_cols - 1) * self.marker_spacing
@@ -143,7 +199,10 @@ class GripperParams:
     gel: GelParams = field(default_factory=GelParams)
 
     def total_mass(self) -> float:
-        """Everything the arm carries, kg: body, fingers, shear-chain links and pads."""
+        """Everything the arm carries, kg: body, fingers, shear-chain links and pads (a
+        ``distributed`` pad's cells and their y links weigh cell_mass each)."""
+        if self.gel.distributed:
+            return self.base_mass + 2 * (self.finger_mass + 2 * self.gel.cells**2 * self.gel.cell_mass)
         return self.base_mass + 2 * (self.finger_mass + 2 * CHAIN_LINK_MASS + self.gel.pad_mass)
 
     def validate(self) -> None:
@@ -213,6 +272,9 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
             "  </joint>",
             f'  <frame name="{side}_sensor_frame" attached_to="{side}_finger"><pose>0 0 0 {sensor_rpy}</pose></frame>',
         ]
+        if g.distributed:
+            out += _distributed_pad_sdf(side, g)
+            continue
         # Shear chain, all frames at S.
         chain = [("shear_y", "prismatic", "0 1 0", ks, cs, 100.0),
                  ("shear_z", "prismatic", "0 0 1", ks, cs, 100.0),
@@ -250,6 +312,81 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
             parent = child
     out += ["</model>", "</sdf>", ""]
     return "\n".join(out)
+
+
+def cell_name(side: str, c: int) -> str:
+    """Body name of cell c (= row·cells + col) of a ``distributed`` pad."""
+    return f"{side}_cell_{c}"
+
+
+def pad_body_names(gel: GelParams, side: str) -> list[str]:
+    """The bodies that carry a pad's gel: ``{side}_pad`` (rigid) or its cells (distributed)."""
+    if gel.distributed:
+        return [cell_name(side, c) for c in range(gel.cells**2)]
+    return [f"{side}_pad"]
+
+
+def reference_pad_body_name(gel: GelParams, side: str) -> str:
+    """The one body that stands for a pad's contact (e.g. to measure slip against the handle):
+    ``{side}_pad``, or the centre cell of a distributed pad (row and col cells // 2)."""
+    if gel.distributed:
+        return cell_name(side, (gel.cells // 2) * gel.cells + gel.cells // 2)
+    return f"{side}_pad"
+
+
+def _distributed_pad_sdf(side: str, g: GelParams) -> list[str]:
+    """SDFormat of one segmented pad: per cell a y link and the cell body, on prismatic y → z
+    joints from the finger with PD gains k_f (implicit under SAP), the cell's compliant box
+    2H deep centred on the backing face (its body frame at the cell's face centre in S), in
+    point contact with stiffness E·a_y·a_z/H (the Winkler column under the cell)."""
+    from tacman_drake.gel_field import cell_centres
+
+    H = g.thickness
+    a_y, a_z = g.cell_size()
+    m = g.cell_mass
+    k_f = g.cell_stiffness()[0]
+    d_f = g.cell_damping()
+    k_n = g.cell_normal_stiffness()
+    inertia = _box_inertia(m, 2 * H, a_y, a_z)
+    out = []
+    for c, (y, z) in enumerate(cell_centres(g.width, g.length, g.cells)):
+        cell = cell_name(side, c)
+        link = f"{cell}_y_link"
+        out += [
+            f'  <link name="{link}"><pose relative_to="{side}_sensor_frame">0 {y:.9g} {z:.9g} 0 0 0</pose>'
+            f"{inertia}</link>",
+            f'  <link name="{cell}"><pose relative_to="{side}_sensor_frame">0 {y:.9g} {z:.9g} 0 0 0</pose>',
+            f"    {inertia}",
+            f'    <collision name="gel"><pose>{H:.6g} 0 0 0 0 0</pose>'
+            f"<geometry><box><size>{2 * H:.6g} {a_y:.6g} {a_z:.6g}</size></box></geometry>",
+            "      <drake:proximity_properties>",
+            f"        <drake:point_contact_stiffness>{k_n:.6g}</drake:point_contact_stiffness>",
+            f"        <drake:hunt_crossley_dissipation>{g.hunt_crossley_dissipation:.6g}</drake:hunt_crossley_dissipation>",
+            f"        <drake:relaxation_time>{g.relaxation_time:.6g}</drake:relaxation_time>",
+            f"        <drake:mu_dynamic>{g.mu:.6g}</drake:mu_dynamic><drake:mu_static>{g.mu:.6g}</drake:mu_static>",
+            "      </drake:proximity_properties>",
+            "    </collision>",
+            f'    <visual name="gel"><pose>{H / 2:.6g} 0 0 0 0 0</pose>'
+            f"<geometry><box><size>{H:.6g} {0.96 * a_y:.6g} {0.96 * a_z:.6g}</size></box></geometry>"
+            "<material><diffuse>0.85 0.85 0.8 0.8</diffuse></material></visual>",
+            "  </link>",
+        ]
+        for name, parent, child, axis in (("shear_y", f"{side}_finger", link, "0 1 0"),
+                                          ("shear_z", link, cell, "0 0 1")):
+            out += [
+                f'  <joint name="{cell}_{name}_joint" type="prismatic">',
+                f"    <parent>{parent}</parent><child>{child}</child>",
+                f'    <axis><xyz expressed_in="{side}_sensor_frame">{axis}</xyz>',
+                "      <limit><effort>100</effort></limit></axis>",
+                f'    <drake:controller_gains p="{k_f:.6g}" d="{d_f:.6g}"/>',
+                "  </joint>",
+            ]
+    # Neighbouring cells' boxes share faces: the layer is continuous, so they must not collide.
+    out.append(f'  <drake:collision_filter_group name="{side}_gel_cells">')
+    out += [f"    <drake:member>{cell_name(side, c)}</drake:member>" for c in range(g.cells**2)]
+    out += [f"    <drake:ignored_collision_filter_group>{side}_gel_cells</drake:ignored_collision_filter_group>",
+            "  </drake:collision_filter_group>"]
+    return out
 
 
 def write_default_sdf(directory):

@@ -198,7 +198,25 @@ class GelSightSensor(LeafSystem):
         self._period = float(period)
         self._noise_std = float(noise_std)
         self._seed = int(seed)
-        self._pad = plant.GetBodyByName(f"{side}_pad", **kw)
+        self._distributed = gel.distributed
+        if self._distributed:
+            from tacman_drake.gel_field import cell_centres, interpolation_matrix, layer_response_matrix
+            from tacman_drake.gripper import pad_body_names
+
+            cells = [plant.GetBodyByName(name, **kw) for name in pad_body_names(gel, side)]
+            self._cell_indices = np.array([int(b.index()) for b in cells])
+            self._cell_of_body = {int(b.index()): c for c, b in enumerate(cells)}
+            self._cell_rest = cell_centres(gel.width, gel.length, gel.cells)
+            rest_yz = gel.marker_positions()[:, 1:]
+            self._W = interpolation_matrix(gel.width, gel.length, gel.cells, rest_yz)
+            self._M = layer_response_matrix(gel.width, gel.length, gel.cells, gel.shear_modulus,
+                                            gel.thickness, rest_yz)
+            self._cell_pressure_per_depth = gel.hydroelastic_modulus / gel.thickness  # Pa/m
+            self._pad = cells[0]
+            pad_bodies = cells
+        else:
+            self._pad = plant.GetBodyByName(f"{side}_pad", **kw)
+            pad_bodies = [self._pad]
         finger = plant.GetBodyByName(f"{side}_finger", **kw)
         base = plant.GetBodyByName("gripper_base", **kw)
         self._pad_index = int(self._pad.index())
@@ -206,7 +224,9 @@ class GelSightSensor(LeafSystem):
         self._base_index = int(base.index())
         self._X_FS = plant.GetFrameByName(f"{side}_sensor_frame", **kw).GetFixedPoseInBodyFrame()
         self._X_BG = plant.GetFrameByName("grasp_frame", **kw).GetFixedPoseInBodyFrame()
-        self._pad_geometries = set(plant.GetCollisionGeometriesForBody(self._pad))
+        self._pad_geometries = set()
+        for body in pad_bodies:
+            self._pad_geometries.update(plant.GetCollisionGeometriesForBody(body))
         if not self._pad_geometries:
             raise ValueError(f"{side}_pad has no collision geometry")
         self._p_PM = gel.marker_positions()
@@ -262,6 +282,8 @@ class GelSightSensor(LeafSystem):
 
     def read(self, contact_results: ContactResults, body_poses) -> tuple[np.ndarray, np.ndarray, RigidTransform]:
         """The noise-free reading: (p_SM (n, 3), pressure (n,), X_GS) for the given physics."""
+        if self._distributed:
+            return self._read_distributed(contact_results, body_poses)
         X_WP = body_poses[self._pad_index]
         X_WS = body_poses[self._finger_index] @ self._X_FS
         X_WG = body_poses[self._base_index] @ self._X_BG
@@ -281,6 +303,29 @@ class GelSightSensor(LeafSystem):
         p_SM = self._p_PM @ X_SP.rotation().matrix().T + X_SP.translation()
         p_SM[:, 0] = depth
         return p_SM, press, X_WG.inverse() @ X_WS
+
+    def _read_distributed(self, contact_results, body_poses):
+        """A segmented pad: the cells' displacements in S (their body poses) are the forces their
+        contacts apply (k_f·u); the markers show the layer's response to them
+        (``gel_field.layer_response_matrix``). ΔN is the cells' point-contact penetration depth,
+        interpolated bilinearly; pressure = E·ΔN/H (the cells' Winkler columns)."""
+        X_WS = body_poses[self._finger_index] @ self._X_FS
+        X_WG = body_poses[self._base_index] @ self._X_BG
+        X_SW = X_WS.inverse()
+        R_SW, p_SW = X_SW.rotation().matrix(), X_SW.translation()
+        p_WC = np.array([body_poses[i].translation() for i in self._cell_indices])
+        u = (p_WC @ R_SW.T + p_SW)[:, 1:] - self._cell_rest  # (cells, 2) displacement in S
+        depth = np.zeros(len(u))
+        cell_of = self._cell_of_body
+        for k in range(contact_results.num_point_pair_contacts()):
+            info = contact_results.point_pair_contact_info(k)
+            c = cell_of.get(int(info.bodyA_index()), cell_of.get(int(info.bodyB_index())))
+            if c is not None:
+                depth[c] = max(depth[c], info.point_pair().depth)
+        p_SM = self._p_PM.copy()
+        p_SM[:, 1:] += (self._M @ u.ravel()).reshape(-1, 2)
+        p_SM[:, 0] = self._W @ depth
+        return p_SM, p_SM[:, 0] * self._cell_pressure_per_depth, X_WG.inverse() @ X_WS
 
     def _frame(self, context) -> np.ndarray:
         """This tick's frame as the tracker reports it: noise, dropout and any fault applied."""

@@ -149,6 +149,11 @@ BASE_MOUNTS = ("welded", "sliding")
 # hydroelastic_with_fallback makes point contact).
 _FOOT_RADIUS = 0.005  # [m]
 _FOOT_INSET = 0.02  # [m] foot centre in from the carcass's edges (x and y)
+# [N/m] drake:point_contact_stiffness of the handle bar: rigid. Used only by point contacts, i.e.
+# the cells of a distributed gel pad (gripper.gel.shear_model), whose Winkler stiffness E·A_cell/H
+# (≈ 600 N/m) it meets in series; the rigid pad meets the bar hydroelastically and never uses it.
+HANDLE_POINT_CONTACT_STIFFNESS = 1.0e8
+
 # [N/m] drake:point_contact_stiffness of feet and support (the pair combines in series:
 # 5e5 N/m per foot): a 20 kg carcass sags 0.1 mm, stiff compared with the grasp (≈ 1e4 N/m).
 _BASE_CONTACT_STIFFNESS = 1.0e6
@@ -798,6 +803,8 @@ def _handle_link(p: ObjectParams) -> str:
         f"</drake:hunt_crossley_dissipation>\n"
         f"{ind}    <drake:relaxation_time>{_f(hp.relaxation_time)}"
         f"</drake:relaxation_time>\n"
+        f"{ind}    <drake:point_contact_stiffness>{_f(HANDLE_POINT_CONTACT_STIFFNESS)}"
+        f"</drake:point_contact_stiffness>\n"
         f"{ind}  </drake:proximity_properties>\n"
         f"{ind}</collision>\n")
     x = p.x_front - hp.standoff
