@@ -20,7 +20,7 @@ takes about five minutes. --smoke is a tiny version (coarse mesh, 30 ms) for the
 
 Usage:
   python diagrams/fem_crosscheck.py [--resolution 12x12x3] [--loads press,shear,twist]
-      [--simulation_time 0.5] [--out results/fem.npz] [--smoke]
+      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed] [--smoke]
 """
 
 import argparse
@@ -92,6 +92,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("results/fem.npz"))
     parser.add_argument("--scenario", default="drawer",
                         help="built-in scenario or YAML path whose gripper (gel) parameters are tested")
+    parser.add_argument("--shear_model", choices=("rigid", "distributed"), default=None,
+                        help="gel shear model of the pad under test (default: the scenario's "
+                             "gripper.gel.shear_model)")
     parser.add_argument("--smoke", action="store_true",
                         help="tiny fast version: 4x4x1 cells, 30 ms per load (for tests)")
     return parser
@@ -253,6 +256,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         gripper = load_scenario(args.scenario).gripper
+        if args.shear_model is not None:
+            gripper.gel.shear_model = args.shear_model
     except ValueError as e:
         print(f"fem_crosscheck: {e}", file=sys.stderr)
         return 2

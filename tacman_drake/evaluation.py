@@ -26,6 +26,7 @@ from tacman_drake import contact
 from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import Stage, TacManController, Termination
+from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
@@ -244,7 +245,8 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
     def object_progress() -> float:
         return kinematics.progress(plant.GetPositions(plant_context, info.object_instance))
 
-    pads = [plant.GetBodyByName(f"{side}_pad", info.gripper) for side in ("left", "right")]
+    pads = [plant.GetBodyByName(reference_pad_body_name(scenario.gel, side), info.gripper)
+            for side in ("left", "right")]
     handle = plant.GetBodyByName("handle", info.object_instance)
     target = kinematics.target
 

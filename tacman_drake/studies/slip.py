@@ -116,7 +116,8 @@ def combine_mu(mu1: float, mu2: float) -> float:
 
 
 def predicted_delta0(gel: GelParams, mu_combined: float, contact_area: float) -> float:
-    """ΔS/ΔN at incipient slip for a flat contact of area A (m²): μ·E·A/(H·k_s), dimensionless.
+    """ΔS/ΔN at incipient slip for a flat contact of area A (m²): μ·E·A/(H·k_s), dimensionless
+    (a ``distributed`` pad: μ·E/G, its cells' ratio).
 
     μ is the *combined* pad–object coefficient (:func:`combine_mu`); E, H and k_s are the gel's
     hydroelastic modulus, thickness and shear stiffness. (``GelParams.slip_ratio`` is the same
@@ -124,6 +125,10 @@ def predicted_delta0(gel: GelParams, mu_combined: float, contact_area: float) ->
     """
     if not contact_area > 0:
         raise ValueError(f"contact_area must be > 0, got {contact_area}")
+    if gel.distributed:
+        # Each contact cell: k_n = E·A_c/H, k_f = G·A_c/H, so ΔS/ΔN at slip = μ·E/G for any area
+        # (the cells' own ratio; the markers read the layer's response to them).
+        return float(mu_combined * gel.hydroelastic_modulus / gel.shear_modulus)
     k_n = gel.hydroelastic_modulus * contact_area / gel.thickness
     return float(mu_combined * k_n / gel.shear_stiffness)
 
@@ -480,9 +485,15 @@ def run_slip_trial(
     for side in SIDES:
         plant.GetJointByName(f"{side}_finger_joint", grip).set_translation(pc, height / 2 + gap)
     sensor_contexts = [s.GetMyContextFromRoot(context) for s in sensors]
-    pads = [plant.GetBodyByName(f"{side}_pad", grip) for side in SIDES]
+    from tacman_drake.gripper import pad_body_names, reference_pad_body_name
+
+    pad_names = [reference_pad_body_name(gel, side) for side in SIDES]  # a distributed pad: its centre cell
+    pads = [plant.GetBodyByName(name, grip) for name in pad_names]
     pad_geometries = [set(plant.GetCollisionGeometriesForBody(pad)) for pad in pads]
-    shear_z = [plant.GetJointByName(f"{side}_shear_z_joint", grip) for side in SIDES]
+    cell_bodies = [{int(plant.GetBodyByName(name, grip).index()) for name in pad_body_names(gel, side)}
+                   if gel.distributed else set() for side in SIDES]
+    shear_z = [plant.GetJointByName(f"{name if gel.distributed else side}_shear_z_joint", grip)
+               for name, side in zip(pad_names, SIDES)]
     x_S_W = [plant.GetFrameByName(f"{side}_sensor_frame", grip).CalcPoseInWorld(pc).rotation().matrix()[:, 0]
              for side in SIDES]  # each pad's normal (fingers move along it, so it is constant)
     rest = gel.marker_positions()
@@ -517,6 +528,14 @@ def run_slip_trial(
                 if surface.id_M() in pad_geometries[p] or surface.id_N() in pad_geometries[p]:
                     sign = 1.0 if surface.id_M() in pad_geometries[p] else -1.0  # F_Ac_W acts on M's body
                     F = sign * info.F_Ac_W().translational()
+                    Fn[p] += float(F @ x_S_W[p])
+                    Ft[p] += float(F @ z_W)
+        for i in range(results.num_point_pair_contacts()):  # a distributed pad's cells
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            for p in range(2):
+                if a in cell_bodies[p] or b in cell_bodies[p]:
+                    F = (1.0 if b in cell_bodies[p] else -1.0) * info.contact_force()  # on B
                     Fn[p] += float(F @ x_S_W[p])
                     Ft[p] += float(F @ z_W)
         log["t"].append(t)

@@ -1,0 +1,202 @@
+"""Partial slip on the ``distributed`` gel pad: a ramped tangential load under a curved indenter.
+
+Rig (the FEM cross-check's conventions, :mod:`tacman_drake.studies.fem`): the project's gripper
+welded to the world, left finger locked at 20 mm, gravity off; a rigid-hydroelastic sphere of
+radius ``radius`` on a prismatic x → y chain in the left pad's sensor frame S. The x axis is
+force-controlled to the normal load P (ramped over ``normal_ramp``), the y axis carries a
+tangential force Q ramped linearly from 0 to ``q_max``·μP over ``ramp_time`` (both PD axes with
+p = 0 and viscous damping, implicit in SAP). Friction is Drake's (μ 0.8 both sides).
+
+Per sample the study records Q, the sphere's y and every cell's y deflection (ground truth from the
+plant). A contact cell is *slipping* once it has fallen ``slip_threshold`` behind the sphere since
+the tangential ramp began (accumulated relative displacement), otherwise *stuck*. The stuck area
+fraction is compared with Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3) (Hertz) and with the
+brush model's own prediction (:func:`brush_stick_fraction`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tacman_drake.gripper import GripperParams, cell_name, make_gripper_sdf
+
+
+def brush_stick_fraction(q_ratio, contact_depths: np.ndarray, k_n: float, k_f: float,
+                         mu: float) -> np.ndarray:
+    """Stuck fraction of the contact cells of a Winkler brush under a rigid indenter carrying
+    Q = q_ratio·μP (pure math): all stuck cells move with the indenter by u; a cell slips where
+    k_f·u > μ·k_n·d_c (d_c its depth); u solves Σ_stuck k_f·u + Σ_slip μ·k_n·d_c = Q."""
+    d = np.sort(np.asarray(contact_depths, float))  # ascending: the shallow cells slip first
+    P = k_n * d.sum()
+    out = []
+    for q in np.atleast_1d(q_ratio):
+        Q = q * mu * P
+        frac = 0.0
+        for j in range(len(d) + 1):  # j cells (the j shallowest) slipping
+            n_stuck = len(d) - j
+            if n_stuck == 0:
+                break
+            u = (Q - mu * k_n * d[:j].sum()) / (n_stuck * k_f)
+            if k_f * u <= mu * k_n * d[j] + 1e-15 and (j == 0 or k_f * u >= mu * k_n * d[j - 1] - 1e-15):
+                frac = n_stuck / len(d)
+                break
+        out.append(frac)
+    return np.array(out)
+
+
+@dataclass
+class PartialSlipResult:
+    t: np.ndarray
+    """(T,) s."""
+    Q: np.ndarray
+    """(T,) commanded tangential force, N."""
+    P: float
+    """Normal load, N."""
+    mu: float
+    sphere_y: np.ndarray
+    """(T,) m."""
+    cell_y: np.ndarray
+    """(T, cells²) cell deflection along S y, m."""
+    contact: np.ndarray
+    """(cells²,) cells in contact when the tangential ramp starts."""
+    depth: np.ndarray
+    """(cells²,) their penetration depth then, m."""
+    t_ramp: float
+    slip_threshold: float
+    wall_time: float
+
+    def stuck(self) -> np.ndarray:
+        """(T, cells²) bool: contact cells still within ``slip_threshold`` of the sphere's travel
+        since the ramp began."""
+        k0 = int(np.searchsorted(self.t, self.t_ramp))
+        rel = (self.sphere_y - self.sphere_y[k0])[:, None] - (self.cell_y - self.cell_y[k0])
+        return (rel < self.slip_threshold) & self.contact[None, :]
+
+    def stuck_fraction(self) -> np.ndarray:
+        return self.stuck().sum(axis=1) / max(int(self.contact.sum()), 1)
+
+    def gross_slip_index(self) -> int:
+        """First sample at which no contact cell is stuck (−1: never)."""
+        idx = np.nonzero((self.stuck_fraction() == 0) & (self.t > self.t_ramp))[0]
+        return int(idx[0]) if len(idx) else -1
+
+
+def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: float = 8.0,
+                     radius: float = 0.03, q_max: float = 1.15, normal_ramp: float = 0.15,
+                     settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
+                     slip_threshold: float = 10e-6, sphere_mu: float = 0.8) -> PartialSlipResult:
+    """Presses a sphere into the left pad with ``normal_force`` (N) and ramps a tangential force
+    along S y to ``q_max``·μP over ``ramp_time`` (s); see the module docstring."""
+    from pydrake.geometry import Sphere
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains, PrismaticJoint, SpatialInertia
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from tacman_drake.proximity import rigid_hydroelastic_properties
+    from tacman_drake.studies.slip import combine_mu
+
+    wall0 = time.perf_counter()
+    gp = copy.deepcopy(gripper) if gripper is not None else GripperParams()
+    gp.gel.shear_model = "distributed"
+    gel = gp.gel
+    mu = combine_mu(gel.mu, sphere_mu)
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+        time_step=time_step, discrete_contact_approximation="sap",
+        contact_model="hydroelastic_with_fallback"), builder)
+    grip = Parser(plant, "gripper").AddModelsFromString(make_gripper_sdf(gp), "sdf")[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("gripper_base", grip))
+    q_f = 0.02
+    X_WS = RigidTransform([q_f, 0.0, gp.finger_length])
+    inst = plant.AddModelInstance("indenter")
+    base = plant.AddFrame(FixedOffsetFrame("indenter_base", plant.world_frame(), X_WS))
+    link = plant.AddRigidBody("indenter_x", inst, SpatialInertia.SolidBoxWithMass(0.001, 0.01, 0.01, 0.01))
+    sphere = plant.AddRigidBody("sphere", inst, SpatialInertia.SolidSphereWithMass(0.05, radius))
+    # Sphere centre at x = −radius − gap in S (S x points into the gel).
+    gap = 1e-4
+    plant.RegisterCollisionGeometry(sphere, RigidTransform([-radius, 0, 0]), Sphere(radius), "sphere",
+                                    rigid_hydroelastic_properties(sphere_mu, resolution_hint=0.001))
+    jx = plant.AddJoint(PrismaticJoint("indenter_x", base, link.body_frame(), [1.0, 0, 0]))
+    jy = plant.AddJoint(PrismaticJoint("indenter_y", link.body_frame(), sphere.body_frame(), [0, 1.0, 0]))
+    for j, d in ((jx, 30.0), (jy, 5.0)):
+        plant.AddJointActuator(j.name(), j, 1e3).set_controller_gains(PdControllerGains(p=0.0, d=d))
+    jx.set_default_translation(-gap)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    t_ramp = normal_ramp + settle
+    T = t_ramp + ramp_time
+    P, Qm = float(normal_force), q_max * mu * normal_force
+    breaks = np.array([0.0, normal_ramp, t_ramp, T])
+    uff = np.array([[0.0, P, P, P], [0.0, 0.0, 0.0, Qm]])
+    src = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(breaks, uff)))
+    builder.Connect(src.get_output_port(), plant.get_actuation_input_port(inst))
+    zero = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((4, 1)))))
+    builder.Connect(zero.get_output_port(), plant.get_desired_state_input_port(inst))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    n_act = plant.num_actuated_dofs(grip)
+    plant.get_actuation_input_port(grip).FixValue(pc, np.zeros(n_act))
+    port = plant.get_desired_state_input_port(grip)
+    port.FixValue(pc, np.zeros(port.size()))
+    for side in ("left", "right"):
+        plant.GetJointByName(f"{side}_finger_joint", grip).set_translation(pc, q_f)
+    plant.GetJointByName("left_finger_joint", grip).Lock(pc)
+    n = gel.cells**2
+    cells_y = [plant.GetJointByName(f"{cell_name('left', c)}_shear_y_joint", grip) for c in range(n)]
+    cell_index = {int(plant.GetBodyByName(cell_name("left", c), grip).index()): c for c in range(n)}
+    log_t, log_y, log_c = [], [], []
+    contact = np.zeros(n, bool)
+    depth = np.zeros(n)
+    sim.Initialize()
+    k = 0
+    while (k + 1) * time_step <= T + 1e-12:
+        k += 1
+        t = k * time_step
+        sim.AdvanceTo(t)
+        if not contact.any() and t >= t_ramp - 1e-9:
+            cr = plant.get_contact_results_output_port().Eval(pc)
+            for i in range(cr.num_point_pair_contacts()):
+                info = cr.point_pair_contact_info(i)
+                c = cell_index.get(int(info.bodyA_index()), cell_index.get(int(info.bodyB_index())))
+                if c is not None:
+                    contact[c] = True
+                    depth[c] = info.point_pair().depth
+        log_t.append(t)
+        log_y.append(jy.get_translation(pc))
+        log_c.append([j.get_translation(pc) for j in cells_y])
+    t = np.array(log_t)
+    Q = np.interp(t, breaks, uff[1])
+    return PartialSlipResult(t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y), cell_y=np.array(log_c),
+                             contact=contact, depth=depth, t_ramp=t_ramp,
+                             slip_threshold=slip_threshold, wall_time=time.perf_counter() - wall0)
+
+
+def summarize(r: PartialSlipResult, gel, qs=(0.2, 0.4, 0.6, 0.8, 0.9, 0.95)) -> dict:
+    """Stuck fraction measured / brush model / Cattaneo–Mindlin at Q/μP = qs, and the measured
+    gross-slip load."""
+    from tacman_drake.gel_field import cattaneo_mindlin_stick_ratio
+
+    frac = r.stuck_fraction()
+    q_ratio = r.Q / (r.mu * r.P)
+    k_f = gel.cell_stiffness()[0]
+    brush = brush_stick_fraction(qs, r.depth[r.contact], gel.cell_normal_stiffness(), k_f, r.mu)
+    g = r.gross_slip_index()
+    return {"q": list(qs),
+            "measured": [float(np.interp(q, q_ratio[r.t > r.t_ramp], frac[r.t > r.t_ramp])) for q in qs],
+            "brush": brush.tolist(),
+            "cattaneo_mindlin": (cattaneo_mindlin_stick_ratio(np.array(qs) * r.mu * r.P, r.P, r.mu) ** 2).tolist(),
+            "contact_cells": int(r.contact.sum()),
+            "gross_slip_q": float(q_ratio[g]) if g >= 0 else math.nan,
+            "wall_time": r.wall_time}
