@@ -1,0 +1,43 @@
+"""The distributed (segmented) gel pad in Drake: the FEM rig's shear falloff and the closed loop on
+the drawer (README "FEM cross-check",
+"The δ0 slip test"; issue 13)."""
+
+import numpy as np
+import pytest
+
+from tacman_drake.catalog import load_scenario
+from tacman_drake.evaluation import run_episode
+from tacman_drake.gripper import GripperParams
+from tacman_drake.studies.fem import HydroRig, LoadParams, outer_ring, run_rig, summarize
+
+
+def _distributed() -> GripperParams:
+    gp = GripperParams()
+    gp.gel.shear_model = "distributed"
+    return gp
+
+
+def test_shear_falls_off_from_the_contact_centre_to_the_trailing_corner():
+    gp = _distributed()
+    g, lp = gp.gel, LoadParams()
+    run = run_rig(HydroRig(gp, "shear", lp, 0.5), 0.5, 5)
+    rest = g.marker_positions()
+    dS = np.linalg.norm(run["markers"][:, 1:] - rest[:, 1:], axis=1)
+    ring = outer_ring(g)
+    corner = (rest[:, 1] < -0.008) & (np.abs(rest[:, 2]) > 0.008)
+    centre, edge, trailing = dS[24], dS[ring].mean(), dS[corner].mean()
+    assert centre > 1.5 * edge and edge > 1.2 * trailing > 0  # rigid pad: all equal
+    # Within 20 % of the FEM pad's centre (0.303 mm) and trailing corner (0.124 mm) (README table).
+    assert centre == pytest.approx(0.303e-3, rel=0.2) and trailing == pytest.approx(0.124e-3, rel=0.2)
+    s = summarize(run, "shear", g, lp)
+    assert s["kabsch_t"][1] < 0.85 * s["kabsch_covered_t"][1]  # Kabsch over all markers under-reads
+    assert s["drift"] < 5e-6
+
+
+def test_servo_opens_the_drawer_with_the_distributed_pad():
+    scenario = load_scenario("drawer")
+    scenario.gripper.gel.shear_model = "distributed"
+    record = run_episode(scenario, "servo", stop_on_success=True, simulation_time=5.0)
+    assert record["success"] and record["termination"] == "success"
+    assert record["max_slip_mm"] < 1.0
+    assert record["initial_contact"]["n_markers_left"] >= 8
