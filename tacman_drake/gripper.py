@@ -377,8 +377,8 @@ def _distributed_pad_sdf(side: str, g: GelParams) -> list[str]:
                 f'  <joint name="{cell}_{name}_joint" type="prismatic">',
                 f"    <parent>{parent}</parent><child>{child}</child>",
                 f'    <axis><xyz expressed_in="{side}_sensor_frame">{axis}</xyz>',
-                "      <limit><effort>100</effort></limit></axis>",
-                f'    <drake:controller_gains p="{k_f:.6g}" d="{d_f:.6g}"/>',
+                f"      <dynamics><damping>{d_f:.6g}</damping><spring_reference>0</spring_reference>"
+                f"<spring_stiffness>{k_f:.6g}</spring_stiffness></dynamics></axis>",
                 "  </joint>",
             ]
     # Neighbouring cells' boxes share faces: the layer is continuous, so they must not collide.

@@ -1,7 +1,7 @@
 """Partial slip on the ``distributed`` gel pad: a ramped tangential load under a curved indenter.
 
 Rig (the FEM cross-check's conventions, :mod:`tacman_drake.studies.fem`): the project's gripper
-welded to the world, left finger locked at 20 mm, gravity off; a rigid-hydroelastic sphere of
+welded to the world, left finger locked at 30 mm, gravity off; a rigid-hydroelastic sphere of
 radius ``radius`` on a prismatic x → y chain in the left pad's sensor frame S. The x axis is
 force-controlled to the normal load P (ramped over ``normal_ramp``), the y axis carries a
 tangential force Q ramped linearly from 0 to ``q_max``·μP over ``ramp_time`` (both PD axes with
@@ -87,9 +87,9 @@ class PartialSlipResult:
 
 
 def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: float = 8.0,
-                     radius: float = 0.03, q_max: float = 1.15, normal_ramp: float = 0.15,
+                     radius: float = 0.02, q_max: float = 1.15, normal_ramp: float = 0.15,
                      settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
-                     slip_threshold: float = 10e-6, sphere_mu: float = 0.8) -> PartialSlipResult:
+                     slip_threshold: float = 10e-6, sphere_mu: float = 0.8, debug: bool = False) -> PartialSlipResult:
     """Presses a sphere into the left pad with ``normal_force`` (N) and ramps a tangential force
     along S y to ``q_max``·μP over ``ramp_time`` (s); see the module docstring."""
     from pydrake.geometry import Sphere
@@ -116,7 +116,7 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
         contact_model="hydroelastic_with_fallback"), builder)
     grip = Parser(plant, "gripper").AddModelsFromString(make_gripper_sdf(gp), "sdf")[0]
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("gripper_base", grip))
-    q_f = 0.02
+    q_f = 0.03  # the pads 60 mm apart: the sphere clears the right pad
     X_WS = RigidTransform([q_f, 0.0, gp.finger_length])
     inst = plant.AddModelInstance("indenter")
     base = plant.AddFrame(FixedOffsetFrame("indenter_base", plant.world_frame(), X_WS))
@@ -173,6 +173,10 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
                 if c is not None:
                     contact[c] = True
                     depth[c] = info.point_pair().depth
+        if debug and k % 10 == 0:
+            cr = plant.get_contact_results_output_port().Eval(pc)
+            F = sum((cr.point_pair_contact_info(i).contact_force() for i in range(cr.num_point_pair_contacts())), np.zeros(3))
+            print(f"t {t:.3f} x {jx.get_translation(pc)*1e3:.3f} mm contacts {cr.num_point_pair_contacts()} F {F}")
         log_t.append(t)
         log_y.append(jy.get_translation(pc))
         log_c.append([j.get_translation(pc) for j in cells_y])
