@@ -1,30 +1,37 @@
 """The segmented ("brush") gel pad's pure math: cell grid, layer stiffnesses, marker interpolation,
-the static lattice, and Cattaneo–Mindlin partial slip. numpy only (no Drake).
+the layer's response, the static lattice, and Cattaneo–Mindlin partial slip. numpy only (no Drake).
 
 The ``distributed`` shear model (``gripper.gel.shear_model``, :mod:`tacman_drake.gripper`) splits
-the gel face into N × N cells. Each cell is a rigid body carrying its own compliant-hydroelastic
-box, hung from the finger's backing by prismatic y and z joints whose PD actuators are the layer's
-*foundation* shear stiffness under that cell; neighbouring cells are joined by compliant distance
-constraints (SAP, implicit) that carry the layer's *in-plane* stiffness. Friction acts on every
-cell separately, so each cell sticks or slips on its own.
+the gel face into N × N cells. In the physics (the plant) each cell is a rigid body in its own
+point contact — normal stiffness E·a_y·a_z/H, the Winkler column of the rigid pad's pressure field
+p = E·d/H — hung from the finger's backing by prismatic y and z joints whose springs are the
+layer's *foundation* shear stiffness under the cell. Friction acts on every cell separately, so
+each cell sticks or slips on its own: the brush model of contact mechanics. The cells are not
+coupled in the plant (SAP's cost grows steeply with the bodies in one tree, and coupling
+constraints between cells of the arm's tree made a step 10–50× dearer); the layer's in-plane
+coupling enters the *readout*: the markers show the elastic layer's surface displacement under the
+forces the cells carry (:func:`layer_response_matrix`).
 
 Stiffnesses from the layer's shear modulus G (Pa) and thickness H (m), cell pitch a_y × a_z (m):
 
 - foundation, per cell and axis: k_f = G·a_y·a_z/H (N/m) — simple shear of the column of gel
   under the cell (the whole pad: G·A/H);
-- coupling: a surface displacement u decays through the bonded layer to 0 at the backing; with a
-  linear profile the in-plane strain energy per area is (H/3)·(membrane energy density), so the
-  face behaves as a membrane of thickness H/3. A square lattice of central springs, k_e on the
-  edges and k_d on the diagonals, has 2-D moduli C11 = k_e + k_d, C12 = C66 = k_d (N/m); isotropy
-  (C11 − C12 = 2·C66) needs k_e = 2·k_d, and C66 = G·H/3 gives
+- coupling: a square lattice of central springs, k_e on the edges and k_d on the diagonals, has
+  2-D moduli C11 = k_e + k_d, C12 = C66 = k_d (N/m); isotropy (C11 − C12 = 2·C66) needs
+  k_e = 2·k_d, and a membrane of thickness h_m with shear modulus G has C66 = G·h_m:
 
-      k_d = G·H/3,   k_e = 2·G·H/3   (N/m).
+      k_d = G·h_m,   k_e = 2·G·h_m   (N/m).
 
-  (A central-spring lattice obeys the Cauchy relation C12 = C66: its in-plane Poisson ratio is
-  1/3, where a near-incompressible membrane has 1/2; shear, which the markers read, is exact.)
+  A linear displacement profile through the bonded layer gives h_m = H/3 (exact in anti-plane
+  shear at long wavelengths, G·q·coth(qH) ≈ G/H + G·H·q²/3); against the FEM pad (README "FEM
+  cross-check") that spreads the shear too little (edge ring −27 %), while h_m = H, the whole
+  layer as one plane membrane, lands within 20 % at the centre, edge ring and trailing corner —
+  the near-incompressible gel (ν 0.45) carries in-plane strain deeper than a linear profile.
+  ``gripper.gel.membrane_thickness`` (default None = H). (A central-spring lattice obeys the
+  Cauchy relation C12 = C66: in-plane Poisson ratio 1/3.)
 
-Markers sit between cell centres: p_SM.yz = rest + Σ w_c·u_c with bilinear weights over the
-cell-centre grid (:func:`interpolation_matrix`), clamped to the outermost centres.
+Markers sit between cell centres: bilinear weights over the cell-centre grid
+(:func:`interpolation_matrix`), clamped to the outermost centres.
 """
 
 from __future__ import annotations
@@ -46,13 +53,15 @@ def cell_centres(width: float, length: float, n: int) -> np.ndarray:
 
 
 def layer_stiffness(shear_modulus: float, thickness: float, width: float, length: float,
-                    n: int) -> tuple[float, float, float]:
+                    n: int, membrane_thickness: float | None = None) -> tuple[float, float, float]:
     """(k_f, k_e, k_d), N/m: a cell's foundation shear stiffness per axis, the edge and the
-    diagonal coupling springs (module docstring)."""
-    if not (shear_modulus > 0 and thickness > 0 and width > 0 and length > 0):
-        raise ValueError("shear_modulus, thickness, width and length must be > 0")
+    diagonal coupling springs (module docstring). ``membrane_thickness`` h_m (m, default the
+    layer's thickness H): k_d = G·h_m, k_e = 2·G·h_m."""
+    h_m = thickness if membrane_thickness is None else membrane_thickness
+    if not (shear_modulus > 0 and thickness > 0 and width > 0 and length > 0 and h_m > 0):
+        raise ValueError("shear_modulus, thickness, membrane_thickness, width and length must be > 0")
     k_f = shear_modulus * (width / n) * (length / n) / thickness
-    k_d = shear_modulus * thickness / 3.0
+    k_d = shear_modulus * h_m
     return float(k_f), float(2.0 * k_d), float(k_d)
 
 
@@ -149,7 +158,8 @@ def stick_fraction_of_area(ratio) -> np.ndarray:
 
 
 def layer_response_matrix(width: float, length: float, n: int, shear_modulus: float,
-                          thickness: float, points_yz: np.ndarray) -> np.ndarray:
+                          thickness: float, points_yz: np.ndarray,
+                          membrane_thickness: float | None = None) -> np.ndarray:
     """(2m, 2n²) map from the cells' physical displacements to the layer's surface displacement
     at m points, both flattened (y, z) per point / cell: M = (W ⊗ I₂)·K⁻¹·k_f.
 
@@ -157,7 +167,7 @@ def layer_response_matrix(width: float, length: float, n: int, shear_modulus: fl
     contact applies (at rest, the PD shear joints carry it all); K⁻¹ spreads those forces through
     the coupled layer (:func:`lattice_stiffness_matrix`) and W interpolates to the points. A
     uniform shift of every cell maps to the same shift (K·1 = k_f·1)."""
-    k_f, k_e, k_d = layer_stiffness(shear_modulus, thickness, width, length, n)
+    k_f, k_e, k_d = layer_stiffness(shear_modulus, thickness, width, length, n, membrane_thickness)
     K = lattice_stiffness_matrix(width, length, n, k_f, k_e, k_d)
     W = interpolation_matrix(width, length, n, points_yz)
     return np.kron(W, np.eye(2)) @ (np.linalg.inv(K) * k_f)

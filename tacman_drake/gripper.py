@@ -92,6 +92,11 @@ class GelParams:
     shear_modulus: float = 6.9e4
     """Shear modulus G of the gel layer for the ``distributed`` model, Pa: E/(2(1 + ν)) with
     E = 2·10⁵ Pa and ν = 0.45, the FEM cross-check's gel (README "FEM cross-check")."""
+    membrane_thickness: Optional[float] = None
+    """Thickness h_m of the membrane that couples neighbouring cells in the ``distributed``
+    readout, m (in-plane stiffness G·h_m; :mod:`tacman_drake.gel_field`). None: ``thickness``,
+    the whole layer; a linear through-thickness profile would give thickness/3, which spreads the
+    shear less than the FEM pad does (README "FEM cross-check")."""
 
     def k_theta(self) -> float:
         if self.torsional_stiffness is not None:
@@ -118,7 +123,8 @@ class GelParams:
         diagonal coupling springs (``gel_field.layer_stiffness``)."""
         from tacman_drake.gel_field import layer_stiffness
 
-        return layer_stiffness(self.shear_modulus, self.thickness, self.width, self.length, self.cells)
+        return layer_stiffness(self.shear_modulus, self.thickness, self.width, self.length, self.cells,
+                               self.membrane_thickness)
 
     def cell_damping(self) -> float:
         """PD damping of a cell's shear joints, N·s/m: ``shear_damping_ratio`` of critical on the
@@ -159,6 +165,10 @@ class GelParams:
         if isinstance(self.cells, bool) or not isinstance(self.cells, int) or self.cells < 2:
             raise ValueError(f"gripper.gel.cells must be an integer >= 2, got {self.cells!r}")
         check_positive(self, "gripper.gel.", ("shear_modulus", "cell_mass"))
+        if self.membrane_thickness is not None and not (math.isfinite(self.membrane_thickness)
+                                                        and self.membrane_thickness > 0):
+            raise ValueError("gripper.gel.membrane_thickness must be positive or null, got "
+                             f"{self.membrane_thickness!r}")
         if self.marker_rows < 2 or self.marker_cols < 2:
             raise ValueError("gripper.gel.marker_rows and gripper.gel.marker_cols must be >= 2")
         span_y = (self.marker_cols - 1) * self.marker_spacing

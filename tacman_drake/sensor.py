@@ -210,7 +210,7 @@ class GelSightSensor(LeafSystem):
             rest_yz = gel.marker_positions()[:, 1:]
             self._W = interpolation_matrix(gel.width, gel.length, gel.cells, rest_yz)
             self._M = layer_response_matrix(gel.width, gel.length, gel.cells, gel.shear_modulus,
-                                            gel.thickness, rest_yz)
+                                            gel.thickness, rest_yz, gel.membrane_thickness)
             self._cell_pressure_per_depth = gel.hydroelastic_modulus / gel.thickness  # Pa/m
             self._pad = cells[0]
             pad_bodies = cells

@@ -35,7 +35,8 @@ def test_layer_stiffness_units():
     k_f, k_e, k_d = layer_stiffness(G, H, W, L, 7)
     assert k_f == pytest.approx(G * (W / 7) ** 2 / H)  # N/m: the column under a cell
     assert 49 * k_f == pytest.approx(G * W * L / H)  # the whole face
-    assert k_d == pytest.approx(G * H / 3) and k_e == pytest.approx(2 * k_d)
+    assert k_d == pytest.approx(G * H) and k_e == pytest.approx(2 * k_d)
+    assert layer_stiffness(G, H, W, L, 7, H / 3)[2] == pytest.approx(G * H / 3)
 
 
 def test_interpolation_is_exact_at_centres_and_partitions_unity():

@@ -667,12 +667,36 @@ def analytic(gel: GelParams, fem: FemParams, lp: LoadParams) -> dict:
             "k_n_hydro_plate": gel.hydroelastic_modulus * lp.plate_size**2 / H}
 
 
+def load_fem_runs(path, gel: GelParams) -> dict:
+    """{load: (FEM run dict, GelMesh)} from an .npz written by ``diagrams/fem_crosscheck.py``, so
+    a later run can compare another hydroelastic pad with the same FEM results without the
+    3.6 min of FEM (``run_crosscheck(fem_runs=...)``)."""
+    import json
+
+    d = np.load(path)
+    params = json.loads(str(d["summary_json"]))["params"]
+    mesh = make_gel_mesh(gel, tuple(params["fem"]["resolution"]))
+    out = {}
+    for load in [str(x) for x in d["loads"]]:
+        if f"{load}_fem_markers" not in d:
+            continue
+        run = {key: d[f"{load}_fem_{key}"] for key in ("markers", "series", "times", "loader_q",
+                                                        "loader_force", "vertices")}
+        run.update(rest=d["rest"], wall_time=float("nan"), real_time_factor=float("nan"),
+                   build_time=0.0, reused_from=str(path))
+        out[load] = (run, mesh)
+    return out
+
+
 def run_crosscheck(loads=LOADS, *, gripper: Optional[GripperParams] = None,
                    fem: Optional[FemParams] = None, lp: Optional[LoadParams] = None,
-                   simulation_time: float = 0.5, samples: int = 20, log=None) -> dict:
+                   simulation_time: float = 0.5, samples: int = 20, log=None,
+                   fem_runs: Optional[dict] = None) -> dict:
     """Runs every load on both pads. Returns {"loads": {load: {"fem": run, "hydro": run,
     "mesh", "fem_summary", "hydro_summary", "compare"}}, "params", "analytic"}. ``log(str)``
-    gets one progress line per simulation."""
+    gets one progress line per simulation. ``fem_runs`` ({load: (run, mesh)}, from
+    :func:`load_fem_runs`) supplies the FEM side instead of simulating it (same loads and
+    parameters assumed)."""
     gripper = gripper or GripperParams()
     fem = fem or FemParams()
     lp = lp or LoadParams()
@@ -687,6 +711,9 @@ def run_crosscheck(loads=LOADS, *, gripper: Optional[GripperParams] = None,
     for load in loads:
         entry = {"errors": {}}
         for model in ("hydro", "fem"):
+            if model == "fem" and fem_runs is not None and load in fem_runs:
+                entry["fem"], entry["mesh"] = fem_runs[load]
+                continue
             t0 = time.perf_counter()
             try:
                 rig = (FemRig(gel, fem, load, lp, simulation_time) if model == "fem"

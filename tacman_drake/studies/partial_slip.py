@@ -7,9 +7,10 @@ force-controlled to the normal load P (ramped over ``normal_ramp``), the y axis 
 tangential force Q ramped linearly from 0 to ``q_max``·μP over ``ramp_time`` (both PD axes with
 p = 0 and viscous damping, implicit in SAP). Friction is Drake's (μ 0.8 both sides).
 
-Per sample the study records Q, the sphere's y and every cell's y deflection (ground truth from the
-plant). A contact cell is *slipping* once it has fallen ``slip_threshold`` behind the sphere since
-the tangential ramp began (accumulated relative displacement), otherwise *stuck*. The stuck area
+Per sample the study records Q, the sphere's y, every cell's y deflection and the solver's contact
+force on every cell (ground truth from the plant). A contact cell is *slipping* when its friction
+force reaches the cone, |F_t| ≥ 0.98·μ·F_n, otherwise *stuck* (SAP's regularised stiction lets a
+stuck contact creep, so a displacement test would call every cell slipping). The stuck area
 fraction is compared with Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3) (Hertz) and with the
 brush model's own prediction (:func:`brush_stick_fraction`).
 """
@@ -62,23 +63,28 @@ class PartialSlipResult:
     """(T,) m."""
     cell_y: np.ndarray
     """(T, cells²) cell deflection along S y, m."""
+    friction_ratio: np.ndarray
+    """(T, cells²) |F_t|/(μ·F_n) of each cell's contact force (the solver's, about the contact
+    normal), 0 off contact."""
+    touching: np.ndarray
+    """(T, cells²) bool: the cell is in contact at that sample."""
     contact: np.ndarray
     """(cells²,) cells in contact when the tangential ramp starts."""
     depth: np.ndarray
     """(cells²,) their penetration depth then, m."""
     t_ramp: float
-    slip_threshold: float
+    slip_ratio: float
+    """A cell slips once |F_t| ≥ slip_ratio·μ·F_n."""
     wall_time: float
 
     def stuck(self) -> np.ndarray:
-        """(T, cells²) bool: contact cells still within ``slip_threshold`` of the sphere's travel
-        since the ramp began."""
-        k0 = int(np.searchsorted(self.t, self.t_ramp))
-        rel = (self.sphere_y - self.sphere_y[k0])[:, None] - (self.cell_y - self.cell_y[k0])
-        return (rel < self.slip_threshold) & self.contact[None, :]
+        """(T, cells²) bool: contact cells whose friction force is below ``slip_ratio``·μ·F_n —
+        inside the friction cone, i.e. sticking (Coulomb: a sliding contact sits on the cone)."""
+        return (self.friction_ratio < self.slip_ratio) & self.touching
 
     def stuck_fraction(self) -> np.ndarray:
-        return self.stuck().sum(axis=1) / max(int(self.contact.sum()), 1)
+        """(T,) stuck cells over the cells in contact at that sample."""
+        return self.stuck().sum(axis=1) / np.maximum(self.touching.sum(axis=1), 1)
 
     def gross_slip_index(self) -> int:
         """First sample at which no contact cell is stuck (−1: never)."""
@@ -89,7 +95,7 @@ class PartialSlipResult:
 def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: float = 8.0,
                      radius: float = 0.02, q_max: float = 1.15, normal_ramp: float = 0.15,
                      settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
-                     slip_threshold: float = 10e-6, sphere_mu: float = 0.8, debug: bool = False) -> PartialSlipResult:
+                     slip_ratio: float = 0.98, sphere_mu: float = 0.8, debug: bool = False) -> PartialSlipResult:
     """Presses a sphere into the left pad with ``normal_force`` (N) and ramps a tangential force
     along S y to ``q_max``·μP over ``ramp_time`` (s); see the module docstring."""
     from pydrake.geometry import Sphere
@@ -156,7 +162,7 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
     n = gel.cells**2
     cells_y = [plant.GetJointByName(f"{cell_name('left', c)}_shear_y_joint", grip) for c in range(n)]
     cell_index = {int(plant.GetBodyByName(cell_name("left", c), grip).index()): c for c in range(n)}
-    log_t, log_y, log_c = [], [], []
+    log_t, log_y, log_c, log_r, log_k = [], [], [], [], []
     contact = np.zeros(n, bool)
     depth = np.zeros(n)
     sim.Initialize()
@@ -177,14 +183,30 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
             cr = plant.get_contact_results_output_port().Eval(pc)
             F = sum((cr.point_pair_contact_info(i).contact_force() for i in range(cr.num_point_pair_contacts())), np.zeros(3))
             print(f"t {t:.3f} x {jx.get_translation(pc)*1e3:.3f} mm contacts {cr.num_point_pair_contacts()} F {F}")
+        cr = plant.get_contact_results_output_port().Eval(pc)
+        ratio = np.zeros(n)
+        touching = np.zeros(n, bool)
+        for i in range(cr.num_point_pair_contacts()):
+            info = cr.point_pair_contact_info(i)
+            c = cell_index.get(int(info.bodyA_index()), cell_index.get(int(info.bodyB_index())))
+            if c is not None:
+                F = np.asarray(info.contact_force())  # in W
+                nhat = np.asarray(info.point_pair().nhat_BA_W)  # the contact normal (tilts with the sphere)
+                f_n = float(F @ nhat)
+                f_t = np.linalg.norm(F - f_n * nhat)
+                ratio[c] = f_t / (mu * abs(f_n)) if abs(f_n) > 0 else 0.0
+                touching[c] = abs(f_n) > 0
         log_t.append(t)
         log_y.append(jy.get_translation(pc))
         log_c.append([j.get_translation(pc) for j in cells_y])
+        log_r.append(ratio)
+        log_k.append(touching)
     t = np.array(log_t)
     Q = np.interp(t, breaks, uff[1])
     return PartialSlipResult(t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y), cell_y=np.array(log_c),
+                             friction_ratio=np.array(log_r), touching=np.array(log_k),
                              contact=contact, depth=depth, t_ramp=t_ramp,
-                             slip_threshold=slip_threshold, wall_time=time.perf_counter() - wall0)
+                             slip_ratio=slip_ratio, wall_time=time.perf_counter() - wall0)
 
 
 def summarize(r: PartialSlipResult, gel, qs=(0.2, 0.4, 0.6, 0.8, 0.9, 0.95)) -> dict:
