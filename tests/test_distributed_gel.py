@@ -41,3 +41,25 @@ def test_servo_opens_the_drawer_with_the_distributed_pad():
     assert record["success"] and record["termination"] == "success"
     assert record["max_slip_mm"] < 1.0
     assert record["initial_contact"]["n_markers_left"] >= 8
+
+
+def test_partial_slip_comes_before_gross_slip():
+    from tacman_drake.gel_field import cell_centres
+    from tacman_drake.studies.partial_slip import run_partial_slip
+
+    gp = _distributed()
+    r = run_partial_slip(gp, ramp_time=0.3, q_max=1.2)
+    q = r.Q / r.cells_limit(gp.gel)
+    frac = r.stuck_fraction()
+    ramp = r.t > r.t_ramp
+    assert r.contact.sum() >= 9
+    assert frac[ramp & (q < 0.2)].min() == 1.0  # all stuck at a light load
+    mid = ramp & (q > 0.5) & (q < 0.8)
+    assert np.all((frac[mid] > 0.2) & (frac[mid] < 0.8))  # a stuck centre and a slipping annulus
+    k = int(np.nonzero(mid)[0][-1])
+    radius = np.linalg.norm(cell_centres(0.024, 0.024, gp.gel.cells), axis=1)
+    stuck, touching = r.stuck()[k], r.touching[k]
+    assert radius[stuck].max() < radius[touching & ~stuck].max()
+    assert radius[stuck].mean() < radius[touching & ~stuck].mean()  # the centre sticks, the rim slips
+    g = r.gross_slip_index()
+    assert g >= 0 and q[g] > 0.9  # gross slip only after partial slip, near the friction limit

@@ -2,10 +2,12 @@
 
 Rig (the FEM cross-check's conventions, :mod:`tacman_drake.studies.fem`): the project's gripper
 welded to the world, left finger locked at 30 mm, gravity off; a rigid-hydroelastic sphere of
-radius ``radius`` on a prismatic x → y chain in the left pad's sensor frame S. The x axis is
-force-controlled to the normal load P (ramped over ``normal_ramp``), the y axis carries a
-tangential force Q ramped linearly from 0 to ``q_max``·μP over ``ramp_time`` (both PD axes with
-p = 0 and viscous damping, implicit in SAP). Friction is Drake's (μ 0.8 both sides).
+radius ``radius`` on a prismatic x → prismatic y → revolute x chain in the left pad's sensor frame
+S. The x axis is force-controlled to the normal load P (ramped over ``normal_ramp``); then, for
+``load="shear"``, the y axis carries a tangential force Q ramped linearly from 0 to ``q_max``·μP
+over ``ramp_time`` (the twist axis held), for ``load="twist"`` the twist axis a torque ramped to
+``q_max`` × the Winkler contact's friction-torque limit μ·P·8a/15 (y held). Force axes are PD
+axes with p = 0 and viscous damping, implicit in SAP. Friction is Drake's (μ 0.8 both sides).
 
 Per sample the study records Q, the sphere's y, every cell's y deflection and the solver's contact
 force on every cell (ground truth from the plant). A contact cell is *slipping* when its friction
@@ -52,10 +54,15 @@ def brush_stick_fraction(q_ratio, contact_depths: np.ndarray, k_n: float, k_f: f
 
 @dataclass
 class PartialSlipResult:
+    load: str
+    """"shear" (a force Q along S y) or "twist" (a torque Q about S x)."""
+    limit: float
+    """The load's gross-slip limit it was ramped against: μP (N) or the Winkler contact's
+    friction torque μ·P·8a/15 (N·m)."""
     t: np.ndarray
     """(T,) s."""
     Q: np.ndarray
-    """(T,) commanded tangential force, N."""
+    """(T,) commanded tangential force (N) or torque (N·m)."""
     P: float
     """Normal load, N."""
     mu: float
@@ -86,13 +93,24 @@ class PartialSlipResult:
         """(T,) stuck cells over the cells in contact at that sample."""
         return self.stuck().sum(axis=1) / np.maximum(self.touching.sum(axis=1), 1)
 
+    def cells_limit(self, gel) -> float:
+        """The gross-slip limit of the cells in contact at the ramp's start: μ·Σ N_c (N) for
+        shear, μ·Σ N_c·r_c (N·m) for twist, N_c = E·A_cell·d_c/H their normal forces."""
+        from tacman_drake.gel_field import cell_centres
+
+        N = gel.cell_normal_stiffness() * self.depth * self.contact
+        if self.load == "shear":
+            return float(self.mu * N.sum())
+        r = np.linalg.norm(cell_centres(gel.width, gel.length, gel.cells), axis=1)
+        return float(self.mu * (N * r).sum())
+
     def gross_slip_index(self) -> int:
         """First sample at which no contact cell is stuck (−1: never)."""
         idx = np.nonzero((self.stuck_fraction() == 0) & (self.t > self.t_ramp))[0]
         return int(idx[0]) if len(idx) else -1
 
 
-def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: float = 8.0,
+def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear", normal_force: float = 8.0,
                      radius: float = 0.02, q_max: float = 1.15, normal_ramp: float = 0.15,
                      settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
                      slip_ratio: float = 0.98, sphere_mu: float = 0.8, debug: bool = False) -> PartialSlipResult:
@@ -102,7 +120,8 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.multibody.tree import FixedOffsetFrame, PdControllerGains, PrismaticJoint, SpatialInertia
+    from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, PrismaticJoint, RevoluteJoint,
+                                        SpatialInertia)
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -111,6 +130,8 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
     from tacman_drake.proximity import rigid_hydroelastic_properties
     from tacman_drake.studies.slip import combine_mu
 
+    if load not in ("shear", "twist"):
+        raise ValueError(f"load must be 'shear' or 'twist', got {load!r}")
     wall0 = time.perf_counter()
     gp = copy.deepcopy(gripper) if gripper is not None else GripperParams()
     gp.gel.shear_model = "distributed"
@@ -132,21 +153,33 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
     gap = 1e-4
     plant.RegisterCollisionGeometry(sphere, RigidTransform([-radius, 0, 0]), Sphere(radius), "sphere",
                                     rigid_hydroelastic_properties(sphere_mu, resolution_hint=0.001))
+    link_y = plant.AddRigidBody("indenter_y", inst, SpatialInertia.SolidBoxWithMass(0.001, 0.01, 0.01, 0.01))
     jx = plant.AddJoint(PrismaticJoint("indenter_x", base, link.body_frame(), [1.0, 0, 0]))
-    jy = plant.AddJoint(PrismaticJoint("indenter_y", link.body_frame(), sphere.body_frame(), [0, 1.0, 0]))
-    for j, d in ((jx, 30.0), (jy, 5.0)):
-        plant.AddJointActuator(j.name(), j, 1e3).set_controller_gains(PdControllerGains(p=0.0, d=d))
+    jy = plant.AddJoint(PrismaticJoint("indenter_y", link.body_frame(), link_y.body_frame(), [0, 1.0, 0]))
+    jt = plant.AddJoint(RevoluteJoint("indenter_theta", link_y.body_frame(), sphere.body_frame(), [1.0, 0, 0]))
+    gains = {"shear": ((0.0, 30.0), (0.0, 5.0), (50.0, 0.05)),
+             "twist": ((0.0, 30.0), (1.0e6, 300.0), (0.0, 0.002))}[load]
+    for j, (kp, kd) in zip((jx, jy, jt), gains):
+        plant.AddJointActuator(j.name(), j, 1e3).set_controller_gains(PdControllerGains(p=kp, d=kd))
     jx.set_default_translation(-gap)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     plant.Finalize()
     t_ramp = normal_ramp + settle
     T = t_ramp + ramp_time
-    P, Qm = float(normal_force), q_max * mu * normal_force
+    P = float(normal_force)
+    # Winkler paraboloid (p = E·(d0 − r²/2R)/H): P = π·E·R·d0²/H, contact radius a = √(2R·d0),
+    # friction-torque limit μ·P·8a/15. The ramp's top is q_max × the limit.
+    d0 = math.sqrt(P * gel.thickness / (math.pi * gel.hydroelastic_modulus * radius))
+    a = math.sqrt(2 * radius * d0)
+    limit = mu * P if load == "shear" else mu * P * 8 * a / 15
+    Qm = q_max * limit
     breaks = np.array([0.0, normal_ramp, t_ramp, T])
-    uff = np.array([[0.0, P, P, P], [0.0, 0.0, 0.0, Qm]])
+    zero4 = [0.0, 0.0, 0.0, 0.0]
+    ramp = [0.0, 0.0, 0.0, Qm]
+    uff = np.array([[0.0, P, P, P], ramp if load == "shear" else zero4, zero4 if load == "shear" else ramp])
     src = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(breaks, uff)))
     builder.Connect(src.get_output_port(), plant.get_actuation_input_port(inst))
-    zero = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((4, 1)))))
+    zero = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((6, 1)))))
     builder.Connect(zero.get_output_port(), plant.get_desired_state_input_port(inst))
     diagram = builder.Build()
     sim = Simulator(diagram)
@@ -202,24 +235,25 @@ def run_partial_slip(gripper: GripperParams | None = None, *, normal_force: floa
         log_r.append(ratio)
         log_k.append(touching)
     t = np.array(log_t)
-    Q = np.interp(t, breaks, uff[1])
-    return PartialSlipResult(t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y), cell_y=np.array(log_c),
+    Q = np.interp(t, breaks, uff[1] if load == "shear" else uff[2])
+    return PartialSlipResult(load=load, limit=limit, t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y), cell_y=np.array(log_c),
                              friction_ratio=np.array(log_r), touching=np.array(log_k),
                              contact=contact, depth=depth, t_ramp=t_ramp,
                              slip_ratio=slip_ratio, wall_time=time.perf_counter() - wall0)
 
 
 def summarize(r: PartialSlipResult, gel, qs=(0.2, 0.4, 0.6, 0.8, 0.9, 0.95)) -> dict:
-    """Stuck fraction measured / brush model / Cattaneo–Mindlin at Q/μP = qs, and the measured
-    gross-slip load."""
+    """Stuck fraction measured / brush model / Cattaneo–Mindlin at Q/Q_lim = qs (Q_lim =
+    ``cells_limit``), and the measured gross-slip load over Q_lim."""
     from tacman_drake.gel_field import cattaneo_mindlin_stick_ratio
 
     frac = r.stuck_fraction()
-    q_ratio = r.Q / (r.mu * r.P)
+    q_ratio = r.Q / r.cells_limit(gel)
     k_f = gel.cell_stiffness()[0]
-    brush = brush_stick_fraction(qs, r.depth[r.contact], gel.cell_normal_stiffness(), k_f, r.mu)
+    brush = (brush_stick_fraction(qs, r.depth[r.contact], gel.cell_normal_stiffness(), k_f, r.mu)
+             if r.load == "shear" else np.full(len(qs), np.nan))
     g = r.gross_slip_index()
-    return {"q": list(qs),
+    return {"load": r.load, "limit": r.cells_limit(gel), "q": list(qs),
             "measured": [float(np.interp(q, q_ratio[r.t > r.t_ramp], frac[r.t > r.t_ramp])) for q in qs],
             "brush": brush.tolist(),
             "cattaneo_mindlin": (cattaneo_mindlin_stick_ratio(np.array(qs) * r.mu * r.P, r.P, r.mu) ** 2).tolist(),
