@@ -20,7 +20,8 @@ takes about five minutes. --smoke is a tiny version (coarse mesh, 30 ms) for the
 
 Usage:
   python diagrams/fem_crosscheck.py [--resolution 12x12x3] [--loads press,shear,twist]
-      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed] [--smoke]
+      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed]
+      [--fem_from results/fem.npz] [--smoke]
 """
 
 import argparse
@@ -38,6 +39,7 @@ from tacman_drake.studies.fem import (  # noqa: E402
     LOADS,
     FemParams,
     LoadParams,
+    load_fem_runs,
     run_crosscheck,
 )
 from tacman_drake.io import atomic_output
@@ -95,6 +97,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--shear_model", choices=("rigid", "distributed"), default=None,
                         help="gel shear model of the pad under test (default: the scenario's "
                              "gripper.gel.shear_model)")
+    parser.add_argument("--fem_from", type=Path, default=None,
+                        help="reuse the FEM pad's results from this earlier --out .npz (same loads "
+                             "and FEM parameters) instead of simulating it")
     parser.add_argument("--smoke", action="store_true",
                         help="tiny fast version: 4x4x1 cells, 30 ms per load (for tests)")
     return parser
@@ -261,9 +266,10 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"fem_crosscheck: {e}", file=sys.stderr)
         return 2
+    fem_runs = load_fem_runs(args.fem_from, gripper.gel) if args.fem_from else None
     results = run_crosscheck(args.loads, gripper=gripper, fem=fem, lp=lp,
                              simulation_time=T, samples=3 if args.smoke else 20,
-                             log=lambda s: print(s, flush=True))
+                             log=lambda s: print(s, flush=True), fem_runs=fem_runs)
     wall = time.perf_counter() - t0
     print_table(results)
     summary = json_summary(results, wall)
