@@ -7,7 +7,8 @@ GelSightSensor at the plant step), a rigid-hydroelastic block 15 mm deep along t
 wide as the pad (the drawer bar's contact, A = 15 mm × 24 mm), pulled by a stiff PD at 5 mm/s.
 Slip is Drake's Coulomb friction; onset is detected from ground truth (block-vs-pad speed above
 half the pull speed). δ^M per marker = its peak shear ΔS up to onset, ΔN its normal deformation
-at onset. The fit is compared with the physics' prediction μ·E·A/(H·k_s) (μ combined as
+at onset. The fit is compared with the physics' prediction μ·E·A/(H·k_s) (a distributed pad,
+gripper.gel.shear_model: the cells' μ·E/G) (μ combined as
 2μ1μ2/(μ1+μ2)) and with the paper's δ0 = 1.5.
 
 A trial whose simulation fails (SAP does not converge; it happens at a few forces) is retried
@@ -161,7 +162,7 @@ def main(argv=None) -> int:
         for k, tr in enumerate(trials):
             arrays.update(tr.to_arrays(f"trial{k}_"))
         say(f"fit δ^M = δ0·ΔN over {dN.size} markers of {len(trials)} trials: δ0 = {delta0:.3f} "
-            f"(R² = {r2:.4f}); predicted μ·E·A/(H·k_s) = {predicted:.3f} "
+            f"(R² = {r2:.4f}); predicted {'μ·E/G' if gel.distributed else 'μ·E·A/(H·k_s)'} = {predicted:.3f} "
             f"({100 * (delta0 / predicted - 1):+.1f} %); paper δ0 = {PAPER_DELTA0}")
     record["n_trials"] = len(trials)
     record["wall_time_s"] = round(time.perf_counter() - wall0, 2)
