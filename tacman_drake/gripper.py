@@ -16,6 +16,10 @@ Frames (monogram notation, see README "Frames"):
   the gel's shear and torsional stiffness. Its collision geometry is a compliant-hydroelastic box
   of depth 2·thickness centred on the backing face, so exactly ``thickness`` of gel stands out
   (Drake's box pressure field is p = E·d/thickness, d the depth below the face).
+- ``{side}_cell_{c}`` (``gel.shear_model: distributed`` instead of the pad and its chain): the
+  cells of a segmented pad, c = row·cells + col, each on prismatic y → z joints (a y link
+  ``{side}_cell_{c}_y_link``) with springs G·A_cell/H and joint damping, carrying a box in point
+  contact (stiffness E·A_cell/H); see :mod:`tacman_drake.gel_field`.
 """
 
 
@@ -74,7 +78,7 @@ class GelParams:
     """How the gel shears. ``rigid`` (default): one pad body on compliant y/z/twist joints, so
     every marker shears by the same rigid translation + twist. ``distributed``: the segmented
     (brush) pad of :mod:`tacman_drake.gel_field` — ``cells`` × ``cells`` bodies, each in its own
-    point contact (Winkler stiffness E·A_cell/H) and on its own PD shear joints to the backing
+    point contact (Winkler stiffness E·A_cell/H) and on its own spring shear joints to the backing
     (the layer's foundation stiffness G·A_cell/H), so friction sticks or slips cell by cell; the
     markers show the layer's elastic response to the cells' tractions (the lattice of
     :mod:`tacman_drake.gel_field`, in-plane stiffness G·H/3). ``shear_stiffness`` and
@@ -127,8 +131,8 @@ class GelParams:
                                self.membrane_thickness)
 
     def cell_damping(self) -> float:
-        """PD damping of a cell's shear joints, N·s/m: ``shear_damping_ratio`` of critical on the
-        cell mass."""
+        """Joint damping of a cell's shear joints, N·s/m: ``shear_damping_ratio`` of critical on
+        the cell mass."""
         k_f = self.cell_stiffness()[0]
         return 2.0 * self.shear_damping_ratio * math.sqrt(k_f * self.cell_mass)
 
@@ -346,9 +350,10 @@ def reference_pad_body_name(gel: GelParams, side: str) -> str:
 
 def _distributed_pad_sdf(side: str, g: GelParams) -> list[str]:
     """SDFormat of one segmented pad: per cell a y link and the cell body, on prismatic y → z
-    joints from the finger with PD gains k_f (implicit under SAP), the cell's compliant box
-    2H deep centred on the backing face (its body frame at the cell's face centre in S), in
-    point contact with stiffness E·a_y·a_z/H (the Winkler column under the cell)."""
+    joints from the finger with springs k_f = G·a_y·a_z/H and joint damping (both handled by
+    the plant: the spring as a force element, the damping implicitly by SAP), the cell's box 2H
+    deep centred on the backing face (its body frame at the cell's face centre in S), in point
+    contact with stiffness E·a_y·a_z/H (the Winkler column under the cell)."""
     from tacman_drake.gel_field import cell_centres
 
     H = g.thickness

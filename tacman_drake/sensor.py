@@ -14,6 +14,11 @@ sensor reports, in the pad's sensor frame S (x along the inward normal):
   SAP integrates implicitly; friction at the contact is what shears it, and slip is whatever the
   contact solver decides.
 
+With ``gripper.gel.shear_model: distributed`` the pad is a grid of cells (:mod:`tacman_drake.gel_field`):
+ΔN is the cells' point-contact penetration depth (interpolated bilinearly to the markers), and the
+shear is the elastic layer's response to the forces the cells' deflections carry (their body
+poses), u_M = W·K⁻¹·k_f·u_cells; pressure = E·ΔN/H.
+
 Nothing is pinned to the handle and nothing is scripted: every number comes from the plant's
 contact results and body poses.
 
