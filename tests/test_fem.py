@@ -203,3 +203,20 @@ def test_cli_rejects_bad_arguments():
         r = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
                            timeout=60, cwd=ROOT)
         assert r.returncode == 2, (args, r.stderr)
+
+
+def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
+    proc, out, _ = smoke
+    assert proc.returncode == 0
+    out2 = tmp_path / "fem_distributed.npz"
+    r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
+                        "--fem_from", str(out), "--out", str(out2)],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"))
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["params"]["gel"]["shear_model"] == "distributed"
+    with np.load(out) as a, np.load(out2) as b:
+        for load in LOADS:  # the FEM side is the earlier run's, the pad under test is new
+            assert np.array_equal(a[f"{load}_fem_markers"], b[f"{load}_fem_markers"])
+            assert not np.array_equal(a[f"{load}_hydro_markers"], b[f"{load}_hydro_markers"])
+            assert np.isfinite(summary["fem_crosscheck"][load]["compare"]["rms_dS_diff"])
