@@ -36,8 +36,6 @@ Markers sit between cell centres: bilinear weights over the cell-centre grid
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tacman_drake.gel_field import cell_centres, layer_stiffness
 from tacman_drake.validation import check_positive
 
 SIDES = ("left", "right")
@@ -125,8 +126,6 @@ class GelParams:
     def cell_stiffness(self) -> tuple[float, float, float]:
         """(k_f, k_e, k_d), N/m: a cell's foundation shear stiffness per axis and its edge and
         diagonal coupling springs (``gel_field.layer_stiffness``)."""
-        from tacman_drake.gel_field import layer_stiffness
-
         return layer_stiffness(self.shear_modulus, self.thickness, self.width, self.length, self.cells,
                                self.membrane_thickness)
 
@@ -354,8 +353,6 @@ def _distributed_pad_sdf(side: str, g: GelParams) -> list[str]:
     the plant: the spring as a force element, the damping implicitly by SAP), the cell's box 2H
     deep centred on the backing face (its body frame at the cell's face centre in S), in point
     contact with stiffness E·a_y·a_z/H (the Winkler column under the cell)."""
-    from tacman_drake.gel_field import cell_centres
-
     H = g.thickness
     a_y, a_z = g.cell_size()
     m = g.cell_mass

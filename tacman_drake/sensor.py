@@ -34,7 +34,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
-from tacman_drake.gripper import GelParams
+from tacman_drake.gel_field import cell_centres, interpolation_matrix, layer_response_matrix
+from tacman_drake.gripper import GelParams, pad_body_names
 
 _BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
 _MIN_FACING = 0.2  # |n·x̂| ≤ 0.2: a face tilted > 78.5° from the pad normal is a wall seen edge-on
@@ -205,9 +206,6 @@ class GelSightSensor(LeafSystem):
         self._seed = int(seed)
         self._distributed = gel.distributed
         if self._distributed:
-            from tacman_drake.gel_field import cell_centres, interpolation_matrix, layer_response_matrix
-            from tacman_drake.gripper import pad_body_names
-
             cells = [plant.GetBodyByName(name, **kw) for name in pad_body_names(gel, side)]
             self._cell_indices = np.array([int(b.index()) for b in cells])
             self._cell_of_body = {int(b.index()): c for c, b in enumerate(cells)}

@@ -28,7 +28,7 @@ PKG = Path(__file__).resolve().parents[1] / "tacman_drake"
 
 LAYERS = [
     ["schema", "io", "validation", "categories", "perturb", "contact", "articulation", "episode_log",
-     "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm", "lcmtypes.tacman_lcm.tactile_frame",
+     "gel_field", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm", "lcmtypes.tacman_lcm.tactile_frame",
      "lcmtypes.tacman_lcm.gripper_state", "lcmtypes.tacman_lcm.gripper_command",
      "batch", "batch.store", "batch.tables", "batch.runner"],
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
@@ -36,7 +36,7 @@ LAYERS = [
     ["scenario", "overlay"],
     ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
-    ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem"],
+    ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem", "studies.partial_slip"],
     ["batch.suite", "batch.sweep", "batch.experiments"],
     ["cli"],
 ]
