@@ -113,7 +113,7 @@ class PartialSlipResult:
 def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear", normal_force: float = 8.0,
                      radius: float = 0.02, q_max: float = 1.15, normal_ramp: float = 0.15,
                      settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
-                     slip_ratio: float = 0.98, sphere_mu: float = 0.8, debug: bool = False) -> PartialSlipResult:
+                     slip_ratio: float = 0.98, sphere_mu: float = 0.8) -> PartialSlipResult:
     """Presses a sphere into the left pad with ``normal_force`` (N) and ramps a tangential force
     along S y to ``q_max``·μP over ``ramp_time`` (s); see the module docstring."""
     from pydrake.geometry import Sphere
@@ -212,10 +212,6 @@ def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear
                 if c is not None:
                     contact[c] = True
                     depth[c] = info.point_pair().depth
-        if debug and k % 10 == 0:
-            cr = plant.get_contact_results_output_port().Eval(pc)
-            F = sum((cr.point_pair_contact_info(i).contact_force() for i in range(cr.num_point_pair_contacts())), np.zeros(3))
-            print(f"t {t:.3f} x {jx.get_translation(pc)*1e3:.3f} mm contacts {cr.num_point_pair_contacts()} F {F}")
         cr = plant.get_contact_results_output_port().Eval(pc)
         ratio = np.zeros(n)
         touching = np.zeros(n, bool)
