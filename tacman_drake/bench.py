@@ -139,7 +139,7 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``."""
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     context = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(context, [scenario.grasp.force])

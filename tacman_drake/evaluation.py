@@ -178,7 +178,7 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     """
     scenario, _ = apply_perturbations(station_scenario(scenario, method))
     station = MakeTacManStation(scenario, meshcat)
-    info = station_info(station, scenario)
+    info = station_info(station)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))

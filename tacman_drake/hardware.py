@@ -261,7 +261,7 @@ def MakeLcmStation(scenario, lcm):
 
     station = MakeTacManStation(scenario)
 
-    info = station_info(station, scenario)
+    info = station_info(station)
     n = scenario.gel.marker_rows * scenario.gel.marker_cols
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))

@@ -50,6 +50,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
@@ -191,28 +192,34 @@ class StationInfo:
     below ``arm.impedance_nullspace_damping`` where the default would be unstable)."""
 
 
-def station_info(station, scenario: Scenario) -> StationInfo:
+START_GRASP_FRAME = "start_grasp_frame"
+"""The plant's world-fixed frame at the start grasp X_WG1 (the pose the arm's start configuration
+was solved for), so that :func:`station_info` reads it back instead of recomputing it."""
+
+
+def station_info(station) -> StationInfo:
     """What a caller needs besides the station Diagram, read from it: the model instances
     (``arm::gen3``, ``gripper::gripper``, ``object::KIND``), the arm's and fingers' start
-    positions (the plant's defaults), the start grasp X_WG1 (:func:`initial_grasp_pose` of
-    ``scenario``, which must be the one the station was built from) and, under impedance control,
-    the null-space damping its torque law settled on."""
-    scenario, _ = apply_perturbations(scenario)
+    positions (the plant's defaults), the start grasp X_WG1 (the plant's
+    :data:`START_GRASP_FRAME`) and, under impedance control, the null-space damping its torque
+    law settled on."""
     plant = station.GetSubsystemByName("plant")
     arm = plant.GetModelInstanceByName("arm::gen3")
     gripper = plant.GetModelInstanceByName("gripper::gripper")
-    obj = plant.GetModelInstanceByName(f"object::{scenario.object.kind}")
+    (obj,) = [i for i in map(ModelInstanceIndex, range(plant.num_model_instances()))
+              if plant.GetModelInstanceName(i).startswith("object::")]
     defaults = plant.CreateDefaultContext()
     finger_q0 = plant.GetJointByName(f"{SIDES[0]}_finger_joint", gripper).get_translation(defaults)
+    X_WG0 = plant.GetFrameByName(START_GRASP_FRAME).GetFixedPoseInBodyFrame()
     D_null = (station.GetSubsystemByName("arm_impedance").nullspace_damping
               if station.HasSubsystemNamed("arm_impedance") else None)
-    return StationInfo(arm, gripper, obj, plant.GetPositions(defaults, arm), initial_grasp_pose(scenario),
-                       finger_q0, D_null)
+    return StationInfo(arm, gripper, obj, plant.GetPositions(defaults, arm), X_WG0, finger_q0, D_null)
 
 
 def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sensors: bool = True):
     """Builds the station Diagram (named ``station``) for ``scenario``; :func:`station_info`
-    reads its model instances and start state back.
+    reads its model instances and start state back (the start grasp X_WG1 is the plant's
+    :data:`START_GRASP_FRAME`).
 
     Default state: the arm holds G at the initial grasp pose X_WG1 with the fingers open by
     ``grasp.clearance`` around the handle; command ``X_WG_command`` = X_WG1 and a ramped
@@ -233,6 +240,8 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
     obj = Parser(plant, "object").AddModelsFromString(make_object_sdf(scenario.object), "sdf")[0]
     if scenario.arm.control == "impedance":
         _remove_pd_gains(plant, arm)
+    X_WG0 = initial_grasp_pose(scenario)
+    plant.AddFrame(FixedOffsetFrame(START_GRASP_FRAME, plant.world_frame(), X_WG0))
     plant.Finalize()
     base_push = BasePush(plant, obj, scenario.object.base_push) if scenario.object.base_push.active else None
     if scenario.handle_push.active:  # the environment pushes the handle mid-task (and the base)
@@ -246,7 +255,6 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
 
     # Start state: IK for the initial grasp, fingers open around the handle.
     control_plant = make_arm_control_plant(scenario)
-    X_WG0 = initial_grasp_pose(scenario)
     q_arm0 = solve_arm_ik(control_plant, X_WG0, scenario.arm.q_nominal)
     plant.SetDefaultPositions(arm, q_arm0)
     finger_q0 = scenario.object.handle.height / 2 + scenario.grasp.clearance

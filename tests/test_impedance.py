@@ -226,7 +226,7 @@ def _impedance(name="drawer", **arm):
 def drawer_station():
     scenario = _impedance()
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     return scenario, station, info
 
 
@@ -265,7 +265,7 @@ def test_default_is_position_control():
     scenario = load_scenario("drawer")
     assert scenario.arm.control == "position"
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     assert station.HasSubsystemNamed("diff_ik") and not station.HasSubsystemNamed("arm_impedance")
     plant = station.GetSubsystemByName("plant")
     assert all(plant.get_joint_actuator(i).has_controller() for i in plant.GetJointActuatorIndices(info.arm))
@@ -364,7 +364,7 @@ def test_static_deflection_matches_the_stiffness(drawer_station):
 def _pull_episode(name, distance, t_end, stop):
     scenario = _impedance(name)
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     pull = builder.AddNamedSystem("impedance_pull", make_impedance_pull(scenario, info.X_WG0, distance))
@@ -432,7 +432,7 @@ def test_nullspace_damping_is_halved_where_the_wrist_makes_it_unstable():
     from tacman_drake.impedance import impedance_scenario
 
     def info(s):
-        return station_info(MakeTacManStation(s), s)
+        return station_info(MakeTacManStation(s))
 
     assert info(impedance_scenario(load_scenario("prismatic_6"))).impedance_nullspace_damping == 0.5
     assert info(_impedance()).impedance_nullspace_damping == ArmParams().impedance_nullspace_damping

@@ -142,7 +142,7 @@ def test_every_perturbation_is_a_documented_scenario_field():
 def _open_loop_markers(scenario, T=0.5):
     """markers_left at every 10 ms of an open-loop grasp (the command held at the start pose)."""
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     ctx = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(ctx, [scenario.grasp.force])
@@ -179,7 +179,7 @@ def test_handle_push_gives_the_drawer_the_impulse_of_a_damped_mass():
     s.grasp.clearance = 0.01  # well clear of the bar
     s.handle_push.force_W, s.handle_push.start_fraction, s.handle_push.duration = [-10.0, 0.0, 0.0], 0.0, 0.2
     station = MakeTacManStation(s)
-    info = station_info(station, s)
+    info = station_info(station)
     ctx = station.CreateDefaultContext()
     station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
     station.GetInputPort("grasp_force").FixValue(ctx, [0.0])

@@ -68,7 +68,7 @@ class ForceRamp(LeafSystem):
 def drawer_station():
     scenario = load_scenario("drawer")
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     return scenario, station, info
 
 
@@ -83,7 +83,7 @@ def resting_stations():
     for kind in STATION_KINDS:
         scenario = dataclasses.replace(Scenario(), name=kind, object=ObjectParams(kind=kind))
         station = MakeTacManStation(scenario)
-        info = station_info(station, scenario)
+        info = station_info(station)
         context = station.CreateDefaultContext()
         station.GetInputPort("X_WG_command").FixValue(context, info.X_WG0)
         station.GetInputPort("grasp_force").FixValue(context, [0.0])
@@ -101,7 +101,7 @@ def grasp():
     """Drawer: command held at X_WG0, grasp force ramped; settled readings + 1 s at rest."""
     scenario = load_scenario("drawer")
     station = MakeTacManStation(scenario)
-    info = station_info(station, scenario)
+    info = station_info(station)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
     ramp = builder.AddNamedSystem("ramp", ForceRamp(scenario.grasp.force, scenario.grasp.ramp_time))
