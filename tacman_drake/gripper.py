@@ -298,20 +298,8 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
             inertial = pad_inertia if name == "twist" else chain_inertia
             body = [f'  <link name="{child}">', f'    <pose relative_to="{side}_sensor_frame"/>', f"    {inertial}"]
             if name == "twist":
-                body += [
-                    f'    <collision name="gel"><pose>{H:.6g} 0 0 0 0 0</pose>'
-                    f"<geometry><box><size>{2 * H:.6g} {g.width:.6g} {g.length:.6g}</size></box></geometry>",
-                    "      <drake:proximity_properties>",
-                    f"        <drake:compliant_hydroelastic/><drake:hydroelastic_modulus>{g.hydroelastic_modulus:.6g}</drake:hydroelastic_modulus>",
-                    f"        <drake:hunt_crossley_dissipation>{g.hunt_crossley_dissipation:.6g}</drake:hunt_crossley_dissipation>",
-                    f"        <drake:relaxation_time>{g.relaxation_time:.6g}</drake:relaxation_time>",
-                    f"        <drake:mu_dynamic>{g.mu:.6g}</drake:mu_dynamic><drake:mu_static>{g.mu:.6g}</drake:mu_static>",
-                    "      </drake:proximity_properties>",
-                    "    </collision>",
-                    f'    <visual name="gel"><pose>{H / 2:.6g} 0 0 0 0 0</pose>'
-                    f"<geometry><box><size>{H:.6g} {g.width:.6g} {g.length:.6g}</size></box></geometry>"
-                    "<material><diffuse>0.85 0.85 0.8 0.8</diffuse></material></visual>",
-                ]
+                body += _gel_geometry(g, g.width, g.length, "<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>"
+                                      f"{g.hydroelastic_modulus:.6g}</drake:hydroelastic_modulus>")
             body.append("  </link>")
             out += body
             out += [
@@ -325,6 +313,29 @@ def make_gripper_sdf(params: Optional[GripperParams] = None) -> str:
             parent = child
     out += ["</model>", "</sdf>", ""]
     return "\n".join(out)
+
+
+def _gel_geometry(g: GelParams, size_y: float, size_z: float, contact: str,
+                  visual_scale: float = 1.0) -> list[str]:
+    """A gel body's collision box (2H deep along S x, centred on the backing face; ``size_y`` ×
+    ``size_z`` m) with the gel's dissipation and friction plus ``contact``, the one contact-model
+    line (compliant hydroelastic for the rigid pad, point stiffness for a cell), and its visual
+    (H deep, ``visual_scale`` × the face)."""
+    H = g.thickness
+    return [
+        f'    <collision name="gel"><pose>{H:.6g} 0 0 0 0 0</pose>'
+        f"<geometry><box><size>{2 * H:.6g} {size_y:.6g} {size_z:.6g}</size></box></geometry>",
+        "      <drake:proximity_properties>",
+        f"        {contact}",
+        f"        <drake:hunt_crossley_dissipation>{g.hunt_crossley_dissipation:.6g}</drake:hunt_crossley_dissipation>",
+        f"        <drake:relaxation_time>{g.relaxation_time:.6g}</drake:relaxation_time>",
+        f"        <drake:mu_dynamic>{g.mu:.6g}</drake:mu_dynamic><drake:mu_static>{g.mu:.6g}</drake:mu_static>",
+        "      </drake:proximity_properties>",
+        "    </collision>",
+        f'    <visual name="gel"><pose>{H / 2:.6g} 0 0 0 0 0</pose>'
+        f"<geometry><box><size>{H:.6g} {visual_scale * size_y:.6g} {visual_scale * size_z:.6g}</size></box></geometry>"
+        "<material><diffuse>0.85 0.85 0.8 0.8</diffuse></material></visual>",
+    ]
 
 
 def cell_name(side: str, c: int) -> str:
@@ -369,18 +380,8 @@ def _distributed_pad_sdf(side: str, g: GelParams) -> list[str]:
             f"{inertia}</link>",
             f'  <link name="{cell}"><pose relative_to="{side}_sensor_frame">0 {y:.9g} {z:.9g} 0 0 0</pose>',
             f"    {inertia}",
-            f'    <collision name="gel"><pose>{H:.6g} 0 0 0 0 0</pose>'
-            f"<geometry><box><size>{2 * H:.6g} {a_y:.6g} {a_z:.6g}</size></box></geometry>",
-            "      <drake:proximity_properties>",
-            f"        <drake:point_contact_stiffness>{k_n:.6g}</drake:point_contact_stiffness>",
-            f"        <drake:hunt_crossley_dissipation>{g.hunt_crossley_dissipation:.6g}</drake:hunt_crossley_dissipation>",
-            f"        <drake:relaxation_time>{g.relaxation_time:.6g}</drake:relaxation_time>",
-            f"        <drake:mu_dynamic>{g.mu:.6g}</drake:mu_dynamic><drake:mu_static>{g.mu:.6g}</drake:mu_static>",
-            "      </drake:proximity_properties>",
-            "    </collision>",
-            f'    <visual name="gel"><pose>{H / 2:.6g} 0 0 0 0 0</pose>'
-            f"<geometry><box><size>{H:.6g} {0.96 * a_y:.6g} {0.96 * a_z:.6g}</size></box></geometry>"
-            "<material><diffuse>0.85 0.85 0.8 0.8</diffuse></material></visual>",
+            *_gel_geometry(g, a_y, a_z, f"<drake:point_contact_stiffness>{k_n:.6g}</drake:point_contact_stiffness>",
+                           visual_scale=0.96),
             "  </link>",
         ]
         for name, parent, child, axis in (("shear_y", f"{side}_finger", link, "0 1 0"),
