@@ -38,16 +38,14 @@ PANEL_HEIGHT = 0.085  # m from G on the screen, across the gripper's axis
 PANEL_SIDE = 0.036  # m from the panels' midpoint to each panel's centre, along the screen's right
 PANEL_SHIFT = -0.04  # m from G to the panels' midpoint along the gripper's axis on the screen
 PANEL_FORWARD = 0.08  # m from G towards the camera (clear of the object's front)
-VIRIDIS = np.array([[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551],
-                    [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]])  # matplotlib's, 5 stops
 MISSING_RGB = [0.55, 0.55, 0.55]
 
 
 def viridis(u: np.ndarray) -> np.ndarray:
-    """Viridis colours (n, 3) for u in [0, 1] (clipped), interpolated between five stops."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * (len(VIRIDIS) - 1)
-    s = np.arange(len(VIRIDIS))
-    return np.stack([np.interp(u, s, VIRIDIS[:, c]) for c in range(3)], axis=-1)
+    """Matplotlib's viridis colours (n, 3) for u in [0, 1] (clipped), as the episode plot's."""
+    from matplotlib import colormaps
+
+    return colormaps["viridis"](np.clip(np.asarray(u, dtype=float), 0.0, 1.0))[..., :3]
 
 
 def camera_pose(X_WG0: RigidTransform, path_W: np.ndarray | None = None,
