@@ -6,7 +6,6 @@ and never handed to a controller.
 
 import dataclasses
 import functools
-import hashlib
 import importlib.metadata
 import json
 import subprocess
@@ -33,7 +32,7 @@ from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import apply_perturbations
 from tacman_drake.priors import make_prior
 from tacman_drake.replay import add_replay_visualizers, replay_html
-from tacman_drake.scenario import Scenario, scenario_to_dict
+from tacman_drake.scenario import Scenario, scenario_hash
 from tacman_drake.schema import LOG_KEYS, METHODS  # noqa: F401 (METHODS re-exported)
 from tacman_drake.servo import TacManServo, servo_scenario
 from tacman_drake.station import MakeTacManStation, station_info
@@ -111,12 +110,6 @@ def _code_versions() -> dict:
     except (OSError, subprocess.SubprocessError):
         pass
     return {"package_version": version("tacman-drake"), "drake_version": version("drake"), "git_commit": commit}
-
-
-def scenario_hash(scenario: Scenario) -> str:
-    """SHA-256 (first 16 hex digits) of the fully resolved scenario: every field, defaults included."""
-    text = json.dumps(scenario_to_dict(scenario), sort_keys=True, default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _finite_max(values, default: float = 0.0) -> float:

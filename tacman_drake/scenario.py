@@ -14,6 +14,8 @@ object, path — is :func:`tacman_drake.catalog.load_scenario`::
 
 
 import dataclasses
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -411,3 +413,9 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         return obj
 
     return conv(scenario)
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """SHA-256 (first 16 hex digits) of the fully resolved scenario: every field, defaults included."""
+    text = json.dumps(scenario_to_dict(scenario), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -18,7 +18,6 @@ replay flag, so a rerun with other settings runs again instead of reusing a stal
 """
 
 import argparse
-import hashlib
 import json
 import math
 import os
@@ -119,10 +118,9 @@ def experiment_command(experiment: str, argv) -> str:
 def case_key(case: dict, *, html: bool) -> str:
     """Identity of a case's episode: compact JSON of name, method, resolved-scenario hash,
     simulated time, stop-on-success and the replay flag."""
-    from tacman_drake.scenario import scenario_to_yaml
+    from tacman_drake.scenario import scenario_hash
 
-    digest = hashlib.sha256(scenario_to_yaml(case["scenario"]).encode()).hexdigest()[:16]
-    return json.dumps({"case": case["case"], "method": case["method"], "scenario": digest,
+    return json.dumps({"case": case["case"], "method": case["method"], "scenario": scenario_hash(case["scenario"]),
                        "simulation_time": case["simulation_time"],
                        "stop_on_success": bool(case.get("stop_on_success", False)), "html": bool(html)},
                       sort_keys=True, separators=(",", ":"))
