@@ -89,7 +89,8 @@ def main(argv=None) -> int:
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"arm_base": args.arm_base}}
              for k in args.objects]
-    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
+                        workers=args.workers, backend=args.backend)
     columns = [c for c in COMMON_COLUMNS if c[0] != "method"]
     s0 = next(iter(scs.values()))
     extra = {"X_WG1": X_WG1.tolist(), "direction_G": list(s0.controller.direction_G),

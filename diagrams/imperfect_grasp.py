@@ -116,7 +116,8 @@ def main(argv=None) -> int:
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"variant": v, "offset_G_mm": [1e3 * x for x in offset],
                                    "direction_rotation_deg": theta, "direction_G": r}})
-    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
+                        workers=args.workers, backend=args.backend)
     for rec in records:
         log_file = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") == "error" or not log_file.is_file():

@@ -123,7 +123,8 @@ def main(argv=None) -> int:
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"prior_radius_scale": round(sc, 6) if method == "preplanned" else None,
                                    "r_true_m": round(r, 6)}})
-    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
+                        workers=args.workers, backend=args.backend)
     for rec in records:
         log = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") != "error" and log.is_file():

@@ -194,6 +194,7 @@ def main(argv=None) -> int:
                       "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                       "info": {"pushed": push}})
     records = run_cases(EXPERIMENT, specs, args.out, html=args.html, workers=args.workers,
+                        backend=args.backend,
                         runner=run_case_monitored)
     paths = {}
     for rec in records:

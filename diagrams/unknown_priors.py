@@ -73,7 +73,8 @@ def main(argv=None) -> int:
               "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
               "info": {"direction_G": list(scs[obj].controller.direction_G)}}
              for obj in args.objects]
-    records = run_cases(EXPERIMENT, cases, args.out, html=args.html, workers=args.workers)
+    records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
+                        workers=args.workers, backend=args.backend)
     paths = {}
     for obj in args.objects:
         reached = max([r.get("progress") or 0.0 for r in records if r["object"] == obj] + [0.0])

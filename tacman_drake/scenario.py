@@ -217,6 +217,20 @@ class Scenario:
     def gel(self) -> GelParams:
         return self.gripper.gel
 
+    # Pickling (a spawn pool's job, a Ray task): pydrake's MultibodyPlantConfig does not pickle,
+    # so it travels as its fields and is rebuilt on the other side. copy.deepcopy takes this path too.
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        cfg = state["plant_config"]
+        state["plant_config"] = {f.name: getattr(cfg, f.name) for f in type(cfg).__fields__}
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        if isinstance(state.get("plant_config"), dict):
+            state["plant_config"] = MultibodyPlantConfig(**state["plant_config"])
+        self.__dict__.update(state)
+
     def validate(self) -> None:
         cfg = self.plant_config
         if not cfg.time_step > 0:

@@ -55,10 +55,30 @@ def _by_case(res) -> dict:
     return {r["case"]: r for r in res["cases"]}
 
 
+RUNS = {
+    "ambiguous": ("ambiguous_priors.py", ["--simulation_time", "1.2", "--objects", "drawer,cabinet_bottom"]),
+    "imperfect": ("imperfect_priors.py", ["--simulation_time", "1.5", "--no_control"]),
+    "unknown": ("unknown_priors.py", ["--simulation_time", "1.5"]),
+    "obsolescent": ("obsolescent_priors.py", ["--simulation_time", "2.0", "--push_time", "1.0",
+                                              "--objects", "cabinet_left", "--methods", "tacman", "--controls"]),
+    "grasp": ("imperfect_grasp.py", ["--simulation_time", "1.5", "--objects", "drawer", "--variants", "offset,dir30"]),
+}
+"""Each script's short run: (script, arguments); the module's fixtures run it with the default
+``--workers 1``, :func:`test_workers_2_gives_the_same_records` again with ``--workers 2``."""
+
+WALL_FIELDS = ("wall_time_s", "rtf")
+"""The record fields that depend on the machine's speed, not on the simulation."""
+
+
+def _records(out: Path) -> dict:
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    return {r["case"]: {k: v for k, v in r.items() if k not in WALL_FIELDS} for r in rows}
+
+
 @pytest.fixture(scope="module")
 def ambiguous(tmp_path_factory):
     out = tmp_path_factory.mktemp("ambiguous")
-    _run("ambiguous_priors.py", out, "--simulation_time", "1.2", "--objects", "drawer,cabinet_bottom")
+    _run(*RUNS["ambiguous"][:1], out, *RUNS["ambiguous"][1])
     return out
 
 
@@ -79,7 +99,7 @@ def test_ambiguous_priors(ambiguous):
 @pytest.fixture(scope="module")
 def imperfect(tmp_path_factory):
     out = tmp_path_factory.mktemp("imperfect")
-    _run("imperfect_priors.py", out, "--simulation_time", "1.5", "--no_control")
+    _run(*RUNS["imperfect"][:1], out, *RUNS["imperfect"][1])
     return out
 
 
@@ -110,7 +130,7 @@ def test_imperfect_priors(imperfect):
 @pytest.fixture(scope="module")
 def unknown(tmp_path_factory):
     out = tmp_path_factory.mktemp("unknown")
-    _run("unknown_priors.py", out, "--simulation_time", "1.5")
+    _run(*RUNS["unknown"][:1], out, *RUNS["unknown"][1])
     return out
 
 
@@ -136,8 +156,7 @@ def test_unknown_priors(unknown):
 @pytest.fixture(scope="module")
 def obsolescent(tmp_path_factory):
     out = tmp_path_factory.mktemp("obsolescent")
-    _run("obsolescent_priors.py", out, "--simulation_time", "2.0", "--push_time", "1.0",
-         "--objects", "cabinet_left", "--methods", "tacman", "--controls")
+    _run(*RUNS["obsolescent"][:1], out, *RUNS["obsolescent"][1])
     return out
 
 
@@ -162,8 +181,7 @@ def test_obsolescent_priors(obsolescent):
 @pytest.fixture(scope="module")
 def grasp(tmp_path_factory):
     out = tmp_path_factory.mktemp("grasp")
-    _run("imperfect_grasp.py", out, "--simulation_time", "1.5", "--objects", "drawer",
-         "--variants", "offset,dir30")
+    _run(*RUNS["grasp"][:1], out, *RUNS["grasp"][1])
     return out
 
 
@@ -262,3 +280,18 @@ def test_plot_experiment_redraws_and_rejects(ambiguous, tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "analysis" / "plot_experiment.py"), str(tmp_path)],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 1 and "results.json" in proc.stderr
+
+
+@pytest.mark.parametrize("name", sorted(RUNS))
+def test_workers_2_gives_the_same_records(name, request, tmp_path):
+    # Issue 23: with --workers 2 every case was an error record ("cannot pickle
+    # MultibodyPlantConfig"). Now the spawn pool's records equal the in-process run's, field by
+    # field (a deterministic simulation), wall time aside.
+    serial = request.getfixturevalue(name)
+    script, args = RUNS[name]
+    _run(script, tmp_path, *args, "--workers", "2")
+    pooled, expected = _records(tmp_path), _records(serial)
+    assert sorted(pooled) == sorted(expected)
+    for case, record in expected.items():
+        assert pooled[case]["termination"] != "error", pooled[case]
+        assert pooled[case] == record, case

@@ -304,3 +304,11 @@ def test_cli_real_two_cell_sweep(tmp_path, capsys):
     assert lines[0]["max_dN_mm"] < lines[1]["max_dN_mm"]  # a softer squeeze presses the gel less
     assert table.exists() and "| grasp.force |" in table.read_text()
     assert str(table) in capsys.readouterr().out
+
+    # The same sweep in a spawn pool of two (issue 23): the same records, wall time aside.
+    pooled = tmp_path / "pooled.jsonl"
+    assert main(["sweep", "drawer", "--set", "grasp.force=12,16", "--simulation_time", "0.7",
+                 "--workers", "2", "--out", str(pooled), "--quiet"]) == 0
+    strip = lambda rows: sorted(({k: v for k, v in x.items() if k not in ("wall_time_s", "rtf")} for x in rows),
+                                key=lambda x: x["cell"]["grasp.force"])
+    assert strip(_lines(pooled)) == strip(lines)

@@ -83,7 +83,7 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                       tactile_method: bool = True):
     """The arguments every experiment script shares: ``--simulation_time`` (cap per ``per``, s),
     ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``),
-    ``--stop_on_success``, ``--workers`` and, with ``tactile_method``, ``--method`` (the tactile
+    ``--stop_on_success``, ``--workers``, ``--backend`` and, with ``tactile_method``, ``--method`` (the tactile
     method the script runs: tacman or servo). The script adds its own before ``parse_args``."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--simulation_time", type=positive_float, default=simulation_time,
@@ -97,8 +97,12 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                              f"(default {'both' if len(objects) == 2 else 'all'})")
     parser.add_argument("--stop_on_success", action="store_true", help=stop_help)
     parser.add_argument("--workers", type=positive_int, default=1,
-                        help="episodes run at once in a spawn process pool (default 1: in-process, "
-                             "with a progress line per episode)")
+                        help="episodes run at once: a spawn process pool, or Ray's CPUs with "
+                             "--backend ray (default 1: in-process, with a progress line per episode)")
+    parser.add_argument("--backend", choices=jobs.BACKENDS, default="process",
+                        help="process (default: in-process, or a spawn pool for --workers > 1) or ray "
+                             "(Ray remote tasks on a local instance on the loopback; "
+                             f"{jobs.RAY_HINT})")
     if tactile_method:
         parser.add_argument("--method", choices=TACTILE_METHODS, default="tacman",
                             help="the tactile method the experiment runs: tacman (the paper's, "
@@ -138,7 +142,7 @@ def run_case(spec: dict) -> dict:
 
 
 def run_cases(experiment: str, cases: list, folder, *, html: bool = False, workers: int = 1,
-              runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
+              backend: str = "process", runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
               stream=None) -> list:
     """Runs the cases not yet in FOLDER/results.jsonl and returns every case's latest record, in
     case order (:func:`tacman_drake.batch.runner.run_batch`).
@@ -147,7 +151,8 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
     ``simulation_time``, ``stop_on_success`` and optional ``info`` (JSON fields copied into the
     record). ``runner(spec) -> record`` (default :func:`run_case`) gets the case's fields with the
     scenario as ``config``, ``log_path`` (FOLDER/logs/CASE.npz), ``html_path`` and ``progress``;
-    it must be a picklable top-level function for ``workers`` > 1. An episode that raises becomes
+    it must be a picklable top-level function for ``workers`` > 1 or ``backend="ray"`` (the
+    specs, resolved Scenarios included, are pickled to the workers). An episode that raises becomes
     an error record (``termination: "error"``, retried on the next run); the others still run.
     """
     folder = Path(folder)
@@ -162,7 +167,7 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
             "simulation_time": c["simulation_time"], "stop_on_success": bool(c.get("stop_on_success", False)),
             "info": dict(c.get("info", {})), "log_path": str(folder / "logs" / f"{c['case']}.npz"),
             "html_path": str(folder / "html" / f"{c['case']}.html") if html else None,
-            "progress": progress and workers == 1})
+            "progress": progress and workers == 1 and backend == "process"})
 
     def decorate(spec, record):
         head = {"experiment": experiment, "case": spec["case"], "object": spec["object"],
@@ -170,7 +175,7 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
         return {**head, **record}
 
     batch = jobs.run_batch(specs, runner or run_case, folder / "results.jsonl", label=experiment,
-                           noun="episodes", workers=workers, decorate=decorate,
+                           noun="episodes", workers=workers, backend=backend, decorate=decorate,
                            head=lambda s: f"{s['case']} ({s['method']})",
                            describe=lambda s: f"case {s['case']}", error=ExperimentError,
                            progress=progress, stream=stream)
