@@ -46,6 +46,19 @@ def _load(args):
     from tacman_drake.catalog import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if getattr(args, "set", None):
+        from tacman_drake.overlay import cell_scenario, parse_set
+
+        cell = {}
+        for arg in args.set:
+            path, values = parse_set(arg)
+            if len(values) != 1:
+                raise ValueError(f"--set {arg}: {args.command} takes one value per field "
+                                 "(a grid is tacman-drake sweep's)")
+            if path in cell:
+                raise ValueError(f"--set: {path} given twice")
+            cell[path] = values[0]
+        scenario = cell_scenario(scenario, cell)
     if getattr(args, "perturb", None):
         from tacman_drake.perturb import parse_perturb, with_perturbations
 
@@ -267,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--time_step", type=float, default=None, help="override plant time step, s")
         p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed")
         p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
+        p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                       help="set a scenario field (a YAML overlay, e.g. sensor.profile=gelsight_mini); "
+                            "repeatable")
         perturb_flag(p)
 
     p = sub.add_parser("run", help="run one episode and report the result")

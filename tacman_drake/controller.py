@@ -29,6 +29,7 @@ from pydrake.systems.framework import LeafSystem
 
 from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp
+from tacman_drake.frames import STAMP_SIZE, FrameClock
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination  # noqa: F401 (re-exported)
 from tacman_drake.params import TacManParams  # noqa: F401 (re-exported: the controller's parameters)
 
@@ -56,47 +57,94 @@ class _State:
     cycle_positions: list = field(default_factory=list)
     r_G: np.ndarray = None  # current execution direction in G (unit)
     fault: str = ""
-    stale: "StaleWatch" = None
+    frames: "TactileFrames" = None
+    verdict: tuple = (False, False, False)  # (at bound, f_d back under the resume level, lost) of the newest frame
+    stage_just_calibrated: bool = False
 
 
-@dataclass
-class StaleWatch:
-    """Detects a pad that stopped publishing (see ``TacManParams.stale_timeout``): per pad, the
-    last frame, when it last changed and where the gripper was then."""
+class TactileFrames:
+    """The tactile methods' view of the two frame streams: each pad's :class:`FrameClock` and its
+    newest accepted frame (p_SM, X_GS). Only a frame with a higher sequence number than any seen
+    replaces a pad's frame; a repeated or late (overtaken) frame changes nothing."""
 
-    frames: list = field(default_factory=lambda: [None, None])
-    changed_t: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
-    changed_p: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    __slots__ = ("clocks", "p_SM", "X_GS")
 
-    def copy(self) -> "StaleWatch":
-        return StaleWatch([None if f is None else f.copy() for f in self.frames], self.changed_t.copy(),
-                          self.changed_p.copy())
+    def __init__(self):
+        self.clocks = [FrameClock(), FrameClock()]
+        self.p_SM = [None, None]
+        self.X_GS = [None, None]
 
-    def update(self, p_SM, p_WG: np.ndarray, t: float, timeout: float, motion: float) -> str:
-        """Feeds this tick's frames; returns a message naming a stale pad, or ``""``."""
-        for k, (side, m) in enumerate(zip(("left", "right"), p_SM)):
-            last = self.frames[k]
-            if last is None or not np.array_equal(m, last, equal_nan=True):
-                self.frames[k] = np.array(m, copy=True)
-                self.changed_t[k], self.changed_p[k] = t, p_WG
-                continue
-            moved = float(np.linalg.norm(p_WG - self.changed_p[k]))
-            if t - self.changed_t[k] >= timeout - 1e-9 and moved >= motion:
-                return (f"markers_{side} unchanged for {t - self.changed_t[k]:.2f} s while the gripper "
-                        f"moved {1e3 * moved:.1f} mm: the pad stopped publishing")
+    def copy(self) -> "TactileFrames":
+        c = TactileFrames.__new__(TactileFrames)
+        c.clocks = [k.copy() for k in self.clocks]
+        c.p_SM = list(self.p_SM)  # arrays are replaced, never modified in place
+        c.X_GS = list(self.X_GS)
+        return c
+
+    def __deepcopy__(self, memo):
+        return self.copy()
+
+    def accept(self, p_SM, X_GS, stamps, t: float) -> bool:
+        """Feeds this tick's port values; True if either pad delivered a new frame."""
+        new = False
+        for k in range(2):
+            if self.clocks[k].observe(stamps[k], t):
+                self.p_SM[k], self.X_GS[k] = p_SM[k], X_GS[k]
+                new = True
+        return new
+
+    @property
+    def t_capture(self) -> float:
+        """The older of the two pads' newest capture times, s."""
+        return min(c.t_capture for c in self.clocks)
+
+    def period(self) -> float:
+        """The frame period measured from the stamps (the slower pad's), s; NaN before two frames."""
+        return max(c.period() for c in self.clocks)
+
+    def stale_message(self, t: float, stale_periods: float, min_timeout: float) -> str:
+        """A message naming a pad that has gone stale at ``t``, or ``""``."""
+        for side, clock in zip(("left", "right"), self.clocks):
+            since = clock.stale(t, stale_periods, min_timeout)
+            if since is not None:
+                return (f"markers_{side}: no new frame for {since:.3f} s (last sequence number "
+                        f"{clock.seq:.0f}, frame period {1e3 * clock.period():.1f} ms): the pad stopped publishing")
         return ""
+
+
+TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
+                  "frame_stamp_left", "frame_stamp_right")
+"""The tactile methods' input ports, in declaration order."""
 
 
 def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
     """Declares the tactile controllers' inputs on ``system`` — ``markers_left``, ``markers_right``
-    (3·n each), ``X_GS_left``, ``X_GS_right``, ``X_WG_measured`` — and returns them by name."""
+    (3·n each), ``X_GS_left``, ``X_GS_right``, ``X_WG_measured``, ``frame_stamp_left``,
+    ``frame_stamp_right`` ([t_capture s, sequence], optional) — and returns them by name."""
     ports = {}
     for side in ("left", "right"):
         ports[f"markers_{side}"] = system.DeclareVectorInputPort(f"markers_{side}", 3 * n_markers)
     for side in ("left", "right"):
         ports[f"X_GS_{side}"] = system.DeclareAbstractInputPort(f"X_GS_{side}", AbstractValue.Make(RigidTransform()))
     ports["X_WG_measured"] = system.DeclareAbstractInputPort("X_WG_measured", AbstractValue.Make(RigidTransform()))
+    for side in ("left", "right"):
+        ports[f"frame_stamp_{side}"] = system.DeclareVectorInputPort(f"frame_stamp_{side}", STAMP_SIZE)
     return ports
+
+
+def read_frame_stamps(ports: dict, context, period: float) -> list:
+    """Both pads' stamps [t_capture, sequence]. An unconnected ``frame_stamp_*`` port is the ideal
+    sensor sampled once per control tick: a new frame every tick, captured one ``period`` before
+    it (what a sensor updating at the same instants as the controller delivers)."""
+    t = context.get_time()
+    out = []
+    for side in ("left", "right"):
+        port = ports[f"frame_stamp_{side}"]
+        if port.HasValue(context):
+            out.append(np.asarray(port.Eval(context), dtype=float))
+        else:
+            out.append(np.array([t - period, float(round(t / period))]))
+    return out
 
 
 def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: bool = False):
@@ -190,6 +238,8 @@ class TacManController(LeafSystem):
         - X_GS_left
         - X_GS_right
         - X_WG_measured
+        - frame_stamp_left (optional)
+        - frame_stamp_right (optional)
         output_ports:
         - X_WG_command
         - grasp_force
@@ -200,6 +250,11 @@ class TacManController(LeafSystem):
 
     - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
     - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
+    - ``frame_stamp_*``: [t_capture (s), sequence number] of the frame on ``markers_*``. A frame is
+      new when its sequence number is higher than any seen: the constraints are evaluated on new
+      frames only (a repeated, dropped or late frame is no new frame, never a fault); a pad with no
+      new frame for ``stale_periods`` measured frame periods is stale. Unconnected: the ideal
+      sensor, a new frame every tick (see :func:`read_frame_stamps`).
     - ``X_WG_command``: the commanded gripper pose (state: no direct feedthrough).
     - ``grasp_force``: commanded squeeze per pad, N.
     - ``stage``: :class:`Stage` as a float; ``termination``: :class:`Termination`.
@@ -274,7 +329,7 @@ class TacManController(LeafSystem):
     def _initialize(self, context, state):
         s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController",
                                   allow_missing=True)
-        s.stale = StaleWatch()
+        s.frames = TactileFrames()
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _update(self, context, state):
@@ -289,8 +344,15 @@ class TacManController(LeafSystem):
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
         p = self._p
+        try:
+            new = s.frames.accept(p_SM, X_GS, read_frame_stamps(self._ports, context, p.period), t)
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            return
+        p_SM, X_GS = s.frames.p_SM, s.frames.X_GS  # the newest frames (a late one is not newer)
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
-            stale = s.stale.update(p_SM, X_WG.translation(), t, p.stale_timeout, p.stale_motion)
+            stale = s.frames.stale_message(t, p.stale_periods, p.stale_timeout)
             if stale:
                 s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
                 state.get_mutable_abstract_state(self._state_index).set_value(s)
@@ -315,9 +377,13 @@ class TacManController(LeafSystem):
             s.cycle_positions = [X_WG.translation().copy()]
             s.r_G = self._r.copy()
             s.stage, s.t_stage = int(Stage.EXECUTE), t
+            s.stage_just_calibrated = True
 
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
-            at_bound, fd_ok, lost = self._evaluate(s, p_SM, X_GS)
+            if new or s.stage_just_calibrated:
+                s.verdict = self._evaluate(s, p_SM, X_GS)
+            s.stage_just_calibrated = False
+            at_bound, fd_ok, lost = s.verdict
             if lost:
                 s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
             elif s.stage == Stage.EXECUTE:
@@ -336,12 +402,21 @@ class TacManController(LeafSystem):
             elif s.X_WG_goal is not None:  # RECOVER, gliding to the Kabsch pose
                 if self._glide(s):
                     s.X_WG_goal, s.t_stage = None, t
-            elif t - s.t_stage >= p.recover_settle_time - 1e-9:  # RECOVER, settled: check again
+            elif t - s.t_stage >= p.recover_settle_time - 1e-9 and self._settled_frame(s):
+                # RECOVER, settled, and a frame that shows the settled contact: check again
                 if fd_ok and not at_bound or s.recovery_iterations >= p.max_recovery_iterations:
                     self._end_cycle(s, X_WG, t)
                 else:
                     self._recover(s, p_SM, X_GS, t)
         state.get_mutable_abstract_state(self._state_index).set_value(s)
+
+    def _settled_frame(self, s: _State) -> bool:
+        """Whether both pads' newest frames were captured ``recover_settle_time`` after the hold
+        began, less one frame period (on the ideal sensor the frame at the check is one period
+        old, so the paper's check happens exactly when it did; a later frame is waited for)."""
+        period = s.frames.period()
+        period = period if np.isfinite(period) else 0.0
+        return s.frames.t_capture >= s.t_stage + self._p.recover_settle_time - period - 1e-9
 
     def _evaluate(self, s: _State, p_SM, X_GS):
         """Updates s.constraints; returns (any constraint at α·bound, f_d back under the resume

@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from tacman_drake import contact
 from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
-from tacman_drake.controller import Stage, TacManController, Termination
+from tacman_drake.controller import TACTILE_INPUTS, Stage, TacManController, Termination
 from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
@@ -178,7 +178,7 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
     if is_tactile(controller):
-        for name in ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"):
+        for name in TACTILE_INPUTS:
             builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     if meshcat is not None:  # the replay: camera framing and both pads' marker fields
         add_replay_visualizers(builder, station, scenario, info, meshcat)

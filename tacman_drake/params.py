@@ -82,20 +82,21 @@ class TacManParams:
     direction_min_chord: float = 0.5e-3
     """m: a cycle whose travelled chord is shorter than this leaves r as it was (the direction of
     a shorter chord is mostly the recovery's noise)."""
+    stale_periods: float = 15.0
+    """Frame periods (as measured from the stamps) with no new sequence number on a pad after
+    which the pad counts as stale (it stopped publishing): the command is held and the episode
+    ends ``sensor_stale``. A missing, repeated or late frame is no new frame, never a fault. 15:
+    under ``gelsight_mini`` (a third of the frames dropped or repeated) a gap of 15 periods comes
+    once in ≈ 4.5·10⁶ frames, 3·10⁻⁴ per 60 s episode; on the ideal sensor it is 0.15 s."""
     stale_timeout: float = 0.1
-    """s: a pad whose frame stays bit-identical for this long while the gripper moves at least
-    ``stale_motion`` has stopped publishing (a live sensor in contact never repeats a frame
-    exactly: the gel moves with the gripper, and a real tracker's noise alone changes it):
-    the command is held and the episode ends ``sensor_stale``."""
-    stale_motion: float = 0.5e-3
-    """m: how far the measured gripper must move under a frozen frame to call it stale."""
+    """s: the least time without a new frame that counts as stale, whatever the frame rate."""
 
     def validate(self) -> None:
         if self.increment_scale is not None and not self.increment_scale > 0:
             raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
         check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
                      "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_motion"))
+                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods"))
         if not self.direction_min_chord >= 0:
             raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
         if not 0 < self.alpha < 1:
@@ -122,11 +123,6 @@ class ServoParams:
     but the vertical-bar door revolute_1 slips 1.24 mm (0.97 at 0.12), and the playboards pb3_1 /
     pb4_0 gain 0.65 / 1.05 s for twice the slip (0.42 / 0.44 mm) and ΔN up to 1.38 / 1.63 mm, past
     α·e_n = 1.2 mm."""
-    frame_latency: float = 0.0
-    """s: how old a marker frame is when it arrives, beyond the sensor's one period (a camera's
-    exposure-to-delivery delay, which a real tracker's frame stamps give). The servo pairs each
-    frame with the gripper pose it measured that long before (its own proprioception history),
-    rounded to whole periods."""
     latency_ticks: int = 0
     """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
     this many ticks stops the pull now (0: only one at its bound). Measured during development: 2 ticks (the sensor's
@@ -159,8 +155,14 @@ class ServoParams:
     """K_R, 1/s: rate at which the contact's rotation error is taken out."""
     translation_gain: float = 10.0
     """K_t, 1/s: rate at which the translation error across the pull is taken out."""
+    delay_window: float = 0.2
+    """s: time constant of the running means of the frames' age on arrival and of the interval
+    between new frames, from which the loop delay is read."""
     velocity_window: float = 0.08
     """Window over which the handle's velocity (X_WG*'s rate) is estimated, s."""
+    velocity_window_delays: float = 4.0
+    """The velocity window is at least this many loop delays (as the frames' stamps show them;
+    ideal sensor: 15 ms, so 0.06 s < velocity_window), at most 0.5 s."""
     direction_time_constant: float = 0.05
     """Time constant with which r follows the handle's measured direction of motion, s."""
     min_direction_speed: float = 0.01
@@ -195,7 +197,7 @@ class ServoParams:
     articulation_max_samples: int = 600
 
     def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain",
+        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain",
                                         "translation_gain", "velocity_window", "direction_time_constant",
                                         "min_direction_speed", "max_angular_speed", "stop_window",
                                         "stop_distance", "start_distance", "start_timeout", "reach_error",
@@ -206,8 +208,6 @@ class ServoParams:
             raise ValueError(f"servo.max_calibrated_level must be in [0, 1), got {self.max_calibrated_level}")
         if not 0 <= self.back_off <= 1:
             raise ValueError(f"servo.back_off must be in [0, 1], got {self.back_off}")
-        if not (np.isfinite(self.frame_latency) and self.frame_latency >= 0):
-            raise ValueError(f"servo.frame_latency must be >= 0 s, got {self.frame_latency}")
         if not self.latency_ticks >= 0:
             raise ValueError("servo.latency_ticks must be >= 0")
         if self.joint_centering_gain is not None and not self.joint_centering_gain >= 0:

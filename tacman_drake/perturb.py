@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from tacman_drake.frames import SENSOR_PROFILES
+
 PERTURB_FIELDS = ("direction_deg", "grasp_offset_mm", "noise_mm", "dropout", "latency_ms",
                   "frame_drop", "mu_scale", "mass_scale", "damping_scale", "push_n")
 
@@ -49,14 +51,12 @@ class PerturbParams:
     """Fraction in [0, 1) of the markers a tracker loses in each frame (reported NaN), combined
     with ``sensor.dropout`` as independent losses."""
     latency_ms: float = 0.0
-    """ms: every frame (markers, pressure, X_GS) is published this much late, rounded to whole
-    sensor periods (``sensor.latency``). A real tracker stamps its frames, so the robot knows
-    how old they are: the servo is told (``servo.frame_latency``) and pairs each frame with the
-    gripper pose of its capture time (without it, 50 ms late frames stop the servo on every
-    object, see README, Robustness). The paper's method has no use for it."""
+    """ms: every frame (markers, pressure, X_GS) arrives this much later after its exposure
+    (added to ``sensor.latency``). Unannounced: no method is told; each frame's stamp carries its
+    capture time, from which the methods read its age."""
     frame_drop: float = 0.0
-    """Probability in [0, 1) that a frame is not refreshed and the previous one is repeated,
-    stale (``sensor.frame_drop``)."""
+    """Probability in [0, 1) that a frame never arrives, combined with ``sensor.frame_drop`` as
+    independent losses (the ports keep the previous frame and its stamp)."""
     mu_scale: float = 1.0
     """Factor on the gel–handle contact's friction coefficient (Drake's combined
     2μ_gμ_h/(μ_g + μ_h)), realised by setting the handle's μ_h; must stay below 2μ_g/μ_c."""
@@ -167,16 +167,33 @@ def handle_mu_for_contact_scale(mu_gel: float, mu_handle: float, scale: float) -
     return c * mu_gel / (2 * mu_gel - c)
 
 
+def _apply_profile(sensor, prof) -> None:
+    """Lays a named :class:`~tacman_drake.frames.SensorProfile` over ``sensor``'s fields (in place)
+    and marks the sensor resolved (``profile: ideal``)."""
+    sensor.period = float(prof.period)
+    sensor.latency = float(sensor.latency + prof.latency)
+    sensor.latency_jitter = float(math.hypot(sensor.latency_jitter, prof.latency_jitter))
+    sensor.noise_std = float(math.hypot(sensor.noise_std, prof.noise_std))
+    sensor.frame_drop = float(1 - (1 - sensor.frame_drop) * (1 - prof.frame_drop))
+    sensor.frame_repeat = float(1 - (1 - sensor.frame_repeat) * (1 - prof.frame_repeat))
+    sensor.dropout = float(1 - (1 - sensor.dropout) * (1 - prof.dropout))
+    sensor.profile = "ideal"
+
+
 def apply_perturbations(scenario):
     """(resolved scenario, draws): the scenario with ``perturb`` realised in concrete fields and
     cleared, and the drawn values (JSON-ready; ``{}`` when nothing is perturbed). The input is
     not modified; a resolved scenario resolves to itself."""
     p = scenario.perturb
     p.validate()
-    if not p.active:
+    profile = getattr(scenario.sensor, "profile", "ideal")
+    if not p.active and profile == "ideal":
         return scenario, {}
     s = copy.deepcopy(scenario)
-    draws: dict = {"requested": p.requested()}
+    draws: dict = {"requested": p.requested()} if p.active else {}
+    if profile != "ideal":
+        _apply_profile(s.sensor, SENSOR_PROFILES[profile])
+        draws["sensor_profile"] = profile
     if p.direction_deg > 0:
         r = np.asarray(s.controller.direction_G, dtype=float)
         r = r / np.linalg.norm(r)
@@ -196,9 +213,8 @@ def apply_perturbations(scenario):
         s.sensor.noise_std = float(math.hypot(s.sensor.noise_std, 1e-3 * p.noise_mm))
     if p.dropout > 0:
         s.sensor.dropout = float(1 - (1 - s.sensor.dropout) * (1 - p.dropout))
-    if p.latency_ms > 0:
+    if p.latency_ms > 0:  # unannounced: the frames' stamps are all any method learns of it
         s.sensor.latency = float(s.sensor.latency + 1e-3 * p.latency_ms)
-        s.servo.frame_latency = float(s.servo.frame_latency + 1e-3 * p.latency_ms)  # the frame stamps
     if p.frame_drop > 0:
         s.sensor.frame_drop = float(1 - (1 - s.sensor.frame_drop) * (1 - p.frame_drop))
     if p.mu_scale != 1.0:

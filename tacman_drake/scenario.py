@@ -134,19 +134,36 @@ class SensorFaultParams:
 
 @dataclass
 class SensorParams:
-    """GelSightSensor sampling and noise."""
+    """GelSightSensor timing and noise: a named ``profile`` and the fields it is laid over."""
 
+    profile: str = "ideal"
+    """A named sensor (:data:`tacman_drake.frames.SENSOR_PROFILES`): ``ideal`` (the default: a
+    fresh, noise-free frame every 10 ms, no delay), ``gelsight_mini`` (25 Hz, ≈ 40 ms old,
+    ≈ 17.5 Hz delivered, noisy) or ``digit`` (60 Hz). A profile other than ``ideal`` is laid over
+    the fields below as perturbations are (its period replaces ``period``, which must then be
+    left at its default; latency adds; jitter and noise add as root sums of squares; drops,
+    repeats and dropout as independent losses); the resolved scenario shows the result."""
     period: float = 0.01
-    """Sampling period, s (100 Hz)."""
+    """Camera frame period, s (100 Hz)."""
     noise_std: float = 0.0
     """Standard deviation ζ of the Gaussian noise on every marker coordinate, m."""
     dropout: float = 0.0
     """Fraction of the markers reported missing (NaN) in each frame, drawn anew per frame, in
     [0, 1): a tracker that loses markers. The tactile methods leave them out and carry on."""
     latency: float = 0.0
-    """Delay of every published frame (markers, pressure, X_GS), s; rounded to whole periods."""
+    """Mean exposure-to-arrival delay of every frame (markers, pressure, X_GS, stamp), s. The
+    frame carries its capture time; no method is told this number."""
+    latency_jitter: float = 0.0
+    """Standard deviation of the delay, s (truncated at ±4σ): a frame that draws a long delay can
+    arrive after the next one (late, with an older stamp)."""
     frame_drop: float = 0.0
-    """Probability in [0, 1) that a frame is not refreshed: the previous one is repeated, stale."""
+    """Probability in [0, 1) that a frame never arrives (its sequence number is skipped)."""
+    frame_repeat: float = 0.0
+    """Probability in [0, 1) that the driver delivers the previous frame again in a frame's place
+    (old stamp and sequence number)."""
+    arrival_resolution: float = 0.005
+    """How finely arrival times between captures are resolved, s (the sensor's update period is
+    the frame period divided into whole parts no longer than this)."""
     seed: int = 0
     fault: SensorFaultParams = field(default_factory=SensorFaultParams)
     """An injected sensor fault (none by default), for fault tests and studies."""
@@ -261,6 +278,21 @@ class Scenario:
             raise ValueError(f"sensor.frame_drop must be in [0, 1), got {self.sensor.frame_drop}")
         if not (math.isfinite(self.sensor.latency) and self.sensor.latency >= 0):
             raise ValueError(f"sensor.latency must be >= 0 s, got {self.sensor.latency}")
+        if not (math.isfinite(self.sensor.latency_jitter) and self.sensor.latency_jitter >= 0):
+            raise ValueError(f"sensor.latency_jitter must be >= 0 s, got {self.sensor.latency_jitter}")
+        if not 0 <= self.sensor.frame_repeat < 1:
+            raise ValueError(f"sensor.frame_repeat must be in [0, 1), got {self.sensor.frame_repeat}")
+        if not (math.isfinite(self.sensor.arrival_resolution) and self.sensor.arrival_resolution > 0):
+            raise ValueError(f"sensor.arrival_resolution must be > 0 s, got {self.sensor.arrival_resolution}")
+        from tacman_drake.frames import SENSOR_PROFILES
+
+        if self.sensor.profile not in SENSOR_PROFILES:
+            raise ValueError(f"sensor.profile must be one of {', '.join(SENSOR_PROFILES)}, "
+                             f"got {self.sensor.profile!r}")
+        if self.sensor.profile != "ideal" and self.sensor.period != SensorParams.period:
+            raise ValueError(f"sensor.period={self.sensor.period} with sensor.profile={self.sensor.profile}: "
+                             f"the profile sets the period; leave sensor.period at its default "
+                             f"({SensorParams.period}) or use profile ideal")
         self.sensor.fault.validate()
         self.perturb.validate()
         self.handle_push.validate()

@@ -34,10 +34,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
+from tacman_drake.frames import STAMP_SIZE, frame_fate, frames_in_flight, update_ticks
 from tacman_drake.gel_field import cell_centres, interpolation_matrix, layer_response_matrix
 from tacman_drake.gripper import GelParams, pad_body_names
 
 _BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
+_EMPTY = -1.0  # an empty in-flight slot's arrival time (the state stays finite)
 _MIN_FACING = 0.2  # |n·x̂| ≤ 0.2: a face tilted > 78.5° from the pad normal is a wall seen edge-on
 
 
@@ -151,6 +153,7 @@ class GelSightSensor(LeafSystem):
         - markers
         - pressure
         - X_GS
+        - frame_stamp
 
     - ``contact_results``: the plant's ContactResults (hydroelastic surfaces with pressure fields).
     - ``body_poses``: the plant's body poses (``std::vector<RigidTransform>``).
@@ -161,24 +164,35 @@ class GelSightSensor(LeafSystem):
     - ``X_GS``: pose of S in the gripper frame G (changes with the finger opening), from the
       finger's measured position — proprioception, as on the real gripper.
 
-    All outputs are state (sampled every ``period`` seconds, and at initialization), so the
-    sensor adds no direct feedthrough. Gaussian noise N(0, noise_std²) is added to every marker
+    All outputs are state (a new frame published when it arrives, the first at initialization),
+    so the sensor adds no direct feedthrough. Gaussian noise N(0, noise_std²) is added to every marker
     coordinate, reproducibly from ``seed`` and the sample index. ``dropout`` (a fraction in
     [0, 1)) of the markers, drawn anew every frame from their own seeded stream, are reported
     missing, as a marker tracker loses markers: their three coordinates and pressure read NaN.
 
-    Timing, as a camera and tracker deliver frames: ``latency`` (s, rounded to whole periods)
-    delays every published frame — markers, pressure and X_GS together — through a FIFO of frames
-    in the discrete state; ``frame_drop`` (a probability in [0, 1)) repeats the previous published
-    frame instead of a new one, from its own seeded stream. ``fault`` (an object with ``kind``,
+    Timing, as a camera and tracker deliver frames (:mod:`tacman_drake.frames`): frame k is
+    exposed at k·``period`` (s) and arrives ``latency`` + N(0, ``latency_jitter``²) s later (the
+    exposure-to-arrival delay, truncated at ±4σ and at 0); a frame whose jitter outlasts the next
+    one's arrives after it (late: an older stamp than its predecessor). ``frame_drop`` (a
+    probability in [0, 1)) loses a frame for good (its sequence number is skipped);
+    ``frame_repeat`` makes the driver deliver the previous frame again in its place (old stamp,
+    old sequence number: on the ports, no new frame). Markers, pressure, X_GS and the stamp are
+    published together. The system updates ``update_ticks`` times per period so that arrivals
+    between captures are resolved to ``arrival_resolution`` (s); once per period when every
+    arrival falls on a capture instant. ``fault`` (an object with ``kind``,
     ``side``, ``start_time``, e.g. ``SensorFaultParams``) injects a failure on this side from
-    ``start_time`` on: ``stale`` (the last frame repeated for ever), ``lost`` (every marker NaN),
-    ``nan`` / ``inf`` (every marker's y coordinate corrupt).
+    ``start_time`` on: ``stale`` (nothing is delivered any more: the last frame stays on the
+    ports with its stamp), ``lost`` (every marker NaN), ``nan`` / ``inf`` (every marker's y
+    coordinate corrupt).
+
+    - ``frame_stamp``: [t_capture (s), sequence number] of the published frame (its exposure time
+      and the camera's frame counter, frame 0 at t = 0).
     """
 
     def __init__(self, plant: MultibodyPlant, side: str, gel: GelParams, *, period: float = 0.01,
                  noise_std: float = 0.0, seed: int = 0, gripper_instance=None, dropout: float = 0.0,
-                 latency: float = 0.0, frame_drop: float = 0.0, fault=None):
+                 latency: float = 0.0, frame_drop: float = 0.0, fault=None, latency_jitter: float = 0.0,
+                 frame_repeat: float = 0.0, arrival_resolution: float = 0.005):
         super().__init__()
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -195,8 +209,16 @@ class GelSightSensor(LeafSystem):
             raise ValueError(f"latency must be >= 0 s, got {latency}")
         if not 0 <= frame_drop < 1:
             raise ValueError(f"frame_drop must be in [0, 1), got {frame_drop}")
-        self._delay = int(round(latency / period))  # frames
-        self._frame_drop = float(frame_drop)
+        if not 0 <= frame_repeat < 1:
+            raise ValueError(f"frame_repeat must be in [0, 1), got {frame_repeat}")
+        if not (np.isfinite(latency_jitter) and latency_jitter >= 0):
+            raise ValueError(f"latency_jitter must be >= 0 s, got {latency_jitter}")
+        if not arrival_resolution > 0:
+            raise ValueError(f"arrival_resolution must be > 0 s, got {arrival_resolution}")
+        self._timing = dict(period=float(period), latency=float(latency), jitter=float(latency_jitter),
+                            drop=float(frame_drop), repeat=float(frame_repeat))
+        self._slots = frames_in_flight(period, latency, latency_jitter)  # frames in flight, at most
+        self._ticks = update_ticks(period, latency, latency_jitter, arrival_resolution)
         self._fault = fault if fault is not None and getattr(fault, "kind", "") and fault.side == side else None
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
@@ -241,9 +263,13 @@ class GelSightSensor(LeafSystem):
             "body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
         n = self._n
         frame0 = np.concatenate([self._p_PM.ravel(), np.zeros(n), _transform_to_array(RigidTransform())])
-        self._frame_size = len(frame0)
-        # State: the published frame, then the ``delay`` frames still in flight (oldest first).
-        self._state = self.DeclareDiscreteState(np.tile(frame0, 1 + self._delay))
+        self._frame_size = F = len(frame0)
+        # State: the published frame and its stamp [t_capture, seq]; the newest sequence number
+        # captured; then one slot per frame in flight: [arrival (s; -1: empty), t_capture, seq, frame].
+        self._slot_size = 3 + F
+        x0 = np.concatenate([frame0, [0.0, 0.0, 0.0],
+                             np.tile(np.concatenate([[_EMPTY, 0.0, 0.0], frame0]), self._slots)])
+        self._state = self.DeclareDiscreteState(x0)
         self._markers_port = self.DeclareVectorOutputPort(
             "markers", 3 * n, lambda ctx, out: out.SetFromVector(
                 ctx.get_discrete_state(self._state).value()[: 3 * n]),
@@ -255,7 +281,11 @@ class GelSightSensor(LeafSystem):
         self._X_GS_port = self.DeclareAbstractOutputPort(
             "X_GS", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_GS,
             prerequisites_of_calc={self.xd_ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self._stamp_port = self.DeclareVectorOutputPort(
+            "frame_stamp", STAMP_SIZE, lambda ctx, out: out.SetFromVector(
+                ctx.get_discrete_state(self._state).value()[F : F + STAMP_SIZE]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period / self._ticks, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
 
     # Convenience accessors in the Drake style.
@@ -273,6 +303,15 @@ class GelSightSensor(LeafSystem):
 
     def get_X_GS_output_port(self):
         return self._X_GS_port
+
+    def get_frame_stamp_output_port(self):
+        return self._stamp_port
+
+    @property
+    def update_period(self) -> float:
+        """The system's update period, s: the frame period, or a whole fraction of it when
+        arrivals fall between captures."""
+        return self._period / self._ticks
 
     @property
     def marker_rest_positions(self) -> np.ndarray:
@@ -330,15 +369,14 @@ class GelSightSensor(LeafSystem):
         p_SM[:, 0] = self._W @ depth
         return p_SM, p_SM[:, 0] * self._cell_pressure_per_depth, X_WG.inverse() @ X_WS
 
-    def _frame(self, context) -> np.ndarray:
-        """This tick's frame as the tracker reports it: noise, dropout and any fault applied."""
+    def _frame(self, context, k: int) -> np.ndarray:
+        """Frame ``k`` (exposed now) as the tracker reports it: noise, dropout and any fault applied."""
         p_SM, press, X_GS = self.read(self._contact_port.Eval(context), self._poses_port.Eval(context))
-        tick = int(round(context.get_time() / self._period))
         if self._noise_std > 0:
-            rng = np.random.default_rng([self._seed, self._stream, tick])
+            rng = np.random.default_rng([self._seed, self._stream, k])
             p_SM = p_SM + rng.normal(0.0, self._noise_std, p_SM.shape)
         if self._dropout > 0:  # read() returns fresh arrays: marked in place
-            rng = np.random.default_rng([self._seed, self._stream, tick, 1])  # its own stream: noise unchanged
+            rng = np.random.default_rng([self._seed, self._stream, k, 1])  # its own stream: noise unchanged
             lost = rng.random(self._n) < self._dropout
             p_SM[lost] = np.nan
             press[lost] = np.nan
@@ -351,30 +389,42 @@ class GelSightSensor(LeafSystem):
                 p_SM[:, 1] = np.nan if f.kind == "nan" else np.inf
         return np.concatenate([p_SM.ravel(), press, _transform_to_array(X_GS)])
 
+    def fate(self, k: int):
+        """When frame ``k`` arrives, and whether it is repeated (:func:`tacman_drake.frames.frame_fate`)."""
+        return frame_fate(k, seed=self._seed, stream=self._stream, **self._timing)
+
     def _update(self, context, discrete_state):
-        frame = self._frame(context)
-        F = self._frame_size
-        x = context.get_discrete_state(self._state).value()
-        if self._delay > 0:
-            queue = np.concatenate([x[F:], frame])  # in flight, then the new frame at the back
-            frame, queue = queue[:F], queue[F:]
+        F, S = self._frame_size, self._slot_size
         t = context.get_time()
-        publish = True
+        x = np.array(context.get_discrete_state(self._state).value(), copy=True)
+        slots = x[F + 3 :].reshape(self._slots, S)
+        k = int(round(t / self._period))
+        if abs(t - k * self._period) < 1e-9 and k > x[F + 2]:  # an exposure instant, not yet taken
+            x[F + 2] = k
+            fate = self.fate(k)
+            if not fate.dropped:
+                free = np.flatnonzero(slots[:, 0] == _EMPTY)
+                if not free.size:  # cannot happen with frames_in_flight's bound; never drop silently
+                    raise RuntimeError(f"GelSightSensor({self._side}): more than {self._slots} frames in flight")
+                slots[free[0], :3] = fate.arrival, fate.capture, k
+                slots[free[0], 3:] = self._frame(context, k)
         f = self._fault
-        if f is not None and f.kind == "stale" and t >= f.start_time - 1e-9:
-            publish = False
-        elif self._frame_drop > 0 and t > 0:
-            tick = int(round(t / self._period))
-            publish = np.random.default_rng([self._seed, self._stream, tick, 2]).random() >= self._frame_drop
-        out = np.array(x, copy=True)
-        if publish:
-            out[:F] = frame
-        if self._delay > 0:
-            out[F:] = queue
-        discrete_state.get_mutable_vector(self._state).SetFromVector(out)
+        frozen = f is not None and f.kind == "stale" and t >= f.start_time - 1e-9
+        due = np.flatnonzero((slots[:, 0] != _EMPTY) & (slots[:, 0] <= t + 1e-9))
+        for j in due[np.argsort(slots[due, 0], kind="stable")]:  # in order of arrival
+            if not frozen and not self.fate(int(slots[j, 2])).repeat:
+                x[:F] = slots[j, 3:]
+                x[F : F + 2] = slots[j, 1:3]
+            slots[j, 0] = _EMPTY
+        x[F + 3 :] = slots.ravel()
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
 
     def _initialize(self, context, discrete_state):
-        """The first frame, published and filling the latency queue (the tracker has seen nothing
-        older)."""
-        frame = self._frame(context)
-        discrete_state.get_mutable_vector(self._state).SetFromVector(np.tile(frame, 1 + self._delay))
+        """Frame 0, exposed at initialization and published at once (the tracker has seen nothing
+        older); nothing in flight."""
+        F = self._frame_size
+        x = np.array(context.get_discrete_state(self._state).value(), copy=True)
+        x[:F] = self._frame(context, 0)
+        x[F : F + 3] = 0.0, 0.0, 0.0
+        x[F + 3 :].reshape(self._slots, self._slot_size)[:, 0] = _EMPTY
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)

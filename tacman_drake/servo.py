@@ -50,17 +50,25 @@ from tacman_drake import articulation, contact
 from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.controller import (
     CONSTRAINT_NAMES,
-    StaleWatch,
     Stage,
+    TactileFrames,
     Termination,
     calibrated_epsilon,
     contact_constraints,
     declare_tactile_inputs,
     initial_tactile_state,
     markers_in_G,
+    read_frame_stamps,
     read_tactile_inputs,
 )
+from tacman_drake.frames import PoseHistory
 from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
+
+POSE_HORIZON = 0.5
+VELOCITY_HORIZON = 0.5
+"""s: the longest velocity window the servo keeps frames for (its ring of X_WG* samples)."""
+"""s: how far back the servo keeps its measured gripper poses, to pair a frame with the pose at
+its capture time (frames older than this are paired with the oldest pose kept)."""
 
 SERVO_STATE_NAMES = ("speed", "schedule_c", "handle_speed", "f_d_perp", "pull_shear", "tracking_error",
                      "rotation_error", "cross_error")
@@ -75,7 +83,13 @@ class _ServoState:
     stage: int = int(Stage.GRASP)
     termination: int = int(Termination.RUNNING)
     X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))
-    X_WG_prev: Optional[np.ndarray] = None  # measured poses of the last 1 + frame-latency ticks, oldest first
+    poses: Optional[PoseHistory] = None  # the measured X_WG of the last ``pose_horizon`` seconds
+    fit: Optional[tuple] = None  # the newest frame's (dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star)
+    c_rate: float = 0.0  # the schedule's c per second over the velocity window
+    t_fit: float = float("nan")  # capture time of the newest fitted frame
+    t_arrival: float = float("nan")  # the tick at which it arrived
+    arrival_age: float = 0.0  # running mean of a new frame's age on arrival, s
+    arrival_interval: float = 0.0  # running mean of the time between new frames, s
     p_SM0: list = None
     p_SM1: list = None
     p_GM1: np.ndarray = None
@@ -91,6 +105,7 @@ class _ServoState:
     servo: np.ndarray = field(default_factory=lambda: np.zeros(len(SERVO_STATE_NAMES)))
     star_t: np.ndarray = None  # ring of recent X_WG* (times, 4×4 poses)
     star_X: np.ndarray = None
+    star_c: np.ndarray = None  # the schedule's c of the same frames
     p_start: np.ndarray = None
     t_moving: float = float("nan")  # when the handle first counted as moving
     stop_t: np.ndarray = None  # X_WG* positions sampled every period for the stop test
@@ -101,7 +116,7 @@ class _ServoState:
     art_n: int = 0
     art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
-    stale: StaleWatch = field(default_factory=StaleWatch)
+    frames: TactileFrames = field(default_factory=TactileFrames)
 
     def __deepcopy__(self, memo):
         """A field-by-field copy (arrays copied, lists of arrays copied element-wise): the state is
@@ -113,7 +128,7 @@ class _ServoState:
                 setattr(out, name, value.copy())
             elif isinstance(value, list):
                 setattr(out, name, [v.copy() for v in value])
-            elif isinstance(value, StaleWatch):
+            elif isinstance(value, (TactileFrames, PoseHistory)):
                 setattr(out, name, value.copy())
         return out
 
@@ -173,9 +188,9 @@ class TacManServo(LeafSystem):
         r = np.asarray(self._b.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
         self._limits = self._b.alpha * np.array([self._b.e_n, self._b.e_s, self._b.delta0, self._b.d])
-        self._window = max(2, int(round(self._p.velocity_window / self._p.period)) + 1)
+        self._window = max(2, int(round(VELOCITY_HORIZON / self._p.period)) + 1)
         self._stop_len = max(2, int(round(self._p.stop_window / self._p.period)) + 1)
-        self._pose_delay = 1 + int(round(self._p.frame_latency / self._p.period))  # ticks
+        self._pose_capacity = int(round(POSE_HORIZON / self._p.period)) + 2
         self._ports = declare_tactile_inputs(self, self._n)
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(_ServoState()))
         deps = {self.abstract_state_ticket(self._state_index)}
@@ -233,22 +248,33 @@ class TacManServo(LeafSystem):
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
+        try:
+            new = s.frames.accept(p_SM, X_GS, read_frame_stamps(self._ports, context, self._p.period), t)
+        except ValueError as e:
+            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            return
+        p_SM, X_GS = s.frames.p_SM, s.frames.X_GS  # the newest frames (a late one is not newer)
         if s.stage == Stage.EXECUTE:
             b = self._b
-            stale = s.stale.update(p_SM, X_WG.translation(), t, b.stale_timeout, b.stale_motion)
+            stale = s.frames.stale_message(t, b.stale_periods, b.stale_timeout)
             if stale:
                 s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
                 state.get_mutable_abstract_state(self._state_index).set_value(s)
                 return
-        # The markers were sampled at the previous tick; pair them with the pose of that instant.
-        if s.X_WG_prev is None:  # nothing older measured yet: the frames saw this pose
-            s.X_WG_prev = np.tile(X_WG.GetAsMatrix4(), (self._pose_delay, 1, 1))
-        X_WG_sample = RigidTransform(s.X_WG_prev[0])
-        s.X_WG_prev = np.concatenate([s.X_WG_prev[1:], X_WG.GetAsMatrix4()[None]])
+        # Pair the frames with the pose measured at their capture time (the servo's own history).
+        if s.poses is None:
+            s.poses = PoseHistory(self._pose_capacity)
+        s.poses.push(t, X_WG.GetAsMatrix4())
         if s.stage == Stage.GRASP and t >= self._grasp.ramp_time + self._settle_time - 1e-9:
             self._calibrate(s, p_SM, X_GS, X_WG, t)
         elif s.stage == Stage.EXECUTE:
-            self._servo(s, p_SM, X_GS, X_WG_sample, X_WG, t)
+            if new or s.fit is None:
+                t_cap = s.frames.t_capture
+                if not self._fit(s, p_SM, X_GS, RigidTransform(s.poses.at(t_cap)), t_cap, t):
+                    state.get_mutable_abstract_state(self._state_index).set_value(s)
+                    return
+            self._servo(s, X_WG, t)
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
     def _calibrate(self, s: _ServoState, p_SM, X_GS, X_WG, t):
@@ -272,15 +298,18 @@ class TacManServo(LeafSystem):
         s.p_start = X_WG.translation().copy()
         s.star_t = np.full(self._window, np.nan)
         s.star_X = np.tile(np.eye(4), (self._window, 1, 1))
+        s.star_c = np.zeros(self._window)
         s.stop_t = np.full(self._stop_len, np.nan)
         s.stop_p = np.zeros((self._stop_len, 3))
         m = self._p.articulation_max_samples
         s.art_R, s.art_p, s.art_n = np.zeros((m, 3, 3)), np.zeros((m, 3)), 0
         s.stage = int(Stage.EXECUTE)
 
-    def _servo(self, s: _ServoState, p_SM, X_GS, X_WG_sample: RigidTransform, X_WG: RigidTransform, t):
+    def _fit(self, s: _ServoState, p_SM, X_GS, X_WG_sample: RigidTransform, t_cap: float, t: float) -> bool:
+        """A new frame (captured at ``t_cap``, the gripper then at ``X_WG_sample``): its
+        constraints, the Kabsch fit of the contact's deviation, where the handle's grasp frame
+        was (X_WG*), its motion. False if the episode ended (contact lost, fit failed)."""
         b, p = self._b, self._p
-        dt = p.period
         p_GM = markers_in_G(p_SM, X_GS)
         masks, dN, dS, fs = contact_constraints(p_SM, s.p_SM0, s.epsilon)
         mask = np.concatenate(masks)
@@ -289,7 +318,7 @@ class TacManServo(LeafSystem):
         per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
         if min(per_pad) < b.min_correspondences:
             s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
-            return
+            return False
         k = mask & s.mask1
         tilt = b.tilt_from_normal
         try:
@@ -297,7 +326,7 @@ class TacManServo(LeafSystem):
                                             s.p_SM1 if tilt else None)
         except ValueError as e:  # < 3 correspondences: hold, and say why
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_FIT), f"servo fit: {e}"
-            return
+            return False
         R_E = T.R.T  # E = T⁻¹: the gripper motion (in G) that restores C_1
         t_E = -R_E @ T.t
         r = s.r_G
@@ -305,19 +334,65 @@ class TacManServo(LeafSystem):
         t_perp = t_E + pull * r
         D = p_GM[k] - s.p_GM1[k]
         fd_perp = float(np.mean(np.linalg.norm(D - np.outer(D @ r, r), axis=1)))
+        # Speed from the constraints' distance to their α-bounds, as the share of the margin the
+        # grasp left (the squeeze alone puts ΔN at ≈ 80 % of α·e_n).
+        values = np.array([dN, dS, fs, fd_perp])
+        c = float(np.max((values - s.level1) / (self._limits - s.level1)))
+        # The loop delay it sees: the mean age of the newest frame over time, i.e. its age on
+        # arrival plus half the interval between new frames (running means over ``delay_window``).
+        a = min(1.0, p.period / p.delay_window)
+        if np.isfinite(s.t_fit):
+            s.arrival_age = (1 - a) * s.arrival_age + a * (t - t_cap)
+            s.arrival_interval = (1 - a) * s.arrival_interval + a * (t - s.t_arrival)
+        else:
+            s.arrival_age, s.arrival_interval = t - t_cap, p.period
+        s.t_arrival = t
+        s.t_fit = t_cap
 
-        # Where the handle's grasp frame is, and how it moves.
+        # Where the handle's grasp frame was at the capture, and how it moves.
         X_star = X_WG_sample @ RigidTransform(RotationMatrix(R_E), t_E)
         s.star_t = np.roll(s.star_t, -1)
         s.star_X = np.roll(s.star_X, -1, axis=0)
-        s.star_t[-1], s.star_X[-1] = t, X_star.GetAsMatrix4()
+        s.star_t[-1], s.star_X[-1] = t_cap, X_star.GetAsMatrix4()
+        s.star_c = np.roll(s.star_c, -1)
+        s.star_c[-1] = c
+        # c's rate over the velocity window (the same frames as the handle's motion): a rate over
+        # two noisy frames a few ms apart is mostly the tracker's noise.
+        j = self._window_start(s)
+        s.c_rate = float((s.star_c[-1] - s.star_c[j]) / (s.star_t[-1] - s.star_t[j])) if j is not None else 0.0
+        s.fit = (dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star)
+        self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
+        return True
+
+    def _window_start(self, s: _ServoState):
+        """Index of the oldest frame in the velocity window, or None while the frames do not
+        span it yet. The window is ``velocity_window``, or ``velocity_window_delays`` times the
+        loop delay the stamps show (mean age on arrival plus half the interval between new
+        frames) when that is longer: a rate estimated over a window shorter than a few loop
+        delays feeds the loop's own delayed motion back as feed-forward (measured: 40 ms late
+        frames at 100 Hz swing the door to and fro until the contact is lost)."""
+        p = self._p
+        delay = s.arrival_age + 0.5 * s.arrival_interval
+        window = max(p.velocity_window, p.velocity_window_delays * delay)
+        ts = s.star_t
+        old = np.flatnonzero(np.isfinite(ts) & (ts <= ts[-1] - window + 1e-9))
+        return int(old[-1]) if old.size else None  # the newest frame at least a window old
+
+    def _servo(self, s: _ServoState, X_WG: RigidTransform, t):
+        """One control tick on the newest frame's fit: speed schedule and the command's twist."""
+        b, p = self._b, self._p
+        dt = p.period
+        dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star = s.fit
+        r = s.r_G
         v_W = np.zeros(3)
         w_W = np.zeros(3)
-        if np.isfinite(s.star_t[0]):
-            span = s.star_t[-1] - s.star_t[0]
-            v_W = (s.star_X[-1, :3, 3] - s.star_X[0, :3, 3]) / span
-            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[0, :3, :3].T).as_rotvec() / span
+        j = self._window_start(s)
+        if j is not None:
+            span = s.star_t[-1] - s.star_t[j]
+            v_W = (s.star_X[-1, :3, 3] - s.star_X[j, :3, 3]) / span
+            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T).as_rotvec() / span
         handle_speed = float(np.linalg.norm(v_W))
+        age = t - dt - s.t_fit  # how much older the frame is than one control period
         R_WC = s.X_WG_cmd[:3, :3]
         if handle_speed > p.min_direction_speed and s.speed > 0:
             r_obs = R_WC.T @ (v_W / handle_speed)
@@ -325,10 +400,6 @@ class TacManServo(LeafSystem):
             r = (1 - a) * r + a * r_obs
             s.r_G = r = r / np.linalg.norm(r)
 
-        # Speed from the constraints' distance to their α-bounds, as the share of the margin the
-        # grasp left (the squeeze alone puts ΔN at ≈ 80 % of α·e_n).
-        values = np.array([dN, dS, fs, fd_perp])
-        c = float(np.max((values - s.level1) / (self._limits - s.level1)))
         # The arm's own limit: G lagging its command (a wrist near its singularity, differential IK
         # scaling the motion down) slows the pull too, so the arm gets through it.
         lag = X_WG.inverse() @ RigidTransform(s.X_WG_cmd)
@@ -344,15 +415,17 @@ class TacManServo(LeafSystem):
         change = (g * v_cap - s.speed) * min(1.0, dt / p.speed_time_constant)
         s.speed = float(s.speed + np.clip(change, -dv, dv))
         # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
-        # that, at its rate over the last tick, will be there before the loop's latency is over.
-        c_ahead = c + p.latency_ticks * max(0.0, c - s.c_prev)
+        # that, at its rate over the last frames, is there by now: the frame is ``age`` old, one
+        # control period of which the loop was tuned with (the ideal sensor's frame).
+        c_ahead = c + max(0.0, s.c_rate) * (max(0.0, age) + p.latency_ticks * dt)
         s.c_prev = c
         if c_ahead >= 1.0:
             s.speed = min(s.speed, max(g, 0.0) * v_cap)
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         rv_E = Rotation.from_matrix(R_E).as_rotvec()
-        w = p.rotation_gain * rv_E
+        K_R, K_t = p.rotation_gain, p.translation_gain
+        w = K_R * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
         wn = np.linalg.norm(w)
@@ -364,10 +437,10 @@ class TacManServo(LeafSystem):
         # the cap) and takes the lead out at the feedback rate.
         v_along = s.speed
         if c > 1.0 and pull > 0:  # over the bound by the pull's own shear: give the excess back
-            v_along -= p.translation_gain * pull * min(1.0, c - 1.0)
+            v_along -= K_t * pull * min(1.0, c - 1.0)
         elif pull < 0:  # the handle leads: move with it at its own speed and close the lead
-            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + p.translation_gain * -pull
-        v = v_along * r + p.translation_gain * t_perp
+            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + K_t * -pull
+        v = v_along * r + K_t * t_perp
         if c_arm > 1.0:
             # The arm is not following: hold the command where it is; it may yet catch up.
             v, w = np.zeros(3), np.zeros(3)
@@ -383,10 +456,7 @@ class TacManServo(LeafSystem):
         s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist, np.linalg.norm(rv_E),
                             np.linalg.norm(t_perp)])
 
-        self._record_motion(s, X_star, t)
-        if s.stage != Stage.EXECUTE:
-            return
-        if s.travel >= b.travel_budget:
+        if s.stage == Stage.EXECUTE and s.travel >= b.travel_budget:
             s.stage, s.termination = int(Stage.DONE), int(Termination.TRAVEL_BUDGET)
 
     def _record_motion(self, s: _ServoState, X_star: RigidTransform, t: float):

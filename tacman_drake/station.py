@@ -16,6 +16,8 @@ controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_dra
     - pressure_right
     - X_GS_left
     - X_GS_right
+    - frame_stamp_left
+    - frame_stamp_right
     - X_WG_measured
     - diff_ik_status
     - arm_state
@@ -307,12 +309,14 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
         sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
             plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
             gripper_instance=gripper, dropout=s.dropout, latency=s.latency, frame_drop=s.frame_drop,
-            fault=s.fault))
+            fault=s.fault, latency_jitter=s.latency_jitter, frame_repeat=s.frame_repeat,
+            arrival_resolution=s.arrival_resolution))
         builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.ExportOutput(sensor.get_markers_output_port(), f"markers_{side}")
         builder.ExportOutput(sensor.get_pressure_output_port(), f"pressure_{side}")
         builder.ExportOutput(sensor.get_X_GS_output_port(), f"X_GS_{side}")
+        builder.ExportOutput(sensor.get_frame_stamp_output_port(), f"frame_stamp_{side}")
 
     pose = builder.AddNamedSystem("grasp_frame_pose", GraspFramePose(plant, gripper))
     builder.Connect(plant.get_body_poses_output_port(), pose.get_input_port())

@@ -48,10 +48,12 @@ def test_sensor_fault_ends_named_with_the_command_held(method, kind, side, termi
     assert f"markers_{side}" in record["fault"]
     assert all(np.all(np.isfinite(X)) for X in log.X)
     # Held, not thrown: the last command is near the one before the fault (a stale pad is only
-    # noticed after stale_timeout = 0.1 s, which the servo covers at up to 0.12 m/s).
+    # noticed after stale_periods = 15 frame periods without a new sequence number, 0.15 s on the
+    # ideal sensor, which the servo covers at up to 0.12 m/s: 18 mm, 23 mm measured with the ticks
+    # around it).
     before = [X for t, X in zip(log.t, log.X) if t <= FAULT_TIME][-1]
-    assert np.linalg.norm(log.X[-1][:3, 3] - before[:3, 3]) < 0.02
-    if kind == "stale":  # detected within stale_timeout + a few ticks of the freeze
+    assert np.linalg.norm(log.X[-1][:3, 3] - before[:3, 3]) < 0.025
+    if kind == "stale":  # detected within stale_periods (0.15 s here) + a few ticks of the freeze
         assert record["sim_time_s"] <= FAULT_TIME + 0.1 + 0.1
 
 
