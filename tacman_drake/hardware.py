@@ -11,12 +11,21 @@ channel                          message                 who publishes
 ================================ ======================= ===========================================
 
 A ``tactile_frame`` carries p_SM of every marker (m, sensor frame S), a validity mask (a marker
-the tracker lost has ``valid = 0``; the decoder reports it NaN, which the methods leave out) and
-X_GS (the finger opening). :func:`MakeLcmStation` is the simulated robot: the station publishing
-its sensors and obeying the command channel; :func:`MakeLcmController` is a method alone on the
-channels. Between processes use LCM's ``tcpq://127.0.0.1:PORT`` with the loopback hub of
-:mod:`tacman_drake.lcm_hub` (``tacman-drake lcm-hub``); in one process ``memq://``. Never LCM's
-default multicast URL: :func:`check_url` refuses anything that is not loopback.
+the tracker lost has ``valid = 0``; the decoder reports it NaN, which the methods leave out),
+X_GS (the finger opening) and the frame's stamp (:mod:`tacman_drake.frames`): ``capture_utime``,
+its exposure time (µs on the robot clock), and ``sequence``, the camera's frame counter; ``utime``
+is when the message was published. The decoder's ``frame_stamp`` port gives them back as
+[t_capture (s), sequence] — exact to 1 µs — for the methods' ``frame_stamp_left`` /
+``frame_stamp_right`` inputs, which take a frame as new only when its sequence number is higher
+than any seen (a frame the station publishes again, or a tracker repeats, is no new frame).
+Before any message has arrived it reads :data:`NO_FRAME_STAMP`, [0, −1]: no frame yet (every
+camera sequence number is ≥ 0).
+
+:func:`MakeLcmStation` is the simulated robot: the station publishing its sensors and obeying the
+command channel; :func:`MakeLcmController` is a method alone on the channels. Between processes
+use LCM's ``tcpq://127.0.0.1:PORT`` with the loopback hub of :mod:`tacman_drake.lcm_hub`
+(``tacman-drake lcm-hub``); in one process ``memq://``. Never LCM's default multicast URL:
+:func:`check_url` refuses anything that is not loopback.
 
 Encoders and decoders are LeafSystems with the ``.. pydrake_system::`` blocks below; they are
 pure conversions, tested on their own.
@@ -31,12 +40,17 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
+from tacman_drake.frames import STAMP_SIZE
 from tacman_drake.lcmtypes.tacman_lcm import gripper_command, gripper_state, tactile_frame
 
 CHANNEL_TACTILE = {"left": "TACMAN_TACTILE_LEFT", "right": "TACMAN_TACTILE_RIGHT"}
 CHANNEL_STATE = "TACMAN_GRIPPER_STATE"
 CHANNEL_COMMAND = "TACMAN_GRIPPER_COMMAND"
 PUBLISH_PERIOD = 0.01  # s: sensors, state and commands at 100 Hz
+NO_FRAME_STAMP = (0.0, -1.0)
+"""The decoder's ``frame_stamp`` [t_capture, sequence] before any frame (an empty or mis-sized
+message): finite, so the methods' frame clock accepts it, and a sequence number below every
+camera's (≥ 0), so it is never a new frame."""
 
 
 def check_url(url: str) -> str:
@@ -67,12 +81,19 @@ def _pose_from_lcm(p, q) -> RigidTransform:
     return RigidTransform(Quaternion(quat), np.asarray(p, dtype=float))
 
 
-def encode_tactile(t: float, p_SM: np.ndarray, X_GS: RigidTransform) -> tactile_frame:
-    """A ``tactile_frame`` from p_SM (n, 3) (NaN rows: lost markers) and X_GS at time t (s)."""
+def encode_tactile(t: float, p_SM: np.ndarray, X_GS: RigidTransform, stamp) -> tactile_frame:
+    """A ``tactile_frame`` published at time t (s) from p_SM (n, 3) (NaN rows: lost markers), X_GS
+    and the frame's ``stamp`` [t_capture (s), sequence] (``capture_utime`` = t_capture rounded to
+    the µs). A non-finite stamp or a fractional sequence number is a ValueError."""
+    t_capture, seq = (float(x) for x in np.asarray(stamp, dtype=float).reshape(2))
+    if not (math.isfinite(t_capture) and math.isfinite(seq) and seq == round(seq)):
+        raise ValueError(f"frame stamp must be [t_capture, whole sequence number], got {list(stamp)}")
     p = np.asarray(p_SM, dtype=float).reshape(-1, 3)
     valid = np.all(np.isfinite(p), axis=1)
     msg = tactile_frame()
     msg.utime = int(round(1e6 * t))
+    msg.capture_utime = int(round(1e6 * t_capture))
+    msg.sequence = int(round(seq))
     msg.num_markers = len(p)
     msg.valid = [int(v) for v in valid]
     msg.p_SM = np.where(valid[:, None], p, 0.0).tolist()
@@ -81,17 +102,21 @@ def encode_tactile(t: float, p_SM: np.ndarray, X_GS: RigidTransform) -> tactile_
 
 
 def decode_tactile(msg: tactile_frame, n_markers: int):
-    """(p_SM (n, 3) with lost markers NaN, X_GS) of a ``tactile_frame``; an empty or mis-sized
-    frame (no message yet, another sensor) reads all NaN, which the methods fault on."""
+    """(p_SM (n, 3) with lost markers NaN, X_GS, stamp [t_capture (s), sequence]) of a
+    ``tactile_frame``; an empty or mis-sized frame (no message yet, another sensor) reads all NaN,
+    which the methods fault on, with the stamp :data:`NO_FRAME_STAMP` (no frame)."""
     if msg.num_markers != n_markers or len(msg.p_SM) != n_markers:
-        return np.full((n_markers, 3), np.nan), _pose_from_lcm([np.nan] * 3, [np.nan] * 4)
+        return (np.full((n_markers, 3), np.nan), _pose_from_lcm([np.nan] * 3, [np.nan] * 4),
+                np.array(NO_FRAME_STAMP))
     p = np.asarray(msg.p_SM, dtype=float).reshape(n_markers, 3)
     p[np.asarray(msg.valid) == 0] = np.nan
-    return p, _pose_from_lcm(msg.p_GS, msg.quaternion_GS)
+    stamp = np.array([1e-6 * msg.capture_utime, float(msg.sequence)])
+    return p, _pose_from_lcm(msg.p_GS, msg.quaternion_GS), stamp
 
 
 class TactileFrameEncoder(LeafSystem):
-    """Markers and X_GS → a ``tactile_frame`` message.
+    """Markers, X_GS and the frame's stamp → a ``tactile_frame`` message (``utime``: the
+    context's time, i.e. when it is published).
 
     .. pydrake_system::
 
@@ -99,8 +124,12 @@ class TactileFrameEncoder(LeafSystem):
         input_ports:
         - markers
         - X_GS
+        - frame_stamp
         output_ports:
         - message
+
+    - ``frame_stamp``: [t_capture (s), sequence number] of the frame on ``markers`` (the sensor's
+      ``frame_stamp``), written as ``capture_utime`` (µs) and ``sequence``.
     """
 
     def __init__(self, n_markers: int):
@@ -108,15 +137,17 @@ class TactileFrameEncoder(LeafSystem):
         self._n = int(n_markers)
         self.DeclareVectorInputPort("markers", 3 * self._n)
         self.DeclareAbstractInputPort("X_GS", AbstractValue.Make(RigidTransform()))
+        self.DeclareVectorInputPort("frame_stamp", STAMP_SIZE)
         self.DeclareAbstractOutputPort("message", lambda: AbstractValue.Make(tactile_frame()), self._calc)
 
     def _calc(self, context, output):
         p = self.get_input_port(0).Eval(context).reshape(self._n, 3)
-        output.set_value(encode_tactile(context.get_time(), p, self.get_input_port(1).Eval(context)))
+        output.set_value(encode_tactile(context.get_time(), p, self.get_input_port(1).Eval(context),
+                                        self.get_input_port(2).Eval(context)))
 
 
 class TactileFrameDecoder(LeafSystem):
-    """A ``tactile_frame`` message → markers (lost ones NaN) and X_GS.
+    """A ``tactile_frame`` message → markers (lost ones NaN), X_GS and the frame's stamp.
 
     .. pydrake_system::
 
@@ -126,6 +157,11 @@ class TactileFrameDecoder(LeafSystem):
         output_ports:
         - markers
         - X_GS
+        - frame_stamp
+
+    - ``frame_stamp``: [capture_utime·1e-6 (s), sequence] — for the methods'
+      ``frame_stamp_left`` / ``frame_stamp_right``; :data:`NO_FRAME_STAMP` [0, −1] before the
+      first message (or for a mis-sized one): no frame yet.
     """
 
     def __init__(self, n_markers: int):
@@ -136,6 +172,8 @@ class TactileFrameDecoder(LeafSystem):
                                      lambda c, o: o.SetFromVector(self._decode(c)[0].ravel()))
         self.DeclareAbstractOutputPort("X_GS", lambda: AbstractValue.Make(RigidTransform()),
                                        lambda c, o: o.set_value(self._decode(c)[1]))
+        self.DeclareVectorOutputPort("frame_stamp", STAMP_SIZE,
+                                     lambda c, o: o.SetFromVector(self._decode(c)[2]))
 
     def _decode(self, context):
         return decode_tactile(self.get_input_port(0).Eval(context), self._n)
@@ -252,7 +290,8 @@ class GripperCommandDecoder(LeafSystem):
 
 def MakeLcmStation(scenario, lcm):
     """The simulated robot on LCM: the station (named ``station``) publishing both pads'
-    ``tactile_frame`` and the ``gripper_state`` at 100 Hz, and obeying ``gripper_command``
+    ``tactile_frame`` (with the sensors' ``frame_stamp_*``: a frame published again keeps its
+    stamp) and the ``gripper_state`` at 100 Hz, and obeying ``gripper_command``
     (holding the start pose, no squeeze, until the first one). Returns (diagram, station, info)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
@@ -270,6 +309,7 @@ def MakeLcmStation(scenario, lcm):
         enc = builder.AddNamedSystem(f"tactile_{side}_encoder", TactileFrameEncoder(n))
         builder.Connect(station.GetOutputPort(f"markers_{side}"), enc.GetInputPort("markers"))
         builder.Connect(station.GetOutputPort(f"X_GS_{side}"), enc.GetInputPort("X_GS"))
+        builder.Connect(station.GetOutputPort(f"frame_stamp_{side}"), enc.GetInputPort("frame_stamp"))
         pub = builder.AddNamedSystem(f"tactile_{side}_publisher", LcmPublisherSystem.Make(
             CHANNEL_TACTILE[side], tactile_frame, lcm, publish_period=PUBLISH_PERIOD))
         builder.Connect(enc.get_output_port(), pub.get_input_port())
@@ -291,7 +331,8 @@ def MakeLcmStation(scenario, lcm):
 
 def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 0.0):
     """A tactile method (``TacManController`` or ``TacManServo``) alone on LCM: its inputs from
-    the tactile and gripper-state channels, its command published at 100 Hz. ``wait_timeout``
+    the tactile and gripper-state channels (markers, X_GS and ``frame_stamp_*`` from each pad's
+    ``tactile_frame``), its command published at 100 Hz. ``wait_timeout``
     (s): at initialization, wait this long for each channel's first message. Returns the
     diagram."""
     from pydrake.systems.framework import DiagramBuilder
@@ -308,6 +349,7 @@ def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 
         builder.Connect(sub.get_output_port(), dec.get_input_port())
         builder.Connect(dec.GetOutputPort("markers"), controller.GetInputPort(f"markers_{side}"))
         builder.Connect(dec.GetOutputPort("X_GS"), controller.GetInputPort(f"X_GS_{side}"))
+        builder.Connect(dec.GetOutputPort("frame_stamp"), controller.GetInputPort(f"frame_stamp_{side}"))
     sub = builder.AddNamedSystem("gripper_state_subscriber", LcmSubscriberSystem.Make(
         CHANNEL_STATE, gripper_state, lcm, wait_for_message_on_initialization_timeout=wait_timeout))
     dec = builder.AddNamedSystem("gripper_state_decoder", GripperStateDecoder())
@@ -409,7 +451,11 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     first tactile frames and gripper state, then runs on the robot's clock — its time is the
     latest ``gripper_state.utime`` (on hardware the driver's clock, in simulation the station's
     simulated time, so a station slower than real time is followed, not outrun) — until it is
-    done or faults, or for ``duration`` s. Returns its stage, termination and fault."""
+    done or faults, or for ``duration`` s. Returns its stage, termination and fault, and per pad
+    (``frames``) what its ``frame_stamp`` input showed after each step: ``new`` (steps with a
+    sequence number above every one before), ``first`` / ``last`` (the first valid and the highest
+    sequence number; -1: no frame) and ``behind`` (steps showing a lower number than one seen
+    before: an out-of-order frame)."""
     import time
 
     from pydrake.lcm import DrakeLcm
@@ -443,6 +489,19 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     t = 0.0
     stage = Stage.GRASP
     ended = "duration"
+    frames = {side: {"new": 0, "first": -1, "last": -1, "behind": 0} for side in ("left", "right")}
+
+    def watch_frames():
+        for side, f in frames.items():
+            seq = int(controller.GetInputPort(f"frame_stamp_{side}").Eval(controller_context)[1])
+            if seq > f["last"]:
+                f["new"] += 1
+                f["first"] = seq if f["first"] < 0 else f["first"]
+                f["last"] = seq
+            elif seq < f["last"]:
+                f["behind"] += 1
+
+    watch_frames()
     while t < duration - 1e-9:
         before = robot_time[0]
         lcm.HandleSubscriptions(10)
@@ -455,6 +514,7 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
         if target > t:
             simulator.AdvanceTo(target)
             t = target
+            watch_frames()
         stage = Stage(int(controller.GetOutputPort("stage").Eval(controller_context)[0]))
         if stage in (Stage.DONE, Stage.FAULT):
             ended = "method"
@@ -462,5 +522,5 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
     return {"role": "control", "method": method, "url": url, "ended": ended, "stage": stage.name.lower(),
             "termination": Termination(code).name.lower() if code else "running",
-            "fault": controller.fault_message(controller_context), "sim_time_s": round(t, 4),
+            "fault": controller.fault_message(controller_context), "frames": frames, "sim_time_s": round(t, 4),
             "wall_time_s": round(time.perf_counter() - wall0, 3)}

@@ -1,6 +1,6 @@
 """The LCM hardware boundary: messages encode and decode what the ports carry (lost markers as
-NaN), URLs stay on the loopback, the hub relays, and the station and a method in two processes
-over tcpq://127.0.0.1 open the drawer."""
+NaN, the frame stamp to 1 µs), URLs stay on the loopback, the hub relays, and the station and a
+method in two processes over tcpq://127.0.0.1 open the drawer on increasing frame numbers."""
 
 import json
 import subprocess
@@ -9,11 +9,14 @@ import time
 
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from tacman_drake.hardware import (CHANNEL_COMMAND, GripperCommandDecoder, check_url, decode_tactile,
-                                   encode_tactile)
+from tacman_drake.controller import TACTILE_INPUTS
+from tacman_drake.frames import STAMP_SIZE
+from tacman_drake.hardware import (CHANNEL_COMMAND, NO_FRAME_STAMP, GripperCommandDecoder, TactileFrameDecoder,
+                                   TactileFrameEncoder, check_url, decode_tactile, encode_tactile)
 from tacman_drake.lcmtypes.tacman_lcm import gripper_command, tactile_frame
 
 
@@ -22,19 +25,119 @@ def test_tactile_frame_round_trip_with_lost_markers():
     p = rng.normal(size=(49, 3)) * 1e-3
     p[[3, 17]] = np.nan
     X = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.01, -0.02, 0.03])
-    msg = tactile_frame.decode(encode_tactile(1.25, p, X).encode())
+    msg = tactile_frame.decode(encode_tactile(1.25, p, X, [1.21, 121]).encode())
     assert msg.utime == 1250000 and msg.num_markers == 49 and sum(msg.valid) == 47
-    q, X2 = decode_tactile(msg, 49)
+    q, X2, _ = decode_tactile(msg, 49)
     np.testing.assert_array_equal(np.isnan(q), np.isnan(p))
     np.testing.assert_allclose(q[~np.isnan(p)], p[~np.isnan(p)])
     np.testing.assert_allclose(X2.GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-12)
 
 
-def test_an_empty_or_mis_sized_frame_reads_all_nan():
-    q, X = decode_tactile(tactile_frame(), 49)
+def test_the_frame_stamp_round_trips_to_the_microsecond():
+    msg = encode_tactile(1.3, np.zeros((49, 3)), RigidTransform(), [1.234567, 31])
+    msg = tactile_frame.decode(msg.encode())
+    assert (msg.utime, msg.capture_utime, msg.sequence) == (1300000, 1234567, 31)
+    _, _, stamp = decode_tactile(msg, 49)
+    assert stamp.shape == (STAMP_SIZE,)
+    assert abs(stamp[0] - 1.234567) <= 1e-6 and stamp[1] == 31.0
+    # Rounded, not truncated, to the µs; a large sequence number survives the int64 exactly.
+    _, _, stamp = decode_tactile(tactile_frame.decode(encode_tactile(
+        0.0, np.zeros((49, 3)), RigidTransform(), [2.0000004, 2**40 + 1]).encode()), 49)
+    assert stamp[0] == 2.0 and stamp[1] == 2.0**40 + 1
+
+
+@pytest.mark.parametrize("stamp", [[np.nan, 3], [1.0, np.inf], [1.0, 2.5]])
+def test_a_bad_stamp_is_not_encoded(stamp):
+    with pytest.raises(ValueError, match="frame stamp"):
+        encode_tactile(1.0, np.zeros((49, 3)), RigidTransform(), stamp)
+
+
+def test_an_empty_or_mis_sized_frame_reads_all_nan_and_no_frame():
+    q, X, stamp = decode_tactile(tactile_frame(), 49)
     assert np.all(np.isnan(q)) and np.all(np.isnan(X.translation()))
-    q, _ = decode_tactile(encode_tactile(0.0, np.zeros((48, 3)), RigidTransform()), 49)
-    assert np.all(np.isnan(q))
+    np.testing.assert_array_equal(stamp, [0.0, -1.0])
+    assert tuple(stamp) == NO_FRAME_STAMP
+    q, _, stamp = decode_tactile(encode_tactile(0.0, np.zeros((48, 3)), RigidTransform(), [0.0, 7]), 49)
+    assert np.all(np.isnan(q)) and tuple(stamp) == NO_FRAME_STAMP
+
+
+def test_encoder_and_decoder_systems_pass_the_stamp_through_exactly():
+    """TactileFrameEncoder → TactileFrameDecoder in one diagram (through the message's bytes, as
+    LCM carries it): markers, X_GS and the stamp come out as they went in; before any message
+    the decoder's stamp is [0, -1], which a controller takes as no frame."""
+    from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+    class Wire(LeafSystem):  # encode() / decode(), as the publisher and subscriber do
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractInputPort("in", AbstractValue.Make(tactile_frame()))
+            self.DeclareAbstractOutputPort("out", lambda: AbstractValue.Make(tactile_frame()),
+                                           lambda c, o: o.set_value(tactile_frame.decode(
+                                               self.get_input_port().Eval(c).encode())))
+
+    n = 9
+    builder = DiagramBuilder()
+    enc = builder.AddSystem(TactileFrameEncoder(n))
+    wire = builder.AddSystem(Wire())
+    dec = builder.AddSystem(TactileFrameDecoder(n))
+    builder.Connect(enc.GetOutputPort("message"), wire.get_input_port())
+    builder.Connect(wire.get_output_port(), dec.GetInputPort("message"))
+    for name in ("markers", "X_GS", "frame_stamp"):
+        builder.ExportInput(enc.GetInputPort(name), name)
+        builder.ExportOutput(dec.GetOutputPort(name), name)
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    p = rng.normal(size=(n, 3)) * 1e-3
+    p[4] = np.nan
+    X = RigidTransform(RollPitchYaw(0.0, 0.1, -0.2), [0.0, 0.015, 0.0])
+    diagram.GetInputPort("markers").FixValue(ctx, p.ravel())
+    diagram.GetInputPort("X_GS").FixValue(ctx, X)
+    for t, stamp in [(0.0, [0.0, 0.0]), (0.05, [0.04, 1.0]), (0.06, [0.04, 1.0]), (1.234567, [1.19, 29.0]),
+                     (2.5, [2.46, 61.0])]:
+        ctx.SetTime(t)
+        diagram.GetInputPort("frame_stamp").FixValue(ctx, stamp)
+        assert enc.GetOutputPort("message").Eval(enc.GetMyContextFromRoot(ctx)).utime == round(1e6 * t)
+        out = diagram.GetOutputPort("frame_stamp").Eval(ctx)
+        np.testing.assert_array_equal(out, stamp)  # these capture times are whole µs: exact
+        q = diagram.GetOutputPort("markers").Eval(ctx).reshape(n, 3)
+        np.testing.assert_array_equal(q, p)  # NaN where NaN went in (numpy: NaNs compare equal here)
+        np.testing.assert_allclose(diagram.GetOutputPort("X_GS").Eval(ctx).GetAsMatrix4(), X.GetAsMatrix4(),
+                                   atol=1e-12)
+    alone = TactileFrameDecoder(n)
+    actx = alone.CreateDefaultContext()
+    alone.get_input_port().FixValue(actx, tactile_frame())
+    np.testing.assert_array_equal(alone.GetOutputPort("frame_stamp").Eval(actx), NO_FRAME_STAMP)
+
+
+def test_the_lcm_diagrams_wire_the_stamps():
+    """MakeLcmController feeds every tactile input of the method, the stamps included, from the
+    decoders; MakeLcmStation feeds the encoders the station's ``frame_stamp_*`` (memq://: no
+    network)."""
+    from tacman_drake.catalog import load_scenario
+    from tacman_drake.evaluation import make_method
+    from tacman_drake.hardware import MakeLcmController, MakeLcmStation
+
+    lcm = DrakeLcm("memq://")
+    scenario = load_scenario("drawer")
+    n = scenario.gel.marker_rows * scenario.gel.marker_cols
+    servo = make_method(scenario, "servo", RigidTransform())
+    diagram = MakeLcmController(servo, n, lcm)
+    ctx = diagram.CreateDefaultContext()
+    sctx = servo.GetMyContextFromRoot(ctx)
+    for name in TACTILE_INPUTS:
+        assert servo.GetInputPort(name).HasValue(sctx), name
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(servo.GetInputPort(f"frame_stamp_{side}").Eval(sctx), NO_FRAME_STAMP)
+    station_diagram, station, _ = MakeLcmStation(scenario, lcm)
+    ctx = station_diagram.CreateDefaultContext()
+    for side in ("left", "right"):
+        enc = station_diagram.GetSubsystemByName(f"tactile_{side}_encoder")
+        ectx = enc.GetMyContextFromRoot(ctx)
+        assert enc.GetInputPort("frame_stamp").HasValue(ectx)
+        np.testing.assert_array_equal(enc.GetInputPort("frame_stamp").Eval(ectx),
+                                      station.GetOutputPort(f"frame_stamp_{side}").Eval(
+                                          station.GetMyContextFromRoot(ctx)))
 
 
 def test_command_decoder_holds_before_the_first_command_and_on_garbage():
@@ -121,6 +224,9 @@ def test_station_and_servo_in_two_processes_open_the_drawer_over_tcpq(hub_url):
     ctrl = json.loads(c_out.splitlines()[-1])
     assert ctrl["stage"] == "execute" and ctrl["termination"] == "running"  # it was pulling when the station ended
     assert ctrl["ended"].startswith("no gripper state")
+    for side in ("left", "right"):  # the method saw the frames' sequence numbers climb, in order
+        f = ctrl["frames"][side]
+        assert f["first"] >= 0 and f["last"] > f["first"] + 100 and f["new"] > 100 and f["behind"] == 0, f
 
 
 def test_generated_message_code_is_what_lcm_gen_writes(tmp_path):

@@ -16,16 +16,30 @@ import struct
 class tactile_frame(object):
     """ One frame of a pad's marker tracker (channels TACMAN_TACTILE_LEFT, TACMAN_TACTILE_RIGHT). """
 
-    __slots__ = ["utime", "num_markers", "valid", "p_SM", "p_GS", "quaternion_GS"]
+    __slots__ = ["utime", "capture_utime", "sequence", "num_markers", "valid", "p_SM", "p_GS", "quaternion_GS"]
 
-    __typenames__ = ["int64_t", "int32_t", "int8_t", "double", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int32_t", "int8_t", "double", "double", "double"]
 
-    __dimensions__ = [None, None, ["num_markers"], ["num_markers", 3], [3], [4]]
+    __dimensions__ = [None, None, None, None, ["num_markers"], ["num_markers", 3], [3], [4]]
 
     def __init__(self):
         self.utime = 0
         """
-        Capture time, microseconds (the tracker's clock).
+        Publish time, microseconds (the clock of capture_utime): when this message was sent.
+        LCM Type: int64_t
+        """
+
+        self.capture_utime = 0
+        """
+        Exposure time of the frame, microseconds on the robot clock (the stamp's t_capture; a
+        repeated frame keeps its old one).
+        LCM Type: int64_t
+        """
+
+        self.sequence = 0
+        """
+        The camera's frame counter (frame 0 first; a dropped frame leaves a gap, a repeated frame
+        keeps its old number): a frame is new only when its number is higher than any seen.
         LCM Type: int64_t
         """
 
@@ -67,7 +81,7 @@ class tactile_frame(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qi", self.utime, self.num_markers))
+        buf.write(struct.pack(">qqqi", self.utime, self.capture_utime, self.sequence, self.num_markers))
         buf.write(struct.pack('>%db' % self.num_markers, *self.valid[:self.num_markers]))
         for i0 in range(self.num_markers):
             buf.write(struct.pack('>3d', *self.p_SM[i0][:3]))
@@ -87,7 +101,7 @@ class tactile_frame(object):
     @staticmethod
     def _decode_one(buf):
         self = tactile_frame()
-        self.utime, self.num_markers = struct.unpack(">qi", buf.read(12))
+        self.utime, self.capture_utime, self.sequence, self.num_markers = struct.unpack(">qqqi", buf.read(28))
         self.valid = struct.unpack('>%db' % self.num_markers, buf.read(self.num_markers))
         self.p_SM = []
         for i0 in range(self.num_markers):
@@ -99,7 +113,7 @@ class tactile_frame(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if tactile_frame in parents: return 0
-        tmphash = (0x55b45deb6f8a007) & 0xffffffffffffffff
+        tmphash = (0xce7728161fb2f3aa) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None
