@@ -25,6 +25,7 @@ from tacman_drake import contact
 from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
 from tacman_drake.baselines import GraspForceRamp, PreplannedController
 from tacman_drake.controller import TACTILE_INPUTS, Stage, TacManController, Termination
+from tacman_drake.preprocess import TactilePreprocessor
 from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
@@ -178,8 +179,18 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
     if is_tactile(controller):
+        source = {name: station.GetOutputPort(name) for name in TACTILE_INPUTS}
+        if scenario.preprocess.enabled:  # the pre-processing step between the sensors and the method
+            pre = builder.AddNamedSystem("tactile_preprocessor", TactilePreprocessor(
+                scenario.gel.marker_rows * scenario.gel.marker_cols, scenario.preprocess.filter,
+                period=scenario.preprocess.period, rest=scenario.gel.marker_positions()))
+            for side in ("left", "right"):
+                for kind in ("markers", "frame_stamp"):
+                    name = f"{kind}_{side}"
+                    builder.Connect(station.GetOutputPort(name), pre.GetInputPort(name))
+                    source[name] = pre.GetOutputPort(name)
         for name in TACTILE_INPUTS:
-            builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
+            builder.Connect(source[name], controller.GetInputPort(name))
     if meshcat is not None:  # the replay: camera framing and both pads' marker fields
         add_replay_visualizers(builder, station, scenario, info, meshcat)
     diagram = builder.Build()

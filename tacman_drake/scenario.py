@@ -25,6 +25,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from tacman_drake.gripper import GelParams, GripperParams
+from tacman_drake.marker_filter import MarkerFilterParams
 from tacman_drake.objects import ObjectParams
 from tacman_drake.params import ServoParams, TacManParams
 from tacman_drake.perturb import HandlePushParams, PerturbParams
@@ -170,6 +171,24 @@ class SensorParams:
 
 
 @dataclass
+class PreprocessParams:
+    """The tactile pre-processing step (:class:`tacman_drake.preprocess.TactilePreprocessor`)
+    between the sensors and the tactile methods: off by default."""
+
+    enabled: bool = False
+    period: float = 0.005
+    """Update period, s: a filtered frame appears up to this long after the raw one (its stamp
+    keeps the capture time)."""
+    filter: MarkerFilterParams = field(default_factory=MarkerFilterParams)
+    """The per-marker Kalman filter (units and trade-offs in :mod:`tacman_drake.marker_filter`)."""
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.period) and self.period > 0):
+            raise ValueError(f"preprocess.period must be > 0 s, got {self.period}")
+        self.filter.validate()
+
+
+@dataclass
 class GraspParams:
     """How the gripper starts and squeezes."""
 
@@ -228,6 +247,8 @@ class Scenario:
     frame drops, friction, mass, damping, a push), drawn from the episode seed; see
     :mod:`tacman_drake.perturb`. Resolved into the fields above by ``apply_perturbations``."""
     handle_push: HandlePushParams = field(default_factory=HandlePushParams)
+    preprocess: PreprocessParams = field(default_factory=PreprocessParams)
+    """The tactile pre-processing step between the sensors' ports and the methods (off)."""
     """A push on the handle body (the environment's), by default none; ``perturb.push_n`` sets it."""
 
     @property
@@ -294,6 +315,7 @@ class Scenario:
                              f"the profile sets the period; leave sensor.period at its default "
                              f"({SensorParams.period}) or use profile ideal")
         self.sensor.fault.validate()
+        self.preprocess.validate()
         self.perturb.validate()
         self.handle_push.validate()
         if self.sensor.seed < 0:

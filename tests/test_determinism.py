@@ -72,21 +72,32 @@ def test_sigkill_mid_suite_loses_and_duplicates_nothing(tmp_path):
     assert all("error" not in r for r in after)
 
 
-TACTILE_INPUTS = {"markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured"}
+TACTILE_INPUTS = {"markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
+                  "frame_stamp_left", "frame_stamp_right"}  # a camera stamps its frames
 
 
+@pytest.mark.parametrize("preprocess", [False, True])
 @pytest.mark.parametrize("method", ["tacman", "servo"])
-def test_the_tactile_controllers_read_only_what_the_robot_has(method):
-    diagram, station, controller, _ = build_episode_diagram(load_scenario("drawer"), method)
+def test_the_tactile_controllers_read_only_what_the_robot_has(method, preprocess):
+    scenario = load_scenario("drawer")
+    scenario.preprocess.enabled = preprocess
+    diagram, station, controller, _ = build_episode_diagram(scenario, method)
     names = {controller.get_input_port(i).get_name() for i in range(controller.num_input_ports())}
     assert names == TACTILE_INPUTS
-    # Each is wired to the station output of the same name, and to nothing else.
-    wired = {}
+    # Each is wired to the station output of the same name (through the pre-processing step for
+    # the markers and stamps, which itself reads only those station outputs), and to nothing else.
+    pre = diagram.GetSubsystemByName("tactile_preprocessor") if preprocess else None
+    wired, pre_wired = {}, {}
     for (sys_in, i), (sys_out, j) in diagram.connection_map().items():
         if sys_in is controller:
+            assert sys_out is (pre if preprocess and sys_out is pre else station)
+            wired[controller.get_input_port(i).get_name()] = sys_out.get_output_port(j).get_name()
+        if pre is not None and sys_in is pre:
             assert sys_out is station
-            wired[controller.get_input_port(i).get_name()] = station.get_output_port(j).get_name()
+            pre_wired[pre.get_input_port(i).get_name()] = station.get_output_port(j).get_name()
     assert wired == {n: n for n in TACTILE_INPUTS}
+    if preprocess:
+        assert pre_wired == {n: n for n in TACTILE_INPUTS if n.startswith(("markers", "frame_stamp"))}
 
 
 def test_sigterm_ends_eval_like_ctrl_c_and_takes_the_pool_with_it(tmp_path):

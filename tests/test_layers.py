@@ -9,7 +9,7 @@ The layers, bottom up (README "Layout"):
 1. params and objects: the methods' parameter dataclasses, gripper (gel params + SDFormat),
    objects (params, SDFormat, kinematics);
 2. scenario: the dataclasses and their YAML; overlay (dotted-path fields laid over a scenario);
-3. systems: sensor, proximity, the methods (controller, servo, baselines, impedance), priors,
+3. systems: sensor, preprocess, proximity, the methods (controller, servo, baselines, impedance), priors,
    arm (IK, the pose commander), station;
 4. library and catalog (families, playboards, reachability, resolving a name);
 5. episode and rigs: evaluation, bench, hardware, studies;
@@ -34,7 +34,7 @@ LAYERS = [
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
      "objects.playboard_model", "objects.params", "objects.articulated", "objects.kinematics", "objects"],
     ["scenario", "overlay"],
-    ["proximity", "sensor", "baselines", "impedance", "controller", "servo", "priors", "arm", "replay", "station"],
+    ["proximity", "sensor", "preprocess", "baselines", "impedance", "controller", "servo", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
     ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem", "studies.partial_slip"],
     ["batch.suite", "batch.sweep", "batch.experiments"],
