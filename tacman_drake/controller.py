@@ -89,7 +89,8 @@ class TactileFrames:
         new = False
         for k in range(2):
             if self.clocks[k].observe(stamps[k], t):
-                self.p_SM[k], self.X_GS[k] = p_SM[k], X_GS[k]
+                # Copies: a port's value may be a view of Drake's cache, overwritten in place later.
+                self.p_SM[k], self.X_GS[k] = np.array(p_SM[k], copy=True), RigidTransform(X_GS[k])
                 new = True
         return new
 

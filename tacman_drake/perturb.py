@@ -24,8 +24,9 @@ from scipy.spatial.transform import Rotation
 
 from tacman_drake.frames import SENSOR_PROFILES
 
-PERTURB_FIELDS = ("direction_deg", "grasp_offset_mm", "noise_mm", "dropout", "latency_ms",
+NUMERIC_FIELDS = ("direction_deg", "grasp_offset_mm", "noise_mm", "dropout", "latency_ms",
                   "frame_drop", "mu_scale", "mass_scale", "damping_scale", "push_n")
+PERTURB_FIELDS = NUMERIC_FIELDS + ("sensor_profile",)
 
 
 @dataclass
@@ -68,6 +69,10 @@ class PerturbParams:
     """N: a push of this magnitude on the handle body, in a random world direction, for
     ``push_duration`` s, starting when the object has moved a random fraction in
     ``push_window`` of its success target (mid-task for every method, however fast)."""
+    sensor_profile: str = ""
+    """A named sensor (``gelsight_mini``, ``digit``; :data:`tacman_drake.frames.SENSOR_PROFILES`)
+    instead of the ideal one, laid over the ``sensor`` fields as ``sensor.profile`` is ("" :
+    none); the robust suite's camera rows."""
     push_duration: float = 0.2
     """s: how long the push lasts."""
     push_window: list[float] = field(default_factory=lambda: [0.25, 0.75])
@@ -76,7 +81,10 @@ class PerturbParams:
 
     def validate(self) -> None:
         """Raises ValueError naming the offending ``perturb.`` field."""
-        for name in PERTURB_FIELDS + ("push_duration",):
+        if self.sensor_profile and self.sensor_profile not in SENSOR_PROFILES:
+            raise ValueError(f"perturb.sensor_profile must be one of {', '.join(SENSOR_PROFILES)} or empty, "
+                             f"got {self.sensor_profile!r}")
+        for name in NUMERIC_FIELDS + ("push_duration",):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"perturb.{name} must be a finite number, got {v!r}")
@@ -191,6 +199,11 @@ def apply_perturbations(scenario):
         return scenario, {}
     s = copy.deepcopy(scenario)
     draws: dict = {"requested": p.requested()} if p.active else {}
+    if profile != "ideal" and p.sensor_profile not in ("", "ideal"):
+        raise ValueError(f"sensor.profile={profile} and perturb.sensor_profile={p.sensor_profile}: "
+                         "one sensor at a time")
+    if p.sensor_profile not in ("", "ideal"):
+        profile = p.sensor_profile
     if profile != "ideal":
         _apply_profile(s.sensor, SENSOR_PROFILES[profile])
         draws["sensor_profile"] = profile
@@ -246,7 +259,8 @@ def apply_perturbations(scenario):
 
 
 def parse_perturb(text: str) -> dict:
-    """``"direction_deg=20,noise_mm=0.05"`` → ``{"direction_deg": 20.0, "noise_mm": 0.05}``;
+    """``"direction_deg=20,noise_mm=0.05"`` → ``{"direction_deg": 20.0, "noise_mm": 0.05}``
+    (``sensor_profile`` takes a profile's name);
     ValueError naming a bad item (unknown key, not a number, given twice)."""
     out: dict = {}
     for item in str(text).split(","):
@@ -260,6 +274,12 @@ def parse_perturb(text: str) -> dict:
             raise ValueError(f"--perturb: unknown perturbation {key!r}; choose from {', '.join(PERTURB_FIELDS)}")
         if key in out:
             raise ValueError(f"--perturb: {key!r} given twice")
+        if key == "sensor_profile":
+            if value not in SENSOR_PROFILES:
+                raise ValueError(f"--perturb sensor_profile: expected one of {', '.join(SENSOR_PROFILES)}, "
+                                 f"got {value!r}")
+            out[key] = value
+            continue
         try:
             out[key] = float(value)
         except ValueError:

@@ -134,8 +134,24 @@ def test_every_perturbation_is_a_documented_scenario_field():
 
     source = inspect.getsource(PerturbParams)
     for name in PERTURB_FIELDS:
-        assert f"    {name}: float" in source
-        assert f'{name}: float = ' in source and '"""' in source.split(f"    {name}: float")[1][:120]
+        kind = "str" if name == "sensor_profile" else "float"
+        assert f"    {name}: {kind}" in source
+        assert f'{name}: {kind} = ' in source and '"""' in source.split(f"    {name}: {kind}")[1][:120]
+
+
+def test_a_sensor_profile_perturbation_lays_the_profile():
+    from tacman_drake.frames import SENSOR_PROFILES
+
+    assert parse_perturb("sensor_profile=digit,noise_mm=0.01") == {"sensor_profile": "digit", "noise_mm": 0.01}
+    with pytest.raises(ValueError, match="sensor_profile: expected one of ideal, gelsight_mini, digit"):
+        parse_perturb("sensor_profile=kinect")
+    s, draws = _resolved(sensor_profile="digit")
+    assert draws["sensor_profile"] == "digit" and s.sensor.period == pytest.approx(1 / 60)
+    assert s.sensor.latency == pytest.approx(SENSOR_PROFILES["digit"].latency)
+    two = load_scenario("drawer")
+    two.sensor.profile = "gelsight_mini"
+    with pytest.raises(ValueError, match="one sensor at a time"):
+        apply_perturbations(with_perturbations(two, {"sensor_profile": "digit"}))
 
 
 # -- in the physics -------------------------------------------------------------------------------

@@ -65,6 +65,8 @@ ROBUST_ROWS = (
     ("dropout_20pct", {"dropout": 0.2}),
     ("latency_20ms", {"latency_ms": 20.0}),
     ("latency_50ms", {"latency_ms": 50.0}),
+    ("gelsight_mini", {"sensor_profile": "gelsight_mini"}),
+    ("digit", {"sensor_profile": "digit"}),
     ("mu_x0.5", {"mu_scale": 0.5}),
     ("mu_x1.5", {"mu_scale": 1.5}),
     ("mass_x3", {"mass_scale": 3.0}),
