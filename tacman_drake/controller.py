@@ -59,6 +59,8 @@ class _State:
     fault: str = ""
     frames: "TactileFrames" = None
     verdict: tuple = (False, False, False)  # (at bound, f_d back under the resume level, lost) of the newest frame
+    force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
+    t_squeeze: float = float("-inf")  # when it was last reduced
     stage_just_calibrated: bool = False
 
 
@@ -202,6 +204,27 @@ def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, 
     return s
 
 
+def regulate_squeeze(s, p_SM, t: float, ramp_time: float, params: "TacManParams") -> None:
+    """The grasp stage's squeeze regulation (``TacManParams.grasp_dN_limit``): once the ramp is
+    done, a settling ΔN_max past grasp_dN_limit·α·e_n scales the squeeze (``s.force_scale``) by
+    grasp_dN_target/(ΔN_max/α·e_n), at most down to grasp_min_force_fraction, and notes the time
+    (``s.t_squeeze``). ``s`` needs ``p_SM0``, ``force_scale``, ``t_squeeze``."""
+    p = params
+    if t < ramp_time - 1e-9 or t - s.t_squeeze < p.grasp_regulation_wait - 1e-9 or s.p_SM0 is None:
+        return
+    dN = max(float(np.nanmax(np.concatenate([[0.0], m[:, 0] - m0[:, 0]]))) for m, m0 in zip(p_SM, s.p_SM0))
+    limit = p.alpha * p.e_n
+    if dN > p.grasp_dN_limit * limit and s.force_scale > p.grasp_min_force_fraction + 1e-12:
+        s.force_scale = max(p.grasp_min_force_fraction, s.force_scale * p.grasp_dN_target * limit / dN)
+        s.t_squeeze = t
+
+
+def grasp_settled(s, t: float, ramp_time: float, settle_time: float) -> bool:
+    """The grasp counts as settled ``settle_time`` after the ramp and after the last squeeze
+    reduction."""
+    return t >= ramp_time + settle_time - 1e-9 and t - s.t_squeeze >= settle_time - 1e-9
+
+
 def calibrated_epsilon(p_SM, params: "TacManParams") -> float:
     """The contact threshold ε at calibration: the smaller of the pads' adaptive ε (raises
     ValueError when a pad has no usable contact)."""
@@ -257,7 +280,8 @@ class TacManController(LeafSystem):
       new frame for ``stale_periods`` measured frame periods is stale. Unconnected: the ideal
       sensor, a new frame every tick (see :func:`read_frame_stamps`).
     - ``X_WG_command``: the commanded gripper pose (state: no direct feedthrough).
-    - ``grasp_force``: commanded squeeze per pad, N.
+    - ``grasp_force``: commanded squeeze per pad, N: ``grasp_force`` ramped in, reduced during the
+      grasp stage when ΔN passes ``grasp_dN_limit`` (:func:`regulate_squeeze`).
     - ``stage``: :class:`Stage` as a float; ``termination``: :class:`Termination`.
     - ``constraints``: [ΔN_max, ΔS_max, f_s, f_d, ε, contact count] (m, m, –, m, m, –).
     - ``cycles``: completed execution–recovery cycles.
@@ -310,7 +334,7 @@ class TacManController(LeafSystem):
         output.set_value(RigidTransform(self._s(context).X_WG_cmd))
 
     def _calc_force(self, context, output):
-        output.SetFromVector([self._grasp(context.get_time())])
+        output.SetFromVector([self._s(context).force_scale * self._grasp(context.get_time())])
 
     def _read(self, context):
         """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input. Markers
@@ -360,7 +384,9 @@ class TacManController(LeafSystem):
                 return
 
         if s.stage == Stage.GRASP:
-            if t >= self._grasp.ramp_time + self._settle_time - 1e-9:
+            if new:
+                regulate_squeeze(s, p_SM, t, self._grasp.ramp_time, p)
+            if grasp_settled(s, t, self._grasp.ramp_time, self._settle_time):
                 s.stage, s.t_stage = int(Stage.CALIBRATE), t
         if s.stage == Stage.CALIBRATE:
             try:

@@ -90,13 +90,29 @@ class TacManParams:
     once in ≈ 4.5·10⁶ frames, 3·10⁻⁴ per 60 s episode; on the ideal sensor it is 0.15 s."""
     stale_timeout: float = 0.1
     """s: the least time without a new frame that counts as stale, whatever the frame rate."""
+    grasp_dN_limit: float = 0.9
+    """Fraction of α·e_n: a grasp whose settling ΔN_max (either pad, any marker) passes
+    grasp_dN_limit·α·e_n (1.08 mm by default; the default squeeze gives ≤ 1.03 mm on every object)
+    has its squeeze reduced before the pull — for both methods, as part of the grasp stage — rather
+    than starting a pull already at its bound (an off-centre grasp edge-loads the gel: 10 mm
+    offsets gave 1.1–1.7 mm)."""
+    grasp_dN_target: float = 0.75
+    """Fraction of α·e_n the reduced squeeze aims ΔN_max at (0.9 mm): the force is scaled by
+    target/ΔN_max (ΔN grows about linearly with the squeeze, ΔN = F·H/(E·A))."""
+    grasp_min_force_fraction: float = 0.4
+    """The squeeze is never reduced below this fraction of ``grasp.force`` (friction must still
+    carry the pull)."""
+    grasp_regulation_wait: float = 0.1
+    """s: after a reduction, the gel settles this long before ΔN is read again; the calibration
+    waits ``grasp.settle_time`` after the last reduction."""
 
     def validate(self) -> None:
         if self.increment_scale is not None and not self.increment_scale > 0:
             raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
         check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
                      "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods"))
+                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods", "grasp_dN_limit",
+                     "grasp_dN_target", "grasp_min_force_fraction", "grasp_regulation_wait"))
         if not self.direction_min_chord >= 0:
             raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
         if not 0 < self.alpha < 1:

@@ -56,10 +56,12 @@ from tacman_drake.controller import (
     calibrated_epsilon,
     contact_constraints,
     declare_tactile_inputs,
+    grasp_settled,
     initial_tactile_state,
     markers_in_G,
     read_frame_stamps,
     read_tactile_inputs,
+    regulate_squeeze,
 )
 from tacman_drake.frames import PoseHistory
 from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
@@ -117,6 +119,8 @@ class _ServoState:
     art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
     frames: TactileFrames = field(default_factory=TactileFrames)
+    force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
+    t_squeeze: float = float("-inf")  # when it was last reduced
 
     def __deepcopy__(self, memo):
         """A field-by-field copy (arrays copied, lists of arrays copied element-wise): the state is
@@ -202,8 +206,8 @@ class TacManServo(LeafSystem):
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
                                        lambda c, o: o.set_value(RigidTransform(self._s(c).X_WG_cmd)),
                                        prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("grasp_force", 1,
-                                     lambda c, o: o.SetFromVector([self._grasp(c.get_time())]))
+        self.DeclareVectorOutputPort("grasp_force", 1, lambda c, o: o.SetFromVector(
+            [self._s(c).force_scale * self._grasp(c.get_time())]))
         vec("stage", 1, lambda s: [s.stage])
         vec("constraints", len(CONSTRAINT_NAMES), lambda s: s.constraints)
         vec("cycles", 1, lambda s: [0.0])
@@ -266,7 +270,9 @@ class TacManServo(LeafSystem):
         if s.poses is None:
             s.poses = PoseHistory(self._pose_capacity)
         s.poses.push(t, X_WG.GetAsMatrix4())
-        if s.stage == Stage.GRASP and t >= self._grasp.ramp_time + self._settle_time - 1e-9:
+        if s.stage == Stage.GRASP and new:
+            regulate_squeeze(s, p_SM, t, self._grasp.ramp_time, self._b)
+        if s.stage == Stage.GRASP and grasp_settled(s, t, self._grasp.ramp_time, self._settle_time):
             self._calibrate(s, p_SM, X_GS, X_WG, t)
         elif s.stage == Stage.EXECUTE:
             if new or s.fit is None:

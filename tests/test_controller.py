@@ -339,3 +339,29 @@ def test_fewer_than_three_correspondences_in_a_recovery_is_a_fit_fault_not_a_cra
     assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_FIT
     assert "at least 3" in rig.c.fault_message(rig.ctx)
     assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
+
+
+def test_an_out_of_bounds_grasp_is_squeezed_less_before_the_pull():
+    # ΔN = 1.2 mm at the settling grasp: past grasp_dN_limit·α·e_n = 0.9·1.2 = 1.08 mm. After the
+    # ramp (0.2 s) the squeeze is scaled by grasp_dN_target·α·e_n/ΔN = 0.9/1.2 = 0.75 (16 → 12 N);
+    # still 1.2 mm grasp_regulation_wait = 0.1 s later, again (12 → 9 N); the calibration comes a
+    # whole settle_time (0.4 s) after the last reduction.
+    rig = Rig()
+    rig.set_markers(pressed(1.2e-3), pressed(1.2e-3))
+    rig.advance(0.19)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0 * 0.19 / 0.2)
+    rig.advance(0.25)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(12.0)
+    rig.advance(0.31)
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(9.0)
+    rig.set_markers(pressed(0.9e-3), pressed(0.9e-3))  # the gel answers the lighter squeeze
+    rig.advance(0.69)
+    assert rig.stage() == Stage.GRASP  # not yet 0.4 s after the reduction at 0.3 s
+    rig.advance(0.7 + 1e-6)
+    assert rig.stage() == Stage.EXECUTE
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(9.0)
+
+
+def test_a_grasp_within_bounds_keeps_its_squeeze():
+    rig = Rig().calibrated(1.0e-3)  # 1.0 mm < 1.08 mm
+    assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0)
