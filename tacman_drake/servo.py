@@ -412,7 +412,11 @@ class TacManServo(LeafSystem):
         lag_dist = float(np.linalg.norm(lag.translation()))
         lag_angle = float(abs(lag.rotation().ToAngleAxis().angle()))
         c_arm = max(lag_dist / p.reach_error, lag_angle / p.reach_angle)
-        g = float(np.clip((1.0 - max(c, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0))
+        # The schedule reads c where the frames will show it when this tick's command first shows
+        # in them: the frame is ``age`` older than the loop was tuned for, and the command's effect
+        # arrives as much later again (c extrapolated at its rate over the velocity window).
+        c_sched = c + s.c_rate * 2.0 * max(0.0, age)
+        g = float(np.clip((1.0 - max(c_sched, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0))
         # On a curved path the contact must also be turned: cap the handle's turn rate.
         turn = float(np.linalg.norm(w_W))
         v_cap = p.max_speed if turn * p.max_speed <= p.max_turn_rate * max(handle_speed, 1e-3) \
