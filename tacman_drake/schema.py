@@ -40,7 +40,7 @@ class Termination(enum.IntEnum):
     HANDLE_STOPPED = 8
     """The handle stopped moving under the pull (end of travel or a blocked mechanism)."""
     SENSOR_STALE = 9
-    """A pad stopped publishing: its frame stayed bit-identical while the gripper moved."""
+    """A pad stopped publishing: no new sequence number for ``stale_periods`` frame periods."""
     FAULT_FIT = 10
     """The contact fit had fewer than 3 correspondences (Kabsch is undetermined)."""
 

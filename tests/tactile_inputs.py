@@ -1,5 +1,6 @@
 """Hand-made tactile inputs for the controllers' system tests (tests/test_controller.py,
-tests/test_servo.py): the rest grid, the pads' poses in G, a start pose and a pressed bar."""
+tests/test_servo.py): the rest grid, the pads' poses in G, a start pose and a pressed bar; and
+the station run open loop (the sensors' tests)."""
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -19,3 +20,19 @@ def pressed(depth=1.0e-3):
     p = REST.copy()
     p[np.abs(REST[:, 2]) <= 0.0061, 0] = depth
     return p
+
+
+def open_loop_station(scenario, grasp_force=16.0):
+    """(station, context, simulator) of ``scenario``'s station with the command held at the start
+    grasp and a constant squeeze (N per pad), initialized."""
+    from pydrake.systems.analysis import Simulator
+
+    from tacman_drake.station import MakeTacManStation, station_info
+
+    station = MakeTacManStation(scenario)
+    ctx = station.CreateDefaultContext()
+    station.GetInputPort("X_WG_command").FixValue(ctx, station_info(station).X_WG0)
+    station.GetInputPort("grasp_force").FixValue(ctx, [grasp_force])
+    sim = Simulator(station, ctx)
+    sim.Initialize()
+    return station, ctx, sim

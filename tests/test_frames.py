@@ -14,9 +14,8 @@ from tacman_drake.controller import Stage, TacManController, TacManParams, Termi
 from tacman_drake.frames import (SENSOR_PROFILES, FrameClock, PoseHistory, frame_fate, frames_in_flight,
                                  update_ticks)
 from tacman_drake.perturb import apply_perturbations
-from tacman_drake.station import MakeTacManStation, station_info
 
-from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, pressed
+from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, open_loop_station, pressed
 
 
 # --- the pure model ----------------------------------------------------------------------------
@@ -94,13 +93,7 @@ def test_pose_history_interpolates_and_is_exact_at_samples():
 
 def _stamps(scenario, T, dt=0.005):
     """(t, [t_capture, seq]) on frame_stamp_left every dt for T s, the station open loop."""
-    station = MakeTacManStation(scenario)
-    info = station_info(station)
-    ctx = station.CreateDefaultContext()
-    station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
-    station.GetInputPort("grasp_force").FixValue(ctx, [16.0])
-    sim = Simulator(station, ctx)
-    sim.Initialize()
+    station, ctx, sim = open_loop_station(scenario)
     out = []
     for k in range(1, int(round(T / dt)) + 1):
         sim.AdvanceTo(k * dt + 1e-6)
@@ -120,11 +113,9 @@ def test_the_sensor_delivers_what_the_fates_say():
     # Replay the delivery by hand: at each instant the newest-arriving frame that is neither
     # dropped nor repeated is on the port.
     shown = 0
-    seen_late = seen_repeat = seen_drop = False
     for t, (t_cap, seq), _ in out:
         arrived = [k for k in range(1, 60) if not fate(k).dropped and fate(k).arrival <= t + 1e-9]
         if arrived:
-            last = max(arrived, key=lambda k: (fate(k).arrival, k))
             candidates = sorted(arrived, key=lambda k: (fate(k).arrival, k))
             real = [k for k in candidates if not fate(k).repeat]
             shown = real[-1] if real else 0
@@ -267,3 +258,30 @@ def test_a_non_finite_stamp_faults_and_holds():
 
 def RigidTransformCopy(rig):
     return rig.c.GetOutputPort("X_WG_command").Eval(rig.ctx).GetAsMatrix4().copy()
+
+
+# --- closed loop through a camera ---------------------------------------------------------------
+
+def _run(name, method, **sensor):
+    from tacman_drake.evaluation import run_episode
+
+    s = load_scenario(name)
+    for key, value in sensor.items():
+        setattr(s.sensor, key, value)
+    return run_episode(s, method, stop_on_success=True)
+
+
+def test_the_servo_opens_the_door_through_a_gelsight_mini():
+    # README, "A real sensor": 6.7 s and 0.75 mm through gelsight_mini against 4.65 s ideal — within
+    # 1.5× (issue 18's done-when); deterministic, pinned to one 50 ms evaluation sample.
+    r = _run("cabinet_left", "servo", profile="gelsight_mini")
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(6.7, abs=0.05), r
+    assert r["time_to_success_s"] <= 1.5 * 4.65 and r["max_slip_mm"] <= 1.0
+
+
+def test_tacman_through_repeated_late_noisy_frames_is_as_fast_as_ideal_on_the_drawer():
+    # 25 Hz, 40 ms late, ζ = 0.05 mm, 20 % of the frames repeated: on 02b44c7 it ended
+    # sensor_stale at 6 %; now 13.25 s, as on the ideal sensor (README table).
+    r = _run("drawer", "tacman", period=0.04, latency=0.04, noise_std=5e-5, frame_repeat=0.2)
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(13.25, abs=0.05), r
+    assert r["termination"] == "success" and r["max_slip_mm"] < 0.15

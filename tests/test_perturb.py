@@ -15,6 +15,8 @@ from tacman_drake.scenario import ScenarioError
 from tacman_drake.catalog import load_scenario
 from tacman_drake.station import MakeTacManStation, station_info
 
+from tactile_inputs import open_loop_station
+
 
 def _resolved(name="drawer", seed=0, **values):
     s = with_perturbations(load_scenario(name), values)
@@ -158,13 +160,7 @@ def test_a_sensor_profile_perturbation_lays_the_profile():
 
 def _open_loop_markers(scenario, T=0.5):
     """markers_left at every 10 ms of an open-loop grasp (the command held at the start pose)."""
-    station = MakeTacManStation(scenario)
-    info = station_info(station)
-    ctx = station.CreateDefaultContext()
-    station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
-    station.GetInputPort("grasp_force").FixValue(ctx, [scenario.grasp.force])
-    sim = Simulator(station, ctx)
-    sim.Initialize()
+    station, ctx, sim = open_loop_station(scenario, scenario.grasp.force)
     out = []
     for k in range(1, int(round(T / 0.01)) + 1):
         sim.AdvanceTo(k * 0.01 + 1e-6)
@@ -218,13 +214,7 @@ def test_latency_is_unannounced_and_read_from_the_stamps():
     s, _ = _resolved(latency_ms=50)
     assert s.sensor.latency == pytest.approx(0.05)
     assert "frame_latency" not in {f.name for f in dataclasses.fields(s.servo)}  # no method is told
-    station = MakeTacManStation(s)
-    info = station_info(station)
-    ctx = station.CreateDefaultContext()
-    station.GetInputPort("X_WG_command").FixValue(ctx, info.X_WG0)
-    station.GetInputPort("grasp_force").FixValue(ctx, [16.0])
-    sim = Simulator(station, ctx)
-    sim.Initialize()
+    station, ctx, sim = open_loop_station(s)
     sim.AdvanceTo(0.3 + 1e-6)
     t_capture, seq = station.GetOutputPort("frame_stamp_left").Eval(ctx)
     assert t_capture == pytest.approx(0.25, abs=1e-9) and seq == 25
