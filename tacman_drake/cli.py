@@ -42,23 +42,30 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _single_values(args) -> dict:
+    """``--set PATH=VALUE ...`` of a command that takes one value per field: ``{path: value}``."""
+    from tacman_drake.overlay import parse_set
+
+    cell = {}
+    for arg in args.set:
+        path, values = parse_set(arg)
+        if len(values) != 1:
+            raise ValueError(f"--set {arg}: {args.command} takes one value per field "
+                             "(a grid is tacman-drake sweep's)")
+        if path in cell:
+            raise ValueError(f"--set: {path} given twice")
+        cell[path] = values[0]
+    return cell
+
+
 def _load(args):
     from tacman_drake.catalog import load_scenario
 
     scenario = load_scenario(args.scenario)
     if getattr(args, "set", None):
-        from tacman_drake.overlay import cell_scenario, parse_set
+        from tacman_drake.overlay import cell_scenario
 
-        cell = {}
-        for arg in args.set:
-            path, values = parse_set(arg)
-            if len(values) != 1:
-                raise ValueError(f"--set {arg}: {args.command} takes one value per field "
-                                 "(a grid is tacman-drake sweep's)")
-            if path in cell:
-                raise ValueError(f"--set: {path} given twice")
-            cell[path] = values[0]
-        scenario = cell_scenario(scenario, cell)
+        scenario = cell_scenario(scenario, _single_values(args))
     if getattr(args, "perturb", None):
         from tacman_drake.perturb import parse_perturb, with_perturbations
 
@@ -196,16 +203,7 @@ def _cmd_eval(args) -> int:
     only = parse_list(args.only, "--only") if args.only is not None else None
     rows = parse_list(args.rows, "--rows") if args.rows is not None else None
     perturb = parse_perturb(args.perturb) if args.perturb else None
-    overlay = {}
-    for arg in args.set:
-        from tacman_drake.overlay import parse_set
-
-        path, values = parse_set(arg)
-        if len(values) != 1:
-            raise ValueError(f"--set {arg}: eval takes one value per field (a grid is tacman-drake sweep's)")
-        if path in overlay:
-            raise ValueError(f"--set: {path} given twice")
-        overlay[path] = values[0]
+    overlay = _single_values(args)
     try:
         result = run_suite(args.suite, methods, workers=args.workers, out=args.out, table=args.table,
                            backend=args.backend, seed=args.seed, simulation_time=args.simulation_time,

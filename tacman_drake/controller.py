@@ -61,7 +61,6 @@ class _State:
     verdict: tuple = (False, False, False)  # (at bound, f_d back under the resume level, lost) of the newest frame
     force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
     t_squeeze: float = float("-inf")  # when it was last reduced
-    stage_just_calibrated: bool = False
 
 
 class TactileFrames:
@@ -148,6 +147,16 @@ def read_frame_stamps(ports: dict, context, period: float) -> list:
         else:
             out.append(np.array([t - period, float(round(t / period))]))
     return out
+
+
+def read_new_frames(frames: "TactileFrames", ports: dict, context, n_markers: int, period: float):
+    """One tick of a tactile method's reading: the ports (:func:`read_tactile_inputs`, missing
+    markers allowed) and the stamps (:func:`read_frame_stamps`) fed to ``frames``. Returns (p_SM
+    per pad, X_GS per pad — both the newest accepted frames, not a late one —, X_WG, whether a
+    pad delivered a new frame); ValueError names a bad input or stamp."""
+    p_SM, X_GS, X_WG = read_tactile_inputs(ports, context, n_markers, allow_missing=True)
+    new = frames.accept(p_SM, X_GS, read_frame_stamps(ports, context, period), context.get_time())
+    return frames.p_SM, frames.X_GS, X_WG, new
 
 
 def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: bool = False):
@@ -336,12 +345,6 @@ class TacManController(LeafSystem):
     def _calc_force(self, context, output):
         output.SetFromVector([self._s(context).force_scale * self._grasp(context.get_time())])
 
-    def _read(self, context):
-        """(p_SM per pad, X_GS per pad, X_WG) or raises ValueError naming the bad input. Markers
-        reported missing (non-finite) are left out of every contact set; a pad with none left is
-        an error."""
-        return read_tactile_inputs(self._ports, context, self._n, allow_missing=True)
-
     def fault_message(self, context) -> str:
         """Why the controller faulted ("" if it did not)."""
         return self._s(context).fault
@@ -362,20 +365,13 @@ class TacManController(LeafSystem):
             return  # latched: the held command stays
         s = copy.deepcopy(self._s(context))
         t = context.get_time()
-        try:
-            p_SM, X_GS, X_WG = self._read(context)
-        except ValueError as e:
-            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
-            state.get_mutable_abstract_state(self._state_index).set_value(s)
-            return
         p = self._p
         try:
-            new = s.frames.accept(p_SM, X_GS, read_frame_stamps(self._ports, context, p.period), t)
+            p_SM, X_GS, X_WG, new = read_new_frames(s.frames, self._ports, context, self._n, p.period)
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
-        p_SM, X_GS = s.frames.p_SM, s.frames.X_GS  # the newest frames (a late one is not newer)
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
             stale = s.frames.stale_message(t, p.stale_periods, p.stale_timeout)
             if stale:
@@ -388,7 +384,8 @@ class TacManController(LeafSystem):
                 regulate_squeeze(s, p_SM, t, self._grasp.ramp_time, p)
             if grasp_settled(s, t, self._grasp.ramp_time, self._settle_time):
                 s.stage, s.t_stage = int(Stage.CALIBRATE), t
-        if s.stage == Stage.CALIBRATE:
+        calibrated = s.stage == Stage.CALIBRATE  # evaluated below whether or not a frame is new
+        if calibrated:
             try:
                 eps = calibrated_epsilon(p_SM, p)
             except ValueError as e:
@@ -404,12 +401,10 @@ class TacManController(LeafSystem):
             s.cycle_positions = [X_WG.translation().copy()]
             s.r_G = self._r.copy()
             s.stage, s.t_stage = int(Stage.EXECUTE), t
-            s.stage_just_calibrated = True
 
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
-            if new or s.stage_just_calibrated:
+            if new or calibrated:
                 s.verdict = self._evaluate(s, p_SM, X_GS)
-            s.stage_just_calibrated = False
             at_bound, fd_ok, lost = s.verdict
             if lost:
                 s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)

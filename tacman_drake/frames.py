@@ -140,7 +140,7 @@ class FrameClock:
     ``ideal_age`` s before.
     """
 
-    __slots__ = ("seq", "t_capture", "t_arrival", "first_seq", "first_t", "n_new", "last_period")
+    __slots__ = ("seq", "t_capture", "t_arrival", "first_seq", "first_t", "n_new")
 
     def __init__(self):
         self.seq = -1.0
@@ -149,7 +149,6 @@ class FrameClock:
         self.first_seq = math.nan
         self.first_t = math.nan
         self.n_new = 0
-        self.last_period = math.nan  # capture spacing of the last two accepted frames, per count
 
     def copy(self) -> "FrameClock":
         c = FrameClock.__new__(FrameClock)
@@ -166,9 +165,7 @@ class FrameClock:
         t_cap, seq = float(stamp[0]), float(stamp[1])
         if seq <= self.seq:
             return False
-        if self.n_new:
-            self.last_period = (t_cap - self.t_capture) / (seq - self.seq)
-        else:
+        if not self.n_new:
             self.first_seq, self.first_t = seq, t_cap
         self.seq, self.t_capture, self.t_arrival = seq, t_cap, t
         self.n_new += 1

@@ -175,6 +175,11 @@ def handle_mu_for_contact_scale(mu_gel: float, mu_handle: float, scale: float) -
     return c * mu_gel / (2 * mu_gel - c)
 
 
+def _either(p: float, q: float) -> float:
+    """The probability of either of two independent losses (drops, repeats, lost markers)."""
+    return float(1 - (1 - p) * (1 - q))
+
+
 def _apply_profile(sensor, prof) -> None:
     """Lays a named :class:`~tacman_drake.frames.SensorProfile` over ``sensor``'s fields (in place)
     and marks the sensor resolved (``profile: ideal``)."""
@@ -182,9 +187,9 @@ def _apply_profile(sensor, prof) -> None:
     sensor.latency = float(sensor.latency + prof.latency)
     sensor.latency_jitter = float(math.hypot(sensor.latency_jitter, prof.latency_jitter))
     sensor.noise_std = float(math.hypot(sensor.noise_std, prof.noise_std))
-    sensor.frame_drop = float(1 - (1 - sensor.frame_drop) * (1 - prof.frame_drop))
-    sensor.frame_repeat = float(1 - (1 - sensor.frame_repeat) * (1 - prof.frame_repeat))
-    sensor.dropout = float(1 - (1 - sensor.dropout) * (1 - prof.dropout))
+    sensor.frame_drop = _either(sensor.frame_drop, prof.frame_drop)
+    sensor.frame_repeat = _either(sensor.frame_repeat, prof.frame_repeat)
+    sensor.dropout = _either(sensor.dropout, prof.dropout)
     sensor.profile = "ideal"
 
 
@@ -225,11 +230,11 @@ def apply_perturbations(scenario):
     if p.noise_mm > 0:
         s.sensor.noise_std = float(math.hypot(s.sensor.noise_std, 1e-3 * p.noise_mm))
     if p.dropout > 0:
-        s.sensor.dropout = float(1 - (1 - s.sensor.dropout) * (1 - p.dropout))
+        s.sensor.dropout = _either(s.sensor.dropout, p.dropout)
     if p.latency_ms > 0:  # unannounced: the frames' stamps are all any method learns of it
         s.sensor.latency = float(s.sensor.latency + 1e-3 * p.latency_ms)
     if p.frame_drop > 0:
-        s.sensor.frame_drop = float(1 - (1 - s.sensor.frame_drop) * (1 - p.frame_drop))
+        s.sensor.frame_drop = _either(s.sensor.frame_drop, p.frame_drop)
     if p.mu_scale != 1.0:
         s.object.handle.mu = float(handle_mu_for_contact_scale(s.gel.mu, s.object.handle.mu, p.mu_scale))
         draws["handle_mu"] = round(s.object.handle.mu, 6)

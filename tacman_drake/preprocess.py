@@ -98,7 +98,7 @@ class TactilePreprocessor(LeafSystem):
 
     def _update(self, context, state):
         x = np.array(context.get_discrete_state(self._xd).value(), copy=True)
-        filters = [f.copy() for f in self.filters(context)]
+        filters = list(self.filters(context))  # each copied before it is updated (below)
         n3 = 3 * self._n
         changed = False
         for k, side in enumerate(SIDES):
@@ -111,6 +111,7 @@ class TactilePreprocessor(LeafSystem):
             if stamp[1] <= x[lo + n3 + 1]:
                 continue  # repeated or late: nothing new
             z = np.asarray(self._in[f"markers_{side}"].Eval(context), dtype=float).reshape(self._n, 3)
+            filters[k] = filters[k].copy()
             try:
                 out = filters[k].update(z, float(stamp[0]))
             except ValueError:  # e.g. no marker seen during calibration: pass the raw frame on

@@ -265,10 +265,11 @@ class GelSightSensor(LeafSystem):
         frame0 = np.concatenate([self._p_PM.ravel(), np.zeros(n), _transform_to_array(RigidTransform())])
         self._frame_size = F = len(frame0)
         # State: the published frame and its stamp [t_capture, seq]; the newest sequence number
-        # captured; then one slot per frame in flight: [arrival (s; -1: empty), t_capture, seq, frame].
-        self._slot_size = 3 + F
+        # captured; then one slot per frame in flight: [arrival (s; -1: empty), t_capture, seq,
+        # repeated (1: the driver hands over the previous frame in its place), frame].
+        self._slot_size = 4 + F
         x0 = np.concatenate([frame0, [0.0, 0.0, 0.0],
-                             np.tile(np.concatenate([[_EMPTY, 0.0, 0.0], frame0]), self._slots)])
+                             np.tile(np.concatenate([[_EMPTY, 0.0, 0.0, 0.0], frame0]), self._slots)])
         self._state = self.DeclareDiscreteState(x0)
         self._markers_port = self.DeclareVectorOutputPort(
             "markers", 3 * n, lambda ctx, out: out.SetFromVector(
@@ -306,12 +307,6 @@ class GelSightSensor(LeafSystem):
 
     def get_frame_stamp_output_port(self):
         return self._stamp_port
-
-    @property
-    def update_period(self) -> float:
-        """The system's update period, s: the frame period, or a whole fraction of it when
-        arrivals fall between captures."""
-        return self._period / self._ticks
 
     @property
     def marker_rest_positions(self) -> np.ndarray:
@@ -406,14 +401,14 @@ class GelSightSensor(LeafSystem):
                 free = np.flatnonzero(slots[:, 0] == _EMPTY)
                 if not free.size:  # cannot happen with frames_in_flight's bound; never drop silently
                     raise RuntimeError(f"GelSightSensor({self._side}): more than {self._slots} frames in flight")
-                slots[free[0], :3] = fate.arrival, fate.capture, k
-                slots[free[0], 3:] = self._frame(context, k)
+                slots[free[0], :4] = fate.arrival, fate.capture, k, float(fate.repeat)
+                slots[free[0], 4:] = self._frame(context, k)
         f = self._fault
         frozen = f is not None and f.kind == "stale" and t >= f.start_time - 1e-9
         due = np.flatnonzero((slots[:, 0] != _EMPTY) & (slots[:, 0] <= t + 1e-9))
         for j in due[np.argsort(slots[due, 0], kind="stable")]:  # in order of arrival
-            if not frozen and not self.fate(int(slots[j, 2])).repeat:
-                x[:F] = slots[j, 3:]
+            if not frozen and not slots[j, 3]:
+                x[:F] = slots[j, 4:]
                 x[F : F + 2] = slots[j, 1:3]
             slots[j, 0] = _EMPTY
         x[F + 3 :] = slots.ravel()

@@ -59,18 +59,17 @@ from tacman_drake.controller import (
     grasp_settled,
     initial_tactile_state,
     markers_in_G,
-    read_frame_stamps,
-    read_tactile_inputs,
+    read_new_frames,
     regulate_squeeze,
 )
 from tacman_drake.frames import PoseHistory
 from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
 
 POSE_HORIZON = 0.5
-VELOCITY_HORIZON = 0.5
-"""s: the longest velocity window the servo keeps frames for (its ring of X_WG* samples)."""
 """s: how far back the servo keeps its measured gripper poses, to pair a frame with the pose at
 its capture time (frames older than this are paired with the oldest pose kept)."""
+VELOCITY_HORIZON = 0.5
+"""s: the longest velocity window the servo keeps frames for (its ring of X_WG* samples)."""
 
 SERVO_STATE_NAMES = ("speed", "schedule_c", "handle_speed", "f_d_perp", "pull_shear", "tracking_error",
                      "rotation_error", "cross_error")
@@ -86,8 +85,7 @@ class _ServoState:
     termination: int = int(Termination.RUNNING)
     X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))
     poses: Optional[PoseHistory] = None  # the measured X_WG of the last ``pose_horizon`` seconds
-    fit: Optional[tuple] = None  # the newest frame's (dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star)
-    c_rate: float = 0.0  # the schedule's c per second over the velocity window
+    fit: Optional[tuple] = None  # the newest frame's (fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate)
     t_fit: float = float("nan")  # capture time of the newest fitted frame
     t_arrival: float = float("nan")  # the tick at which it arrived
     arrival_age: float = 0.0  # running mean of a new frame's age on arrival, s
@@ -98,7 +96,6 @@ class _ServoState:
     mask1: np.ndarray = None
     epsilon: float = float("nan")
     level1: np.ndarray = None  # ΔN_max, ΔS_max, f_s, f_d⊥ at calibration
-    c_prev: float = 0.0  # the schedule's constraint ratio at the previous tick
     r_G: np.ndarray = None
     speed: float = 0.0
     t_start: float = 0.0
@@ -247,18 +244,11 @@ class TacManServo(LeafSystem):
         s = copy.deepcopy(self._s(context))
         t = context.get_time()
         try:
-            p_SM, X_GS, X_WG = read_tactile_inputs(self._ports, context, self._n, allow_missing=True)
+            p_SM, X_GS, X_WG, new = read_new_frames(s.frames, self._ports, context, self._n, self._p.period)
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
             state.get_mutable_abstract_state(self._state_index).set_value(s)
             return
-        try:
-            new = s.frames.accept(p_SM, X_GS, read_frame_stamps(self._ports, context, self._p.period), t)
-        except ValueError as e:
-            s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
-            state.get_mutable_abstract_state(self._state_index).set_value(s)
-            return
-        p_SM, X_GS = s.frames.p_SM, s.frames.X_GS  # the newest frames (a late one is not newer)
         if s.stage == Stage.EXECUTE:
             b = self._b
             stale = s.frames.stale_message(t, b.stale_periods, b.stale_timeout)
@@ -362,11 +352,17 @@ class TacManServo(LeafSystem):
         s.star_t[-1], s.star_X[-1] = t_cap, X_star.GetAsMatrix4()
         s.star_c = np.roll(s.star_c, -1)
         s.star_c[-1] = c
-        # c's rate over the velocity window (the same frames as the handle's motion): a rate over
-        # two noisy frames a few ms apart is mostly the tracker's noise.
+        # The handle's velocity and c's rate over the velocity window (once per frame: between
+        # frames the ring does not change); a rate over two noisy frames a few ms apart is mostly
+        # the tracker's noise.
+        v_W, w_W, c_rate = np.zeros(3), np.zeros(3), 0.0
         j = self._window_start(s)
-        s.c_rate = float((s.star_c[-1] - s.star_c[j]) / (s.star_t[-1] - s.star_t[j])) if j is not None else 0.0
-        s.fit = (dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star)
+        if j is not None:
+            span = s.star_t[-1] - s.star_t[j]
+            v_W = (s.star_X[-1, :3, 3] - s.star_X[j, :3, 3]) / span
+            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T).as_rotvec() / span
+            c_rate = float((s.star_c[-1] - s.star_c[j]) / span)
+        s.fit = (fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate)
         self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
         return True
 
@@ -388,15 +384,8 @@ class TacManServo(LeafSystem):
         """One control tick on the newest frame's fit: speed schedule and the command's twist."""
         b, p = self._b, self._p
         dt = p.period
-        dN, dS, fs, fd_perp, c, R_E, t_E, pull, t_perp, X_star = s.fit
+        fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate = s.fit
         r = s.r_G
-        v_W = np.zeros(3)
-        w_W = np.zeros(3)
-        j = self._window_start(s)
-        if j is not None:
-            span = s.star_t[-1] - s.star_t[j]
-            v_W = (s.star_X[-1, :3, 3] - s.star_X[j, :3, 3]) / span
-            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T).as_rotvec() / span
         handle_speed = float(np.linalg.norm(v_W))
         age = t - dt - s.t_fit  # how much older the frame is than one control period
         R_WC = s.X_WG_cmd[:3, :3]
@@ -415,7 +404,7 @@ class TacManServo(LeafSystem):
         # The schedule reads c where the frames will show it when this tick's command first shows
         # in them: the frame is ``age`` older than the loop was tuned for, and the command's effect
         # arrives as much later again (c extrapolated at its rate over the velocity window).
-        c_sched = c + s.c_rate * 2.0 * max(0.0, age)
+        c_sched = c + c_rate * 2.0 * max(0.0, age)
         g = float(np.clip((1.0 - max(c_sched, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0))
         # On a curved path the contact must also be turned: cap the handle's turn rate.
         turn = float(np.linalg.norm(w_W))
@@ -427,15 +416,13 @@ class TacManServo(LeafSystem):
         # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
         # that, at its rate over the last frames, is there by now: the frame is ``age`` old, one
         # control period of which the loop was tuned with (the ideal sensor's frame).
-        c_ahead = c + max(0.0, s.c_rate) * (max(0.0, age) + p.latency_ticks * dt)
-        s.c_prev = c
+        c_ahead = c + max(0.0, c_rate) * (max(0.0, age) + p.latency_ticks * dt)
         if c_ahead >= 1.0:
             s.speed = min(s.speed, max(g, 0.0) * v_cap)
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         rv_E = Rotation.from_matrix(R_E).as_rotvec()
-        K_R, K_t = p.rotation_gain, p.translation_gain
-        w = K_R * rv_E
+        w = p.rotation_gain * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
         wn = np.linalg.norm(w)
@@ -447,10 +434,10 @@ class TacManServo(LeafSystem):
         # the cap) and takes the lead out at the feedback rate.
         v_along = s.speed
         if c > 1.0 and pull > 0:  # over the bound by the pull's own shear: give the excess back
-            v_along -= K_t * pull * min(1.0, c - 1.0)
+            v_along -= p.translation_gain * pull * min(1.0, c - 1.0)
         elif pull < 0:  # the handle leads: move with it at its own speed and close the lead
-            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + K_t * -pull
-        v = v_along * r + K_t * t_perp
+            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + p.translation_gain * -pull
+        v = v_along * r + p.translation_gain * t_perp
         if c_arm > 1.0:
             # The arm is not following: hold the command where it is; it may yet catch up.
             v, w = np.zeros(3), np.zeros(3)
