@@ -168,7 +168,17 @@ class ServoParams:
     handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: during
     development 0.25 lost the bottom-hinged door's contact at 1.1 s."""
     rotation_gain: float = 10.0
-    """K_R, 1/s: rate at which the contact's rotation error is taken out."""
+    """K_R, 1/s: rate at which the contact's rotation error is taken out (at most
+    ``rotation_gain_delay`` over the loop delay)."""
+    rotation_gain_delay: float = 0.5
+    """Cap on K_R·D, rad (D the loop delay the frames' stamps show: their mean age on arrival plus
+    half the interval between new frames). The rotation loop is an integrator behind a delay,
+    K_R·e^(−sD)/s, with phase margin π/2 − K_R·D: 0.5 leaves 61°. Ideal sensor (D = 15 ms): no
+    cap (K_R ≤ 33/s); digit (D ≈ 46 ms): 10.9/s, no cap; gelsight_mini (D ≈ 106 ms, the two pads'
+    cameras unsynchronised): 4.7/s. Measured on the robust suite's gelsight_mini playboards: at
+    K_R = 10 (K_R·D ≈ 1.06) the contact's rotation error rings and six of 16 lose the contact at
+    path bends; K_R = 5 opens all six. The translation gain is not capped: K_t = 5 lost four of the
+    seven (a bend's cross error grows faster than the slower loop takes it out)."""
     translation_gain: float = 10.0
     """K_t, 1/s: rate at which the translation error across the pull is taken out."""
     delay_window: float = 0.2
@@ -213,7 +223,7 @@ class ServoParams:
     articulation_max_samples: int = 600
 
     def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain",
+        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain", "rotation_gain_delay",
                                         "translation_gain", "velocity_window", "direction_time_constant",
                                         "min_direction_speed", "max_angular_speed", "stop_window",
                                         "stop_distance", "start_distance", "start_timeout", "reach_error",

@@ -422,7 +422,8 @@ class TacManServo(LeafSystem):
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         rv_E = Rotation.from_matrix(R_E).as_rotvec()
-        w = p.rotation_gain * rv_E
+        delay = s.arrival_age + 0.5 * s.arrival_interval
+        w = min(p.rotation_gain, p.rotation_gain_delay / max(delay, 1e-9)) * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
         wn = np.linalg.norm(w)

@@ -272,10 +272,10 @@ def _run(name, method, **sensor):
 
 
 def test_the_servo_opens_the_door_through_a_gelsight_mini():
-    # README, "A real sensor": 6.7 s and 0.75 mm through gelsight_mini against 4.65 s ideal — within
+    # README, "A real sensor": 6.75 s and 0.66 mm through gelsight_mini against 4.65 s ideal — within
     # 1.5× (issue 18's done-when); deterministic, pinned to one 50 ms evaluation sample.
     r = _run("cabinet_left", "servo", profile="gelsight_mini")
-    assert r["success"] and r["time_to_success_s"] == pytest.approx(6.7, abs=0.05), r
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(6.75, abs=0.05), r
     assert r["time_to_success_s"] <= 1.5 * 4.65 and r["max_slip_mm"] <= 1.0
 
 

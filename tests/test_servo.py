@@ -112,6 +112,35 @@ def test_a_turned_contact_turns_the_command_after_it(angle):
     assert rig.out("servo_state")[6] == pytest.approx(abs(angle), rel=1e-6)  # rotation error
 
 
+def test_the_rotation_feedback_is_capped_by_the_loop_delay_the_stamps_show():
+    # Frames 0.1 s old on arrival, one new frame a tick: the stamps show a loop delay
+    # D = 0.1 + period/2 = 0.105 s, so K_R is capped at rotation_gain_delay/D = 4.76/s (< 10/s).
+    p = ServoParams(feedforward_rotation=False)
+    rig = Rig(p)
+    age = 0.1
+
+    def tick_to(t_end):
+        n = int(round(rig.ctx.get_time() / p.period))
+        while n * p.period <= t_end + 1e-9:
+            for side in ("left", "right"):
+                rig.c.GetInputPort(f"frame_stamp_{side}").FixValue(rig.ctx, [n * p.period - age, n])
+            rig.advance(n * p.period + 1e-6)
+            n += 1
+
+    rig.set_markers(pressed(), pressed())
+    tick_to(GRASP_DONE + 2 * p.period)
+    assert rig.stage() == Stage.EXECUTE
+    X_before = rig.command()
+    angle = 0.01
+    rig.set_markers(turned_about_x_G(pressed(), "left", angle), turned_about_x_G(pressed(), "right", angle))
+    tick_to(GRASP_DONE + 3 * p.period)
+    R = X_before.rotation().inverse().multiply(rig.command().rotation())
+    w = R.ToAngleAxis().angle() * R.ToAngleAxis().axis()
+    K = p.rotation_gain_delay / (age + 0.5 * p.period)
+    assert K < p.rotation_gain
+    assert w[0] == pytest.approx(K * angle * p.period, rel=1e-6)
+
+
 def test_arm_that_does_not_follow_ends_in_reach_limit():
     p = ServoParams()
     rig = Rig(p).calibrated()  # X_WG_measured stays at X_WG0 while the command moves away
