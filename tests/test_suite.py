@@ -12,6 +12,7 @@ from tacman_drake.batch import store, suite
 from tacman_drake.cli import main
 from tacman_drake.evaluation import METHODS
 from tacman_drake.batch.suite import SuiteError, episode_key, episodes, run_suite, summarize, table_markdown
+from tacman_drake.catalog import load_scenario
 
 FAKE_SUITE = {"smoke": ["prismatic_0", "prismatic_1", "revolute_0", "pb2_0", "pb2_1", "pb2_2"]}
 
@@ -371,6 +372,22 @@ def test_robust_enumeration_rows_and_methods():
     few = suite.episodes("robust", ["servo"], limit=1, rows="push_5N,noise_2zeta")
     assert [(s["scenario"], s["row"]) for s in few[:2]] == [("prismatic_0", "noise_2zeta"), ("prismatic_0", "push_5N")]
     assert len(few) == 12 and few[0]["perturb"] == {"noise_mm": 2 * suite.ZETA_MM}
+    assert few[0]["overlay"] is None
+
+
+def test_robust_filtered_rows_are_the_noise_rows_with_the_preprocessor():
+    from tacman_drake.overlay import cell_scenario
+
+    raw, filt = suite.episodes("robust", ["tacman"], only=["prismatic_0"],
+                               rows="noise_2zeta,noise_2zeta_filtered")
+    assert raw["perturb"] == filt["perturb"] == {"noise_mm": 2 * suite.ZETA_MM}
+    assert raw["overlay"] is None and filt["overlay"] == {"preprocess.enabled": True}
+    assert raw["key"] != filt["key"]
+    assert cell_scenario(load_scenario("prismatic_0"), filt["overlay"]).preprocess.enabled
+    # --set is laid over the row's own fields
+    (both,) = suite.episodes("robust", ["tacman"], only=["prismatic_0"], rows="noise_2zeta_filtered",
+                             overlay={"sensor.period": 0.02})
+    assert both["overlay"] == {"preprocess.enabled": True, "sensor.period": 0.02}
 
 
 @pytest.mark.parametrize("kwargs, words", [

@@ -61,6 +61,8 @@ ROBUST_ROWS = (
     ("offset_10mm", {"grasp_offset_mm": 10.0}),
     ("noise_1zeta", {"noise_mm": ZETA_MM}),
     ("noise_2zeta", {"noise_mm": 2 * ZETA_MM}),
+    ("noise_1zeta_filtered", {"noise_mm": ZETA_MM}),
+    ("noise_2zeta_filtered", {"noise_mm": 2 * ZETA_MM}),
     ("dropout_10pct", {"dropout": 0.1}),
     ("dropout_20pct", {"dropout": 0.2}),
     ("latency_20ms", {"latency_ms": 20.0}),
@@ -75,6 +77,13 @@ ROBUST_ROWS = (
     ("push_15N", {"push_n": 15.0}),
 )
 """(row, perturbation) of ``--suite robust``, each on every object for the tactile methods."""
+ROBUST_ROW_OVERLAYS = {
+    "noise_1zeta_filtered": {"preprocess.enabled": True},
+    "noise_2zeta_filtered": {"preprocess.enabled": True},
+}
+"""Scenario fields a row sets besides its perturbation (laid over the episode like ``--set``): the
+``_filtered`` rows are the noise rows with the pre-processing step
+(:class:`tacman_drake.preprocess.TactilePreprocessor`) between the sensors and the method."""
 
 ROBUST_TACTILE = ("tacman", "servo")
 ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg", "noise_1zeta",
@@ -306,10 +315,14 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
     def runs(method, row):
         return row is None or method in ROBUST_TACTILE or row in ROBUST_BASELINE_ROWS
 
+    def row_overlay(row):
+        merged = {**ROBUST_ROW_OVERLAYS.get(row, {}), **(overlay or {})}
+        return merged or None
+
     return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,
              "perturb": pert, "row": row, "suite": suite, "category": cats[name],
-             "overlay": dict(overlay) if overlay else None,
-             "key": episode_key(name, m, seed, simulation_time, pert, overlay)}
+             "overlay": row_overlay(row),
+             "key": episode_key(name, m, seed, simulation_time, pert, row_overlay(row))}
             for name in names for row, pert in grid for m in methods if runs(m, row)]
 
 
