@@ -5,8 +5,9 @@ Each run is tacman_drake.studies.partial_slip.run_partial_slip (the project's gr
 gripper.gel.shear_model = distributed, a rigid sphere on a force-controlled chain, 3 ms SAP). A
 cell sticks while its contact force stays inside the friction cone (|F_t| < 0.98·μ·F_n, the
 solver's force); prints the stuck fraction of the contact cells against Q/Q_lim next to the brush
-model's and Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3), then one JSON line. Saves the time
-series to --out (.npz) for analysis/plot_partial_slip.py.
+model's and Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3), then one line of strict JSON (a
+non-finite value, e.g. the twist's brush column or a gross slip never reached, is null). Saves
+the time series to --out (.npz) for analysis/plot_partial_slip.py.
 
 Usage:
   python diagrams/partial_slip.py [--normal_force 8] [--radius 0.02] [--scenario drawer]
@@ -15,6 +16,7 @@ Usage:
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -23,6 +25,24 @@ import numpy as np
 from tacman_drake.catalog import load_scenario
 from tacman_drake.io import atomic_output
 from tacman_drake.studies.partial_slip import run_partial_slip, summarize
+
+
+def strict(x):
+    """``x`` with every non-finite float (NaN, ±inf) as None and numpy values as Python ones."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [strict(v) for v in x]
+    if hasattr(x, "tolist"):  # numpy arrays and scalars
+        return strict(x.tolist())
+    return x
+
+
+def json_line(summary) -> str:
+    """The summary as one compact line of strict JSON (RFC 8259: no NaN/Infinity; null instead)."""
+    return json.dumps(strict(summary), separators=(",", ":"), allow_nan=False)
 
 
 def main(argv=None) -> int:
@@ -61,7 +81,7 @@ def main(argv=None) -> int:
     with atomic_output(args.out) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, **arrays)
     print(f"saved {args.out}")
-    print(json.dumps(summary, separators=(",", ":")))
+    print(json_line(summary))
     return 0
 
 

@@ -2,9 +2,37 @@
 
 import argparse
 import json
+import math
 import sys
 
+from tacman_drake.batch.runner import BACKENDS  # standard library only at import
 from tacman_drake.schema import METHODS  # pydrake-free: `--help` does not import Drake
+
+
+def _strict(x):
+    """``x`` with every non-finite float (NaN, ±inf) as None and numpy values as Python ones."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict(v) for v in x]
+    if hasattr(x, "tolist"):  # numpy arrays and scalars
+        return _strict(x.tolist())
+    return x
+
+
+def json_line(record) -> str:
+    """``record`` as one line of strict JSON (RFC 8259: no NaN or Infinity; non-finite is null)."""
+    return json.dumps(_strict(record), allow_nan=False)
+
+
+METHOD_HELP = {  # one phrase per method of METHODS (tests/test_cli_conventions.py checks the keys)
+    "tacman": "the paper's tactile controller (default)",
+    "servo": "the continuous tactile servo (same ports, no execute/recover alternation)",
+    "preplanned": "follow the kinematic model, corrupted by run.prior_xi_std (prior-based baseline)",
+    "impedance": "Cartesian impedance pull along the preliminary direction",
+}
 
 
 def _cmd_scenarios(args) -> int:
@@ -12,13 +40,22 @@ def _cmd_scenarios(args) -> int:
     from tacman_drake.scenario import SCENARIO_DIR, builtin_scenarios
     from tacman_drake.catalog import load_scenario
 
+    if args.set and not args.check_reach:
+        raise ValueError("scenarios --set applies to the objects of --check_reach SUITE")
     if args.check_reach:
         from tacman_drake.batch.suite import suite_names
 
+        cell = _single_values(args)
         names = suite_names(args.check_reach)
         bad = []
         for k, name in enumerate(names, 1):
-            ok = library.reachable(load_scenario(name))
+            scenario = load_scenario(name)
+            if cell:
+                from tacman_drake.overlay import cell_scenario
+
+                scenario = cell_scenario(scenario, cell)
+                scenario.validate()
+            ok = library.reachable(scenario)
             bad += [] if ok else [name]
             print(f"[{k}/{len(names)}] {name}: {'reachable' if ok else 'NOT reachable'}", file=sys.stderr)
         print(f"{len(names) - len(bad)}/{len(names)} reachable" + (f"; not: {', '.join(bad)}" if bad else ""))
@@ -87,7 +124,7 @@ def _cmd_run(args) -> int:
     record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress,
                          stop_on_success=args.stop_on_success, log_path=args.log, html_path=args.html)
     if args.json:
-        print(json.dumps(record))
+        print(json_line(record))
     else:
         for key, value in record.items():
             print(f"{key:20s} {value}")
@@ -104,7 +141,7 @@ def _cmd_bench(args) -> int:
         results.append(bench_episode(scenario, args.method, simulation_time=args.simulation_time))
     if args.json:
         for r in results:
-            print(json.dumps(r))
+            print(json_line(r))
         return 0
     s = results[0]
     print(f"sensor read ({s['scenario']}): {s['per_call_ms']} ms per call (median of 5 blocks of "
@@ -161,6 +198,11 @@ def _terminate_as_interrupt() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _backend_kwargs(args) -> dict:
+    """``--backend`` and ``--ray_address`` as the shared runner takes them (``backend``, ``ray_init``)."""
+    return {"backend": args.backend, "ray_init": {"address": args.ray_address} if args.ray_address else None}
+
+
 def _cmd_sweep(args) -> int:
     """A cartesian grid of scenario overrides, resumable, in a spawn process pool; markdown table."""
     _terminate_as_interrupt()
@@ -168,23 +210,26 @@ def _cmd_sweep(args) -> int:
 
     if args.table_only:
         if args.scenario is not None or args.set:
-            raise SweepError("--table-only FILE.jsonl takes no SCENARIO or --set")
+            raise SweepError("--table_only FILE.jsonl takes no SCENARIO or --set")
         table, summary = table_from_jsonl(args.table_only, args.table)
         print(table)
         print(summary)
         return 0
     if args.scenario is None:
-        raise SweepError("sweep needs a SCENARIO (or --table-only FILE.jsonl)")
+        raise SweepError("sweep needs a SCENARIO (or --table_only FILE.jsonl)")
     sets = [parse_set(s) for s in args.set]
     if args.perturb:  # a fixed perturbation: one single-valued axis per key
         from tacman_drake.perturb import parse_perturb
 
         sets += [parse_set(f"perturb.{k}={v!r}") for k, v in parse_perturb(args.perturb).items()]
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    if args.backend not in BACKENDS:
+        raise SweepError(f"unknown backend {args.backend!r}; choose from {', '.join(BACKENDS)}")
+    backend = _backend_kwargs(args)  # as eval passes it to run_suite
     try:
         result = run_sweep(args.scenario, sets, method=args.method, seeds=seeds, workers=args.workers,
                            out=args.out, table=args.table, simulation_time=args.simulation_time,
-                           stop_on_success=args.stop_on_success, progress=not args.quiet)
+                           stop_on_success=args.stop_on_success, progress=not args.quiet, **backend)
     except KeyboardInterrupt:  # finished cells are on disk; the same command resumes
         return 130
     print(result.table)
@@ -206,10 +251,9 @@ def _cmd_eval(args) -> int:
     overlay = _single_values(args)
     try:
         result = run_suite(args.suite, methods, workers=args.workers, out=args.out, table=args.table,
-                           backend=args.backend, seed=args.seed, simulation_time=args.simulation_time,
+                           seed=args.seed, simulation_time=args.simulation_time,
                            limit=args.limit, only=only, progress=not args.quiet, perturb=perturb,
-                           rows=rows, overlay=overlay or None,
-                           ray_init={"address": args.ray_address} if args.ray_address else None)
+                           rows=rows, overlay=overlay or None, **_backend_kwargs(args))
     except KeyboardInterrupt:  # finished episodes are on disk; the same command resumes
         return 130
     if args.suite == "robust":
@@ -233,7 +277,7 @@ def _cmd_station(args) -> int:
     record = run_lcm_station(scenario, args.lcm, simulation_time=T, stop_on_success=args.stop_on_success,
                              wait=args.wait, realtime_rate=args.realtime_rate, lockstep=args.lockstep,
                              progress=None if args.quiet else stderr_progress(f"{scenario.name}/station"))
-    print(json.dumps(record))
+    print(json_line(record))
     return 0 if record["success"] else 1
 
 
@@ -244,7 +288,7 @@ def _cmd_control(args) -> int:
     scenario = _load(args)
     T = args.simulation_time if args.simulation_time is not None else scenario.run.simulation_time
     record = run_lcm_control(scenario, args.method, args.lcm, duration=T, wait=args.wait)
-    print(json.dumps(record))
+    print(json_line(record))
     return 0 if record["stage"] != "fault" else 1
 
 
@@ -272,9 +316,19 @@ def build_parser() -> argparse.ArgumentParser:
                             "direction_deg, grasp_offset_mm, noise_mm, dropout, latency_ms, frame_drop, "
                             "mu_scale, mass_scale, damping_scale, push_n (see README, Robustness)")
 
+    def backend_flags(p, workers_help):
+        p.add_argument("--workers", type=int, default=None, help=workers_help)
+        p.add_argument("--backend", default="process", metavar="|".join(BACKENDS),
+                       help="process: a local spawn process pool (default); ray: Ray remote tasks on a "
+                            "local Ray instance with --workers CPUs (pip install tacman-drake[ray])")
+        p.add_argument("--ray_address", default=None, metavar="ADDR",
+                       help="--backend ray: connect to this Ray cluster instead of starting a local "
+                            "instance on 127.0.0.1")
+
     def common(p):
-        p.add_argument("scenario", nargs="?", default="drawer",
-                       help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path")
+        p.add_argument("scenario", nargs="?", default="drawer", metavar="SCENARIO",
+                       help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path "
+                            "(default: drawer)")
         p.add_argument("--time_step", type=float, default=None, help="override plant time step, s")
         p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed")
         p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
@@ -286,10 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one episode and report the result")
     common(p)
     p.add_argument("--method", default="tacman", choices=list(METHODS),
-                   help="tacman: the paper's tactile controller (default); servo: the continuous "
-                        "tactile servo (same ports, no execute/recover alternation); preplanned: follow the "
-                        "kinematic model, corrupted by run.prior_xi_std (prior-based baseline); "
-                        "impedance: Cartesian impedance pull along the preliminary direction")
+                   help="; ".join(f"{m}: {METHOD_HELP.get(m, 'see README')}" for m in METHODS))
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.add_argument("--log", metavar="RUN.npz", default=None,
@@ -309,8 +360,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_diagram)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
-    p.add_argument("--check-reach", metavar="SUITE", default=None,
-                   help="check that the arm's IK reaches the grasp along every SUITE object's true path")
+    p.add_argument("--check_reach", "--check-reach", dest="check_reach", metavar="SUITE", default=None,
+                   help="check that the arm's IK reaches the grasp along every SUITE object's true path "
+                        "(--check-reach: the old spelling)")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="with --check_reach: set a scenario field on every checked object (a YAML "
+                        "overlay, e.g. arm.base_xyz=[-0.1,0,0]); repeatable")
     p.set_defaults(func=_cmd_scenarios)
 
     p = sub.add_parser("bench", help="measure the sensor's cost per call, the episode's real-time factor "
@@ -325,22 +380,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("sweep", help="run a grid of scenario overrides (resumable) and tabulate it")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="built-in scenario name or a YAML path (omit with --table-only)")
+    p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
+                   help="built-in scenario name or a YAML path (omit with --table_only)")
     p.add_argument("--set", action="append", default=[], metavar="PATH=v1,v2,...",
                    help="sweep a dotted Scenario field over these values (gel.X = gripper.gel.X; "
                         "null/none for an Optional field; lists as [a,b,c]); repeat for a grid")
     p.add_argument("--seeds", default=None, metavar="0,1,...", help="extra grid axis: episode seeds")
     p.add_argument("--method", default="tacman", choices=list(METHODS))
-    p.add_argument("--workers", type=int, default=None,
-                   help="parallel worker processes (default: os.cpu_count(); 1 = in-process)")
+    backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
     p.add_argument("--out", metavar="SWEEP.jsonl", default=None,
                    help="results, one line per cell; cells already in it are skipped "
                         "(default: results/sweep_<scenario>.jsonl)")
     p.add_argument("--table", metavar="SWEEP.md", default=None,
                    help="markdown table (default: the --out path with .md)")
-    p.add_argument("--table-only", metavar="SWEEP.jsonl", default=None,
-                   help="only write the table of an existing sweep file")
+    p.add_argument("--table_only", "--table-only", dest="table_only", metavar="SWEEP.jsonl", default=None,
+                   help="only write the table of an existing sweep file (--table-only: the old spelling)")
     p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
     p.add_argument("--stop_on_success", action="store_true",
                    help="end each episode as soon as ground truth passes the success threshold")
@@ -361,15 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a scenario field set on every episode, typed as in a scenario file (a YAML "
                         "overlay, e.g. gripper.gel.shear_model=distributed); repeatable")
     p.add_argument("--methods", default=None, metavar="M1,M2,...",
-                   help="comma-separated methods (default: all, i.e. tacman,preplanned,impedance)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
-    p.add_argument("--backend", default="process", metavar="process|ray",
-                   help="process: a local spawn process pool (default); ray: Ray remote tasks on a "
-                        "local Ray instance with --workers CPUs (pip install tacman-drake[ray])")
-    p.add_argument("--ray_address", default=None, metavar="ADDR",
-                   help="--backend ray: connect to this Ray cluster instead of starting a local "
-                        "instance on 127.0.0.1")
+                   help=f"comma-separated methods (default: all, i.e. {','.join(METHODS)})")
+    backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
     p.add_argument("--out", metavar="EVAL.jsonl", default=None,
                    help="results, one line per episode; episodes already in it are skipped "
                         "(default: results/eval_<suite>.jsonl)")

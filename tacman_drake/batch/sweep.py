@@ -138,13 +138,16 @@ SweepResult = jobs.BatchResult  # cells of the grid, in grid order
 def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, workers: Optional[int] = None,
               out=None, table=None, simulation_time: Optional[float] = None,
               stop_on_success: bool = False, runner: Optional[Callable[[dict], dict]] = None,
-              progress: bool = True, stream=None) -> SweepResult:
+              progress: bool = True, stream=None, backend: str = "process",
+              ray_init: Optional[dict] = None) -> SweepResult:
     """Runs the grid of ``sets`` (``[(path, [values])]`` or ``["PATH=v1,v2"]``) on ``scenario``.
 
     Validates every cell first (SweepError on bad input, before anything runs), skips cells whose
     key is already in ``out``, runs the rest (``workers`` > 1: a spawn process pool; 1: in-process)
     with ``runner(spec) -> record`` (default :func:`run_cell`; must be a picklable top-level
     function for a pool), appends each finished cell to ``out`` and writes the table to ``table``.
+    ``backend``/``ray_init``: as :func:`tacman_drake.batch.suite.run_suite` (``"ray"``: Ray remote
+    tasks on a local instance, or the cluster ``ray_init`` names).
     """
     from tacman_drake.evaluation import METHODS
 
@@ -161,6 +164,10 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
+    if backend not in jobs.BACKENDS:
+        raise SweepError(f"unknown backend {backend!r}; choose from {', '.join(jobs.BACKENDS)}")
+    if backend == "ray":
+        jobs.import_ray()  # a clear error before anything runs
     base = load_scenario(scenario)
     cells = grid(sets)
     specs = []
@@ -181,7 +188,8 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
                            decorate=lambda spec, record: {**record, "cell": spec["cell"]},
                            head=lambda spec: format_cell(spec["cell"], spec["seed"]),
                            describe=lambda spec: format_cell(spec["cell"], spec["seed"]),
-                           error=SweepError, progress=progress, stream=stream)
+                           error=SweepError, progress=progress, stream=stream, backend=backend,
+                           ray_init=ray_init)
     rows = batch.rows
     paths = [p for p, _ in sets] + (["seed"] if seeds is not None else [])
     title = (f"Sweep of `{scenario}` ({method}"
