@@ -29,6 +29,9 @@ test: $(STAMP)
 
 # The wheel, installed with its dependencies into a fresh venv outside the source tree, run from a
 # temporary folder: the scenarios listed and a 1 s episode (exit 1: the drawer is not open yet).
+# tests/wheel_check.py (standard library only) parses the episode's JSON record, the last line of
+# its stdout: it fails on no record (a traceback also exits 1), an error record, sim_time_s <= 0,
+# an unknown termination, or an exit status other than 0/1 or at odds with the record's success.
 WHEEL_DIR := build/wheel-check
 wheel-check: $(STAMP)
 	rm -rf $(WHEEL_DIR) && mkdir -p $(WHEEL_DIR)
@@ -36,8 +39,8 @@ wheel-check: $(STAMP)
 	$(PYTHON) -m venv $(WHEEL_DIR)/venv
 	$(WHEEL_DIR)/venv/bin/pip install --quiet $(WHEEL_DIR)/tacman_drake-*.whl
 	cd "$$(mktemp -d)" && $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake scenarios | tail -3 && \
-		{ $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake run drawer --simulation_time 1 --quiet --json | tail -1; \
-		  test $$? -le 1; }
+		$(PYTHON) $(CURDIR)/tests/wheel_check.py --scenario drawer --method tacman -- \
+		  $(CURDIR)/$(WHEEL_DIR)/venv/bin/tacman-drake run drawer --simulation_time 1 --quiet --json
 	@echo "wheel-check: the installed wheel runs outside the source tree"
 
 # Debian's Chromium for the replay's browser test (tests/test_replay.py); needs root (CI runs as
