@@ -10,7 +10,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -143,18 +142,15 @@ def test_summary_of_a_rigid_motion():
 def smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("fem") / "fem.npz"
     env = dict(os.environ, MPLBACKEND="Agg")
-    t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--out", str(out)],
                           capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
-    wall = time.perf_counter() - t0
-    return proc, out, wall
+    return proc, out
 
 
-def test_smoke_run_is_fast_finite_and_complete(smoke):
-    proc, out, wall = smoke
+def test_smoke_run_is_finite_and_complete(smoke):
+    # No wall-clock bound: speed is the benchmarks' (the subprocess timeout only catches a hang).
+    proc, out = smoke
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    print(f"\nsmoke run: {wall:.1f} s")
-    assert wall < 30.0
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert set(summary["fem_crosscheck"]) == set(LOADS)
     assert summary["fem_real_time_factor"] > 0
@@ -183,7 +179,7 @@ def test_smoke_run_is_fast_finite_and_complete(smoke):
 
 
 def test_plot_fem_draws_the_smoke_run(smoke, tmp_path):
-    proc, out, _ = smoke
+    proc, out = smoke
     assert proc.returncode == 0
     png = tmp_path / "fem.png"
     r = subprocess.run([sys.executable, str(PLOT), str(out), "-o", str(png)], capture_output=True,
@@ -206,7 +202,7 @@ def test_cli_rejects_bad_arguments():
 
 
 def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
-    proc, out, _ = smoke
+    proc, out = smoke
     assert proc.returncode == 0
     out2 = tmp_path / "fem_distributed.npz"
     r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
@@ -220,3 +216,48 @@ def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
             assert np.array_equal(a[f"{load}_fem_markers"], b[f"{load}_fem_markers"])
             assert not np.array_equal(a[f"{load}_hydro_markers"], b[f"{load}_hydro_markers"])
             assert np.isfinite(summary["fem_crosscheck"][load]["compare"]["rms_dS_diff"])
+
+
+def test_fem_pad_shears_like_the_analytic_layer():
+    """The FEM pad against an analytic case (issue 22): a rigid plate covering the whole front face
+    (30 mm square, past the 24 mm pad) pressed with 4 N and pulled along S +y with 1 N, stuck by
+    friction (1 N < μ·4 N = 3.2 N), on a coarse 6 × 6 × 2 mesh (432 tetrahedra, 0.2 s, ≈ 3 s wall).
+
+    Analytic: a layer of thickness H, face area A, back face fixed and the front face carried
+    rigidly shears by ΔS = F·H/(G·A), G = E/(2(1 + ν)): k = G·A/H = 9931 N/m (README "FEM
+    cross-check": "G·A_pad/H would be 9930 N/m for traction on the whole face"). That uniform
+    shear is a linear displacement field, so it lies in the linear-tetrahedron space and is
+    admissible for the block: by minimum potential energy the FEM stiffness cannot exceed G·A/H;
+    the block's traction-free side faces (w/H = 6) and its bending (≈ 1 %) make it softer.
+    Measured k/(G·A/H): 0.952 (4 × 4 × 1), 0.946 (6 × 6 × 2, this test), 0.943 (8 × 8 × 2),
+    0.939 (12 × 12 × 3, the cross-check's mesh): the coarse mesh is ≈ 1 % stiff, the finite
+    block ≈ 6 % soft. Tolerance: 0.90 ≤ k/(G·A/H) ≤ 1.00, i.e. −10 %/+0 %; a wrong modulus
+    (E for G: ×2.9), a factor 2 in G, or the pad at ν = 0.3 instead of the README's 0.45 (G +11.5 %,
+    measured 1.057) fails it; ν = 0.49 (G −2.7 %, measured 0.917) would not."""
+    from tacman_drake.studies.fem import FemParams, FemRig, analytic, run_rig
+
+    gel = GelParams()
+    fem = FemParams(resolution=(6, 6, 2))
+    lp = LoadParams(plate_size=0.030, normal_force=4.0, shear_force=1.0)
+    # The README's material and block (E = 2·10⁵ Pa, ν = 0.45, 24 × 24 × 4 mm), not the code's
+    # defaults, so that a changed default fails here too.
+    E, nu, H, A = 2.0e5, 0.45, 0.004, 0.024 * 0.024
+    k_layer = E / (2 * (1 + nu)) * A / H  # computed here, independently of studies.fem
+    assert k_layer == pytest.approx(9930, abs=5)  # the README's figure (3 significant figures)
+    assert analytic(gel, fem, lp)["k_s_fem_full_face"] == pytest.approx(k_layer, rel=1e-12)
+
+    T = 0.2
+    rig = FemRig(gel, fem, "shear", lp, T)
+    run = run_rig(rig, T, samples=10)
+    dS = run["markers"][:, 1:] - run["rest"][:, 1:]
+    force_y = float(run["loader_force"][1])
+    assert force_y == pytest.approx(lp.shear_force, rel=1e-3)  # quasi-static: the load is all in the gel
+    # The plate stuck (plate travel − gel travel < 1 µm) and the run settled (< 5 µm over the
+    # last 20 %): the front face moved as one, so every marker shears alike (measured ±1 %).
+    assert abs(run["loader_q"][1] - dS[:, 0].mean()) < 1e-6
+    assert np.linalg.norm(run["series"][-1] - run["series"][-3], axis=1).max() < 5e-6
+    assert np.ptp(dS[:, 0]) < 0.05 * dS[:, 0].mean()
+    assert np.abs(dS[:, 1]).max() < 0.02 * dS[:, 0].mean()
+    ratio = force_y / dS[:, 0].mean() / k_layer
+    print(f"\nFEM shear stiffness {force_y / dS[:, 0].mean():.0f} N/m = {ratio:.3f} × G·A/H")
+    assert 0.90 <= ratio <= 1.00, ratio

@@ -118,15 +118,62 @@ def test_vise_crank_is_balanced():
     assert abs(plant.GetJointByName("vise_screw").GetOnePosition(pc)) < 1e-6
 
 
+def _rot(axis, angle):
+    """Rodrigues: the rotation by ``angle`` about the unit ``axis``."""
+    k = np.asarray(axis, dtype=float)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _X_WH_from_geometry(p, s):
+    """(R_WH, p_WH) of the ice machine or the vise at progress s, by hand from the parameters as
+    the module docstrings describe the mechanisms (no plant): the closed handle at the bar centre
+    (x_front − standoff, y_center + dy, z_center + dz), parallel to world (rolled +90° about x
+    if vertical), then
+    * ice machine: slid by s along −x, and tilted by slide_tilt_ratio·s about +y through the
+      lid's top edge on its back face, (x_front + front_thickness, ·, z_center + front_height/2);
+    * vise: turned by s about −x through the front centre, advancing screw_pitch·s/2π along −x."""
+    dy, dz = p.resolved_handle_offset
+    p_H0 = np.array([p.x_front - p.handle.standoff, p.y_center + dy, p.z_center + dz])
+    R_H0 = _rot([1, 0, 0], math.pi / 2 if p.handle.orientation == "vertical" else 0.0)
+    if p.kind == "ice_machine":
+        A = np.array([p.x_front + p.front_thickness, p.y_center, p.z_center + p.front_height / 2])
+        R = _rot([0, 1, 0], p.slide_tilt_ratio * s)
+        return R @ R_H0, A + R @ (p_H0 - A) + s * np.array([-1.0, 0, 0])
+    assert p.kind == "vise"
+    c, u = np.array([p.x_front, p.y_center, p.z_center]), np.array([-1.0, 0, 0])
+    R = _rot(u, s)
+    return R @ R_H0, c + R @ (p_H0 - c) + p.screw_pitch * s / (2 * math.pi) * u
+
+
 @pytest.mark.parametrize("kind", ["drawer", "cabinet_left", "cabinet_bottom", "microwave",
                                   "off_axis_door", "ice_machine", "vise"])
 def test_noise_free_prior_is_the_true_model(kind):
     p = ObjectParams(kind=kind)
     prior, kin = make_prior(p), ObjectKinematics(p)
     for s in np.linspace(0, kin.target, 5):
-        X_err = prior.X_WH(s).inverse() @ kin.X_WH(s)
+        X = prior.X_WH(s)
+        if kind in ("ice_machine", "vise"):
+            # their prior *is* ObjectKinematics.X_WH: check it against the hand-computed pose
+            R_ref, p_ref = _X_WH_from_geometry(p, s)
+            np.testing.assert_allclose(X.translation(), p_ref, atol=1e-9)
+            np.testing.assert_allclose(X.rotation().matrix(), R_ref, atol=1e-9)
+            continue
+        X_err = X.inverse() @ kin.X_WH(s)
         assert np.linalg.norm(X_err.translation()) < 1e-9
         assert X_err.rotation().ToAngleAxis().angle() < 1e-9
+
+
+@pytest.mark.parametrize("kind", ["ice_machine", "vise"])
+def test_hand_computed_pose_moves_the_handle(kind):
+    # the reference above is not a constant: at the target it is far from the closed pose
+    p = ObjectParams(kind=kind)
+    target = ObjectKinematics(p).target
+    (R0, p0), (R1, p1) = _X_WH_from_geometry(p, 0.0), _X_WH_from_geometry(p, target)
+    assert np.linalg.norm(p1 - p0) > 0.05
+    angle = math.acos(np.clip((np.trace(R0.T @ R1) - 1) / 2, -1, 1))
+    expected = p.slide_tilt_ratio * target if kind == "ice_machine" else target
+    assert angle == pytest.approx(expected, rel=1e-9)
 
 
 def test_revolute_prior_radius_error_is_xi():

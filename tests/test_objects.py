@@ -338,8 +338,23 @@ def test_handle_validation_names_field(field_name, kwargs):
 
 
 def test_validate_method():
-    ObjectParams().validate()
-    HandleParams().validate()
+    # validate() is public, not only __post_init__'s: it passes valid parameters (returns None)
+    # and catches a field made invalid after construction, naming it (with its prefix).
+    p, h = ObjectParams(), HandleParams()
+    assert p.validate() is None and h.validate() is None
+    h.standoff = h.depth / 2
+    with pytest.raises(ValueError, match=r"^standoff"):
+        h.validate()
+    with pytest.raises(ValueError, match=r"^handle\.standoff"):
+        h.validate(prefix="handle.")
+    p.travel = 0.0
+    with pytest.raises(ValueError, match="travel"):
+        p.validate()
+    p.travel = ObjectParams().travel
+    p.validate()
+    p.handle.mu = -0.1  # the object checks its handle too
+    with pytest.raises(ValueError, match=r"handle\.mu"):
+        p.validate()
 
 
 @pytest.mark.parametrize("default_kind", DEFAULT_SDF_KINDS)
