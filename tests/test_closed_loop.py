@@ -2,6 +2,10 @@
 
 One TacManParams object — the same preliminary direction, the same Table I values — drives both;
 nothing is tuned per object. Each episode ends as soon as ground truth passes the threshold.
+
+The README's headline numbers (its Experiments table) are pinned here at the accuracy it quotes
+them: the simulation is deterministic, so a time is the evaluator's 50 ms sample exactly, cycles
+exactly, slips and errors to half a unit of the last quoted digit.
 """
 
 import copy
@@ -33,16 +37,39 @@ def door():
     return _episode("cabinet_left")
 
 
+def _sample(t):
+    return pytest.approx(t, abs=1e-6)  # one evaluation sample (50 ms): times are its multiples
+
+
 def test_drawer_opens_250_mm(drawer):
     assert drawer["success"], drawer
     assert drawer["progress"] >= 0.25
     assert drawer["termination"] == "success"
+    # README: 250 mm at 13.25 s, max pad slip 0.09 mm (no recovery needed on the straight pull)
+    assert drawer["time_to_success_s"] == _sample(13.25), drawer
+    assert drawer["cycles"] == 0
+    assert drawer["max_slip_mm"] == pytest.approx(0.09, abs=0.005), drawer
 
 
 def test_door_opens_60_degrees(door):
     assert door["success"], door
     assert door["progress"] >= math.radians(60)
-    assert door["cycles"] >= 5  # the door needs recovery: straight pulling alone cannot follow the arc
+    # README: 60° at 28.45 s, 45 cycles (straight pulling alone cannot follow the arc), slip 0.37 mm
+    assert door["time_to_success_s"] == _sample(28.45), door
+    assert door["cycles"] == 45
+    assert door["max_slip_mm"] == pytest.approx(0.37, abs=0.005), door
+
+
+@pytest.mark.pin
+def test_direction_adaptation_saves_three_quarters_of_the_door_cycles(door):
+    # README, Experiments: with the paper's fixed r the door needs 181 cycles and 64.3 s (slip 0.67 mm)
+    # against 45 cycles and 28.45 s with r adapted (above).
+    fixed = run_episode(load_scenario("cabinet_left_fixed_r"), "tacman", stop_on_success=True)
+    assert fixed["success"], fixed
+    assert fixed["time_to_success_s"] == _sample(64.3), fixed
+    assert fixed["cycles"] == 181
+    assert fixed["max_slip_mm"] == pytest.approx(0.67, abs=0.005), fixed
+    assert door["cycles"] < fixed["cycles"] / 4
 
 
 @pytest.mark.parametrize("which", ["drawer", "door"])
@@ -60,8 +87,12 @@ def test_same_controller_parameters_for_both(drawer, door):
 
 SERVO_TARGETS = {  # issue 10's targets: time to success, s (simulated, from the first squeeze)
     "drawer": 3.0, "cabinet_left": 6.0, "cabinet_bottom": 10.0}
-SERVO_SLIP_MM = {  # measured 0.10, 0.72 and 1.00 mm: the bottom door's pull holds its weight
-    "drawer": 0.5, "cabinet_left": 1.0, "cabinet_bottom": 1.2}
+SERVO_README = {  # README, Experiments: time to success (s), max pad slip (mm), axis error (°), radius error (mm)
+    "drawer": (2.8, 0.10, 0.009, None),
+    "cabinet_left": (4.65, 0.72, 0.003, 203.9 - 204.0),
+    "cabinet_bottom": (3.6, 1.00, 0.24, -0.6),  # the bottom door's pull holds its weight
+}
+AXIS_TOLERANCE_DEG = {"drawer": 5e-4, "cabinet_left": 5e-4, "cabinet_bottom": 5e-3}  # half the last digit
 
 
 @pytest.fixture(scope="module", params=sorted(SERVO_TARGETS))
@@ -75,7 +106,9 @@ def test_servo_opens_within_its_time_target(servo_episode):
     assert record["success"], record
     assert record["termination"] == "success"
     assert record["time_to_success_s"] <= SERVO_TARGETS[name], record
-    assert record["max_slip_mm"] < SERVO_SLIP_MM[name], record
+    time, slip, _, _ = SERVO_README[name]
+    assert record["time_to_success_s"] == _sample(time), record
+    assert record["max_slip_mm"] == pytest.approx(slip, abs=0.005), record
     assert record["cycles"] == 0  # no execute/recover alternation
 
 
@@ -83,11 +116,10 @@ def test_servo_articulation_estimate_matches_ground_truth(servo_episode):
     name, record = servo_episode
     est = record["articulation"]
     assert est["kind_correct"], est
-    if est["true_kind"] == "prismatic":
-        assert est["axis_error_deg"] < 2.0, est
-    else:
-        assert est["axis_error_deg"] < 3.0, est
-        assert abs(est["radius_error_mm"]) < 10.0, est
+    _, _, axis_deg, radius_mm = SERVO_README[name]
+    assert est["axis_error_deg"] == pytest.approx(axis_deg, abs=AXIS_TOLERANCE_DEG[name]), est
+    if est["true_kind"] == "revolute":
+        assert est["radius_error_mm"] == pytest.approx(radius_mm, abs=0.05), est
 
 
 def test_servo_stops_by_itself_at_the_end_of_travel():

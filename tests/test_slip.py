@@ -243,3 +243,34 @@ def test_plot_slip_rejects_missing_and_foreign_files(tmp_path, capsys):
     assert plot.main([str(tmp_path / "text.npz"), "-o", str(png)]) == 1
     assert "not an .npz file" in capsys.readouterr().err
     assert not png.exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# The README's δ0 tables, pinned: the whole study (six forces, 4 → 14 N) through the script
+# ----------------------------------------------------------------------------------------------
+
+# README, "δ0 slip test": δ0 fit and R² as quoted (3 decimals): a deterministic simulation, so each
+# is pinned to half a unit of the last quoted digit. The distributed pad's 1.218 < 1.5 is the one
+# result saying the paper's bound is unsafe on a pad.
+DELTA0_TABLE = [
+    # pad, block μ, δ0 fit, R²
+    ("rigid", 0.4, 1.849, 0.995),
+    ("rigid", 0.8, 2.789, 0.997),
+    ("distributed", 0.4, 1.218, 0.985),
+    ("distributed", 0.8, 1.929, 0.907),
+]
+
+
+@pytest.mark.pin
+@pytest.mark.parametrize("pad, block_mu, delta0, r2", DELTA0_TABLE)
+def test_delta0_study_gives_the_readme_table(pad, block_mu, delta0, r2, tmp_path):
+    args = ["--quiet", "--block_mu", str(block_mu), "--out", str(tmp_path / "slip.npz")]
+    if pad == "distributed":
+        args += ["--scenario", str(ROOT / "docs" / "scenarios" / "drawer_distributed.yaml")]
+    out = _run(SCRIPT, *args, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    record = json.loads(out.stdout.strip().splitlines()[-1])
+    assert record["n_trials"] == 6 and not record["failures"], record
+    assert record["delta0_fit"] == pytest.approx(delta0, abs=5e-4), record
+    assert record["r2"] == pytest.approx(r2, abs=5e-4), record
+    assert record["paper_delta0_is_lower_bound"] == (delta0 > 1.5)

@@ -280,8 +280,16 @@ def test_grasp_contact_patch(grasp, side):
     sv = np.linalg.svd(yz, compute_uv=False)
     assert np.linalg.matrix_rank(yz, tol=1e-4) == 2
     assert sv.min() > 1e-3, f"{side}: contact markers nearly collinear (σ = {sv})"
-    assert 0.6e-3 <= dN.max() <= 1.4e-3, f"{side}: max ΔN = {dN.max() * 1e3:.3f} mm"
     assert np.all(dN >= 0.0)
+    # README: ΔN_max = 0.92 / 0.95 mm (left / right) at the default 16 N (deterministic: pinned to the
+    # quoted digits). The uniform layer's F·H/(E·A) over the bar's 15 × 24 mm face gives 0.889 mm;
+    # the pads read 3 % and 6 % more, so they are held within 7 % of the analytic value too.
+    gel, force = grasp["scenario"].gel, grasp["scenario"].grasp.force
+    analytic = force * gel.thickness / (gel.hydroelastic_modulus * 0.015 * 0.024)
+    assert analytic == pytest.approx(0.889e-3, abs=1e-6)
+    quoted = {"left": 0.92e-3, "right": 0.95e-3}[side]
+    assert dN.max() == pytest.approx(quoted, abs=0.005e-3), f"{side}: max ΔN = {dN.max() * 1e3:.4f} mm"
+    assert dN.max() == pytest.approx(analytic, rel=0.07)
 
 
 @pytest.mark.parametrize("side", SIDES)
