@@ -16,33 +16,20 @@ Usage:
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from tacman_drake.catalog import load_scenario
+from tacman_drake import io
 from tacman_drake.io import atomic_output
 from tacman_drake.studies.partial_slip import run_partial_slip, summarize
 
 
-def strict(x):
-    """``x`` with every non-finite float (NaN, ±inf) as None and numpy values as Python ones."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: strict(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [strict(v) for v in x]
-    if hasattr(x, "tolist"):  # numpy arrays and scalars
-        return strict(x.tolist())
-    return x
-
-
 def json_line(summary) -> str:
     """The summary as one compact line of strict JSON (RFC 8259: no NaN/Infinity; null instead)."""
-    return json.dumps(strict(summary), separators=(",", ":"), allow_nan=False)
+    return io.json_line(summary, compact=True)
 
 
 def main(argv=None) -> int:

@@ -1,30 +1,11 @@
 """Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval|station|control|lcm-hub`` (see README, "Command line")."""
 
 import argparse
-import json
-import math
 import sys
 
 from tacman_drake.batch.runner import BACKENDS  # standard library only at import
+from tacman_drake.io import json_line  # standard library only
 from tacman_drake.schema import METHODS  # pydrake-free: `--help` does not import Drake
-
-
-def _strict(x):
-    """``x`` with every non-finite float (NaN, ±inf) as None and numpy values as Python ones."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _strict(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_strict(v) for v in x]
-    if hasattr(x, "tolist"):  # numpy arrays and scalars
-        return _strict(x.tolist())
-    return x
-
-
-def json_line(record) -> str:
-    """``record`` as one line of strict JSON (RFC 8259: no NaN or Infinity; non-finite is null)."""
-    return json.dumps(_strict(record), allow_nan=False)
 
 
 METHOD_HELP = {  # one phrase per method of METHODS (tests/test_cli_conventions.py checks the keys)

@@ -3,6 +3,8 @@
 Standard library only (the analysis scripts import it without pydrake).
 """
 
+import json
+import math
 import os
 import tempfile
 from contextlib import contextmanager
@@ -75,3 +77,21 @@ def save_png_atomic(fig, out, dpi: float, *, ramp=None) -> Path:
     with atomic_output(out) as tmp:
         small.save(tmp, format="PNG", optimize=True)
     return out
+
+
+def strict_json(x):
+    """``x`` with every non-finite float (NaN, ±inf) as None and numpy values as Python ones."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: strict_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [strict_json(v) for v in x]
+    if hasattr(x, "tolist"):  # numpy arrays and scalars
+        return strict_json(x.tolist())
+    return x
+
+
+def json_line(record, *, compact: bool = False) -> str:
+    """``record`` as one line of strict JSON (RFC 8259: no NaN or Infinity; non-finite is null)."""
+    return json.dumps(strict_json(record), allow_nan=False, separators=(",", ":") if compact else None)
