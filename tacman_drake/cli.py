@@ -204,13 +204,11 @@ def _cmd_sweep(args) -> int:
 
         sets += [parse_set(f"perturb.{k}={v!r}") for k, v in parse_perturb(args.perturb).items()]
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
-    if args.backend not in BACKENDS:
-        raise SweepError(f"unknown backend {args.backend!r}; choose from {', '.join(BACKENDS)}")
-    backend = _backend_kwargs(args)  # as eval passes it to run_suite
-    try:
+    try:  # run_sweep checks the backend before anything runs, as run_suite does for eval
         result = run_sweep(args.scenario, sets, method=args.method, seeds=seeds, workers=args.workers,
                            out=args.out, table=args.table, simulation_time=args.simulation_time,
-                           stop_on_success=args.stop_on_success, progress=not args.quiet, **backend)
+                           stop_on_success=args.stop_on_success, progress=not args.quiet,
+                           **_backend_kwargs(args))
     except KeyboardInterrupt:  # finished cells are on disk; the same command resumes
         return 130
     print(result.table)

@@ -134,6 +134,12 @@ class _ServoState:
         return out
 
 
+def _loop_delay(s: _ServoState) -> float:
+    """The loop delay the stamps show, s: the newest frame's mean age on arrival plus half the
+    mean interval between new frames (the mean age of the frame the servo acts on)."""
+    return s.arrival_age + 0.5 * s.arrival_interval
+
+
 def servo_scenario(scenario):
     """A copy of ``scenario`` whose arm path has the servo's null-space centring gain (other fields
     shared): the station the servo runs on."""
@@ -374,8 +380,7 @@ class TacManServo(LeafSystem):
         delays feeds the loop's own delayed motion back as feed-forward (measured: 40 ms late
         frames at 100 Hz swing the door to and fro until the contact is lost)."""
         p = self._p
-        delay = s.arrival_age + 0.5 * s.arrival_interval
-        window = max(p.velocity_window, p.velocity_window_delays * delay)
+        window = max(p.velocity_window, p.velocity_window_delays * _loop_delay(s))
         ts = s.star_t
         old = np.flatnonzero(np.isfinite(ts) & (ts <= ts[-1] - window + 1e-9))
         return int(old[-1]) if old.size else None  # the newest frame at least a window old
@@ -422,8 +427,7 @@ class TacManServo(LeafSystem):
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         rv_E = Rotation.from_matrix(R_E).as_rotvec()
-        delay = s.arrival_age + 0.5 * s.arrival_interval
-        w = min(p.rotation_gain, p.rotation_gain_delay / max(delay, 1e-9)) * rv_E
+        w = min(p.rotation_gain, p.rotation_gain_delay / max(_loop_delay(s), 1e-9)) * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
         wn = np.linalg.norm(w)

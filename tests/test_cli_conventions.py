@@ -255,14 +255,8 @@ def test_sweep_passes_backend_and_ray_address_as_eval_does(monkeypatch, tmp_path
 
 
 def test_sweep_bad_backend_is_a_clear_error(monkeypatch, tmp_path, capsys):
-    from tacman_drake.batch import sweep as sweep_mod
-
-    def local_only(scenario, sets, *, method="tacman", seeds=None, workers=None, out=None, table=None,
-                   simulation_time=None, stop_on_success=False, progress=True):
-        raise AssertionError("must not run")
-
+    # run_sweep itself refuses the backend before it loads the scenario or runs a cell
     monkeypatch.setattr(cli, "_terminate_as_interrupt", lambda: None)
-    monkeypatch.setattr(sweep_mod, "run_sweep", local_only)
     out = tmp_path / "s.jsonl"
     for backend, words in (("dask", "unknown backend 'dask'"),):
         argv = ["sweep", "drawer", "--set", "grasp.force=12,16", "--backend", backend, "--out", str(out)]

@@ -315,14 +315,11 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
     def runs(method, row):
         return row is None or method in ROBUST_TACTILE or row in ROBUST_BASELINE_ROWS
 
-    def row_overlay(row):
-        merged = {**ROBUST_ROW_OVERLAYS.get(row, {}), **(overlay or {})}
-        return merged or None
-
+    row_overlays = {row: {**ROBUST_ROW_OVERLAYS.get(row, {}), **(overlay or {})} or None for row, _ in grid}
     return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,
              "perturb": pert, "row": row, "suite": suite, "category": cats[name],
-             "overlay": row_overlay(row),
-             "key": episode_key(name, m, seed, simulation_time, pert, row_overlay(row))}
+             "overlay": row_overlays[row],
+             "key": episode_key(name, m, seed, simulation_time, pert, row_overlays[row])}
             for name in names for row, pert in grid for m in methods if runs(m, row)]
 
 
