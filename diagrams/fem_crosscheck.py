@@ -25,7 +25,6 @@ Usage:
 """
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -40,7 +39,7 @@ from tacman_drake.studies.fem import (
     load_fem_runs,
     run_crosscheck,
 )
-from tacman_drake.io import atomic_output
+from tacman_drake.io import atomic_output, json_line
 from tacman_drake.catalog import load_scenario
 
 SMOKE_RESOLUTION = (4, 4, 1)
@@ -209,24 +208,10 @@ def json_summary(results: dict, wall: float) -> dict:
     return out
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def save_npz(results: dict, summary: dict, path: Path):
     """All marker fields and time series; written to a temporary file and renamed over ``path``."""
     arrays = {"loads": np.array(list(results["loads"].keys())),
-              "summary_json": np.array(json.dumps(_jsonable(summary)))}
+              "summary_json": np.array(json_line(summary))}
     for load, e in results["loads"].items():
         arrays[f"{load}_covered"] = e["covered"]
         for model in ("fem", "hydro"):
@@ -275,7 +260,7 @@ def main(argv=None) -> int:
     rtf = summary["fem_real_time_factor"]
     print(f"\nFEM real-time factor {rtf:.3g} ({summary['fem_wall_time']:.1f} s wall), "
           f"total {wall:.1f} s; saved {args.out}" if rtf else f"\ntotal {wall:.1f} s; saved {args.out}")
-    print(json.dumps(_jsonable(summary), separators=(",", ":")))
+    print(json_line(summary, compact=True))
     failed = any(e["errors"] for e in results["loads"].values())
     return 1 if failed else 0
 

@@ -27,7 +27,6 @@ Examples:
 """
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -38,7 +37,7 @@ import numpy as np
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
 from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
-from tacman_drake.io import atomic_output
+from tacman_drake.io import atomic_output, json_line
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces
 # (deterministically, e.g. 7 N and 16 N on μ 0.4 with a 1 mm gap); closing from 1.1 mm instead
@@ -166,11 +165,11 @@ def main(argv=None) -> int:
             f"({100 * (delta0 / predicted - 1):+.1f} %); paper δ0 = {PAPER_DELTA0}")
     record["n_trials"] = len(trials)
     record["wall_time_s"] = round(time.perf_counter() - wall0, 2)
-    arrays["meta"] = np.array(json.dumps(record))
+    arrays["meta"] = np.array(json_line(record))
     arrays["n_trials"] = np.array(len(trials))
     save_npz_atomic(args.out, arrays)
     say(f"wrote {args.out}")
-    print(json.dumps(record))
+    print(json_line(record))
     return 0 if trials else 1
 
 

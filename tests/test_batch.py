@@ -26,6 +26,22 @@ def test_store_writes_numpy_values_and_reads_them_back(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_store_writes_strict_json_non_finite_as_null(tmp_path):
+    """Every line the store writes parses under RFC 8259 (no NaN / Infinity tokens)."""
+    path = tmp_path / "r.jsonl"
+    record = {"key": "a", "x": float("nan"), "v": np.array([1.0, np.inf]), "y": np.float32("-inf")}
+    store.write_jsonl(path, [record])
+    with open(path, "ab") as fh:
+        store.append_line(fh, {"key": "b", "x": math.nan})
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    strict = [json.loads(line, parse_constant=lambda c: pytest.fail(f"non-strict token {c}"))
+              for line in text.splitlines()]
+    assert strict == [{"key": "a", "x": None, "v": [1.0, None], "y": None}, {"key": "b", "x": None}]
+    store.write_json(tmp_path / "r.json", {"m": math.inf})
+    assert json.loads((tmp_path / "r.json").read_text()) == {"m": None}
+
+
 # --- tables ------------------------------------------------------------------------------------
 
 def test_markdown_table_cells_alignment_and_errors():

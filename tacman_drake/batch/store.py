@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Optional
 
-from tacman_drake.io import write_text_atomic
+from tacman_drake.io import strict_json, write_text_atomic
 
 
 class JobError(ValueError):
@@ -33,8 +33,8 @@ def jsonable(x):
 
 
 def dumps(record) -> str:
-    """One record as compact-enough JSON (numpy values converted)."""
-    return json.dumps(record, default=jsonable)
+    """One record as one line of strict JSON: numpy values converted, NaN and ±inf as null."""
+    return json.dumps(strict_json(record), default=jsonable, allow_nan=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -112,5 +112,6 @@ def write_jsonl(path, records) -> Path:
 
 
 def write_json(path, obj) -> Path:
-    """Writes ``obj`` as indented JSON, atomically."""
-    return write_text_atomic(path, json.dumps(obj, indent=1, default=jsonable) + "\n")
+    """Writes ``obj`` as indented strict JSON (NaN and ±inf as null), atomically."""
+    return write_text_atomic(path, json.dumps(strict_json(obj), indent=1, default=jsonable,
+                                              allow_nan=False) + "\n")
