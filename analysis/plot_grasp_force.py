@@ -4,11 +4,12 @@ Reads one or more JSONL files written by ``tacman-drake sweep SCENARIO --set gra
 (one line per episode, with ``cell["grasp.force"]``) and draws, against the grasp force:
 execution–recovery cycles to success, simulated time to success, and the gel's normal
 deformation at the grasp and at its largest during the run, with the elastic limit e_n and the
-controller's α·e_n bound. Failed episodes are drawn as crosses. Also writes a markdown table next
-to the PNG. Never re-simulates.
+controller's α·e_n bound. Failed episodes are drawn as crosses. Also writes a markdown table (beside
+the PNG, or at --table) whose title names the records. Never re-simulates.
 
-    python analysis/plot_grasp_force.py results/grasp_force_drawer.jsonl \\
-        results/grasp_force_cabinet_left.jsonl -o docs/figures/grasp_force.png
+    python analysis/plot_grasp_force.py docs/results/grasp_force_drawer.jsonl \\
+        docs/results/grasp_force_cabinet_left.jsonl -o docs/figures/grasp_force.png \\
+        --table docs/results/grasp_force.md
 """
 
 import argparse
@@ -49,8 +50,14 @@ def load(paths):
     return {k: [v[f] for f in sorted(v)] for k, v in runs.items()}
 
 
-def table(runs) -> str:
-    rows = ["| object | grasp force (N) | ΔN at grasp (mm) | max ΔN (mm) | success | cycles | "
+TITLE = "Grasping-force study: from "
+
+
+def table(runs, title=None) -> str:
+    """The markdown table, one row per (object, force); with ``title`` a ``### title`` line first
+    (the committed table names its records there: ``Grasping-force study: from A.jsonl, B.jsonl``)."""
+    head = [f"### {title}", ""] if title else []
+    rows = head + ["| object | grasp force (N) | ΔN at grasp (mm) | max ΔN (mm) | success | cycles | "
             "sim time to success (s) | max slip (mm) | termination |",
             "|---|---:|---:|---:|---|---:|---:|---:|---|"]
     for name, recs in runs.items():
@@ -101,12 +108,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("jsonl", nargs="+", help="sweep logs over grasp.force")
     parser.add_argument("-o", "--out", default="grasp_force.png", help="output PNG")
+    parser.add_argument("--table", default=None, metavar="F.md",
+                        help="the markdown table (default: beside the PNG); its title names the records")
     parser.add_argument("--dpi", type=int, default=100)
     args = parser.parse_args(argv)
     runs = load(args.jsonl)
     out = Path(args.out)
     plot(runs, out, args.dpi)
-    md = write_text_atomic(out.with_suffix(".md"), table(runs))
+    title = TITLE + ", ".join(Path(p).name for p in args.jsonl)
+    md = write_text_atomic(Path(args.table) if args.table else out.with_suffix(".md"), table(runs, title))
     print(f"wrote {out} and {md}")
     return 0
 

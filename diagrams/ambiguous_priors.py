@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tacman_drake.batch.experiments import COMMON_COLUMNS, experiment_command, experiment_parser, finish, run_cases
+from tacman_drake.batch.experiments import COMMON_COLUMNS, run_script, experiment_command, experiment_parser, finish, run_cases
 from tacman_drake.objects import FRONT_KINDS, ObjectParams
 from tacman_drake.scenario import Scenario
 from tacman_drake.arm import initial_grasp_pose
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
               "info": {"arm_base": args.arm_base}}
              for k in args.objects]
     records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
-                        workers=args.workers, backend=args.backend)
+                        workers=args.workers, backend=args.backend, table_only=args.table_only)
     columns = [c for c in COMMON_COLUMNS if c[0] != "method"]
     s0 = next(iter(scs.values()))
     extra = {"X_WG1": X_WG1.tolist(), "direction_G": list(s0.controller.direction_G),
@@ -100,8 +100,8 @@ def main(argv=None) -> int:
              f"direction r_G = {list(s0.controller.direction_G)} for every object; arm base "
              f"{list(s0.arm.base_xyz)} m, yaw {s0.arm.base_yaw} rad.\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=FIGURE, expected=len(cases), notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(cases), notes=notes)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -48,6 +48,7 @@ from tacman_drake.batch.experiments import (
     experiment_parser,
     finish,
     run_cases,
+    run_script,
 )
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.catalog import load_scenario
@@ -117,7 +118,7 @@ def main(argv=None) -> int:
                           "info": {"variant": v, "offset_G_mm": [1e3 * x for x in offset],
                                    "direction_rotation_deg": theta, "direction_G": r}})
     records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
-                        workers=args.workers, backend=args.backend)
+                        workers=args.workers, backend=args.backend, table_only=args.table_only)
     for rec in records:
         log_file = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") == "error" or not log_file.is_file():
@@ -138,8 +139,8 @@ def main(argv=None) -> int:
         [c for c in COMMON_COLUMNS if c[0] not in ("case", "method")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths, figure=FIGURE, expected=len(cases))
+                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE, expected=len(cases))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

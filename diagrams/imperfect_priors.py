@@ -50,6 +50,7 @@ from tacman_drake.batch.experiments import (
     experiment_parser,
     finish,
     run_cases,
+    run_script,
 )
 from tacman_drake import contact
 from tacman_drake.objects import ObjectKinematics, hinge_line
@@ -124,7 +125,7 @@ def main(argv=None) -> int:
                           "info": {"prior_radius_scale": round(sc, 6) if method == "preplanned" else None,
                                    "r_true_m": round(r, 6)}})
     records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
-                        workers=args.workers, backend=args.backend)
+                        workers=args.workers, backend=args.backend, table_only=args.table_only)
     for rec in records:
         log = args.out / "logs" / f"{rec['case']}.npz"
         if rec.get("termination") != "error" and log.is_file():
@@ -136,8 +137,8 @@ def main(argv=None) -> int:
                     f"(×{e['radius_scale']:.4f}); the prior's handle point is {1e3 * e['offset_at_60deg_m']:.1f} "
                     "mm off the true arc at 60°.\n" for o, e in extra.items())
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=FIGURE, expected=len(cases), paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(cases), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -57,6 +57,7 @@ from tacman_drake.batch.experiments import (
     experiment_parser,
     finish,
     run_cases,
+    run_script,
     positive_float,
 )
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode
@@ -194,7 +195,7 @@ def main(argv=None) -> int:
                       "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                       "info": {"pushed": push}})
     records = run_cases(EXPERIMENT, specs, args.out, html=args.html, workers=args.workers,
-                        backend=args.backend,
+                        backend=args.backend, table_only=args.table_only,
                         runner=run_case_monitored)
     paths = {}
     for rec in records:
@@ -231,8 +232,8 @@ def main(argv=None) -> int:
              f"{args.base_mass:g} kg on feet with μ = {args.base_mu:g} (sliding needs "
              f"{args.base_mu * args.base_mass * 9.81:.0f} N).\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=FIGURE, expected=len(specs), paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(specs), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -40,6 +40,7 @@ from tacman_drake.batch.experiments import (
     experiment_parser,
     finish,
     run_cases,
+    run_script,
 )
 from tacman_drake.objects import ObjectKinematics
 from tacman_drake.catalog import load_scenario
@@ -74,7 +75,7 @@ def main(argv=None) -> int:
               "info": {"direction_G": list(scs[obj].controller.direction_G)}}
              for obj in args.objects]
     records = run_cases(EXPERIMENT, cases, args.out, html=args.html,
-                        workers=args.workers, backend=args.backend)
+                        workers=args.workers, backend=args.backend, table_only=args.table_only)
     paths = {}
     for obj in args.objects:
         reached = max([r.get("progress") or 0.0 for r in records if r["object"] == obj] + [0.0])
@@ -95,8 +96,8 @@ def main(argv=None) -> int:
          f"{r['gripper_handle_gap_end_mm']:.1f} / {r['gripper_handle_gap_max_mm']:.1f}")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths, figure=FIGURE, expected=len(cases))
+                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE, expected=len(cases))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -26,6 +26,7 @@ from tacman_drake.gripper import GelParams
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "diagrams" / "fem_crosscheck.py"
+TABLE = ROOT / "analysis" / "fem_table.py"
 PLOT = ROOT / "analysis" / "plot_fem.py"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -216,6 +217,43 @@ def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
             assert np.array_equal(a[f"{load}_fem_markers"], b[f"{load}_fem_markers"])
             assert not np.array_equal(a[f"{load}_hydro_markers"], b[f"{load}_hydro_markers"])
             assert np.isfinite(summary["fem_crosscheck"][load]["compare"]["rms_dS_diff"])
+
+
+def test_fem_table_reads_the_committed_kind_of_files(smoke, tmp_path):
+    """analysis/fem_table.py on the smoke runs: its cells are the files' fields, the rigid pad's
+    shear is one translation (centre = ring = corner, no under-read), and a bad file is named."""
+    proc, out = smoke
+    assert proc.returncode == 0
+    out2 = tmp_path / "fem_distributed.npz"
+    r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
+                        "--fem_from", str(out), "--out", str(out2)], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    md = tmp_path / "fem.md"
+    r = subprocess.run([sys.executable, str(TABLE), str(out), str(out2), "--out", str(md)],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    text = md.read_text()
+    assert text.splitlines()[0] == f"### FEM cross-check: from {out.name}, {out2.name}"
+    rows, load = {}, None
+    for line in text.splitlines()[4:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        load = cells[0] or load
+        rows[(load, cells[1])] = cells
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])["fem_crosscheck"]
+    centre = rows[("shear", "ΔS centre (mm)")]
+    assert centre[2] == f"{1e3 * summary['shear']['fem']['dS_centre']:.3f}"
+    assert centre[3] == f"{1e3 * summary['shear']['hydro']['dS_centre']:.3f}"
+    rigid = [rows[("shear", q)][3] for q in ("ΔS centre (mm)", "ΔS edge ring (mm)", "ΔS trailing corner (mm)")]
+    assert rigid[0] == rigid[1] == rigid[2]
+    assert rows[("shear", "Kabsch translation under-read (%)")][3] == "0.0"
+    met = [cells[-1] for cells in rows.values() if cells[-2]]
+    assert len(met) == 8 and set(met) <= {"yes", "**no**"}
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, x=np.zeros(3))
+    r = subprocess.run([sys.executable, str(TABLE), str(bad)], capture_output=True, text=True,
+                       timeout=60, cwd=ROOT)
+    assert r.returncode == 1 and "bad.npz" in r.stderr and "missing" in r.stderr
 
 
 def test_fem_pad_shears_like_the_analytic_layer():

@@ -103,6 +103,10 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                         help="process (default: in-process, or a spawn pool for --workers > 1) or ray "
                              "(Ray remote tasks on a local instance on the loopback; "
                              f"{jobs.RAY_HINT})")
+    parser.add_argument("--table_only", action="store_true",
+                        help="simulate nothing: rewrite results.md and results.json from "
+                             "OUT/results.jsonl (every case must have its record; the figure is not "
+                             "redrawn, plot_experiment.py does that from the folder)")
     if tactile_method:
         parser.add_argument("--method", choices=TACTILE_METHODS, default="tacman",
                             help="the tactile method the experiment runs: tacman (the paper's, "
@@ -111,8 +115,21 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
 
 
 def experiment_command(experiment: str, argv) -> str:
-    """The command line that reproduces a run, as results.md and results.json quote it."""
-    return f"python diagrams/{experiment}.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    """The command line that reproduces a run, as results.md and results.json quote it
+    (``--table_only`` left out: the records it tabulates came from the command without it)."""
+    args = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--table_only"]
+    return f"python diagrams/{experiment}.py " + " ".join(shlex.quote(a) for a in args)
+
+
+def run_script(main, argv=None) -> int:
+    """An experiment script's entry point: ``main(argv)``'s exit status, or 2 with the message on
+    stderr when the input is bad (:class:`ExperimentError`: a folder another run holds, a
+    ``--table_only`` folder without every case's record)."""
+    try:
+        return main(argv)
+    except ExperimentError as e:
+        print(f"{Path(sys.argv[0]).stem}: {e}", file=sys.stderr)
+        return 2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -143,7 +160,7 @@ def run_case(spec: dict) -> dict:
 
 def run_cases(experiment: str, cases: list, folder, *, html: bool = False, workers: int = 1,
               backend: str = "process", runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
-              stream=None) -> list:
+              stream=None, table_only: bool = False) -> list:
     """Runs the cases not yet in FOLDER/results.jsonl and returns every case's latest record, in
     case order (:func:`tacman_drake.batch.runner.run_batch`).
 
@@ -154,6 +171,8 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
     it must be a picklable top-level function for ``workers`` > 1 or ``backend="ray"`` (the
     specs, resolved Scenarios included, are pickled to the workers). An episode that raises becomes
     an error record (``termination: "error"``, retried on the next run); the others still run.
+    With ``table_only`` nothing runs: the latest records are read from FOLDER/results.jsonl and
+    :class:`ExperimentError` names the cases that have none (under the current settings).
     """
     folder = Path(folder)
     names = [c["case"] for c in cases]
@@ -174,6 +193,18 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
                 "method": spec["method"], **spec["info"]}
         return {**head, **record}
 
+    if table_only:
+        path = folder / "results.jsonl"
+        latest = {}
+        if path.is_file():
+            for record in store.read_jsonl(path, who=f"tacman-drake {experiment}"):
+                if "key" in record:
+                    latest[record["key"]] = record
+        missing = [s["case"] for s in specs if s["key"] not in latest]
+        if missing:
+            raise ExperimentError(f"{experiment} --table_only: {path} has no record of case(s) "
+                                  f"{', '.join(missing)} under these settings (run without --table_only)")
+        return [latest[s["key"]] for s in specs]
     batch = jobs.run_batch(specs, runner or run_case, folder / "results.jsonl", label=experiment,
                            noun="episodes", workers=workers, backend=backend, decorate=decorate,
                            head=lambda s: f"{s['case']} ({s['method']})",
