@@ -12,7 +12,6 @@ the parser itself (``tacman_drake.cli.build_parser``), plus strict JSON in the m
 """
 
 import argparse
-import importlib.util
 import inspect
 import json
 import math
@@ -25,6 +24,8 @@ import pytest
 from tacman_drake import cli
 from tacman_drake.batch.runner import BACKENDS
 from tacman_drake.schema import METHODS
+
+from scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -196,10 +197,7 @@ def test_the_cli_prints_json_records_through_the_strict_line():
 
 
 def _partial_slip_script():
-    spec = importlib.util.spec_from_file_location("partial_slip_script", ROOT / "diagrams" / "partial_slip.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(ROOT / "diagrams" / "partial_slip.py", "partial_slip_script")
 
 
 def test_partial_slip_prints_strict_json_for_nan():

@@ -4,7 +4,6 @@ Synthetic logs are written by tacman_drake.evaluation.EpisodeLog (append + save)
 follows the log schema if it changes.
 """
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -17,6 +16,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 from tacman_drake.evaluation import EpisodeLog  # noqa: E402
 
+from scripts import load_script  # noqa: E402
+
 SCRIPT = Path(__file__).resolve().parents[1] / "analysis" / "plot_episode.py"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 T = 40
@@ -28,10 +29,7 @@ TRIGGER, RESUME = 20, 26  # recovery: samples 20..25
 
 @pytest.fixture(scope="module")
 def plot_episode():
-    spec = importlib.util.spec_from_file_location("plot_episode", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "plot_episode")
 
 
 def _grid():

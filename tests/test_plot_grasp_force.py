@@ -1,15 +1,14 @@
 """analysis/plot_grasp_force.py on hand-written sweep records."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
+from scripts import load_script
+
 SCRIPT = Path(__file__).resolve().parent.parent / "analysis" / "plot_grasp_force.py"
-spec = importlib.util.spec_from_file_location("plot_grasp_force", SCRIPT)
-pgf = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(pgf)
+pgf = load_script(SCRIPT, "plot_grasp_force")
 
 
 def _record(scenario, force, success, cycles):

@@ -1,7 +1,6 @@
 """analysis/plot_suite.py on hand-written eval records: both figures and the table, partial files,
 bad input."""
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -10,10 +9,10 @@ from PIL import Image
 
 from tacman_drake.batch.suite import episode_key
 
+from scripts import load_script
+
 SCRIPT = Path(__file__).resolve().parent.parent / "analysis" / "plot_suite.py"
-spec = importlib.util.spec_from_file_location("plot_suite", SCRIPT)
-ps = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(ps)
+ps = load_script(SCRIPT, "plot_suite")
 
 
 def _rec(name, method, cat, sr, tts=None):

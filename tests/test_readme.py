@@ -1,9 +1,10 @@
 """The README stays true: its layout names every module, script and plot (and each module's layer
 as tests/test_layers.py has it), and every flag its command-line reference shows exists."""
 
-import importlib.util
 import re
 from pathlib import Path
+
+from scripts import load_script
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,10 +33,7 @@ def _layout() -> dict:
 
 
 def _layers():
-    spec = importlib.util.spec_from_file_location("test_layers", ROOT / "tests" / "test_layers.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(ROOT / "tests" / "test_layers.py", "test_layers")
 
 
 def test_layout_lists_every_file_and_only_files_that_exist():

@@ -9,7 +9,6 @@ script's smoke test and the physics checks share it.
 Run: make test   (or: PYTHONPATH=. MPLBACKEND=Agg python -m pytest tests/test_slip.py -q)
 """
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -30,6 +29,8 @@ from tacman_drake.studies.slip import (
     predicted_delta0,
 )
 
+from scripts import load_script  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "diagrams" / "slip_test.py"
 PLOT = ROOT / "analysis" / "plot_slip.py"
@@ -44,13 +45,6 @@ def _env():
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env["MPLBACKEND"] = "Agg"
     return env
-
-
-def _load(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _run(script: Path, *args: str, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -209,7 +203,7 @@ def test_sensor_reading_is_in_step_with_the_ground_truth(slip_run):
 
 
 def test_script_rejects_bad_arguments(capsys):
-    script = _load(SCRIPT, "slip_test_script")
+    script = load_script(SCRIPT, "slip_test_script")
     for bad in (["--forces", "8,abc"], ["--forces", "8,-1"], ["--block_mu", "-0.1"]):
         with pytest.raises(SystemExit) as e:
             script.main(bad)
@@ -223,7 +217,8 @@ def test_script_rejects_bad_arguments(capsys):
 
 def test_plot_slip_draws_a_small_png(slip_run, tmp_path):
     png = tmp_path / "slip.png"
-    assert _load(PLOT, "plot_slip").main([str(slip_run["out"]), str(slip_run["out"]), "-o", str(png)]) == 0
+    plot = load_script(PLOT, "plot_slip")
+    assert plot.main([str(slip_run["out"]), str(slip_run["out"]), "-o", str(png)]) == 0
     data = png.read_bytes()
     assert data.startswith(PNG_MAGIC)
     assert 10_000 < len(data) < 300_000
@@ -231,7 +226,7 @@ def test_plot_slip_draws_a_small_png(slip_run, tmp_path):
 
 
 def test_plot_slip_rejects_missing_and_foreign_files(tmp_path, capsys):
-    plot = _load(PLOT, "plot_slip")
+    plot = load_script(PLOT, "plot_slip")
     png = tmp_path / "x.png"
     assert plot.main([str(tmp_path / "none.npz"), "-o", str(png)]) == 1
     assert "no such file" in capsys.readouterr().err

@@ -4,7 +4,6 @@ The records are shaped like ``tacman-drake run --json`` output (tacman_drake.eva
 script itself is run as ``make wheel-check`` runs it, in both its stdin and its command modes.
 """
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -14,10 +13,10 @@ import pytest
 
 from tacman_drake.schema import Termination
 
+from scripts import load_script
+
 SCRIPT = Path(__file__).resolve().with_name("wheel_check.py")
-_spec = importlib.util.spec_from_file_location("wheel_check", SCRIPT)
-wheel_check = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(wheel_check)
+wheel_check = load_script(SCRIPT, "wheel_check")
 
 GOOD = {"scenario": "drawer", "method": "tacman", "seed": 0, "success": False, "sr_w": 0.0,
         "progress": 0.0002, "target": 0.2, "joint_type": "prismatic", "unit": "m",
