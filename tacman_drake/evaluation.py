@@ -183,7 +183,10 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
         if scenario.preprocess.enabled:  # the pre-processing step between the sensors and the method
             pre = builder.AddNamedSystem("tactile_preprocessor", TactilePreprocessor(
                 scenario.gel.marker_rows * scenario.gel.marker_cols, scenario.preprocess.filter,
-                period=scenario.preprocess.period, rest=scenario.gel.marker_positions()))
+                period=scenario.preprocess.period, rest=scenario.gel.marker_positions(),
+                grid=(scenario.gel.marker_rows, scenario.gel.marker_cols),
+                shear_smoothing=scenario.preprocess.shear_smoothing,
+                temporal_filter=scenario.preprocess.temporal_filter))
             for side in ("left", "right"):
                 for kind in ("markers", "frame_stamp"):
                     name = f"{kind}_{side}"

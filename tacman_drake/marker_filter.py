@@ -292,3 +292,44 @@ class MarkerFilter:
             v[lost] = 0.0
             P11[lost] = P12[lost] = P22[lost] = 0.0
         return np.where(self._live[:, None], x, np.nan)
+
+
+def smooth_shear(p_SM: np.ndarray, rest: np.ndarray, grid: tuple[int, int], radius: int) -> np.ndarray:
+    """The frame ``p_SM`` (n, 3), m, with each marker's tangential displacement ΔS = p_SM.yz −
+    rest.yz replaced by its mean over the finite markers of the (2·radius + 1)² grid
+    neighbourhood around it (truncated at the pad's edge); the normal component (x, ΔN) is left
+    as it is. ``grid`` = (rows, cols), markers numbered row-major as ``GelParams.marker_positions``
+    lays them out. A missing marker (NaN row) stays missing and counts in no neighbourhood.
+
+    Why the tangential part only: a gel layer spreads a tangential load over about its thickness
+    (4 mm here, 3 mm marker spacing), so ΔS varies little from one marker to the next (the FEM
+    pad's shear field falls 0.303 → 0.221 mm from the centre to the edge ring, 3 spacings),
+    while a tracker's noise is independent per marker: a 3 × 3 mean cuts the noise by up to 3×
+    and biases a linear field not at all inside the grid. ΔN is not smooth — it drops to zero at
+    the contact's edge within one spacing — and is passed unchanged. radius 0: the frame itself."""
+    p = np.asarray(p_SM, dtype=float)
+    r0 = np.asarray(rest, dtype=float)
+    rows, cols = grid
+    if p.shape != (rows * cols, 3) or r0.shape != p.shape:
+        raise ValueError(f"smooth_shear: frame {p.shape} and rest {r0.shape} must both be ({rows * cols}, 3)")
+    if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) or radius < 0:
+        raise ValueError(f"smooth_shear: radius must be an integer >= 0, got {radius!r}")
+    out = p.copy()
+    if radius == 0:
+        return out
+    finite = np.isfinite(p).all(axis=1).reshape(rows, cols)
+    d = np.where(finite[..., None], (p[:, 1:] - r0[:, 1:]).reshape(rows, cols, 2), 0.0)
+    total = np.zeros_like(d)
+    count = np.zeros((rows, cols))
+    for di in range(-radius, radius + 1):
+        for dj in range(-radius, radius + 1):
+            src_i = slice(max(0, di), rows + min(0, di))
+            dst_i = slice(max(0, -di), rows + min(0, -di))
+            src_j = slice(max(0, dj), cols + min(0, dj))
+            dst_j = slice(max(0, -dj), cols + min(0, -dj))
+            total[dst_i, dst_j] += d[src_i, src_j]
+            count[dst_i, dst_j] += finite[src_i, src_j]
+    mean = total / np.maximum(count, 1.0)[..., None]
+    keep = finite.ravel()
+    out[keep, 1:] = r0[keep, 1:] + mean.reshape(-1, 2)[keep]
+    return out

@@ -21,7 +21,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from tacman_drake.frames import STAMP_SIZE
-from tacman_drake.marker_filter import MarkerFilter, MarkerFilterParams
+from tacman_drake.marker_filter import MarkerFilter, MarkerFilterParams, smooth_shear
 
 SIDES = ("left", "right")
 
@@ -48,15 +48,26 @@ class TactilePreprocessor(LeafSystem):
     - ``frame_stamp_*``: [t_capture (s), sequence number], passed with the frame it belongs to.
 
     ``rest``: the markers' undeformed p_SM (n, 3), what the outputs read before the first update.
+    ``temporal_filter`` false skips the Kalman filter. ``shear_smoothing`` (grid radius; 0 off)
+    replaces each (filtered) marker's tangential
+    displacement by its grid neighbourhood's mean (:func:`~tacman_drake.marker_filter.smooth_shear`;
+    needs ``rest`` and ``grid`` = (rows, cols)).
 
     Outputs are state, updated every ``period`` s (no direct feedthrough).
     """
 
     def __init__(self, n_markers: int, params: MarkerFilterParams | None = None, *, period: float = 0.005,
-                 rest=None):
+                 rest=None, grid: tuple[int, int] | None = None, shear_smoothing: int = 0,
+                 temporal_filter: bool = True):
         super().__init__()
         if not period > 0:
             raise ValueError(f"preprocess.period must be > 0 s, got {period}")
+        if shear_smoothing and (rest is None or grid is None or grid[0] * grid[1] != n_markers):
+            raise ValueError("preprocess.shear_smoothing needs the markers' rest positions and their "
+                             f"grid (rows, cols) of {n_markers} markers, got grid {grid}")
+        self._grid = grid
+        self._smoothing = int(shear_smoothing)
+        self._temporal = bool(temporal_filter)
         self._params = params or MarkerFilterParams()
         self._params.validate()
         self._n = int(n_markers)
@@ -72,6 +83,7 @@ class TactilePreprocessor(LeafSystem):
         rest = np.zeros(n3) if rest is None else np.asarray(rest, dtype=float).ravel()
         if rest.shape != (n3,):
             raise ValueError(f"rest must hold {self._n} markers, got {rest.size // 3}")
+        self._rest = rest.reshape(self._n, 3)
         x0 = np.concatenate([rest, [0.0, -1.0]] * 2)
         self._size = n3 + STAMP_SIZE
         self._xd = self.DeclareDiscreteState(x0)
@@ -111,11 +123,15 @@ class TactilePreprocessor(LeafSystem):
             if stamp[1] <= x[lo + n3 + 1]:
                 continue  # repeated or late: nothing new
             z = np.asarray(self._in[f"markers_{side}"].Eval(context), dtype=float).reshape(self._n, 3)
-            filters[k] = filters[k].copy()
-            try:
-                out = filters[k].update(z, float(stamp[0]))
-            except ValueError:  # e.g. no marker seen during calibration: pass the raw frame on
-                out = z
+            out = z
+            if self._temporal:
+                filters[k] = filters[k].copy()
+                try:
+                    out = filters[k].update(z, float(stamp[0]))
+                except ValueError:  # e.g. no marker seen during calibration: pass the raw frame on
+                    out = z
+            if self._smoothing:
+                out = smooth_shear(out, self._rest, self._grid, self._smoothing)
             x[lo : lo + n3] = out.ravel()
             x[lo + n3 : lo + self._size] = stamp
             changed = True

@@ -179,12 +179,22 @@ class PreprocessParams:
     period: float = 0.005
     """Update period, s: a filtered frame appears up to this long after the raw one (its stamp
     keeps the capture time)."""
+    temporal_filter: bool = True
+    """Run each pad's frames through the per-marker Kalman filter (``filter``); false: frames pass
+    to the spatial step unchanged."""
     filter: MarkerFilterParams = field(default_factory=MarkerFilterParams)
     """The per-marker Kalman filter (units and trade-offs in :mod:`tacman_drake.marker_filter`)."""
+    shear_smoothing: int = 0
+    """Grid radius, in marker spacings, of the spatial mean applied to each marker's tangential
+    displacement ΔS after the temporal filter (:func:`tacman_drake.marker_filter.smooth_shear`:
+    1 = the 3 × 3 neighbourhood; ΔN is never smoothed); 0: off."""
 
     def validate(self) -> None:
         if not (math.isfinite(self.period) and self.period > 0):
             raise ValueError(f"preprocess.period must be > 0 s, got {self.period}")
+        v = self.shear_smoothing
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"preprocess.shear_smoothing must be an integer >= 0, got {v!r}")
         self.filter.validate()
 
 

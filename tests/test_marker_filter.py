@@ -9,7 +9,7 @@ import pytest
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 
 from tacman_drake.marker_filter import (INITIAL_VELOCITY_STD, MarkerFilter, MarkerFilterParams,
-                                        estimate_noise_std)
+                                        estimate_noise_std, smooth_shear)
 
 N = 49
 SIGMA = 2e-5  # m, tracker noise
@@ -319,3 +319,32 @@ def test_params_validate_names_the_field(name, value):
 def test_default_params_are_valid():
     MarkerFilterParams().validate()
     dataclasses.replace(MarkerFilterParams(), max_rejections=0, max_coast=0, noise_floor=0.0).validate()
+
+
+# --- smooth_shear ------------------------------------------------------------------------------
+
+def test_smooth_shear_keeps_a_linear_field_inside_and_averages_the_neighbours():
+    rest = np.column_stack([np.zeros(N), GRID])  # rows along S z, columns along S y, as the pad
+    p = rest.copy()
+    p[:, 0] = np.linspace(0, 1e-3, N)  # ΔN: anything, untouched
+    p[:, 1] += 1e-4 + 0.02 * rest[:, 1]  # a linear ΔS field
+    p[:, 2] += -5e-5 + 0.03 * rest[:, 2]
+    s = smooth_shear(p, rest, (7, 7), 1)
+    assert np.array_equal(s[:, 0], p[:, 0])
+    inner = np.array([0 < i < 6 and 0 < j < 6 for i in range(7) for j in range(7)])
+    assert np.allclose(s[inner], p[inner], atol=1e-15)  # a linear field is its own 3 × 3 mean
+    # the corner (0, 0): the mean of its 2 × 2 block, by hand
+    block = [0, 1, 7, 8]
+    assert np.allclose(s[0, 1:], rest[0, 1:] + (p[block, 1:] - rest[block, 1:]).mean(axis=0), atol=1e-15)
+    assert np.array_equal(smooth_shear(p, rest, (7, 7), 0), p)
+
+
+def test_smooth_shear_leaves_missing_markers_out():
+    rest = np.column_stack([np.zeros(N), GRID])
+    p = rest.copy()
+    p[:, 1] += 2e-4
+    p[24, 1] += 5e-3  # one tracker outlier at the centre
+    p[26] = np.nan  # and a missing neighbour
+    s = smooth_shear(p, rest, (7, 7), 1)
+    assert np.all(np.isnan(s[26]))
+    assert s[25, 1] - rest[25, 1] == pytest.approx(2e-4 + 5e-3 / 8)  # 8 finite in its 3 × 3 (26 missing)

@@ -61,3 +61,37 @@ def test_noise_is_cut_and_a_repeated_stamp_publishes_nothing():
     rig.sim.AdvanceTo(0.04 * 79 + 0.03)
     after = rig.out()
     assert np.array_equal(before[0], after[0]) and np.array_equal(before[1], after[1])
+
+
+def test_shear_smoothing_cuts_shear_noise_by_the_neighbourhood_and_leaves_normal_alone():
+    """Temporal filter off, 3 × 3 shear smoothing: on a uniform shear with
+    independent marker noise σ, the tangential error falls to σ·√(mean 1/count) (9 neighbours
+    inside, 4 at the corners, 6 on the edges) and ΔN keeps its raw noise, frame by frame."""
+    rng = np.random.default_rng(1)
+    sigma = 1e-4
+    p = TactilePreprocessor(N, MarkerFilterParams(), period=0.01, rest=REST, grid=(7, 7),
+                            shear_smoothing=1, temporal_filter=False)
+    ctx = p.CreateDefaultContext()
+    sim = Simulator(p, ctx)
+    dS, dN = [], []
+    for k in range(1, 200):
+        truth = REST.copy()
+        truth[:, 0] += 8e-4
+        truth[:, 1] += 3e-4  # a uniform shear, as the rigid pad shows it
+        z = truth + rng.normal(0, sigma, truth.shape)
+        for side in ("left", "right"):
+            p.GetInputPort(f"markers_{side}").FixValue(ctx, z.ravel())
+            p.GetInputPort(f"frame_stamp_{side}").FixValue(ctx, [0.01 * k, k])
+        sim.AdvanceTo(0.01 * k + 0.005)
+        out = p.GetOutputPort("markers_right").Eval(ctx).reshape(N, 3)
+        dS.append(out[:, 1:] - truth[:, 1:])
+        dN.append(out[:, 0] - z[:, 0])
+    counts = np.array([(3 - (i in (0, 6))) * (3 - (j in (0, 6))) for i in range(7) for j in range(7)])
+    expected = sigma * np.sqrt(np.mean(1.0 / counts))
+    assert float(np.sqrt(np.mean(np.square(dS)))) == pytest.approx(expected, rel=0.05)
+    assert np.array_equal(np.array(dN), np.zeros_like(np.array(dN)))  # ΔN passed through untouched
+
+
+def test_shear_smoothing_needs_the_grid():
+    with pytest.raises(ValueError, match="shear_smoothing needs"):
+        TactilePreprocessor(N, MarkerFilterParams(), rest=REST, shear_smoothing=1)
