@@ -1,12 +1,19 @@
-"""Every suite table under docs/results/ regenerates byte-identical from the committed records.
+"""Every table under docs/results/ regenerates byte-identical from the committed records.
 
-Each table names its records in its title (``from A.jsonl, B.jsonl``); this test reads them from
-docs/results/, rebuilds the table with the function that wrote it (the eval's own writer or
-``analysis/plot_suite.py``), and compares the text. A table edited by hand, or records changed
-without their table, fails here. Regenerate with the command in the table's README section.
+Each suite or study table names its records in its title (``from A.jsonl, B.jsonl``); this test
+reads them from docs/results/, rebuilds the table with the function that wrote it (the eval's own
+writer, ``analysis/plot_suite.py``, ``analysis/plot_grasp_force.py``), and compares the text. Each
+§IV experiment folder (docs/results/experiments/NAME/) holds its results.jsonl, results.json
+(with the fields its script derived from the episode logs, which are not committed) and results.md;
+the script that wrote them is rerun with ``--table_only`` on a copy of the records (nothing is
+simulated; a case without a record fails). A table
+edited by hand, or records changed without their table, fails here. Regenerate with the command
+in the table's README section.
 """
 
 import re
+import shlex
+import shutil
 from pathlib import Path
 
 import pytest
@@ -14,9 +21,16 @@ import pytest
 from tacman_drake.batch import store
 from tacman_drake.batch.suite import latest_records, robust_table_markdown, summarize, table_markdown
 
+from scripts import load_script
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 TABLES = sorted(RESULTS.glob("*.md"))
+EXPERIMENTS = sorted(p.parent for p in (RESULTS / "experiments").glob("*/results.md"))
+
+
+def _script(path):
+    return load_script(path, f"committed_{path.stem}")
 
 
 def _records(names):
@@ -42,11 +56,21 @@ def _regenerate(text: str) -> str:
         if m.group(1) == "robust":
             return robust_table_markdown(_records([name]), title=title)
         return table_markdown(_records([name]), title=title)
+    m = re.fullmatch(r"Grasping-force study: from (.+)", title)
+    if m:  # analysis/plot_grasp_force.py
+        pgf = _script(ROOT / "analysis" / "plot_grasp_force.py")
+        return pgf.table(pgf.load([RESULTS / n for n in m.group(1).split(", ")]), title)
+    m = re.fullmatch(r"FEM cross-check: from (.+)", title)
+    if m:  # analysis/fem_table.py
+        ft = _script(ROOT / "analysis" / "fem_table.py")
+        return ft.table(*[ft.load_run(RESULTS / n) for n in m.group(1).split(", ")], title=title)
     raise AssertionError(f"no generator known for a table titled {title!r}")
 
 
 def test_there_are_tables_to_check():
-    assert len(TABLES) >= 5
+    assert len(TABLES) >= 6
+    assert {p.name for p in EXPERIMENTS} >= {"ambiguous_priors", "ambiguous_priors_centred", "imperfect_priors",
+                                            "unknown_priors", "obsolescent_priors", "imperfect_grasp"}
 
 
 @pytest.mark.parametrize("path", TABLES, ids=[p.name for p in TABLES])
@@ -62,3 +86,28 @@ def test_a_changed_record_changes_the_table(tmp_path):
     title = path.read_text(encoding="utf-8").splitlines()[0].removeprefix("### ")
     records[0] = {**records[0], "success": False, "sr_w": 0.0}
     assert table_markdown(records, title=title) != path.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
+def test_committed_experiment_table_regenerates_from_its_records(folder, tmp_path, monkeypatch):
+    text = (folder / "results.md").read_text(encoding="utf-8")
+    command = re.search(r"^`python (diagrams/\w+\.py) (.*)`$", text, re.M)
+    assert command, "results.md quotes the command that made it"
+    argv = shlex.split(command.group(2))
+    out = Path(argv[argv.index("--out") + 1])
+    assert not out.is_absolute() and (ROOT / out).resolve() == folder.resolve()
+    (tmp_path / out).mkdir(parents=True)
+    for name in ("results.jsonl", "results.json"):  # the logs are not committed: .json keeps what came from them
+        shutil.copy(folder / name, tmp_path / out / name)
+    monkeypatch.chdir(tmp_path)  # the quoted --out, relative, lands in the copy
+    assert _script(ROOT / command.group(1)).main(argv + ["--table_only"]) == 0
+    assert (tmp_path / out / "results.md").read_text(encoding="utf-8") == text
+
+
+def test_table_only_names_the_cases_without_a_record(tmp_path, monkeypatch):
+    from tacman_drake.batch.experiments import ExperimentError
+
+    monkeypatch.chdir(tmp_path)
+    script = _script(ROOT / "diagrams" / "unknown_priors.py")
+    with pytest.raises(ExperimentError, match="no record of case"):
+        script.main(["--out", "empty", "--table_only"])

@@ -171,8 +171,11 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
     it must be a picklable top-level function for ``workers`` > 1 or ``backend="ray"`` (the
     specs, resolved Scenarios included, are pickled to the workers). An episode that raises becomes
     an error record (``termination: "error"``, retried on the next run); the others still run.
-    With ``table_only`` nothing runs: the latest records are read from FOLDER/results.jsonl and
-    :class:`ExperimentError` names the cases that have none (under the current settings).
+    With ``table_only`` nothing runs: each case's latest record (by case name and method, whatever
+    scenario hash made it: the records are tabulated as the commit that ran them left them) is
+    read from FOLDER/results.jsonl, with the fields the script derived from the episode logs
+    taken from FOLDER/results.json when the logs are gone, and :class:`ExperimentError` names the
+    cases that have none.
     """
     folder = Path(folder)
     names = [c["case"] for c in cases]
@@ -198,13 +201,16 @@ def run_cases(experiment: str, cases: list, folder, *, html: bool = False, worke
         latest = {}
         if path.is_file():
             for record in store.read_jsonl(path, who=f"tacman-drake {experiment}"):
-                if "key" in record:
-                    latest[record["key"]] = record
-        missing = [s["case"] for s in specs if s["key"] not in latest]
+                latest[(record.get("case"), record.get("method"))] = record
+        missing = [s["case"] for s in specs if (s["case"], s["method"]) not in latest]
         if missing:
             raise ExperimentError(f"{experiment} --table_only: {path} has no record of case(s) "
-                                  f"{', '.join(missing)} under these settings (run without --table_only)")
-        return [latest[s["key"]] for s in specs]
+                                  f"{', '.join(missing)} (run without --table_only)")
+        derived = {}  # fields the script computed from the episode logs, kept in results.json
+        if (folder / "results.json").is_file():
+            for case in json.loads((folder / "results.json").read_text()).get("cases", []):
+                derived[(case.get("case"), case.get("method"))] = case
+        return [{**derived.get(key, {}), **latest[key]} for key in ((s["case"], s["method"]) for s in specs)]
     batch = jobs.run_batch(specs, runner or run_case, folder / "results.jsonl", label=experiment,
                            noun="episodes", workers=workers, backend=backend, decorate=decorate,
                            head=lambda s: f"{s['case']} ({s['method']})",
