@@ -2,6 +2,8 @@
 the drawer (README "FEM cross-check",
 "The δ0 slip test"; issue 13)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,12 @@ from tacman_drake.catalog import load_scenario
 from tacman_drake.evaluation import run_episode
 from tacman_drake.gripper import GripperParams
 from tacman_drake.studies.fem import HydroRig, LoadParams, outer_ring, run_rig, summarize
+
+from scripts import load_script
+
+ROOT = Path(__file__).resolve().parents[1]
+FEM_RUN = ROOT / "docs" / "results" / "fem.npz"
+FEM_TABLE = load_script(ROOT / "analysis" / "fem_table.py")
 
 
 def _distributed() -> GripperParams:
@@ -27,8 +35,11 @@ def test_shear_falls_off_from_the_contact_centre_to_the_trailing_corner():
     corner = (rest[:, 1] < -0.008) & (np.abs(rest[:, 2]) > 0.008)
     centre, edge, trailing = dS[24], dS[ring].mean(), dS[corner].mean()
     assert centre > 1.5 * edge and edge > 1.2 * trailing > 0  # rigid pad: all equal
-    # Within 20 % of the FEM pad's centre (0.303 mm) and trailing corner (0.124 mm) (README table).
-    assert centre == pytest.approx(0.303e-3, rel=0.2) and trailing == pytest.approx(0.124e-3, rel=0.2)
+    # Within 20 % of the FEM pad's centre and trailing corner, read from the committed FEM run
+    # (docs/results/fem.npz, the FEM cross-check's table), not from a copy of its numbers.
+    fem = FEM_TABLE.metrics(FEM_TABLE.load_run(FEM_RUN), "shear", "fem")
+    assert centre == pytest.approx(1e-3 * fem["dS_centre"], rel=0.2)
+    assert trailing == pytest.approx(1e-3 * fem["dS_corner"], rel=0.2)
     s = summarize(run, "shear", g, lp)
     assert s["kabsch_t"][1] < 0.85 * s["kabsch_covered_t"][1]  # Kabsch over all markers under-reads
     assert s["drift"] < 5e-6
