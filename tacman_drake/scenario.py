@@ -1,10 +1,11 @@
 """Scenarios: everything a run needs, as typed dataclasses loaded with ``yaml_load_typed``.
 
 A scenario is one YAML document whose keys mirror :class:`Scenario`. Every omitted field takes
-its default (the paper's values, see DESIGN.md); an unknown or ill-typed field is an error that
-names it. Built-in scenarios live in ``tacman_drake/scenarios/*.yaml``. This module is the schema
-and its YAML only (it imports no station and no library); resolving any name — built-in, library
-object, path — is :func:`tacman_drake.catalog.load_scenario`::
+its default (the paper's values, Table I; each field's docstring gives its unit); an unknown or
+ill-typed field is an error that names it. Built-in scenarios live in
+``tacman_drake/scenarios/*.yaml``. This module is the schema and its YAML only (it imports no
+station and no library); resolving any name — built-in, library object, path — is
+:func:`tacman_drake.catalog.load_scenario`::
 
     from tacman_drake.catalog import load_scenario
     scenario = load_scenario("drawer")            # built-in

@@ -405,7 +405,7 @@ def test_robust_bad_input_is_named(kwargs, words):
 def test_unperturbed_keys_are_unchanged_so_committed_results_resume():
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval_paper_servo.jsonl"
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval_paper_servo_54a3628.jsonl"
     first = json.loads(path.read_text().splitlines()[0])
     assert first["key"] == episode_key(first["scenario"], "servo")
     assert episode_key("drawer", "servo", perturb={"push_n": 5.0}) != episode_key("drawer", "servo")
