@@ -54,15 +54,13 @@ def _fields(run, load, model):
     return dN, dS
 
 
-def _rms_dS(a, b, rest):
-    d = (a[:, 1:] - rest[:, 1:]) - (b[:, 1:] - rest[:, 1:])
-    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=1))))
-
-
-def metrics(run, load, model, fem_run=None) -> dict:
+def metrics(run, load, model) -> dict:
     """The table's quantities for one model (``"fem"`` or ``"hydro"``) under one load (mm, N,
-    N/m, N·m/rad, deg). With ``fem_run`` the per-marker ΔS RMS against that run's FEM field."""
-    s = run["summary"]["fem_crosscheck"][load][model]
+    N/m, N·m/rad, deg); for the hydroelastic pad also the per-marker ΔS RMS against the FEM field
+    (``studies.fem.compare``'s ``rms_dS_diff``, stored in the run's summary: a ``--fem_from`` run
+    holds the same FEM field as the run it reused)."""
+    row = run["summary"]["fem_crosscheck"][load]
+    s = row[model]
     rest, cover = run["rest"], run[load]["covered"]
     dN, dS = _fields(run, load, model)
     n = int(round(np.sqrt(len(rest))))
@@ -82,8 +80,8 @@ def metrics(run, load, model, fem_run=None) -> dict:
     }
     m["under_read"] = 100.0 * (1.0 - m["t_all"][1] / m["t_under"][1]) if m["t_under"][1] else None
     m["ring_ratio"] = m["rot_all"] / m["rot_under"] if m["rot_under"] else None
-    if fem_run is not None and model != "fem":
-        m["rms_dS"] = 1e3 * _rms_dS(fem_run[load]["fem"], run[load][model], rest)
+    if model != "fem" and "compare" in row:
+        m["rms_dS"] = 1e3 * row["compare"]["rms_dS_diff"]
     return m
 
 
@@ -104,7 +102,8 @@ def _rel(v, ref):
 
 ROWS = {  # load: [(label, cell(m) -> str, target(fem, dist) -> (text, met) or None)]
     "press": [
-        ("ΔN under the indenter, mean (mm) / indenter depth (mm)", lambda m: _pair(m["dN_under"], m["depth"]), None),
+        ("ΔN under the indenter, mean (mm) / indenter depth (mm)",
+         lambda m: _pair(m["dN_under"], m["depth"]), None),
         ("ΔN off the indenter, min / mean (mm)", lambda m: _pair(m["dN_off_min"], m["dN_off_mean"]), None),
         ("ΔS max / mean (mm)", lambda m: _pair(m["dS_max"], m["dS_mean"]), None),
         ("indenter force (N)", lambda m: _f(m["force"], "{:.1f}"), None),
@@ -121,7 +120,8 @@ ROWS = {  # load: [(label, cell(m) -> str, target(fem, dist) -> (text, met) or N
         ("Kabsch t_y, all / under the plate (mm)", lambda m: _pair(m["t_all"][1], m["t_under"][1]), None),
         ("Kabsch translation under-read (%)", lambda m: _f(m["under_read"], "{:.1f}"), "under_read"),
         ("k_t = F_t / ΔS under the plate (N/m)", lambda m: _f(m["k_t"], "{:.0f}"), None),
-        ("k_n = F_n / ΔN under the plate (kN/m)", lambda m: _f(None if m["k_n"] is None else m["k_n"] / 1e3, "{:.1f}"), None),
+        ("k_n = F_n / ΔN under the plate (kN/m)",
+         lambda m: _f(None if m["k_n"] is None else m["k_n"] / 1e3, "{:.1f}"), None),
         ("per-marker ΔS RMS vs FEM (mm)", lambda m: _f(m.get("rms_dS")), "rms"),
     ],
     "twist": [
@@ -153,14 +153,16 @@ def _target(key, fem, rigid, dist):
 
 def table(rigid_run, dist_run=None, title=None) -> str:
     head = [f"### {title}", ""] if title else []
-    cols = ["load", "quantity", "FEM", "rigid pad"] + (["distributed pad", "target (issue 13)", "met"] if dist_run else [])
+    cols = ["load", "quantity", "FEM", "rigid pad"]
+    if dist_run:
+        cols += ["distributed pad", "target (issue 13)", "met"]
     rows = head + ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for load in LOADS:
         if load not in rigid_run:
             continue
         fem = metrics(rigid_run, load, "fem")
-        rig = metrics(rigid_run, load, "hydro", fem_run=rigid_run)
-        dist = metrics(dist_run, load, "hydro", fem_run=rigid_run) if dist_run and load in dist_run else None
+        rig = metrics(rigid_run, load, "hydro")
+        dist = metrics(dist_run, load, "hydro") if dist_run and load in dist_run else None
         for k, (label, cell, key) in enumerate(ROWS[load]):
             cells = [load if k == 0 else "", label, cell(fem), cell(rig)]
             if dist_run:
@@ -176,8 +178,10 @@ def table(rigid_run, dist_run=None, title=None) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("npz", nargs="+", help="the rigid pad's cross-check, then optionally the distributed pad's")
-    parser.add_argument("--out", default=None, metavar="F.md", help="write the table here (default: stdout only)")
+    parser.add_argument("npz", nargs="+",
+                        help="the rigid pad's cross-check, then optionally the distributed pad's")
+    parser.add_argument("--out", default=None, metavar="F.md",
+                        help="write the table here (default: stdout only)")
     args = parser.parse_args(argv)
     if len(args.npz) > 2:
         parser.error("at most two files: the rigid pad's run and the distributed pad's")

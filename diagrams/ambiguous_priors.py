@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tacman_drake.batch.experiments import COMMON_COLUMNS, run_script, experiment_command, experiment_parser, finish, run_cases
+from tacman_drake.batch.experiments import (COMMON_COLUMNS, experiment_command, experiment_parser, finish,
+                                            run_cases, run_script)
 from tacman_drake.objects import FRONT_KINDS, ObjectParams
 from tacman_drake.scenario import Scenario
 from tacman_drake.arm import initial_grasp_pose
@@ -100,7 +101,8 @@ def main(argv=None) -> int:
              f"direction r_G = {list(s0.controller.direction_G)} for every object; arm base "
              f"{list(s0.arm.base_xyz)} m, yaw {s0.arm.base_yaw} rad.\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(cases), notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE,
+                  expected=len(cases), notes=notes)
 
 
 if __name__ == "__main__":

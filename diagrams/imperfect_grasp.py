@@ -139,7 +139,8 @@ def main(argv=None) -> int:
         [c for c in COMMON_COLUMNS if c[0] not in ("case", "method")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE, expected=len(cases))
+                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE,
+                  expected=len(cases))
 
 
 if __name__ == "__main__":

@@ -137,7 +137,8 @@ def main(argv=None) -> int:
                     f"(×{e['radius_scale']:.4f}); the prior's handle point is {1e3 * e['offset_at_60deg_m']:.1f} "
                     "mm off the true arc at 60°.\n" for o, e in extra.items())
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(cases), paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE,
+                  expected=len(cases), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":

@@ -56,9 +56,9 @@ from tacman_drake.batch.experiments import (
     experiment_command,
     experiment_parser,
     finish,
+    positive_float,
     run_cases,
     run_script,
-    positive_float,
 )
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode
 from tacman_drake.objects import ObjectKinematics
@@ -232,7 +232,8 @@ def main(argv=None) -> int:
              f"{args.base_mass:g} kg on feet with μ = {args.base_mu:g} (sliding needs "
              f"{args.base_mu * args.base_mass * 9.81:.0f} N).\n")
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE, expected=len(specs), paths=paths, notes=notes)
+                  columns=columns, extra=extra, figure=None if args.table_only else FIGURE,
+                  expected=len(specs), paths=paths, notes=notes)
 
 
 if __name__ == "__main__":

@@ -96,7 +96,8 @@ def main(argv=None) -> int:
          f"{r['gripper_handle_gap_end_mm']:.1f} / {r['gripper_handle_gap_max_mm']:.1f}")]
     command = experiment_command(EXPERIMENT, argv)
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
-                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE, expected=len(cases))
+                  columns=columns, paths=paths, figure=None if args.table_only else FIGURE,
+                  expected=len(cases))
 
 
 if __name__ == "__main__":

@@ -69,8 +69,9 @@ def _regenerate(text: str) -> str:
 
 def test_there_are_tables_to_check():
     assert len(TABLES) >= 6
-    assert {p.name for p in EXPERIMENTS} >= {"ambiguous_priors", "ambiguous_priors_centred", "imperfect_priors",
-                                            "unknown_priors", "obsolescent_priors", "imperfect_grasp"}
+    assert {p.name for p in EXPERIMENTS} >= {"ambiguous_priors", "ambiguous_priors_centred",
+                                            "imperfect_priors", "unknown_priors", "obsolescent_priors",
+                                            "imperfect_grasp"}
 
 
 @pytest.mark.parametrize("path", TABLES, ids=[p.name for p in TABLES])
@@ -97,7 +98,8 @@ def test_committed_experiment_table_regenerates_from_its_records(folder, tmp_pat
     out = Path(argv[argv.index("--out") + 1])
     assert not out.is_absolute() and (ROOT / out).resolve() == folder.resolve()
     (tmp_path / out).mkdir(parents=True)
-    for name in ("results.jsonl", "results.json"):  # the logs are not committed: .json keeps what came from them
+    # the logs are not committed: results.json keeps the fields that came from them
+    for name in ("results.jsonl", "results.json"):
         shutil.copy(folder / name, tmp_path / out / name)
     monkeypatch.chdir(tmp_path)  # the quoted --out, relative, lands in the copy
     assert _script(ROOT / command.group(1)).main(argv + ["--table_only"]) == 0

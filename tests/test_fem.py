@@ -244,7 +244,8 @@ def test_fem_table_reads_the_committed_kind_of_files(smoke, tmp_path):
     centre = rows[("shear", "ΔS centre (mm)")]
     assert centre[2] == f"{1e3 * summary['shear']['fem']['dS_centre']:.3f}"
     assert centre[3] == f"{1e3 * summary['shear']['hydro']['dS_centre']:.3f}"
-    rigid = [rows[("shear", q)][3] for q in ("ΔS centre (mm)", "ΔS edge ring (mm)", "ΔS trailing corner (mm)")]
+    rigid = [rows[("shear", q)][3]
+             for q in ("ΔS centre (mm)", "ΔS edge ring (mm)", "ΔS trailing corner (mm)")]
     assert rigid[0] == rigid[1] == rigid[2]
     assert rows[("shear", "Kabsch translation under-read (%)")][3] == "0.0"
     met = [cells[-1] for cells in rows.values() if cells[-2]]
