@@ -5,15 +5,12 @@ import sys
 
 from tacman_drake.batch.runner import BACKENDS  # standard library only at import
 from tacman_drake.io import json_line  # standard library only
-from tacman_drake.schema import METHODS  # pydrake-free: `--help` does not import Drake
+# pydrake-free: `--help` does not import Drake
+from tacman_drake.methods import DEFAULT_METHOD, get_method, method_names
 
-
-METHOD_HELP = {  # one phrase per method of METHODS (tests/test_cli_conventions.py checks the keys)
-    "tacman": "the paper's tactile controller (default)",
-    "servo": "the continuous tactile servo (same ports, no execute/recover alternation)",
-    "preplanned": "follow the kinematic model, corrupted by run.prior_xi_std (prior-based baseline)",
-    "impedance": "Cartesian impedance pull along the preliminary direction",
-}
+METHODS = method_names()
+METHOD_HELP = {  # one phrase per registered method (tests/test_cli_conventions.py checks the keys)
+    m: get_method(m).summary + (" (default)" if m == DEFAULT_METHOD else "") for m in METHODS}
 
 
 def _cmd_scenarios(args) -> int:
@@ -318,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run one episode and report the result")
     common(p)
-    p.add_argument("--method", default="tacman", choices=list(METHODS),
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
                    help="; ".join(f"{m}: {METHOD_HELP.get(m, 'see README')}" for m in METHODS))
     p.add_argument("--json", action="store_true", help="print the result as one JSON line (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
@@ -332,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("diagram", help="render the wired diagram (station + method) with Graphviz")
     common(p)
-    p.add_argument("--method", default="tacman", choices=list(METHODS))
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS))
     p.add_argument("--svg", metavar="FILE.svg", default=None, help="write an SVG (Graphviz dot)")
     p.add_argument("--dot", metavar="FILE.dot", default=None, help="write the Graphviz source")
     p.add_argument("--depth", type=int, default=2, help="how many diagram levels to expand")
@@ -352,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
     p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
-    p.add_argument("--method", default="tacman", choices=list(METHODS),
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
                    help="method of the timed episode (run until success)")
     p.add_argument("--json", action="store_true",
                    help="one JSON line per measurement (sensor_read, episode) instead of the text table")
@@ -365,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sweep a dotted Scenario field over these values (gel.X = gripper.gel.X; "
                         "null/none for an Optional field; lists as [a,b,c]); repeat for a grid")
     p.add_argument("--seeds", default=None, metavar="0,1,...", help="extra grid axis: episode seeds")
-    p.add_argument("--method", default="tacman", choices=list(METHODS))
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS))
     backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
     p.add_argument("--out", metavar="SWEEP.jsonl", default=None,
                    help="results, one line per cell; cells already in it are skipped "
@@ -435,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("control", help="run a tactile method alone on LCM channels (on the robot's clock)")
     common(p)
     lcm_flags(p, realtime=False)
-    p.add_argument("--method", default="tacman", choices=["tacman", "servo"])
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(method_names(tactile=True)))
     p.set_defaults(func=_cmd_control)
 
     p = sub.add_parser("lcm-hub", help="a loopback hub for LCM's tcpq:// provider")

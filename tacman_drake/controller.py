@@ -8,8 +8,9 @@ Cycle (Fig. 3): **grasp** (squeeze, wait for the gel to settle; C_0 is read befo
 → **calibrate** (record C_1 and the adaptive ε) → **execute** (step the command along the
 preliminary direction r by ε·δ0 per tick, capped by a speed limit, until any constraint reaches
 α × its bound) → **recover** (hold and let the contact settle; while it is still off, Kabsch over
-both pads' correspondences, command T_r·T⁻¹ and settle again; until f_d is back under α·d/2) → execute … → **done** (travel budget, stalled,
-or contact lost) or **fault** (non-finite or missing markers: the last safe command is held).
+both pads' correspondences, command T_r·T⁻¹ and settle again; until f_d is back under α·d/2)
+→ execute … → **done** (travel budget, stalled, or contact lost) or **fault** (non-finite or
+missing markers: the last safe command is held).
 
 Frames: S pad sensor frame (x = inward normal), G gripper frame, W world. Contacts in G are
 p_GM = X_GS·p_SM. Kabsch returns T with T·p_GM(now) ≈ p_GM(C_1); a world-fixed contact seen at
@@ -22,20 +23,27 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import LeafSystem
 
 from tacman_drake import contact
-from tacman_drake.baselines import GraspForceRamp
-from tacman_drake.frames import STAMP_SIZE, FrameClock
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination  # noqa: F401 (re-exported)
+from tacman_drake.schema import method_callback
 from tacman_drake.params import TacManParams  # noqa: F401 (re-exported: the controller's parameters)
+from tacman_drake.tactile import (
+    TactileFrames,
+    TactileMethod,
+    calibrated_epsilon,
+    contact_constraints,
+    grasp_settled,
+    initial_tactile_state,
+    markers_in_G,
+    read_new_frames,
+    regulate_squeeze,
+)
 
-
-# Stage, Termination and CONSTRAINT_NAMES live in tacman_drake.schema (pydrake-free, one definition).
-
+# Stage, Termination and CONSTRAINT_NAMES live in tacman_drake.schema (pydrake-free, one definition);
+# what the tactile methods share (inputs, grasp, constraints, common outputs) in tacman_drake.tactile.
 
 
 @dataclass
@@ -58,208 +66,13 @@ class _State:
     r_G: np.ndarray = None  # current execution direction in G (unit)
     fault: str = ""
     frames: "TactileFrames" = None
-    verdict: tuple = (False, False, False)  # (at bound, f_d back under the resume level, lost) of the newest frame
+    # (at bound, f_d back under the resume level, lost) of the newest frame
+    verdict: tuple = (False, False, False)
     force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
     t_squeeze: float = float("-inf")  # when it was last reduced
 
 
-class TactileFrames:
-    """The tactile methods' view of the two frame streams: each pad's :class:`FrameClock` and its
-    newest accepted frame (p_SM, X_GS). Only a frame with a higher sequence number than any seen
-    replaces a pad's frame; a repeated or late (overtaken) frame changes nothing."""
-
-    __slots__ = ("clocks", "p_SM", "X_GS")
-
-    def __init__(self):
-        self.clocks = [FrameClock(), FrameClock()]
-        self.p_SM = [None, None]
-        self.X_GS = [None, None]
-
-    def copy(self) -> "TactileFrames":
-        c = TactileFrames.__new__(TactileFrames)
-        c.clocks = [k.copy() for k in self.clocks]
-        c.p_SM = list(self.p_SM)  # arrays are replaced, never modified in place
-        c.X_GS = list(self.X_GS)
-        return c
-
-    def __deepcopy__(self, memo):
-        return self.copy()
-
-    def accept(self, p_SM, X_GS, stamps, t: float) -> bool:
-        """Feeds this tick's port values; True if either pad delivered a new frame."""
-        new = False
-        for k in range(2):
-            if self.clocks[k].observe(stamps[k], t):
-                # Copies: a port's value may be a view of Drake's cache, overwritten in place later.
-                self.p_SM[k], self.X_GS[k] = np.array(p_SM[k], copy=True), RigidTransform(X_GS[k])
-                new = True
-        return new
-
-    @property
-    def t_capture(self) -> float:
-        """The older of the two pads' newest capture times, s."""
-        return min(c.t_capture for c in self.clocks)
-
-    def period(self) -> float:
-        """The frame period measured from the stamps (the slower pad's), s; NaN before two frames."""
-        return max(c.period() for c in self.clocks)
-
-    def stale_message(self, t: float, stale_periods: float, min_timeout: float) -> str:
-        """A message naming a pad that has gone stale at ``t``, or ``""``."""
-        for side, clock in zip(("left", "right"), self.clocks):
-            since = clock.stale(t, stale_periods, min_timeout)
-            if since is not None:
-                return (f"markers_{side}: no new frame for {since:.3f} s (last sequence number "
-                        f"{clock.seq:.0f}, frame period {1e3 * clock.period():.1f} ms): the pad stopped publishing")
-        return ""
-
-
-TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
-                  "frame_stamp_left", "frame_stamp_right")
-"""The tactile methods' input ports, in declaration order."""
-
-
-def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
-    """Declares the tactile controllers' inputs on ``system`` — ``markers_left``, ``markers_right``
-    (3·n each), ``X_GS_left``, ``X_GS_right``, ``X_WG_measured``, ``frame_stamp_left``,
-    ``frame_stamp_right`` ([t_capture s, sequence], optional) — and returns them by name."""
-    ports = {}
-    for side in ("left", "right"):
-        ports[f"markers_{side}"] = system.DeclareVectorInputPort(f"markers_{side}", 3 * n_markers)
-    for side in ("left", "right"):
-        ports[f"X_GS_{side}"] = system.DeclareAbstractInputPort(f"X_GS_{side}", AbstractValue.Make(RigidTransform()))
-    ports["X_WG_measured"] = system.DeclareAbstractInputPort("X_WG_measured", AbstractValue.Make(RigidTransform()))
-    for side in ("left", "right"):
-        ports[f"frame_stamp_{side}"] = system.DeclareVectorInputPort(f"frame_stamp_{side}", STAMP_SIZE)
-    return ports
-
-
-def read_frame_stamps(ports: dict, context, period: float) -> list:
-    """Both pads' stamps [t_capture, sequence]. An unconnected ``frame_stamp_*`` port is the ideal
-    sensor sampled once per control tick: a new frame every tick, captured one ``period`` before
-    it (what a sensor updating at the same instants as the controller delivers)."""
-    t = context.get_time()
-    out = []
-    for side in ("left", "right"):
-        port = ports[f"frame_stamp_{side}"]
-        if port.HasValue(context):
-            out.append(np.asarray(port.Eval(context), dtype=float))
-        else:
-            out.append(np.array([t - period, float(round(t / period))]))
-    return out
-
-
-def read_new_frames(frames: "TactileFrames", ports: dict, context, n_markers: int, period: float):
-    """One tick of a tactile method's reading: the ports (:func:`read_tactile_inputs`, missing
-    markers allowed) and the stamps (:func:`read_frame_stamps`) fed to ``frames``. Returns (p_SM
-    per pad, X_GS per pad — both the newest accepted frames, not a late one —, X_WG, whether a
-    pad delivered a new frame); ValueError names a bad input or stamp."""
-    p_SM, X_GS, X_WG = read_tactile_inputs(ports, context, n_markers, allow_missing=True)
-    new = frames.accept(p_SM, X_GS, read_frame_stamps(ports, context, period), context.get_time())
-    return frames.p_SM, frames.X_GS, X_WG, new
-
-
-def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: bool = False):
-    """(p_SM per pad (n, 3), X_GS per pad, X_WG) from the ports of :func:`declare_tactile_inputs`;
-    raises ValueError naming the bad input (unconnected, wrong length, non-finite).
-
-    ``allow_missing``: a marker with a non-finite coordinate is *missing* (a tracker lost it): its
-    row is returned as NaN, which no contact mask admits (``contact.contact_mask``), so the
-    method carries on with the rest; only a pad with no marker left is an error."""
-    p_SM, X_GS = [], []
-    for side in ("left", "right"):
-        port = ports[f"markers_{side}"]
-        if not port.HasValue(context):
-            raise ValueError(f"markers_{side} is not connected")
-        m = np.asarray(port.Eval(context), dtype=float)
-        if m.shape != (3 * n_markers,):
-            raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * n_markers}")
-        if not np.all(np.isfinite(m)):
-            if not allow_missing:
-                raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
-            m = m.reshape(n_markers, 3).copy()
-            missing = ~np.all(np.isfinite(m), axis=1)
-            if np.all(missing):
-                raise ValueError(f"markers_{side}: every marker is missing (non-finite)")
-            m[missing] = np.nan
-        p_SM.append(m.reshape(n_markers, 3))
-        port = ports[f"X_GS_{side}"]
-        if not port.HasValue(context):
-            raise ValueError(f"X_GS_{side} is not connected")
-        X = port.Eval(context)
-        if not np.all(np.isfinite(X.GetAsMatrix4())):
-            raise ValueError(f"X_GS_{side} is not finite")
-        X_GS.append(X)
-    X_WG = ports["X_WG_measured"].Eval(context)
-    if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
-        raise ValueError("X_WG_measured is not finite")
-    return p_SM, X_GS, X_WG
-
-
-def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, allow_missing: bool = False):
-    """Fills a tactile controller's initial state ``s`` (fields X_WG_cmd, p_SM0, stage,
-    termination, fault): hold where the gripper is, and C_0, the reading before any contact — or
-    FAULT_MARKERS naming the bad input. An unconnected X_WG_measured is a wiring error (nothing to
-    hold): RuntimeError naming ``who``. ``allow_missing`` as :func:`read_tactile_inputs`."""
-    port = ports["X_WG_measured"]
-    if not port.HasValue(context):
-        raise RuntimeError(f"{who}: X_WG_measured is not connected")
-    s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
-    try:
-        p_SM, _, _ = read_tactile_inputs(ports, context, n_markers, allow_missing=allow_missing)
-        s.p_SM0 = [p.copy() for p in p_SM]
-    except ValueError as e:
-        s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
-    return s
-
-
-def regulate_squeeze(s, p_SM, t: float, ramp_time: float, params: "TacManParams") -> None:
-    """The grasp stage's squeeze regulation (``TacManParams.grasp_dN_limit``): once the ramp is
-    done, a settling ΔN_max past grasp_dN_limit·α·e_n scales the squeeze (``s.force_scale``) by
-    grasp_dN_target/(ΔN_max/α·e_n), at most down to grasp_min_force_fraction, and notes the time
-    (``s.t_squeeze``). ``s`` needs ``p_SM0``, ``force_scale``, ``t_squeeze``."""
-    p = params
-    if t < ramp_time - 1e-9 or t - s.t_squeeze < p.grasp_regulation_wait - 1e-9 or s.p_SM0 is None:
-        return
-    dN = max(float(np.nanmax(np.concatenate([[0.0], m[:, 0] - m0[:, 0]]))) for m, m0 in zip(p_SM, s.p_SM0))
-    limit = p.alpha * p.e_n
-    if dN > p.grasp_dN_limit * limit and s.force_scale > p.grasp_min_force_fraction + 1e-12:
-        s.force_scale = max(p.grasp_min_force_fraction, s.force_scale * p.grasp_dN_target * limit / dN)
-        s.t_squeeze = t
-
-
-def grasp_settled(s, t: float, ramp_time: float, settle_time: float) -> bool:
-    """The grasp counts as settled ``settle_time`` after the ramp and after the last squeeze
-    reduction."""
-    return t >= ramp_time + settle_time - 1e-9 and t - s.t_squeeze >= settle_time - 1e-9
-
-
-def calibrated_epsilon(p_SM, params: "TacManParams") -> float:
-    """The contact threshold ε at calibration: the smaller of the pads' adaptive ε (raises
-    ValueError when a pad has no usable contact)."""
-    return min(contact.adaptive_epsilon(m, fraction=params.epsilon_fraction, floor=params.epsilon_floor)
-               for m in p_SM)
-
-
-def markers_in_G(p_SM, X_GS) -> np.ndarray:
-    """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
-    return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
-
-
-def contact_constraints(p_SM, p_SM0, epsilon: float):
-    """The §III-C quantities of the current reading over its contact set: (masks per pad,
-    ΔN_max, ΔS_max, f_s), each pad against its no-contact reference C_0 (m, m, –). A marker
-    missing now (NaN) or in C_0 is in no contact set."""
-    masks = [contact.contact_mask(m, epsilon) & np.isfinite(m0[:, 0]) for m, m0 in zip(p_SM, p_SM0)]
-    dN = dS = fs = 0.0
-    for m, m0, k in zip(p_SM, p_SM0, masks):
-        a, b = contact.f_e(m, m0, k)
-        dN, dS = max(dN, a), max(dS, b)
-        fs = max(fs, contact.f_s(m, m0, k))
-    return masks, dN, dS, fs
-
-
-class TacManController(LeafSystem):
+class TacManController(TactileMethod):
     """Tac-Man: tactile-informed, prior-free manipulation of articulated objects.
 
     .. pydrake_system::
@@ -287,47 +100,29 @@ class TacManController(LeafSystem):
       new when its sequence number is higher than any seen: the constraints are evaluated on new
       frames only (a repeated, dropped or late frame is no new frame, never a fault); a pad with no
       new frame for ``stale_periods`` measured frame periods is stale. Unconnected: the ideal
-      sensor, a new frame every tick (see :func:`read_frame_stamps`).
+      sensor, a new frame every tick (see :func:`tacman_drake.tactile.read_frame_stamps`).
     - ``X_WG_command``: the commanded gripper pose (state: no direct feedthrough).
     - ``grasp_force``: commanded squeeze per pad, N: ``grasp_force`` ramped in, reduced during the
-      grasp stage when ΔN passes ``grasp_dN_limit`` (:func:`regulate_squeeze`).
+      grasp stage when ΔN passes ``grasp_dN_limit`` (:func:`tacman_drake.tactile.regulate_squeeze`).
     - ``stage``: :class:`Stage` as a float; ``termination``: :class:`Termination`.
     - ``constraints``: [ΔN_max, ΔS_max, f_s, f_d, ε, contact count] (m, m, –, m, m, –).
     - ``cycles``: completed execution–recovery cycles.
 
-    All outputs depend only on the controller's state, updated every ``params.period``.
-    The grasp: ``grasp_force`` (N per pad) ramps in over ``ramp_time`` (s); C_1 is recorded
-    ``settle_time`` (s) after the ramp.
+    Inputs and outputs are declared by :class:`~tacman_drake.tactile.TactileMethod`. All outputs
+    depend only on the controller's state, updated every ``params.period``. The grasp:
+    ``grasp_force`` (N per pad) ramps in over ``ramp_time`` (s); C_1 is recorded ``settle_time``
+    (s) after the ramp.
     """
 
     def __init__(self, params: Optional[TacManParams] = None, *, grasp_force: float = 16.0,
                  ramp_time: float = 0.2, settle_time: float = 0.4, n_markers: int = 49):
-        super().__init__()
-        self._p = params or TacManParams()
-        self._p.validate()
-        if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
-            raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
-        self._grasp = GraspForceRamp(grasp_force, ramp_time)
-        self._settle_time = float(settle_time)
-        self._n = int(n_markers)
+        params = params or TacManParams()
+        params.validate()
+        super().__init__(_State(), grasp_force=grasp_force, ramp_time=ramp_time, settle_time=settle_time,
+                         n_markers=n_markers)
+        self._p = params
         r = np.asarray(self._p.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
-        self._ports = declare_tactile_inputs(self, self._n)
-        self._state_index = self.DeclareAbstractState(AbstractValue.Make(_State()))
-        deps = {self.abstract_state_ticket(self._state_index)}
-        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
-                                       self._calc_command, prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force, prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("stage", 1, lambda c, o: o.SetFromVector([self._s(c).stage]),
-                                     prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("constraints", len(CONSTRAINT_NAMES),
-                                     lambda c, o: o.SetFromVector(self._s(c).constraints),
-                                     prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("cycles", 1, lambda c, o: o.SetFromVector([self._s(c).cycles]),
-                                     prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("termination", 1,
-                                     lambda c, o: o.SetFromVector([self._s(c).termination]),
-                                     prerequisites_of_calc=deps)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
 
@@ -336,30 +131,22 @@ class TacManController(LeafSystem):
         return self._p
 
     # -- state helpers -----------------------------------------------------------------------
-    def _s(self, context) -> _State:
-        return context.get_abstract_state(self._state_index).get_value()
-
-    def _calc_command(self, context, output):
-        output.set_value(RigidTransform(self._s(context).X_WG_cmd))
-
-    def _calc_force(self, context, output):
-        output.SetFromVector([self._s(context).force_scale * self._grasp(context.get_time())])
-
-    def fault_message(self, context) -> str:
-        """Why the controller faulted ("" if it did not)."""
-        return self._s(context).fault
+    def _cycles(self, s: _State) -> float:
+        return s.cycles
 
     @staticmethod
     def _to_G(p_SM, X_GS) -> np.ndarray:
         return markers_in_G(p_SM, X_GS)
 
     # -- events --------------------------------------------------------------------------------
+    @method_callback
     def _initialize(self, context, state):
         s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController",
                                   allow_missing=True)
         s.frames = TactileFrames()
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
+    @method_callback
     def _update(self, context, state):
         if self._s(context).stage in (Stage.DONE, Stage.FAULT):
             return  # latched: the held command stays

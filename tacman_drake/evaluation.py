@@ -11,78 +11,39 @@ import json
 import subprocess
 import sys
 import time
-import zlib
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 
-from tacman_drake import contact
 from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
-from tacman_drake.baselines import GraspForceRamp, PreplannedController
-from tacman_drake.controller import TACTILE_INPUTS, Stage, TacManController, Termination
-from tacman_drake.preprocess import TactilePreprocessor
+from tacman_drake.evaluator import CONTACT_EPSILON, EpisodeEvaluator, EvaluatorSummary, initial_accumulators
 from tacman_drake.gripper import reference_pad_body_name
-from tacman_drake.impedance import impedance_scenario, make_impedance_pull
 from tacman_drake.io import atomic_output, write_text_atomic
+from tacman_drake.methods import DEFAULT_METHOD, get_method
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import apply_perturbations
-from tacman_drake.priors import make_prior
+from tacman_drake.preprocess import TactilePreprocessor
 from tacman_drake.replay import add_replay_visualizers, replay_html
 from tacman_drake.scenario import Scenario, scenario_hash
-from tacman_drake.schema import LOG_KEYS, METHODS  # noqa: F401 (METHODS re-exported)
-from tacman_drake.servo import TacManServo, servo_scenario
+from tacman_drake.schema import LOG_KEYS, MethodError, Stage, Termination
 from tacman_drake.station import MakeTacManStation, station_info
+from tacman_drake.tactile import TACTILE_INPUTS
 
-CONTACT_EPSILON = contact.SIM_EPSILON  # m: a marker counts as touching in the record from here
+__all__ = ["CONTACT_EPSILON", "EpisodeLog", "EpisodeMonitor", "EpisodeOutcome", "EpisodeView",
+           "MethodReadout", "build_episode_diagram", "episode_record", "failure_kind", "make_method",
+           "method_readout", "run_episode", "station_scenario", "stderr_progress"]
+
 MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
-IMPEDANCE_PULL_DISTANCE = 1.2
-"""m: how far the impedance baseline's equilibrium travels along its preliminary direction. The
-same for every object (a prior-free method cannot know the stroke): longer than any suite
-object's handle path (the longest playboard groove is 0.93 m, a 60° door arc ≤ 0.5 m), so a
-straight pull is never cut short of what an object needs; the episode ends 0.5 s after it."""
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
-    """The controller system of ``method`` for ``scenario``, starting from the grasp X_WG0.
-
-    ``preplanned`` follows :func:`tacman_drake.priors.make_prior` of the object, corrupted by
-    ``run.prior_xi_std`` (one draw per episode, seeded by ``run.seed`` and the scenario name) and
-    ``run.prior_radius_scale``, its whole path turned about the initial grasp point by
-    ``run.prior_turn_G`` (what ``perturb.direction_deg`` sets).
-    """
-    grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
-    t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
-    if method == "tacman":
-        return TacManController(scenario.controller, grasp_force=scenario.grasp.force,
-                                ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
-                                n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
-    if method == "servo":
-        return TacManServo(scenario.controller, scenario.servo, grasp_force=scenario.grasp.force,
-                           ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
-                           n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
-    if method == "preplanned":
-        run = scenario.run
-        prior = make_prior(scenario.object, xi_std=run.prior_xi_std,
-                           radius_scale=run.prior_radius_scale,
-                           rng=np.random.default_rng([run.seed, zlib.crc32(scenario.name.encode())]))
-        X_HG = prior.X_WH(0.0).inverse() @ X_WG0
-        path = (lambda s: prior.X_WH(s) @ X_HG)
-        if any(run.prior_turn_G):  # the model misaligned like r: about p_WG0
-            R_WG0 = X_WG0.rotation()
-            R_G = Rotation.from_rotvec(run.prior_turn_G).as_matrix()
-            R_W = RotationMatrix(R_WG0.matrix() @ R_G @ R_WG0.matrix().T)
-            X_turn = (RigidTransform(X_WG0.translation()) @ RigidTransform(R_W)
-                      @ RigidTransform(-X_WG0.translation()))
-            path = (lambda s, f=path: X_turn @ f(s))
-        return PreplannedController(path, prior.s_end, run.pull_speed / prior.handle_speed, t_start, grasp)
-    if method == "impedance":
-        return make_impedance_pull(scenario, X_WG0, distance=IMPEDANCE_PULL_DISTANCE)
-    raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    """The system of the registered ``method`` for ``scenario``, from the grasp X_WG0
+    (:meth:`tacman_drake.methods.Method.build`)."""
+    return get_method(method).build(scenario, X_WG0)
 
 
 @functools.lru_cache(maxsize=1)
@@ -113,19 +74,6 @@ def _code_versions() -> dict:
     return {"package_version": version("tacman-drake"), "drake_version": version("drake"), "git_commit": commit}
 
 
-def _finite_max(values, default: float = 0.0) -> float:
-    """The largest finite value (markers a tracker lost read NaN), or ``default`` if none."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    return float(v.max()) if v.size else default
-
-
-def is_tactile(controller) -> bool:
-    """True for the tactile methods (``tacman``, ``servo``): the systems with the tactile inputs
-    and the stage / constraints / termination outputs."""
-    return isinstance(controller, (TacManController, TacManServo))
-
-
 class EpisodeLog:
     """Time series of one episode, sampled every MONITOR_PERIOD s; saved as one .npz file.
 
@@ -154,31 +102,32 @@ class EpisodeLog:
 
 
 def station_scenario(scenario: Scenario, method: str) -> Scenario:
-    """The scenario the station is built from for ``method``: the same, but a torque-controlled arm
-    for ``impedance`` and the servo's null-space centring gain for ``servo``."""
-    if method == "impedance":
-        return impedance_scenario(scenario)
-    if method == "servo":
-        return servo_scenario(scenario)
-    return scenario
+    """The scenario the station is built from for ``method`` (the registry's ``station``: e.g. a
+    torque-controlled arm for ``impedance``, the servo's null-space centring gain for ``servo``)."""
+    return get_method(method).station_scenario(scenario)
 
 
-def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=None):
-    """The station with ``method`` plugged in: (diagram, station, controller, StationInfo).
+def build_episode_diagram(scenario: Scenario, method: str = DEFAULT_METHOD, meshcat=None):
+    """The station with ``method`` plugged in and the evaluator beside it: (diagram, station,
+    controller, StationInfo). The evaluator is the diagram's subsystem ``evaluator``
+    (:class:`~tacman_drake.evaluator.EpisodeEvaluator`).
 
-    The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured).
-    The scenario's ``perturb`` block is resolved first (:func:`apply_perturbations`), once, for
-    both the station and the method (a resolved scenario resolves to itself).
+    The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured),
+    through the pre-processing step when ``scenario.preprocess.enabled``; the evaluator reads the
+    plant and the raw marker ports. The scenario's ``perturb`` block is resolved first
+    (:func:`apply_perturbations`), once, for both the station and the method (a resolved scenario
+    resolves to itself).
     """
-    scenario, _ = apply_perturbations(station_scenario(scenario, method))
+    entry = get_method(method)
+    scenario, _ = apply_perturbations(entry.station_scenario(scenario))
     station = MakeTacManStation(scenario, meshcat)
     info = station_info(station)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
-    controller = builder.AddNamedSystem(method, make_method(scenario, method, info.X_WG0))
+    controller = builder.AddNamedSystem(method, entry.build(scenario, info.X_WG0))
     builder.Connect(controller.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(controller.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
-    if is_tactile(controller):
+    if entry.tactile:
         source = {name: station.GetOutputPort(name) for name in TACTILE_INPUTS}
         if scenario.preprocess.enabled:  # the pre-processing step between the sensors and the method
             pre = builder.AddNamedSystem("tactile_preprocessor", TactilePreprocessor(
@@ -194,6 +143,16 @@ def build_episode_diagram(scenario: Scenario, method: str = "tacman", meshcat=No
                     source[name] = pre.GetOutputPort(name)
         for name in TACTILE_INPUTS:
             builder.Connect(source[name], controller.GetInputPort(name))
+    plant = station.GetSubsystemByName("plant")
+    evaluator = builder.AddNamedSystem("evaluator", EpisodeEvaluator(
+        plant, info.object_instance,
+        [plant.GetBodyByName(reference_pad_body_name(scenario.gel, side), info.gripper)
+         for side in ("left", "right")],
+        plant.GetBodyByName("handle", info.object_instance), ObjectKinematics(scenario.object),
+        n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols,
+        t_settled=scenario.grasp.ramp_time + scenario.grasp.settle_time, period=MONITOR_PERIOD))
+    for name in ("plant_state", "body_poses", "markers_left", "markers_right"):
+        builder.Connect(station.GetOutputPort(name), evaluator.GetInputPort(name))
     if meshcat is not None:  # the replay: camera framing and both pads' marker fields
         add_replay_visualizers(builder, station, scenario, info, meshcat)
     diagram = builder.Build()
@@ -218,9 +177,21 @@ class EpisodeView:
     controller: object
     controller_context: object
     info: object  # StationInfo: model instances and the start pose
+    evaluator: object = None
+    evaluator_context: object = None
+
+    @staticmethod
+    def of(diagram, context, station, controller, info) -> "EpisodeView":
+        """The view of an episode diagram of :func:`build_episode_diagram` in ``context``."""
+        plant = station.GetSubsystemByName("plant")
+        evaluator = diagram.GetSubsystemByName("evaluator")
+        return EpisodeView(diagram, context, station, station.GetMyContextFromRoot(context), plant,
+                           plant.GetMyContextFromRoot(context), controller,
+                           controller.GetMyContextFromRoot(context), info, evaluator,
+                           evaluator.GetMyContextFromRoot(context))
 
 
-def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[int] = None,
+def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optional[int] = None,
                 simulation_time: Optional[float] = None, progress=None,
                 stop_on_success: bool = False, log_path=None, html_path=None,
                 monitor: Optional[Callable[[float, EpisodeView], None]] = None) -> dict:
@@ -228,146 +199,200 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
 
     ``log_path``: save an :class:`EpisodeLog` (.npz). ``html_path``: save a self-contained
     Meshcat replay (Meshcat served on loopback only). ``monitor(t, view)``: called once at
-    t = 0 (after ``Simulator.Initialize``) and after every monitor sample (every
+    t = 0 (after ``Simulator.Initialize``) and after every evaluator sample (every
     ``MONITOR_PERIOD`` s of simulated time), with an :class:`EpisodeView`.
     """
     if seed is not None:  # one seed drives the episode and the sensor noise
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
                                        sensor=dataclasses.replace(scenario.sensor, seed=seed))
-    seed = scenario.run.seed
     scenario, draws = apply_perturbations(scenario)  # one resolved world for station, method, record
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
     if not T > 0:
         raise ValueError(f"simulation_time must be > 0 s, got {T}")
-    meshcat = None
-    if html_path is not None:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    meshcat = _loopback_meshcat() if html_path is not None else None
     diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
-    tactile = is_tactile(controller)
-
-    context = diagram.CreateDefaultContext()
-    station_context = station.GetMyContextFromRoot(context)
-    plant = station.GetSubsystemByName("plant")
-    plant_context = plant.GetMyContextFromRoot(context)
-    kinematics = ObjectKinematics(scenario.object)  # ground truth → progress, evaluator only
-
-    def object_progress() -> float:
-        return kinematics.progress(plant.GetPositions(plant_context, info.object_instance))
-
-    pads = [plant.GetBodyByName(reference_pad_body_name(scenario.gel, side), info.gripper)
-            for side in ("left", "right")]
-    handle = plant.GetBodyByName("handle", info.object_instance)
-    target = kinematics.target
-
-    controller_context = controller.GetMyContextFromRoot(context)
-    simulator = Simulator(diagram, context)
+    simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(0.0)
+    view = EpisodeView.of(diagram, simulator.get_mutable_context(), station, controller, info)
+    entry = get_method(method)
+    finish = T if entry.finish_time is None else entry.finish_time(controller) + 0.5
+    watch = EpisodeMonitor(view, entry, t_end=min(T, finish), stop_on_success=stop_on_success,
+                           log=EpisodeLog() if log_path is not None else None, progress=progress,
+                           monitor=monitor)
+    simulator.set_monitor(watch)
     if meshcat is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
     simulator.Initialize()
-    view = EpisodeView(diagram, context, station, station_context, plant, plant_context, controller,
-                       controller_context, info)
     if monitor is not None:
         monitor(0.0, view)
-    marker_ports = [station.GetOutputPort(f"markers_{side}") for side in ("left", "right")]
-
-    def markers():
-        return [port.Eval(station_context).reshape(-1, 3) for port in marker_ports]
-
-    C_0 = [m.copy() for m in markers()]  # before any contact, as the controller's reference
-    log = EpisodeLog() if log_path is not None else None
     wall0 = time.perf_counter()
-    t_settled = scenario.grasp.ramp_time + scenario.grasp.settle_time
-    finish = controller.finish_time() + 0.5 if hasattr(controller, "finish_time") else T
-    t_end = min(T, finish)
-    initial_contact = None
-    X_PH_ref = None  # per pad, the handle's pose in the pad once the grasp settled
-    max_slip = max_twist = 0.0
-    max_dN = max_dS = 0.0
-    t_above = None  # since when the object has been at or past its target (None: it is not)
-    failure = None  # (termination, message) of an episode the simulation could not finish
-    q = float("nan")
-    t = 0.0
-    while t < t_end - 1e-9:
-        t_next = min(t + MONITOR_PERIOD, t_end)
-        try:
-            simulator.AdvanceTo(t_next)
-        except Exception as e:  # noqa: BLE001 — a failed step ends the episode in an error record
-            failure = (_failure_kind(e, controller), f"{type(e).__name__}: {e}")
-            t = float(context.get_time())
-            break
-        t = t_next
-        q = object_progress()
-        if not np.isfinite(q):
-            failure = ("nonfinite_state", f"ground-truth progress is {q} at t = {t:.3f} s")
-            break
-        if q >= target:
-            t_above = t if t_above is None else t_above
-        else:
-            t_above = None
-        X_PHs = [plant.EvalBodyPoseInWorld(plant_context, pad).inverse()
-                 @ plant.EvalBodyPoseInWorld(plant_context, handle) for pad in pads]
-        m_now = markers()
-        if initial_contact is None and t >= t_settled - 1e-9:
-            ml, mr = m_now
-            initial_contact = {
-                "n_markers_left": int(np.sum(ml[:, 0] >= CONTACT_EPSILON)),
-                "n_markers_right": int(np.sum(mr[:, 0] >= CONTACT_EPSILON)),
-                "dN_max_mm": round(1e3 * max(_finite_max(ml[:, 0]), _finite_max(mr[:, 0])), 4),
-            }
-            X_PH_ref = X_PHs
-        if X_PH_ref is not None:
-            for X, X0 in zip(X_PHs, X_PH_ref):  # slip: the handle moving in each pad's frame P
-                max_slip = max(max_slip, float(np.linalg.norm(X.translation()[1:] - X0.translation()[1:])))
-                max_twist = max(max_twist, _twist_angle(X0.rotation().inverse() @ X.rotation()))
-            for m, m0 in zip(m_now, C_0):  # what the sensors saw, after the grasp settled
-                touching = contact.contact_mask(m, CONTACT_EPSILON)
-                max_dN = max(max_dN, _finite_max(m[:, 0]))
-                if np.any(touching):
-                    max_dS = max(max_dS, _finite_max(contact.shear(m, m0)[touching]))
-        if log is not None:
-            log.append(**_sample(station, station_context, controller, controller_context, tactile,
-                                 t, q, m_now))
-        if monitor is not None:
-            monitor(t, view)
-        if progress is not None:
-            progress(t, t_end, q)
-        if stop_on_success and t_above is not None:
-            break
-        if tactile:
-            stage = int(controller.GetOutputPort("stage").Eval(controller_context)[0])
-            if stage in (Stage.DONE, Stage.FAULT):
-                break
+    try:
+        simulator.AdvanceTo(watch.t_end)
+    except Exception as e:  # noqa: BLE001 — a failed step ends the episode in an error record
+        watch.fail(failure_kind(e), e, float(view.context.get_time()))
     wall = time.perf_counter() - wall0
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-    if failure is None:
-        q = object_progress()
+    record = episode_record(scenario, method, draws, watch.outcome(wall, finish <= T),
+                            method_readout(view, entry), kinematics=ObjectKinematics(scenario.object),
+                            X_WG0=info.X_WG0)
+    if meshcat is not None:
+        write_text_atomic(html_path, replay_html(meshcat, record))  # titled with the episode
+    if log_path is not None:
+        p = scenario.controller
+        watch.log.save(log_path, markers_rest=scenario.gel.marker_positions(),
+                       bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
+    return record
+
+
+def _loopback_meshcat():
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    return Meshcat(MeshcatParams(host="localhost"))
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeOutcome:
+    """How the simulation of an episode ended (:meth:`EpisodeMonitor.outcome`): the evaluator's
+    summary at its last sample, the simulated time t (s), the wall time (s), the failure
+    (termination, message) or None, whether the run stopped at success, and whether the method's
+    own finish time fell within the time limit."""
+
+    summary: EvaluatorSummary
+    t: float
+    wall: float
+    failure: Optional[tuple]
+    stopped_at_success: bool
+    finished: bool
+
+
+class EpisodeMonitor:
+    """The episode's ``Simulator`` monitor. At every evaluator sample instant (every
+    ``MONITOR_PERIOD`` s and at ``t_end``) it reads the evaluator's summary, appends to the log,
+    calls the user's monitor and the progress display, and ends the run (``ReachedTermination``)
+    when the ground truth turns non-finite, when ``stop_on_success`` and the object is at its
+    target, or when a tactile method reports DONE or FAULT."""
+
+    def __init__(self, view: EpisodeView, entry, *, t_end: float, stop_on_success: bool, log=None,
+                 progress=None, monitor=None):
+        self.view, self.entry, self.t_end = view, entry, float(t_end)
+        self.stop_on_success, self.log, self.progress, self.monitor = stop_on_success, log, progress, monitor
+        self.period = view.evaluator.period
+        self.k = 1
+        self.t = 0.0
+        self.summary = EvaluatorSummary.from_vector(initial_accumulators(0))
+        self.failure = None
+        self.stopped_at_success = False
+
+    def __call__(self, context) -> EventStatus:
+        t = float(context.get_time())
+        if t < min(self.k * self.period, self.t_end) - 1e-9:
+            return EventStatus.Succeeded()
+        while self.k * self.period <= t + 1e-9:
+            self.k += 1
+        v = self.view
+        summary = v.evaluator.summary(v.evaluator_context)
+        self.t = t
+        if not np.isfinite(summary.progress):
+            self.summary = dataclasses.replace(self.summary, progress=float("nan"))
+            self.failure = ("nonfinite_state",
+                            f"ground-truth progress is {summary.progress} at t = {t:.3f} s")
+            return EventStatus.ReachedTermination(v.diagram, self.failure[1])
+        self.summary = summary
+        if self.log is not None:
+            self.log.append(**_sample(v, self.entry.tactile, t, summary.progress))
+        if self.monitor is not None:
+            self.monitor(t, v)
+        if self.progress is not None:
+            self.progress(t, self.t_end, summary.progress)
+        if self.stop_on_success and summary.t_above is not None:
+            self.stopped_at_success = True
+            return EventStatus.ReachedTermination(v.diagram, "success")
+        if self.entry.tactile:
+            stage = int(v.controller.GetOutputPort("stage").Eval(v.controller_context)[0])
+            if stage in (Stage.DONE, Stage.FAULT):
+                return EventStatus.ReachedTermination(v.diagram, Stage(stage).name.lower())
+        return EventStatus.Succeeded()
+
+    def fail(self, kind: str, error: BaseException, t: float):
+        """Records a simulation that raised ``error`` at ``t``."""
+        cause = error.__cause__ if isinstance(error, MethodError) and error.__cause__ else error
+        self.failure, self.t = (kind, f"{type(cause).__name__}: {cause}"), t
+
+    def outcome(self, wall: float, finished: bool) -> EpisodeOutcome:
+        return EpisodeOutcome(self.summary, self.t, wall, self.failure, self.stopped_at_success, finished)
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodReadout:
+    """What the record takes from the method and the station at the end: the commanded pose
+    (4×4), and for a tactile method its cycles, termination code, fault message and articulation
+    estimate (None otherwise); the differential-IK periods that held the arm (None if the state
+    cannot be evaluated), the push perturbation's start time (s; None: none or never reached,
+    ``has_push``: whether there is one), the impedance null-space damping used (N·m·s/rad)."""
+
+    X_WG_command: np.ndarray
+    tactile: bool
+    cycles: Optional[int] = None
+    termination: int = 0
+    fault: str = ""
+    articulation: Optional[ArticulationEstimate] = None
+    ik_holds: Optional[int] = None
+    has_push: bool = False
+    push_time: Optional[float] = None
+    impedance_nullspace_damping: Optional[float] = None
+
+
+def method_readout(view: EpisodeView, entry) -> MethodReadout:
+    """The :class:`MethodReadout` of a finished episode."""
+    c, cc = view.controller, view.controller_context
+
+    def out(name):
+        return c.GetOutputPort(name).Eval(cc)
+
+    fields = {"X_WG_command": out("X_WG_command").GetAsMatrix4(), "tactile": entry.tactile,
+              "impedance_nullspace_damping": view.info.impedance_nullspace_damping}
+    if entry.tactile:
+        fields.update(cycles=int(out("cycles")[0]), termination=int(out("termination")[0]),
+                      fault=c.fault_message(cc))
+    if c.HasOutputPort("articulation"):
+        fields["articulation"] = ArticulationEstimate.from_vector(out("articulation"))
+    try:
+        fields["ik_holds"] = int(view.station.GetOutputPort("diff_ik_status").Eval(view.station_context)[1])
+    except Exception:  # noqa: BLE001 — a failed plant state cannot be evaluated any more
+        fields["ik_holds"] = None
+    if view.station.HasSubsystemNamed("handle_push"):
+        push = view.station.GetSubsystemByName("handle_push")
+        fields.update(has_push=True, push_time=push.start_time(push.GetMyContextFromRoot(view.context)))
+    return MethodReadout(**fields)
+
+
+def episode_record(scenario: Scenario, method: str, draws: dict, outcome: EpisodeOutcome,
+                   readout: MethodReadout, *, kinematics: ObjectKinematics, X_WG0) -> dict:
+    """The result record (README "Result record") of an episode: a function of the resolved
+    scenario, the perturbation draws, the evaluator's summary and the run's outcome, and what the
+    method and station show at the end."""
+    s, failure = outcome.summary, outcome.failure
+    q = s.progress  # at the last sample: the end of the run, or the last before a failure
+    target = kinematics.target
     success = bool(failure is None and q >= target)
-    time_to_success = t_above if success else None  # the final stretch at or past the target
-    cycles = None
-    if tactile:
-        cycles = int(controller.GetOutputPort("cycles").Eval(controller_context)[0])
-    code = int(controller.GetOutputPort("termination").Eval(controller_context)[0]) if tactile else 0
+    finite_q = bool(np.isfinite(q))
     if failure is not None:
         termination = failure[0]
-    elif code:
-        termination = Termination(code).name.lower()
-    elif stop_on_success and success:
+    elif readout.termination:
+        termination = Termination(readout.termination).name.lower()
+    elif outcome.stopped_at_success and success:
         termination = "success"
-    elif tactile:
+    elif readout.tactile:
         termination = "timeout"
     else:
-        termination = "completed" if finish <= T else "timeout"
-    finite_q = bool(np.isfinite(q))
-    X_cmd = controller.GetOutputPort("X_WG_command").Eval(controller_context).GetAsMatrix4()
+        termination = "completed" if outcome.finished else "timeout"
+    t, wall = outcome.t, outcome.wall
     record = {
         "scenario": scenario.name,
         "method": method,
-        "seed": int(seed),
+        "seed": int(scenario.run.seed),
         "success": success,
         "sr_w": round(float(min(max(q, 0.0), target) / target), 4) if finite_q else None,
         "progress": round(float(q), 5) if finite_q else None,
@@ -377,74 +402,48 @@ def run_episode(scenario: Scenario, method: str = "tacman", *, seed: Optional[in
         "sim_time_s": round(t, 4),
         "wall_time_s": round(wall, 3),
         "rtf": round(t / wall, 3) if wall > 0 else None,
-        "time_to_success_s": None if time_to_success is None else round(time_to_success, 3),
+        "time_to_success_s": round(s.t_above, 3) if success and s.t_above is not None else None,
         "termination": termination,
-        "cycles": cycles,
-        "max_slip_mm": round(1e3 * max_slip, 4),
-        "max_twist_slip_deg": round(float(np.degrees(max_twist)), 4),
-        "max_dN_mm": round(1e3 * max_dN, 4),
-        "max_dS_mm": round(1e3 * max_dS, 4),
-        "initial_contact": initial_contact,
+        "cycles": readout.cycles,
+        "max_slip_mm": round(1e3 * s.max_slip, 4),
+        "max_twist_slip_deg": round(float(np.degrees(s.max_twist)), 4),
+        "max_dN_mm": round(1e3 * s.max_dN, 4),
+        "max_dS_mm": round(1e3 * s.max_dS, 4),
+        "initial_contact": s.initial_contact(),
         "time_step": scenario.plant_config.time_step,
-        "command_finite": bool(np.all(np.isfinite(X_cmd))),
+        "command_finite": bool(np.all(np.isfinite(readout.X_WG_command))),
     }
     if failure is not None:  # an error record: not a result, retried by a resumed suite
         record["error"] = failure[1]
-    if tactile:
-        fault = controller.fault_message(controller_context) if hasattr(controller, "fault_message") else ""
-        if fault:
-            record["fault"] = fault
+    if readout.fault:
+        record["fault"] = readout.fault
     if draws:
-        if station.HasSubsystemNamed("handle_push"):
-            push = station.GetSubsystemByName("handle_push")
-            t_push = push.start_time(push.GetMyContextFromRoot(context))
+        draws = dict(draws)
+        if readout.has_push:
+            t_push = readout.push_time
             draws["push_time_s"] = None if t_push is None else round(t_push, 4)  # None: never reached
         record["perturbation"] = draws
     record.update(_code_versions())
     record["scenario_hash"] = scenario_hash(scenario)
-    try:
-        ik_status = station.GetOutputPort("diff_ik_status").Eval(station_context)
-        record["ik_holds"] = int(ik_status[1])  # differential-IK periods that held the arm
-    except Exception:  # noqa: BLE001 — a failed plant state cannot be evaluated any more
-        record["ik_holds"] = None
-    if controller.HasOutputPort("articulation"):
-        estimate = ArticulationEstimate.from_vector(
-            controller.GetOutputPort("articulation").Eval(controller_context))
-        record["articulation"] = articulation_record(estimate, kinematics, info.X_WG0)
-    D_null = info.impedance_nullspace_damping
+    record["ik_holds"] = readout.ik_holds
+    if readout.articulation is not None:
+        record["articulation"] = articulation_record(readout.articulation, kinematics, X_WG0)
+    D_null = readout.impedance_nullspace_damping
     if D_null is not None and D_null != scenario.arm.impedance_nullspace_damping:
         record["impedance_nullspace_damping_used"] = D_null  # N·m·s/rad, lowered for stability
-    if meshcat is not None:
-        write_text_atomic(html_path, replay_html(meshcat, record))  # titled with the episode
-    if log is not None:
-        p = scenario.controller
-        log.save(log_path, markers_rest=scenario.gel.marker_positions(),
-                 bounds=p.alpha * np.array([p.e_n, p.e_s, p.delta0, p.d]), meta=record)
     return record
 
 
-def _twist_angle(R) -> float:
-    """|rotation about the pad normal x| of the relative rotation R (rad): the handle's twist
-    in the grip (the in-plane tilts are the squeeze's, not slip)."""
-    aa = R.ToAngleAxis()
-    return abs(float(aa.axis()[0] * aa.angle()))
-
-
-_METHOD_MODULES = ("controller", "servo", "baselines", "impedance", "contact", "articulation")
-
-
-def _failure_kind(error: BaseException, controller) -> str:
-    """``controller_error`` when the exception was raised inside a method's code (a tactile
-    controller, a baseline, or the numerics they call), else ``simulator_error`` (the plant, SAP,
-    geometry, a station system)."""
-    import traceback
-
-    here = Path(__file__).resolve()
-    method_files = {str(here.with_name(f"{m}.py")) for m in _METHOD_MODULES}
-    method_files.add(str(Path(sys.modules[type(controller).__module__].__file__).resolve()))
-    for frame in traceback.extract_tb(error.__traceback__):
-        if str(Path(frame.filename).resolve()) in method_files:
+def failure_kind(error: BaseException) -> str:
+    """``controller_error`` when the exception was raised inside a method's own callback (a
+    :class:`~tacman_drake.schema.MethodError`, anywhere in its chain of causes), else
+    ``simulator_error`` (the plant, SAP, geometry, a station system)."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, MethodError):
             return "controller_error"
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
     return "simulator_error"
 
 
@@ -471,19 +470,22 @@ def articulation_record(estimate: ArticulationEstimate, kinematics: ObjectKinema
     return out
 
 
-def _sample(station, station_context, controller, controller_context, tactile, t, q, m_now) -> dict:
+def _sample(view: EpisodeView, tactile: bool, t: float, q: float) -> dict:
+    """One row of the :class:`EpisodeLog`."""
     def out(name):
-        return controller.GetOutputPort(name).Eval(controller_context)
+        return view.controller.GetOutputPort(name).Eval(view.controller_context)
 
+    markers = [view.station.GetOutputPort(f"markers_{side}").Eval(view.station_context).reshape(-1, 3)
+               for side in ("left", "right")]
     return dict(
         t=t, q_object=q,
         stage=out("stage")[0] if tactile else -1,
         cycles=out("cycles")[0] if tactile else -1,
         constraints=out("constraints") if tactile else np.full(6, np.nan),
         X_WG_command=out("X_WG_command").GetAsMatrix4(),
-        X_WG_measured=station.GetOutputPort("X_WG_measured").Eval(station_context).GetAsMatrix4(),
-        markers_left=m_now[0],
-        markers_right=m_now[1],
+        X_WG_measured=view.station.GetOutputPort("X_WG_measured").Eval(view.station_context).GetAsMatrix4(),
+        markers_left=markers[0],
+        markers_right=markers[1],
         grasp_force=out("grasp_force")[0],
     )
 

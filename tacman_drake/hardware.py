@@ -461,15 +461,16 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
-    from tacman_drake.controller import Stage, Termination
-    from tacman_drake.evaluation import make_method
+    from tacman_drake.schema import Stage, Termination
+    from tacman_drake.methods import get_method, method_names
     from tacman_drake.perturb import apply_perturbations
 
-    if method not in ("tacman", "servo"):
-        raise ValueError(f"control --lcm runs a tactile method (tacman, servo), got {method!r}")
+    if not get_method(method).tactile:
+        tactile = ", ".join(method_names(tactile=True))
+        raise ValueError(f"control --lcm runs a tactile method ({tactile}), got {method!r}")
     scenario, _ = apply_perturbations(scenario)
     lcm = DrakeLcm(check_url(url))
-    controller = make_method(scenario, method, RigidTransform())  # X_WG0 is read from its ports
+    controller = get_method(method).build(scenario, RigidTransform())  # X_WG0 is read from its ports
     n = scenario.gel.marker_rows * scenario.gel.marker_cols
     diagram = MakeLcmController(controller, n, lcm)
     robot_time = [0.0]

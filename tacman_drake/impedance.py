@@ -49,6 +49,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from tacman_drake.baselines import GraspForceRamp
+from tacman_drake.schema import method_callback
 
 # ---------------------------------------------------------------------------------------------
 # Pure math (numpy).
@@ -301,8 +302,8 @@ class ImpedancePullController(LeafSystem):
         self._speed, self._distance, self._t_start = float(speed), float(distance), float(t_start)
         self._grasp = grasp
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
-                                       self._calc_pose)
-        self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force)
+                                       method_callback(self._calc_pose))
+        self.DeclareVectorOutputPort("grasp_force", 1, method_callback(self._calc_force))
 
     @property
     def direction_W(self) -> np.ndarray:

@@ -1,5 +1,6 @@
-"""What the systems, the CLI and analysis/ share, defined once and free of pydrake: the methods,
-the controllers' stages and terminations, the constraint vector's names, the episode log's keys.
+"""What the systems, the CLI and analysis/ share, defined once and free of pydrake: the
+controllers' stages and terminations, the constraint vector's names, the episode log's keys,
+the methods' own error (:class:`MethodError`).
 
 ``tacman_drake.controller`` re-exports :class:`Stage`, :class:`Termination` and
 :data:`CONSTRAINT_NAMES`; ``tacman-drake --help`` and the plots import this module without
@@ -7,12 +8,32 @@ importing Drake.
 """
 
 import enum
+import functools
 
-METHODS = ("tacman", "servo", "preplanned", "impedance")
-"""The episode methods: the paper's tactile controller, the continuous tactile servo, and the two
-baselines (a pre-planned trajectory from a kinematic prior, a Cartesian impedance pull)."""
-TACTILE_METHODS = ("tacman", "servo")
-"""The methods with the tactile inputs and the stage / constraints / termination outputs."""
+
+
+class MethodError(RuntimeError):
+    """An exception raised inside a method's own computation (a callback wrapped by
+    :func:`method_callback`: its update or initialization events, the outputs it computes). An
+    episode that ends with one is a ``controller_error``; anything else the simulator raises is a
+    ``simulator_error``. The original exception is ``__cause__``."""
+
+
+def method_callback(fn):
+    """Wraps a method system's callback so that what it raises reaches the simulator's caller as a
+    :class:`MethodError` (from the original exception). Use it on every event handler and output
+    calculation a method declares."""
+
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except MethodError:
+            raise
+        except Exception as e:  # noqa: BLE001 — re-raised, attributed to the method
+            raise MethodError(f"{type(e).__name__}: {e}") from e
+
+    return wrapped
 
 
 class Stage(enum.IntEnum):

@@ -41,29 +41,24 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import LeafSystem
 from scipy.spatial.transform import Rotation
 
 from tacman_drake import articulation, contact
-from tacman_drake.baselines import GraspForceRamp
-from tacman_drake.controller import (
-    CONSTRAINT_NAMES,
-    Stage,
+from tacman_drake.frames import PoseHistory
+from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
+from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination, method_callback
+from tacman_drake.tactile import (
     TactileFrames,
-    Termination,
+    TactileMethod,
     calibrated_epsilon,
     contact_constraints,
-    declare_tactile_inputs,
     grasp_settled,
     initial_tactile_state,
     markers_in_G,
     read_new_frames,
     regulate_squeeze,
 )
-from tacman_drake.frames import PoseHistory
-from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
 
 POSE_HORIZON = 0.5
 """s: how far back the servo keeps its measured gripper poses, to pair a frame with the pose at
@@ -149,7 +144,7 @@ def servo_scenario(scenario):
     return dataclasses.replace(scenario, arm=dataclasses.replace(scenario.arm, joint_centering_gain=gain))
 
 
-class TacManServo(LeafSystem):
+class TacManServo(TactileMethod):
     """Tac-Man as a continuous tactile servo (module docstring).
 
     .. pydrake_system::
@@ -161,6 +156,8 @@ class TacManServo(LeafSystem):
         - X_GS_left
         - X_GS_right
         - X_WG_measured
+        - frame_stamp_left (optional)
+        - frame_stamp_right (optional)
         output_ports:
         - X_WG_command
         - grasp_force
@@ -172,51 +169,35 @@ class TacManServo(LeafSystem):
         - servo_state
 
     Inputs and ``X_WG_command``, ``grasp_force``, ``stage``, ``constraints``, ``termination`` as
-    :class:`~tacman_drake.controller.TacManController` (``stage`` goes GRASP → EXECUTE → DONE or
-    FAULT; there is no RECOVER). ``cycles`` is always 0 (no execute–recover cycles).
+    :class:`~tacman_drake.tactile.TactileMethod` (``stage`` goes GRASP → EXECUTE → DONE or FAULT;
+    there is no RECOVER). ``cycles`` is always 0 (no execute–recover cycles). ``grasp_force`` is
+    recomputed at every evaluation (``GRASP_FORCE_TRACKS_TIME``), not cached with the state.
     ``articulation``: :meth:`tacman_drake.articulation.ArticulationEstimate.as_vector`.
     ``servo_state``: :data:`SERVO_STATE_NAMES`. All outputs are state, updated every
     ``servo.period``.
     """
 
+    GRASP_FORCE_TRACKS_TIME = True
+
     def __init__(self, bounds: Optional[TacManParams] = None, params: Optional[ServoParams] = None, *,
                  grasp_force: float = 16.0, ramp_time: float = 0.2, settle_time: float = 0.4,
                  n_markers: int = 49):
-        super().__init__()
-        self._b = bounds or TacManParams()
-        self._b.validate()
-        self._p = params or ServoParams()
-        self._p.validate()
-        if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
-            raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
-        self._grasp = GraspForceRamp(grasp_force, ramp_time)
-        self._settle_time = float(settle_time)
-        self._n = int(n_markers)
+        bounds = bounds or TacManParams()
+        bounds.validate()
+        params = params or ServoParams()
+        params.validate()
+        super().__init__(_ServoState(), grasp_force=grasp_force, ramp_time=ramp_time,
+                         settle_time=settle_time, n_markers=n_markers)
+        self._b = bounds
+        self._p = params
         r = np.asarray(self._b.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
         self._limits = self._b.alpha * np.array([self._b.e_n, self._b.e_s, self._b.delta0, self._b.d])
         self._window = max(2, int(round(VELOCITY_HORIZON / self._p.period)) + 1)
         self._stop_len = max(2, int(round(self._p.stop_window / self._p.period)) + 1)
         self._pose_capacity = int(round(POSE_HORIZON / self._p.period)) + 2
-        self._ports = declare_tactile_inputs(self, self._n)
-        self._state_index = self.DeclareAbstractState(AbstractValue.Make(_ServoState()))
-        deps = {self.abstract_state_ticket(self._state_index)}
-
-        def vec(name, size, get):
-            self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(get(self._s(c))),
-                                         prerequisites_of_calc=deps)
-
-        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
-                                       lambda c, o: o.set_value(RigidTransform(self._s(c).X_WG_cmd)),
-                                       prerequisites_of_calc=deps)
-        self.DeclareVectorOutputPort("grasp_force", 1, lambda c, o: o.SetFromVector(
-            [self._s(c).force_scale * self._grasp(c.get_time())]))
-        vec("stage", 1, lambda s: [s.stage])
-        vec("constraints", len(CONSTRAINT_NAMES), lambda s: s.constraints)
-        vec("cycles", 1, lambda s: [0.0])
-        vec("termination", 1, lambda s: [s.termination])
-        vec("articulation", articulation.PORT_SIZE, lambda s: s.art)
-        vec("servo_state", len(SERVO_STATE_NAMES), lambda s: s.servo)
+        self.declare_state_output("articulation", articulation.PORT_SIZE, lambda s: s.art)
+        self.declare_state_output("servo_state", len(SERVO_STATE_NAMES), lambda s: s.servo)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
 
@@ -228,22 +209,17 @@ class TacManServo(LeafSystem):
     def bounds(self) -> TacManParams:
         return self._b
 
-    def _s(self, context) -> _ServoState:
-        return context.get_abstract_state(self._state_index).get_value()
-
-    def fault_message(self, context) -> str:
-        """Why the servo faulted ("" if it did not)."""
-        return self._s(context).fault
-
     def articulation_estimate(self, context) -> articulation.ArticulationEstimate:
         return articulation.ArticulationEstimate.from_vector(self._s(context).art)
 
     # -- events --------------------------------------------------------------------------------
+    @method_callback
     def _initialize(self, context, state):
         s = initial_tactile_state(_ServoState(), self._ports, context, self._n, "TacManServo",
                                   allow_missing=True)
         state.get_mutable_abstract_state(self._state_index).set_value(s)
 
+    @method_callback
     def _update(self, context, state):
         if self._s(context).stage in (Stage.DONE, Stage.FAULT):
             return

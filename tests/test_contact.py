@@ -153,7 +153,7 @@ def test_tilt_rotation_of_a_rigid_turn_seen_by_both_pads():
 
 
 def test_missing_markers_are_in_no_contact_set_and_do_not_break_epsilon():
-    from tacman_drake.controller import contact_constraints
+    from tacman_drake.tactile import contact_constraints
 
     rest = GelParams().marker_positions()
     p = rest.copy()

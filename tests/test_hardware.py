@@ -13,7 +13,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from tacman_drake.controller import TACTILE_INPUTS
+from tacman_drake.tactile import TACTILE_INPUTS
 from tacman_drake.frames import STAMP_SIZE
 from tacman_drake.hardware import (CHANNEL_COMMAND, NO_FRAME_STAMP, GripperCommandDecoder, TactileFrameDecoder,
                                    TactileFrameEncoder, check_url, decode_tactile, encode_tactile)

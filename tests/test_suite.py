@@ -10,7 +10,9 @@ import pytest
 
 from tacman_drake.batch import store, suite
 from tacman_drake.cli import main
-from tacman_drake.evaluation import METHODS
+from tacman_drake.methods import method_names
+
+METHODS = method_names()
 from tacman_drake.batch.suite import SuiteError, episode_key, episodes, run_suite, summarize, table_markdown
 from tacman_drake.catalog import load_scenario
 

@@ -31,7 +31,7 @@ from tacman_drake.batch import runner as jobs
 from tacman_drake.batch import store
 from tacman_drake.batch.tables import records_table
 from tacman_drake.io import atomic_output, write_text_atomic
-from tacman_drake.schema import TACTILE_METHODS
+from tacman_drake.methods import DEFAULT_METHOD, method_names
 
 
 class ExperimentError(store.JobError):
@@ -108,7 +108,7 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                              "OUT/results.jsonl (every case must have its record; the figure is not "
                              "redrawn, plot_experiment.py does that from the folder)")
     if tactile_method:
-        parser.add_argument("--method", choices=TACTILE_METHODS, default="tacman",
+        parser.add_argument("--method", choices=method_names(tactile=True), default=DEFAULT_METHOD,
                             help="the tactile method the experiment runs: tacman (the paper's, "
                                  "default) or servo (the continuous tactile servo)")
     return parser

@@ -39,7 +39,7 @@ from tacman_drake.batch import runner as jobs
 from tacman_drake.batch import store, tables
 from tacman_drake.batch.tables import markdown_table
 from tacman_drake.categories import CATEGORIES
-from tacman_drake.schema import METHODS
+from tacman_drake.methods import get_method, method_names
 
 KNOWN_SUITES = ("paper", "smoke", "robust")
 """The suites: the library's ``paper`` and ``smoke`` object lists, and ``robust`` (below)."""
@@ -94,14 +94,11 @@ ROBUST_ROW_OVERLAYS = {
 per-marker Kalman filter on; the ``_smoothed`` rows the same step with the spatial shear mean
 instead (``SMOOTHED``)."""
 
-ROBUST_TACTILE = ("tacman", "servo")
 ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg", "noise_1zeta",
                         "noise_2zeta", "push_5N", "push_15N")
 """The rows the baselines (``preplanned``, ``impedance``) run in ``robust``: the direction (their
 model / pull direction turned like r), noise (they read no markers: a control) and push rows."""
 
-METHOD_ORDER = METHODS
-METHOD_LABELS = {"tacman": "Tac-Man", "servo": "Tac-Man servo", "preplanned": "pre-planned", "impedance": "impedance"}
 
 FLOWBOT = "FlowBot3D"
 FLOWBOT_NOTE = "not run: needs PartNet-Mobility and trained weights, unavailable offline"
@@ -174,7 +171,10 @@ def record_category(record: dict) -> str:
 
 
 def method_label(method: str) -> str:
-    return METHOD_LABELS.get(method, method)
+    try:
+        return get_method(method).label or method
+    except ValueError:  # a record of a method this process has not registered
+        return method
 
 
 def order_categories(cats) -> list:
@@ -184,7 +184,8 @@ def order_categories(cats) -> list:
 
 def order_methods(methods) -> list:
     methods = set(methods)
-    return [m for m in METHOD_ORDER if m in methods] + sorted(m for m in methods if m not in METHOD_ORDER)
+    order = method_names()
+    return [m for m in order if m in methods] + sorted(m for m in methods if m not in order)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -217,9 +218,8 @@ def parse_list(text: str, option: str) -> list:
 
 
 def check_methods(methods) -> list:
-    """The method names, checked against :data:`tacman_drake.evaluation.METHODS`; default all."""
-    from tacman_drake.evaluation import METHODS
-
+    """The method names, checked against the registry (:mod:`tacman_drake.methods`); default all."""
+    METHODS = method_names()
     if methods is None:
         return list(METHODS)
     if isinstance(methods, str):
@@ -322,7 +322,7 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
             raise SuiteError(f"--set: {e}") from None
 
     def runs(method, row):
-        return row is None or method in ROBUST_TACTILE or row in ROBUST_BASELINE_ROWS
+        return row is None or get_method(method).tactile or row in ROBUST_BASELINE_ROWS
 
     row_overlays = {row: {**ROBUST_ROW_OVERLAYS.get(row, {}), **(overlay or {})} or None for row, _ in grid}
     return [{"scenario": name, "method": m, "seed": seed, "simulation_time": simulation_time,

@@ -149,10 +149,12 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
     ``backend``/``ray_init``: as :func:`tacman_drake.batch.suite.run_suite` (``"ray"``: Ray remote
     tasks on a local instance, or the cluster ``ray_init`` names).
     """
-    from tacman_drake.evaluation import METHODS
+    from tacman_drake.methods import get_method
 
-    if method not in METHODS:
-        raise SweepError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    try:
+        get_method(method)
+    except ValueError as e:
+        raise SweepError(str(e)) from None
     sets = [parse_set(s) if isinstance(s, str) else (canonical_path(s[0]), list(s[1])) for s in sets]
     for path, _ in sets:
         field_type(path)

@@ -1,0 +1,323 @@
+"""What the tactile methods share: the paper's controller (tacman_drake.controller) and the
+continuous servo (tacman_drake.servo) read the same robot-side inputs and report on the same
+outputs.
+
+* **inputs** (:data:`TACTILE_INPUTS`, :func:`declare_tactile_inputs`): both pads' marker
+  positions p_SM, each pad's pose X_GS in the gripper frame G, the gripper's measured pose, and
+  the optional frame stamps; read and validated by :func:`read_tactile_inputs`, and as frame
+  streams by :class:`TactileFrames` / :func:`read_new_frames` (only a frame with a new sequence
+  number counts as new).
+* **the grasp**: C_0 before contact (:func:`initial_tactile_state`), the squeeze regulation
+  (:func:`regulate_squeeze`), the settle test (:func:`grasp_settled`) and the calibrated ε
+  (:func:`calibrated_epsilon`).
+* **the §III-C constraints** over the contact set (:func:`contact_constraints`), on markers in G
+  (:func:`markers_in_G`).
+* **the system**: :class:`TactileMethod`, the LeafSystem both methods derive from: it declares
+  the inputs and the common outputs (``X_WG_command``, ``grasp_force``, ``stage``,
+  ``constraints``, ``cycles``, ``termination``) from the method's abstract state.
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from tacman_drake import contact
+from tacman_drake.baselines import GraspForceRamp
+from tacman_drake.frames import STAMP_SIZE, FrameClock
+from tacman_drake.params import TacManParams
+from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination
+
+
+class TactileFrames:
+    """The tactile methods' view of the two frame streams: each pad's :class:`FrameClock` and its
+    newest accepted frame (p_SM, X_GS). Only a frame with a higher sequence number than any seen
+    replaces a pad's frame; a repeated or late (overtaken) frame changes nothing."""
+
+    __slots__ = ("clocks", "p_SM", "X_GS")
+
+    def __init__(self):
+        self.clocks = [FrameClock(), FrameClock()]
+        self.p_SM = [None, None]
+        self.X_GS = [None, None]
+
+    def copy(self) -> "TactileFrames":
+        c = TactileFrames.__new__(TactileFrames)
+        c.clocks = [k.copy() for k in self.clocks]
+        c.p_SM = list(self.p_SM)  # arrays are replaced, never modified in place
+        c.X_GS = list(self.X_GS)
+        return c
+
+    def __deepcopy__(self, memo):
+        return self.copy()
+
+    def accept(self, p_SM, X_GS, stamps, t: float) -> bool:
+        """Feeds this tick's port values; True if either pad delivered a new frame."""
+        new = False
+        for k in range(2):
+            if self.clocks[k].observe(stamps[k], t):
+                # Copies: a port's value may be a view of Drake's cache, overwritten in place later.
+                self.p_SM[k], self.X_GS[k] = np.array(p_SM[k], copy=True), RigidTransform(X_GS[k])
+                new = True
+        return new
+
+    @property
+    def t_capture(self) -> float:
+        """The older of the two pads' newest capture times, s."""
+        return min(c.t_capture for c in self.clocks)
+
+    def period(self) -> float:
+        """The frame period measured from the stamps (the slower pad's), s; NaN before two frames."""
+        return max(c.period() for c in self.clocks)
+
+    def stale_message(self, t: float, stale_periods: float, min_timeout: float) -> str:
+        """A message naming a pad that has gone stale at ``t``, or ``""``."""
+        for side, clock in zip(("left", "right"), self.clocks):
+            since = clock.stale(t, stale_periods, min_timeout)
+            if since is not None:
+                return (f"markers_{side}: no new frame for {since:.3f} s (last sequence number "
+                        f"{clock.seq:.0f}, frame period {1e3 * clock.period():.1f} ms): "
+                        "the pad stopped publishing")
+        return ""
+
+
+TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
+                  "frame_stamp_left", "frame_stamp_right")
+"""The tactile methods' input ports, in declaration order."""
+
+
+def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
+    """Declares the tactile controllers' inputs on ``system`` — ``markers_left``, ``markers_right``
+    (3·n each), ``X_GS_left``, ``X_GS_right``, ``X_WG_measured``, ``frame_stamp_left``,
+    ``frame_stamp_right`` ([t_capture s, sequence], optional) — and returns them by name."""
+    ports = {}
+    for side in ("left", "right"):
+        ports[f"markers_{side}"] = system.DeclareVectorInputPort(f"markers_{side}", 3 * n_markers)
+    for side in ("left", "right"):
+        ports[f"X_GS_{side}"] = system.DeclareAbstractInputPort(f"X_GS_{side}",
+                                                                AbstractValue.Make(RigidTransform()))
+    ports["X_WG_measured"] = system.DeclareAbstractInputPort("X_WG_measured",
+                                                             AbstractValue.Make(RigidTransform()))
+    for side in ("left", "right"):
+        ports[f"frame_stamp_{side}"] = system.DeclareVectorInputPort(f"frame_stamp_{side}", STAMP_SIZE)
+    return ports
+
+
+def read_frame_stamps(ports: dict, context, period: float) -> list:
+    """Both pads' stamps [t_capture, sequence]. An unconnected ``frame_stamp_*`` port is the ideal
+    sensor sampled once per control tick: a new frame every tick, captured one ``period`` before
+    it (what a sensor updating at the same instants as the controller delivers)."""
+    t = context.get_time()
+    out = []
+    for side in ("left", "right"):
+        port = ports[f"frame_stamp_{side}"]
+        if port.HasValue(context):
+            out.append(np.asarray(port.Eval(context), dtype=float))
+        else:
+            out.append(np.array([t - period, float(round(t / period))]))
+    return out
+
+
+def read_new_frames(frames: "TactileFrames", ports: dict, context, n_markers: int, period: float):
+    """One tick of a tactile method's reading: the ports (:func:`read_tactile_inputs`, missing
+    markers allowed) and the stamps (:func:`read_frame_stamps`) fed to ``frames``. Returns (p_SM
+    per pad, X_GS per pad — both the newest accepted frames, not a late one —, X_WG, whether a
+    pad delivered a new frame); ValueError names a bad input or stamp."""
+    p_SM, X_GS, X_WG = read_tactile_inputs(ports, context, n_markers, allow_missing=True)
+    new = frames.accept(p_SM, X_GS, read_frame_stamps(ports, context, period), context.get_time())
+    return frames.p_SM, frames.X_GS, X_WG, new
+
+
+def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: bool = False):
+    """(p_SM per pad (n, 3), X_GS per pad, X_WG) from the ports of :func:`declare_tactile_inputs`;
+    raises ValueError naming the bad input (unconnected, wrong length, non-finite).
+
+    ``allow_missing``: a marker with a non-finite coordinate is *missing* (a tracker lost it): its
+    row is returned as NaN, which no contact mask admits (``contact.contact_mask``), so the
+    method carries on with the rest; only a pad with no marker left is an error."""
+    p_SM, X_GS = [], []
+    for side in ("left", "right"):
+        port = ports[f"markers_{side}"]
+        if not port.HasValue(context):
+            raise ValueError(f"markers_{side} is not connected")
+        m = np.asarray(port.Eval(context), dtype=float)
+        if m.shape != (3 * n_markers,):
+            raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * n_markers}")
+        if not np.all(np.isfinite(m)):
+            if not allow_missing:
+                raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
+            m = m.reshape(n_markers, 3).copy()
+            missing = ~np.all(np.isfinite(m), axis=1)
+            if np.all(missing):
+                raise ValueError(f"markers_{side}: every marker is missing (non-finite)")
+            m[missing] = np.nan
+        p_SM.append(m.reshape(n_markers, 3))
+        port = ports[f"X_GS_{side}"]
+        if not port.HasValue(context):
+            raise ValueError(f"X_GS_{side} is not connected")
+        X = port.Eval(context)
+        if not np.all(np.isfinite(X.GetAsMatrix4())):
+            raise ValueError(f"X_GS_{side} is not finite")
+        X_GS.append(X)
+    X_WG = ports["X_WG_measured"].Eval(context)
+    if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
+        raise ValueError("X_WG_measured is not finite")
+    return p_SM, X_GS, X_WG
+
+
+def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, allow_missing: bool = False):
+    """Fills a tactile controller's initial state ``s`` (fields X_WG_cmd, p_SM0, stage,
+    termination, fault): hold where the gripper is, and C_0, the reading before any contact — or
+    FAULT_MARKERS naming the bad input. An unconnected X_WG_measured is a wiring error (nothing to
+    hold): RuntimeError naming ``who``. ``allow_missing`` as :func:`read_tactile_inputs`."""
+    port = ports["X_WG_measured"]
+    if not port.HasValue(context):
+        raise RuntimeError(f"{who}: X_WG_measured is not connected")
+    s.X_WG_cmd = port.Eval(context).GetAsMatrix4()
+    try:
+        p_SM, _, _ = read_tactile_inputs(ports, context, n_markers, allow_missing=allow_missing)
+        s.p_SM0 = [p.copy() for p in p_SM]
+    except ValueError as e:
+        s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
+    return s
+
+
+def regulate_squeeze(s, p_SM, t: float, ramp_time: float, params: "TacManParams") -> None:
+    """The grasp stage's squeeze regulation (``TacManParams.grasp_dN_limit``): once the ramp is
+    done, a settling ΔN_max past grasp_dN_limit·α·e_n scales the squeeze (``s.force_scale``) by
+    grasp_dN_target/(ΔN_max/α·e_n), at most down to grasp_min_force_fraction, and notes the time
+    (``s.t_squeeze``). ``s`` needs ``p_SM0``, ``force_scale``, ``t_squeeze``."""
+    p = params
+    if t < ramp_time - 1e-9 or t - s.t_squeeze < p.grasp_regulation_wait - 1e-9 or s.p_SM0 is None:
+        return
+    dN = max(float(np.nanmax(np.concatenate([[0.0], m[:, 0] - m0[:, 0]]))) for m, m0 in zip(p_SM, s.p_SM0))
+    limit = p.alpha * p.e_n
+    if dN > p.grasp_dN_limit * limit and s.force_scale > p.grasp_min_force_fraction + 1e-12:
+        s.force_scale = max(p.grasp_min_force_fraction, s.force_scale * p.grasp_dN_target * limit / dN)
+        s.t_squeeze = t
+
+
+def grasp_settled(s, t: float, ramp_time: float, settle_time: float) -> bool:
+    """The grasp counts as settled ``settle_time`` after the ramp and after the last squeeze
+    reduction."""
+    return t >= ramp_time + settle_time - 1e-9 and t - s.t_squeeze >= settle_time - 1e-9
+
+
+def calibrated_epsilon(p_SM, params: "TacManParams") -> float:
+    """The contact threshold ε at calibration: the smaller of the pads' adaptive ε (raises
+    ValueError when a pad has no usable contact)."""
+    return min(contact.adaptive_epsilon(m, fraction=params.epsilon_fraction, floor=params.epsilon_floor)
+               for m in p_SM)
+
+
+def markers_in_G(p_SM, X_GS) -> np.ndarray:
+    """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
+    return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
+
+
+def contact_constraints(p_SM, p_SM0, epsilon: float):
+    """The §III-C quantities of the current reading over its contact set: (masks per pad,
+    ΔN_max, ΔS_max, f_s), each pad against its no-contact reference C_0 (m, m, –). A marker
+    missing now (NaN) or in C_0 is in no contact set."""
+    masks = [contact.contact_mask(m, epsilon) & np.isfinite(m0[:, 0]) for m, m0 in zip(p_SM, p_SM0)]
+    dN = dS = fs = 0.0
+    for m, m0, k in zip(p_SM, p_SM0, masks):
+        a, b = contact.f_e(m, m0, k)
+        dN, dS = max(dN, a), max(dS, b)
+        fs = max(fs, contact.f_s(m, m0, k))
+    return masks, dN, dS, fs
+
+
+class TactileMethod(LeafSystem):
+    """The base of the tactile methods (:class:`~tacman_drake.controller.TacManController`,
+    :class:`~tacman_drake.servo.TacManServo`): the robot-side inputs, the method's abstract state
+    and the outputs every tactile method reports.
+
+    .. pydrake_system::
+
+        name: TactileMethod
+        input_ports:
+        - markers_left
+        - markers_right
+        - X_GS_left
+        - X_GS_right
+        - X_WG_measured
+        - frame_stamp_left (optional)
+        - frame_stamp_right (optional)
+        output_ports:
+        - X_WG_command
+        - grasp_force
+        - stage
+        - constraints
+        - cycles
+        - termination
+
+    - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
+    - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
+    - ``frame_stamp_*``: [t_capture (s), sequence number] of the frame on ``markers_*``
+      (:class:`TactileFrames`); unconnected: the ideal sensor, a new frame every tick
+      (:func:`read_frame_stamps`).
+    - ``X_WG_command``: the commanded gripper pose.
+    - ``grasp_force``: commanded squeeze per pad, N: ``grasp_force`` ramped in over ``ramp_time``,
+      scaled by the state's ``force_scale`` (:func:`regulate_squeeze`).
+    - ``stage``: :class:`~tacman_drake.schema.Stage` as a float; ``termination``:
+      :class:`~tacman_drake.schema.Termination`.
+    - ``constraints``: :data:`~tacman_drake.schema.CONSTRAINT_NAMES`.
+    - ``cycles``: completed execute–recover cycles (:meth:`_cycles`; 0 for a method without them).
+
+    The outputs are computed from the method's abstract state (``initial_state``, the value the
+    subclass supplies; its fields ``X_WG_cmd`` (4×4), ``force_scale``, ``stage``, ``constraints``,
+    ``termination`` and ``fault``), so they have no direct feedthrough; ``grasp_force`` also reads
+    the time, and is recomputed at every evaluation when ``GRASP_FORCE_TRACKS_TIME`` (otherwise it
+    is cached with the state). The subclass declares its events and any further outputs (after
+    these). The grasp: C_1 is recorded ``settle_time`` (s) after the ramp.
+    """
+
+    GRASP_FORCE_TRACKS_TIME = False
+    """Whether ``grasp_force`` depends on every source (recomputed at each evaluation) rather than
+    on the abstract state alone (cached until the state changes)."""
+
+    def __init__(self, initial_state, *, grasp_force: float, ramp_time: float, settle_time: float,
+                 n_markers: int):
+        super().__init__()
+        if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
+            raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
+        self._grasp = GraspForceRamp(grasp_force, ramp_time)
+        self._settle_time = float(settle_time)
+        self._n = int(n_markers)
+        self._ports = declare_tactile_inputs(self, self._n)
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial_state))
+        deps = {self.abstract_state_ticket(self._state_index)}
+        self._state_deps = deps
+        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._calc_command, prerequisites_of_calc=deps)
+        force_deps = {self.all_sources_ticket()} if self.GRASP_FORCE_TRACKS_TIME else deps
+        self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force, prerequisites_of_calc=force_deps)
+        self.declare_state_output("stage", 1, lambda s: [s.stage])
+        self.declare_state_output("constraints", len(CONSTRAINT_NAMES), lambda s: s.constraints)
+        self.declare_state_output("cycles", 1, lambda s: [self._cycles(s)])
+        self.declare_state_output("termination", 1, lambda s: [s.termination])
+
+    def declare_state_output(self, name: str, size: int, get):
+        """Declares a vector output ``name`` of ``size``, ``get(state)``, computed from the
+        abstract state alone."""
+        return self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(get(self._s(c))),
+                                            prerequisites_of_calc=self._state_deps)
+
+    def _s(self, context):
+        """The method's state (read-only: an update works on a copy)."""
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def _cycles(self, s) -> float:
+        """The ``cycles`` output: completed execute–recover cycles; 0 for a method without them."""
+        return 0.0
+
+    def _calc_command(self, context, output):
+        output.set_value(RigidTransform(self._s(context).X_WG_cmd))
+
+    def _calc_force(self, context, output):
+        output.SetFromVector([self._s(context).force_scale * self._grasp(context.get_time())])
+
+    def fault_message(self, context) -> str:
+        """Why the method faulted ("" if it did not)."""
+        return self._s(context).fault
