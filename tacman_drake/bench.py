@@ -11,7 +11,8 @@
    tactile readout or the method; the *sensing overhead* is the ratio of the two RTFs
    (1 = free);
 3. **a profile** of the episode under ``cProfile``: the time inside each sensor update, the
-   method's update and the differential-IK update, and the rest of the simulator's step (the
+   method's callbacks, the differential-IK update and the evaluator (its samples and the
+   simulator monitor), and the rest of the simulator's step (the
    plant's discrete update: SAP, hydroelastic surfaces, and the framework), per call and as
    shares of the step. cProfile slows the Python parts (the sensor, the method, the IK wrapper)
    more than the C++ plant, so the shares lean towards Python; the RTFs of 1 and 2 are unprofiled.
@@ -98,10 +99,14 @@ def _profile_split(scenario: Scenario, method: str, simulation_time) -> dict:
     # (cProfile names it "<built-in method pydrake.systems.analysis.AdvanceTo>".)
     advance = sum(cum for (_, _, name), (_, _, _, cum, _) in stats.stats.items()
                   if name.endswith("AdvanceTo>") or name.endswith("'AdvanceTo'"))
-    method_file = {"tacman": "tacman_drake/controller.py", "servo": "tacman_drake/servo.py"}.get(method)
+    # every method callback runs inside schema.method_callback's wrapper: its events for a tactile
+    # method, its output calculations for a baseline
     parts = {"sensor": _find(stats, "tacman_drake/sensor.py", "_update"),
-             "controller": _find(stats, method_file, "_update") if method_file else (0, 0.0),
-             "diff_ik": _find(stats, "tacman_drake/arm.py", "_update")}
+             "controller": _find(stats, "tacman_drake/schema.py", "wrapped"),
+             "diff_ik": _find(stats, "tacman_drake/arm.py", "_update"),
+             # the ground-truth evaluator's samples and the simulator monitor called after each step
+             "evaluator": tuple(map(sum, zip(_find(stats, "tacman_drake/evaluator.py", "_update"),
+                                             _find(stats, "tacman_drake/evaluation.py", "__call__"))))}
     inside = sum(cum for _, cum in parts.values())
     plant = max(advance - inside, 0.0)
     total = max(advance, 1e-12)

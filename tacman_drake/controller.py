@@ -18,7 +18,6 @@ u in G is seen at X⁻¹·u after the gripper moves by X (G' = G·X), so the rec
 X = T⁻¹ and the new command X_WG' = X_WG_cmd·T⁻¹.
 """
 
-import copy
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -30,7 +29,9 @@ from tacman_drake import contact
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination  # noqa: F401 (re-exported)
 from tacman_drake.schema import method_callback
 from tacman_drake.params import TacManParams  # noqa: F401 (re-exported: the controller's parameters)
+from tacman_drake.state_codec import Array, ArrayList, Recent, Scalar, StateCodec, tuple_record
 from tacman_drake.tactile import (
+    FramesField,
     TactileFrames,
     TactileMethod,
     calibrated_epsilon,
@@ -70,6 +71,26 @@ class _State:
     verdict: tuple = (False, False, False)
     force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
     t_squeeze: float = float("-inf")  # when it was last reduced
+
+
+def state_codec(n_markers: int, params: TacManParams) -> StateCodec:
+    """The layout of the controller's state vector (the ``state`` output) for ``n_markers``
+    markers per pad: the :class:`_State` fields (``cycle_positions`` as the newest
+    ``stall_cycles + 1`` of them, all the controller reads), ``fault`` kept apart as a string."""
+    n = int(n_markers)
+    return StateCodec(_State, [
+        ("stage", Scalar("int")), ("termination", Scalar("int")),
+        ("X_WG_cmd", Array((4, 4))), ("X_WG_goal", Array((4, 4), optional=True)),
+        ("t_stage", Scalar()),
+        ("p_SM0", ArrayList(2, (n, 3), optional=True)), ("p_GM1", Array((2 * n, 3), optional=True)),
+        ("p_SM1", ArrayList(2, (n, 3), optional=True)), ("mask1", Array((2 * n,), bool, optional=True)),
+        ("epsilon", Scalar()), ("constraints", Array((len(CONSTRAINT_NAMES),))),
+        ("cycles", Scalar("int")), ("recovery_iterations", Scalar("int")), ("travel", Scalar()),
+        ("cycle_positions", Recent(max(2, params.stall_cycles + 1), (3,))),
+        ("r_G", Array((3,), optional=True)), ("frames", FramesField(n)),
+        ("verdict", tuple_record(("at_bound", "fd_ok", "lost"), [Scalar("bool")] * 3)),
+        ("force_scale", Scalar()), ("t_squeeze", Scalar()),
+    ])
 
 
 class TacManController(TactileMethod):
@@ -118,8 +139,8 @@ class TacManController(TactileMethod):
                  ramp_time: float = 0.2, settle_time: float = 0.4, n_markers: int = 49):
         params = params or TacManParams()
         params.validate()
-        super().__init__(_State(), grasp_force=grasp_force, ramp_time=ramp_time, settle_time=settle_time,
-                         n_markers=n_markers)
+        super().__init__(_State(), state_codec(n_markers, params), grasp_force=grasp_force,
+                         ramp_time=ramp_time, settle_time=settle_time, n_markers=n_markers)
         self._p = params
         r = np.asarray(self._p.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
@@ -130,10 +151,9 @@ class TacManController(TactileMethod):
     def params(self) -> TacManParams:
         return self._p
 
-    # -- state helpers -----------------------------------------------------------------------
-    def _cycles(self, s: _State) -> float:
-        return s.cycles
+    HAS_CYCLES = True
 
+    # -- state helpers -----------------------------------------------------------------------
     @staticmethod
     def _to_G(p_SM, X_GS) -> np.ndarray:
         return markers_in_G(p_SM, X_GS)
@@ -144,26 +164,26 @@ class TacManController(TactileMethod):
         s = initial_tactile_state(_State(), self._ports, context, self._n, "TacManController",
                                   allow_missing=True)
         s.frames = TactileFrames()
-        state.get_mutable_abstract_state(self._state_index).set_value(s)
+        self._store(state, s)
 
     @method_callback
     def _update(self, context, state):
-        if self._s(context).stage in (Stage.DONE, Stage.FAULT):
+        if self._stage(context) in (Stage.DONE, Stage.FAULT):
             return  # latched: the held command stays
-        s = copy.deepcopy(self._s(context))
+        s = self._load(context)
         t = context.get_time()
         p = self._p
         try:
             p_SM, X_GS, X_WG, new = read_new_frames(s.frames, self._ports, context, self._n, p.period)
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
-            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            self._store(state, s)
             return
         if s.stage in (Stage.EXECUTE, Stage.RECOVER):
             stale = s.frames.stale_message(t, p.stale_periods, p.stale_timeout)
             if stale:
                 s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
-                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                self._store(state, s)
                 return
 
         if s.stage == Stage.GRASP:
@@ -178,7 +198,7 @@ class TacManController(TactileMethod):
             except ValueError as e:
                 s.stage, s.termination, s.fault = (int(Stage.FAULT), int(Termination.FAULT_CALIBRATION),
                                                    f"calibration: {e}")
-                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                self._store(state, s)
                 return
             s.epsilon = eps
             s.p_GM1 = self._to_G(p_SM, X_GS)
@@ -217,7 +237,7 @@ class TacManController(TactileMethod):
                     self._end_cycle(s, X_WG, t)
                 else:
                     self._recover(s, p_SM, X_GS, t)
-        state.get_mutable_abstract_state(self._state_index).set_value(s)
+        self._store(state, s)
 
     def _settled_frame(self, s: _State) -> bool:
         """Whether both pads' newest frames were captured ``recover_settle_time`` after the hold

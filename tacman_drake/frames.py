@@ -208,6 +208,20 @@ class PoseHistory:
         c.t, c.X, c.n = self.t.copy(), self.X.copy(), self.n
         return c
 
+    @staticmethod
+    def state_field(capacity: int):
+        """The :mod:`tacman_drake.state_codec` field of an optional PoseHistory of ``capacity``
+        samples (times, 4×4 poses, count)."""
+        from tacman_drake.state_codec import Array, Record, Scalar
+
+        def make(t, X, n):
+            h = PoseHistory.__new__(PoseHistory)
+            h.t, h.X, h.n = t, X, n
+            return h
+
+        return Record((("t", Array((capacity,))), ("X", Array((capacity, 4, 4))), ("n", Scalar("int"))),
+                      make=make, parts=lambda h: {"t": h.t, "X": h.X, "n": h.n}, optional=True)
+
     def push(self, t: float, X: np.ndarray) -> None:
         """Adds the 4×4 pose measured at ``t`` (after every earlier sample)."""
         cap = len(self.t)

@@ -35,7 +35,6 @@ X_WG* samples: prismatic axis, hinge axis and radius, or "other", with uncertain
 Prior-free: it reads only the tactile ports, the pads' poses in G and the gripper's measured pose.
 """
 
-import copy
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Optional
@@ -48,7 +47,9 @@ from tacman_drake import articulation, contact
 from tacman_drake.frames import PoseHistory
 from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination, method_callback
+from tacman_drake.state_codec import Array, ArrayList, Scalar, StateCodec, tuple_record
 from tacman_drake.tactile import (
+    FramesField,
     TactileFrames,
     TactileMethod,
     calibrated_epsilon,
@@ -108,25 +109,42 @@ class _ServoState:
     art_R: np.ndarray = None
     art_p: np.ndarray = None
     art_n: int = 0
-    art: np.ndarray = field(default_factory=lambda: articulation.ArticulationEstimate().as_vector())
     fault: str = ""
     frames: TactileFrames = field(default_factory=TactileFrames)
     force_scale: float = 1.0  # the squeeze, as a fraction of grasp_force (regulate_squeeze)
     t_squeeze: float = float("-inf")  # when it was last reduced
 
-    def __deepcopy__(self, memo):
-        """A field-by-field copy (arrays copied, lists of arrays copied element-wise): the state is
-        cloned on every update, by the update itself and by Drake's abstract-state copies, and the
-        generic deepcopy walking its ~1300 array rows cost ≈ 2 ms a tick."""
-        out = copy.copy(self)
-        for name, value in vars(self).items():
-            if isinstance(value, np.ndarray):
-                setattr(out, name, value.copy())
-            elif isinstance(value, list):
-                setattr(out, name, [v.copy() for v in value])
-            elif isinstance(value, (TactileFrames, PoseHistory)):
-                setattr(out, name, value.copy())
-        return out
+
+
+def servo_state_codec(n_markers: int, params: ServoParams, *, window: int, stop_len: int,
+                      pose_capacity: int) -> StateCodec:
+    """The layout of the servo's state vector (the ``state`` output): the :class:`_ServoState`
+    fields for ``n_markers`` markers per pad, its rings of ``window`` X_WG* frames, ``stop_len``
+    stop-test samples, ``pose_capacity`` measured poses and ``params.articulation_max_samples``
+    articulation samples; ``fault`` kept apart as a string."""
+    n, m = int(n_markers), int(params.articulation_max_samples)
+    fit = tuple_record(("fd_perp", "c", "R_E", "pull", "t_perp", "v_W", "w_W", "c_rate"),
+                       [Scalar(), Scalar(), Array((3, 3)), Scalar(), Array((3,)), Array((3,)), Array((3,)),
+                        Scalar()], optional=True)
+    return StateCodec(_ServoState, [
+        ("stage", Scalar("int")), ("termination", Scalar("int")), ("X_WG_cmd", Array((4, 4))),
+        ("poses", PoseHistory.state_field(pose_capacity)), ("fit", fit),
+        ("t_fit", Scalar()), ("t_arrival", Scalar()), ("arrival_age", Scalar()),
+        ("arrival_interval", Scalar()),
+        ("p_SM0", ArrayList(2, (n, 3), optional=True)), ("p_SM1", ArrayList(2, (n, 3), optional=True)),
+        ("p_GM1", Array((2 * n, 3), optional=True)), ("mask1", Array((2 * n,), bool, optional=True)),
+        ("epsilon", Scalar()), ("level1", Array((4,), optional=True)), ("r_G", Array((3,), optional=True)),
+        ("speed", Scalar()), ("t_start", Scalar()), ("travel", Scalar()),
+        ("constraints", Array((len(CONSTRAINT_NAMES),))), ("servo", Array((len(SERVO_STATE_NAMES),))),
+        ("star_t", Array((window,), optional=True)), ("star_X", Array((window, 4, 4), optional=True)),
+        ("star_c", Array((window,), optional=True)), ("p_start", Array((3,), optional=True)),
+        ("t_moving", Scalar()),
+        ("stop_t", Array((stop_len,), optional=True)), ("stop_p", Array((stop_len, 3), optional=True)),
+        ("t_lag", Scalar()),
+        ("art_R", Array((m, 3, 3), optional=True)), ("art_p", Array((m, 3), optional=True)),
+        ("art_n", Scalar("int")),
+        ("frames", FramesField(n)), ("force_scale", Scalar()), ("t_squeeze", Scalar()),
+    ])
 
 
 def _loop_delay(s: _ServoState) -> float:
@@ -186,18 +204,23 @@ class TacManServo(TactileMethod):
         bounds.validate()
         params = params or ServoParams()
         params.validate()
-        super().__init__(_ServoState(), grasp_force=grasp_force, ramp_time=ramp_time,
+        window = max(2, int(round(VELOCITY_HORIZON / params.period)) + 1)
+        stop_len = max(2, int(round(params.stop_window / params.period)) + 1)
+        pose_capacity = int(round(POSE_HORIZON / params.period)) + 2
+        codec = servo_state_codec(n_markers, params, window=window, stop_len=stop_len,
+                                  pose_capacity=pose_capacity)
+        super().__init__(_ServoState(), codec, grasp_force=grasp_force, ramp_time=ramp_time,
                          settle_time=settle_time, n_markers=n_markers)
         self._b = bounds
         self._p = params
         r = np.asarray(self._b.direction_G, dtype=float)
         self._r = r / np.linalg.norm(r)
         self._limits = self._b.alpha * np.array([self._b.e_n, self._b.e_s, self._b.delta0, self._b.d])
-        self._window = max(2, int(round(VELOCITY_HORIZON / self._p.period)) + 1)
-        self._stop_len = max(2, int(round(self._p.stop_window / self._p.period)) + 1)
-        self._pose_capacity = int(round(POSE_HORIZON / self._p.period)) + 2
-        self.declare_state_output("articulation", articulation.PORT_SIZE, lambda s: s.art)
-        self.declare_state_output("servo_state", len(SERVO_STATE_NAMES), lambda s: s.servo)
+        self._window, self._stop_len, self._pose_capacity = window, stop_len, pose_capacity
+        self._art = (codec.slice("art_R"), codec.slice("art_p"), codec.slice("art_n").start)
+        self.DeclareVectorOutputPort("articulation", articulation.PORT_SIZE, self._calc_articulation,
+                                     prerequisites_of_calc=self._state_deps)
+        self.declare_field_output("servo_state", "servo")
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
 
@@ -210,33 +233,45 @@ class TacManServo(TactileMethod):
         return self._b
 
     def articulation_estimate(self, context) -> articulation.ArticulationEstimate:
-        return articulation.ArticulationEstimate.from_vector(self._s(context).art)
+        """The running articulation estimate: the fit to the X_WG* samples in the state (none
+        before five)."""
+        x = self._vector(context)
+        sl_R, sl_p, i_n = self._art
+        n = int(x[i_n])
+        if n < 5 or not x[sl_R.start]:  # fewer than five samples (or none: the flag slot)
+            return articulation.ArticulationEstimate()
+        R = x[sl_R.start + 1:sl_R.stop].reshape(-1, 3, 3)[:n]
+        p = x[sl_p.start + 1:sl_p.stop].reshape(-1, 3)[:n]
+        return articulation.estimate_articulation(R, p)
+
+    def _calc_articulation(self, context, output):
+        output.SetFromVector(self.articulation_estimate(context).as_vector())
 
     # -- events --------------------------------------------------------------------------------
     @method_callback
     def _initialize(self, context, state):
         s = initial_tactile_state(_ServoState(), self._ports, context, self._n, "TacManServo",
                                   allow_missing=True)
-        state.get_mutable_abstract_state(self._state_index).set_value(s)
+        self._store(state, s)
 
     @method_callback
     def _update(self, context, state):
-        if self._s(context).stage in (Stage.DONE, Stage.FAULT):
+        if self._stage(context) in (Stage.DONE, Stage.FAULT):
             return
-        s = copy.deepcopy(self._s(context))
+        s = self._load(context)
         t = context.get_time()
         try:
             p_SM, X_GS, X_WG, new = read_new_frames(s.frames, self._ports, context, self._n, self._p.period)
         except ValueError as e:
             s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
-            state.get_mutable_abstract_state(self._state_index).set_value(s)
+            self._store(state, s)
             return
         if s.stage == Stage.EXECUTE:
             b = self._b
             stale = s.frames.stale_message(t, b.stale_periods, b.stale_timeout)
             if stale:
                 s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.SENSOR_STALE), stale
-                state.get_mutable_abstract_state(self._state_index).set_value(s)
+                self._store(state, s)
                 return
         # Pair the frames with the pose measured at their capture time (the servo's own history).
         if s.poses is None:
@@ -250,10 +285,10 @@ class TacManServo(TactileMethod):
             if new or s.fit is None:
                 t_cap = s.frames.t_capture
                 if not self._fit(s, p_SM, X_GS, RigidTransform(s.poses.at(t_cap)), t_cap, t):
-                    state.get_mutable_abstract_state(self._state_index).set_value(s)
+                    self._store(state, s)
                     return
             self._servo(s, X_WG, t)
-        state.get_mutable_abstract_state(self._state_index).set_value(s)
+        self._store(state, s)
 
     def _calibrate(self, s: _ServoState, p_SM, X_GS, X_WG, t):
         b = self._b
@@ -448,9 +483,7 @@ class TacManServo(TactileMethod):
                 s.art_n //= 2
             s.art_R[s.art_n], s.art_p[s.art_n] = X_star.rotation().matrix(), p_star
             s.art_n += 1
-            if s.art_n >= 5:
-                est = articulation.estimate_articulation(s.art_R[: s.art_n], s.art_p[: s.art_n])
-                s.art = est.as_vector()
+            # (the estimate is computed from these samples when the ``articulation`` output is read)
         s.stop_t = np.roll(s.stop_t, -1)
         s.stop_p = np.roll(s.stop_p, -1, axis=0)
         s.stop_t[-1], s.stop_p[-1] = t, p_star

@@ -27,6 +27,7 @@ from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.frames import STAMP_SIZE, FrameClock
 from tacman_drake.params import TacManParams
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination
+from tacman_drake.state_codec import Array, Field, StateCodec
 
 
 class TactileFrames:
@@ -40,16 +41,6 @@ class TactileFrames:
         self.clocks = [FrameClock(), FrameClock()]
         self.p_SM = [None, None]
         self.X_GS = [None, None]
-
-    def copy(self) -> "TactileFrames":
-        c = TactileFrames.__new__(TactileFrames)
-        c.clocks = [k.copy() for k in self.clocks]
-        c.p_SM = list(self.p_SM)  # arrays are replaced, never modified in place
-        c.X_GS = list(self.X_GS)
-        return c
-
-    def __deepcopy__(self, memo):
-        return self.copy()
 
     def accept(self, p_SM, X_GS, stamps, t: float) -> bool:
         """Feeds this tick's port values; True if either pad delivered a new frame."""
@@ -79,6 +70,51 @@ class TactileFrames:
                         f"{clock.seq:.0f}, frame period {1e3 * clock.period():.1f} ms): "
                         "the pad stopped publishing")
         return ""
+
+
+_CLOCK_FIELDS = FrameClock.__slots__  # seq, t_capture, t_arrival, first_seq, first_t, n_new
+
+
+class FramesField(Field):
+    """:class:`TactileFrames` in a state vector (:mod:`tacman_drake.state_codec`): each pad's
+    clock (:data:`_CLOCK_FIELDS`) and its newest frame (p_SM (n, 3) and X_GS 4×4, each optional);
+    the whole object optional (None before the method initialised)."""
+
+    def __init__(self, n_markers: int):
+        self._markers = Array((n_markers, 3), optional=True)
+        self._pose = Array((4, 4), optional=True)
+        self._pad = len(_CLOCK_FIELDS) + self._markers.size + self._pose.size
+        self.size = 1 + 2 * self._pad
+
+    def put(self, value, out):
+        out[:] = 0.0
+        if value is None:
+            return
+        out[0] = 1.0
+        nc, nm = len(_CLOCK_FIELDS), self._markers.size
+        for k in range(2):
+            o = out[1 + k * self._pad:1 + (k + 1) * self._pad]
+            clock = value.clocks[k]
+            o[:nc] = [getattr(clock, name) for name in _CLOCK_FIELDS]
+            self._markers.put(value.p_SM[k], o[nc:nc + nm])
+            X = value.X_GS[k]
+            self._pose.put(None if X is None else X.GetAsMatrix4(), o[nc + nm:])
+
+    def get(self, slots):
+        if not slots[0]:
+            return None
+        f = TactileFrames()
+        nc, nm = len(_CLOCK_FIELDS), self._markers.size
+        for k in range(2):
+            o = slots[1 + k * self._pad:1 + (k + 1) * self._pad]
+            clock = f.clocks[k]
+            for name, v in zip(_CLOCK_FIELDS, o[:nc]):
+                setattr(clock, name, float(v))
+            clock.n_new = int(clock.n_new)
+            f.p_SM[k] = self._markers.get(o[nc:nc + nm])
+            X = self._pose.get(o[nc + nm:])
+            f.X_GS[k] = None if X is None else RigidTransform(X)
+        return f
 
 
 TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
@@ -230,8 +266,8 @@ def contact_constraints(p_SM, p_SM0, epsilon: float):
 
 class TactileMethod(LeafSystem):
     """The base of the tactile methods (:class:`~tacman_drake.controller.TacManController`,
-    :class:`~tacman_drake.servo.TacManServo`): the robot-side inputs, the method's abstract state
-    and the outputs every tactile method reports.
+    :class:`~tacman_drake.servo.TacManServo`): the robot-side inputs, the method's state in the
+    context and the outputs every tactile method reports.
 
     .. pydrake_system::
 
@@ -251,6 +287,7 @@ class TactileMethod(LeafSystem):
         - constraints
         - cycles
         - termination
+        - state
 
     - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
     - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
@@ -263,61 +300,101 @@ class TactileMethod(LeafSystem):
     - ``stage``: :class:`~tacman_drake.schema.Stage` as a float; ``termination``:
       :class:`~tacman_drake.schema.Termination`.
     - ``constraints``: :data:`~tacman_drake.schema.CONSTRAINT_NAMES`.
-    - ``cycles``: completed execute–recover cycles (:meth:`_cycles`; 0 for a method without them).
+    - ``cycles``: completed execute–recover cycles (0 for a method without them).
+    - ``state``: the method's whole working state, one vector (the discrete state; its layout is
+      :attr:`state_codec`: ``state_codec.slice(name)`` says where a field is, e.g. to read a
+      ``VectorLogSink``'s log).
 
-    The outputs are computed from the method's abstract state (``initial_state``, the value the
-    subclass supplies; its fields ``X_WG_cmd`` (4×4), ``force_scale``, ``stage``, ``constraints``,
-    ``termination`` and ``fault``), so they have no direct feedthrough; ``grasp_force`` also reads
-    the time, and is recomputed at every evaluation when ``GRASP_FORCE_TRACKS_TIME`` (otherwise it
-    is cached with the state). The subclass declares its events and any further outputs (after
-    these). The grasp: C_1 is recorded ``settle_time`` (s) after the ramp.
+    The state lives in the context: a discrete state vector laid out by the subclass's
+    :class:`~tacman_drake.state_codec.StateCodec` (``codec``; its object type has the fields
+    ``X_WG_cmd`` (4×4), ``force_scale``, ``stage``, ``constraints``, ``termination`` and
+    ``fault``, and ``cycles`` if ``HAS_CYCLES``), and the fault message (a string, abstract state).
+    An update reads the object (:meth:`_load`), changes it and writes it back (:meth:`_store`).
+    The outputs read the vector alone, so they have no direct feedthrough; ``grasp_force`` also
+    reads the time, and is recomputed at every evaluation when ``GRASP_FORCE_TRACKS_TIME``
+    (otherwise it is cached with the state). The subclass declares its events and any further
+    outputs (after these). The grasp: C_1 is recorded ``settle_time`` (s) after the ramp.
     """
 
     GRASP_FORCE_TRACKS_TIME = False
     """Whether ``grasp_force`` depends on every source (recomputed at each evaluation) rather than
-    on the abstract state alone (cached until the state changes)."""
+    on the state alone (cached until the state changes)."""
+    HAS_CYCLES = False
+    """Whether the state has a ``cycles`` field (execute–recover cycles); otherwise ``cycles`` is 0."""
 
-    def __init__(self, initial_state, *, grasp_force: float, ramp_time: float, settle_time: float,
-                 n_markers: int):
+    def __init__(self, initial_state, codec: StateCodec, *, grasp_force: float, ramp_time: float,
+                 settle_time: float, n_markers: int):
         super().__init__()
         if not grasp_force > 0 or ramp_time < 0 or settle_time < 0:
             raise ValueError("grasp_force must be > 0 and ramp_time, settle_time >= 0")
         self._grasp = GraspForceRamp(grasp_force, ramp_time)
         self._settle_time = float(settle_time)
         self._n = int(n_markers)
+        self._codec = codec
         self._ports = declare_tactile_inputs(self, self._n)
-        self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial_state))
-        deps = {self.abstract_state_ticket(self._state_index)}
+        self._state_index = self.DeclareDiscreteState(codec.pack(initial_state))
+        self._fault_index = self.DeclareAbstractState(AbstractValue.Make(""))
+        deps = {self.discrete_state_ticket(self._state_index)}
         self._state_deps = deps
+        self._cmd = codec.slice("X_WG_cmd")
+        self._force_scale = codec.slice("force_scale").start
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
                                        self._calc_command, prerequisites_of_calc=deps)
         force_deps = {self.all_sources_ticket()} if self.GRASP_FORCE_TRACKS_TIME else deps
         self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force, prerequisites_of_calc=force_deps)
-        self.declare_state_output("stage", 1, lambda s: [s.stage])
-        self.declare_state_output("constraints", len(CONSTRAINT_NAMES), lambda s: s.constraints)
-        self.declare_state_output("cycles", 1, lambda s: [self._cycles(s)])
-        self.declare_state_output("termination", 1, lambda s: [s.termination])
+        self.declare_field_output("stage", "stage")
+        self.declare_field_output("constraints", "constraints")
+        if self.HAS_CYCLES:
+            self.declare_field_output("cycles", "cycles")
+        else:
+            self.DeclareVectorOutputPort("cycles", 1, lambda c, o: o.SetFromVector([0.0]),
+                                         prerequisites_of_calc=deps)
+        self.declare_field_output("termination", "termination")
+        self.DeclareStateOutputPort("state", self._state_index)
 
-    def declare_state_output(self, name: str, size: int, get):
-        """Declares a vector output ``name`` of ``size``, ``get(state)``, computed from the
-        abstract state alone."""
-        return self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(get(self._s(c))),
-                                            prerequisites_of_calc=self._state_deps)
+    @property
+    def state_codec(self) -> StateCodec:
+        """The layout of the ``state`` output (and of the discrete state)."""
+        return self._codec
+
+    def declare_field_output(self, name: str, field: str):
+        """Declares a vector output ``name``: the state field ``field`` (a plain, not optional,
+        field), computed from the state alone."""
+        sl = self._codec.slice(field)
+        return self.DeclareVectorOutputPort(
+            name, sl.stop - sl.start,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state_index).value()[sl]),
+            prerequisites_of_calc=self._state_deps)
+
+    def _vector(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state_index).value()
 
     def _s(self, context):
-        """The method's state (read-only: an update works on a copy)."""
-        return context.get_abstract_state(self._state_index).get_value()
+        """The method's state as an object (a fresh copy: changing it changes nothing)."""
+        return self._load(context)
 
-    def _cycles(self, s) -> float:
-        """The ``cycles`` output: completed execute–recover cycles; 0 for a method without them."""
-        return 0.0
+    def _load(self, context):
+        """The state object of ``context``: the vector unpacked, and the fault message."""
+        s = self._codec.unpack(self._vector(context))
+        s.fault = context.get_abstract_state(self._fault_index).get_value()
+        return s
+
+    def _store(self, state, s) -> None:
+        """Writes the state object ``s`` into the update's ``state``."""
+        self._codec.pack(s, state.get_mutable_discrete_state(self._state_index).get_mutable_value())
+        fault = state.get_mutable_abstract_state(self._fault_index)
+        if fault.get_value() != s.fault:
+            fault.set_value(s.fault)
+
+    def _stage(self, context) -> int:
+        return int(self._vector(context)[self._codec.slice("stage").start])
 
     def _calc_command(self, context, output):
-        output.set_value(RigidTransform(self._s(context).X_WG_cmd))
+        output.set_value(RigidTransform(np.reshape(self._vector(context)[self._cmd], (4, 4))))
 
     def _calc_force(self, context, output):
-        output.SetFromVector([self._s(context).force_scale * self._grasp(context.get_time())])
+        output.SetFromVector([self._vector(context)[self._force_scale] * self._grasp(context.get_time())])
 
     def fault_message(self, context) -> str:
         """Why the method faulted ("" if it did not)."""
-        return self._s(context).fault
+        return context.get_abstract_state(self._fault_index).get_value()

@@ -32,7 +32,8 @@ def test_bench_reports_sensor_episode_and_profile(bench_lines):
     assert 200 <= prof["sensor_calls"] <= 204
     assert 100 <= prof["controller_calls"] <= 102 and 100 <= prof["diff_ik_calls"] <= 102
     assert prof["plant_steps"] == pytest.approx(1.0 / 0.003, abs=1)
-    shares = [prof[k] for k in ("plant_share", "sensor_share", "controller_share", "diff_ik_share")]
-    # Each share is rounded to 3 decimals: their sum is 1 within 4 × 0.0005.
-    assert all(0 < x < 1 for x in shares) and sum(shares) == pytest.approx(1.0, abs=0.002)
+    shares = [prof[k] for k in ("plant_share", "sensor_share", "controller_share", "diff_ik_share",
+                                "evaluator_share")]
+    # Each share is rounded to 3 decimals: their sum is 1 within 5 × 0.0005.
+    assert all(0 < x < 1 for x in shares) and sum(shares) == pytest.approx(1.0, abs=0.0025)
     assert prof["plant_ms_per_step"] > 0

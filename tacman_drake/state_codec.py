@@ -1,0 +1,246 @@
+"""A method's state as one numeric vector: the layout that packs a state object's fields into a
+Drake discrete-state vector and reads them back.
+
+The tactile methods keep their working state in the context as a discrete state vector (so a
+user can log it with a ``VectorLogSink`` and no update deep-copies a Python object). Their code
+reads and writes a plain object (a dataclass) at each update: :meth:`StateCodec.unpack` builds it
+from the vector (every array a fresh copy), :meth:`StateCodec.pack` writes it back. The layout is
+declared once, field by field, with the field kinds below; :meth:`StateCodec.slice` names where
+a field lives in the vector (for output ports and for reading a log).
+
+Pure numpy, no pydrake: tested on its own (``tests/test_state_codec.py``).
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+
+class Field:
+    """One field of a layout: ``size`` slots; ``put(value, out)`` writes it into the slots
+    ``out`` (a view of the vector), ``get(slots)`` reads it back (arrays as copies)."""
+
+    size: int
+
+    def put(self, value, out: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def get(self, slots: np.ndarray):
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Scalar(Field):
+    """A float (``kind="float"``), an int (``"int"``, stored exactly: |value| < 2⁵³) or a bool."""
+
+    kind: str = "float"
+
+    @property
+    def size(self) -> int:
+        return 1
+
+    def put(self, value, out):
+        out[0] = float(value)
+
+    def get(self, slots):
+        v = float(slots[0])
+        if self.kind == "int":
+            return int(v)
+        if self.kind == "bool":
+            return bool(v)
+        return v
+
+
+@dataclass(frozen=True)
+class Array(Field):
+    """An array of fixed ``shape`` (``dtype`` float or bool); ``optional``: the value may be None
+    (one extra slot says which)."""
+
+    shape: tuple
+    dtype: type = float
+    optional: bool = False
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape) + (1 if self.optional else 0)
+
+    def put(self, value, out):
+        if self.optional:
+            out[0] = value is not None
+            out = out[1:]
+            if value is None:
+                out[:] = 0.0
+                return
+        a = np.asarray(value, dtype=float)
+        if a.shape != tuple(self.shape):
+            raise ValueError(f"state field of shape {self.shape} given shape {a.shape}")
+        out[:] = a.ravel()
+
+    def get(self, slots):
+        if self.optional:
+            if not slots[0]:
+                return None
+            slots = slots[1:]
+        a = np.array(slots, dtype=float).reshape(self.shape)
+        return a.astype(bool) if self.dtype is bool else a
+
+
+@dataclass(frozen=True)
+class ArrayList(Field):
+    """A list of ``count`` arrays of ``shape`` (e.g. one per pad); ``optional``: the whole list
+    may be None."""
+
+    count: int
+    shape: tuple
+    optional: bool = False
+
+    @property
+    def size(self) -> int:
+        return self.count * math.prod(self.shape) + (1 if self.optional else 0)
+
+    def put(self, value, out):
+        if self.optional:
+            out[0] = value is not None
+            out = out[1:]
+            if value is None:
+                out[:] = 0.0
+                return
+        if len(value) != self.count:
+            raise ValueError(f"state field holds {self.count} arrays, given {len(value)}")
+        k = math.prod(self.shape)
+        for i, a in enumerate(value):
+            a = np.asarray(a, dtype=float)
+            if a.shape != tuple(self.shape):
+                raise ValueError(f"state field of shape {self.shape} given shape {a.shape}")
+            out[i * k:(i + 1) * k] = a.ravel()
+
+    def get(self, slots):
+        if self.optional:
+            if not slots[0]:
+                return None
+            slots = slots[1:]
+        k = math.prod(self.shape)
+        return [np.array(slots[i * k:(i + 1) * k], dtype=float).reshape(self.shape)
+                for i in range(self.count)]
+
+
+@dataclass(frozen=True)
+class Recent(Field):
+    """A list that grows, of which only the newest ``capacity`` entries (arrays of ``shape``) are
+    ever read: packed as the newest ``capacity`` and a count (so ``len`` reads min(length,
+    capacity))."""
+
+    capacity: int
+    shape: tuple
+
+    @property
+    def size(self) -> int:
+        return 1 + self.capacity * math.prod(self.shape)
+
+    def put(self, value, out):
+        keep = list(value)[-self.capacity:]
+        k = math.prod(self.shape)
+        out[0] = len(keep)
+        out[1:] = 0.0
+        for i, a in enumerate(keep):
+            out[1 + i * k:1 + (i + 1) * k] = np.asarray(a, dtype=float).ravel()
+
+    def get(self, slots):
+        k = math.prod(self.shape)
+        return [np.array(slots[1 + i * k:1 + (i + 1) * k], dtype=float).reshape(self.shape)
+                for i in range(int(slots[0]))]
+
+
+@dataclass(frozen=True)
+class Record(Field):
+    """An object (or tuple) of sub-fields: ``make(**values)`` builds it back, ``parts(value)``
+    gives its sub-field values by name; ``optional``: the value may be None."""
+
+    fields: tuple  # ((name, Field), ...)
+    make: Callable
+    parts: Callable
+    optional: bool = False
+
+    @property
+    def size(self) -> int:
+        return sum(f.size for _, f in self.fields) + (1 if self.optional else 0)
+
+    def put(self, value, out):
+        if self.optional:
+            out[0] = value is not None
+            out = out[1:]
+            if value is None:
+                out[:] = 0.0
+                return
+        parts = self.parts(value)
+        i = 0
+        for name, f in self.fields:
+            f.put(parts[name], out[i:i + f.size])
+            i += f.size
+
+    def get(self, slots):
+        if self.optional:
+            if not slots[0]:
+                return None
+            slots = slots[1:]
+        values, i = {}, 0
+        for name, f in self.fields:
+            values[name] = f.get(slots[i:i + f.size])
+            i += f.size
+        return self.make(**values)
+
+
+def tuple_record(names: Sequence[str], fields: Sequence[Field], *, optional: bool = False) -> Record:
+    """A :class:`Record` for a tuple of ``len(names)`` values."""
+    names = tuple(names)
+    return Record(tuple(zip(names, fields)), make=lambda **v: tuple(v[n] for n in names),
+                  parts=lambda t: dict(zip(names, t)), optional=optional)
+
+
+class StateCodec:
+    """The layout of a state object of type ``cls`` (built with no arguments) over ``fields``:
+    ((name, Field), ...). Attributes not in the layout are left at ``cls()``'s values by
+    :meth:`unpack` (keep them out of the state or list them)."""
+
+    def __init__(self, cls, fields: Sequence):
+        self._cls = cls
+        self._fields = tuple(fields)
+        self._slices = {}
+        i = 0
+        for name, f in self._fields:
+            if name in self._slices:
+                raise ValueError(f"state field {name!r} declared twice")
+            self._slices[name] = slice(i, i + f.size)
+            i += f.size
+        self.size = i
+
+    @property
+    def names(self) -> tuple:
+        return tuple(name for name, _ in self._fields)
+
+    def slice(self, name: str) -> slice:
+        """Where field ``name`` lives in the vector (an optional field's first slot is its flag)."""
+        try:
+            return self._slices[name]
+        except KeyError:
+            raise KeyError(f"no state field {name!r}; the fields are {', '.join(self._slices)}") from None
+
+    def pack(self, state, out: Optional[np.ndarray] = None) -> np.ndarray:
+        """The vector of ``state`` (into ``out`` if given)."""
+        v = np.zeros(self.size) if out is None else out
+        for name, f in self._fields:
+            f.put(getattr(state, name), v[self._slices[name]])
+        return v
+
+    def unpack(self, vector) -> object:
+        """A new state object from ``vector`` (arrays are copies: changing them changes nothing
+        in the vector)."""
+        v = np.asarray(vector, dtype=float)
+        if v.shape != (self.size,):
+            raise ValueError(f"a state vector of this layout has {self.size} entries, got {v.shape}")
+        s = self._cls()
+        for name, f in self._fields:
+            setattr(s, name, f.get(v[self._slices[name]]))
+        return s
