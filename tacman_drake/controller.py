@@ -114,6 +114,7 @@ class TacManController(TactileMethod):
         - constraints
         - cycles
         - termination
+        - state
 
     - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
     - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
@@ -128,6 +129,8 @@ class TacManController(TactileMethod):
     - ``stage``: :class:`Stage` as a float; ``termination``: :class:`Termination`.
     - ``constraints``: [ΔN_max, ΔS_max, f_s, f_d, ε, contact count] (m, m, –, m, m, –).
     - ``cycles``: completed execution–recovery cycles.
+    - ``state``: the controller's whole working state as one vector (laid out by
+      :func:`state_codec`; log it with a ``VectorLogSink``).
 
     Inputs and outputs are declared by :class:`~tacman_drake.tactile.TactileMethod`. All outputs
     depend only on the controller's state, updated every ``params.period``. The grasp:

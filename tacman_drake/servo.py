@@ -183,6 +183,7 @@ class TacManServo(TactileMethod):
         - constraints
         - cycles
         - termination
+        - state
         - articulation
         - servo_state
 
@@ -191,8 +192,9 @@ class TacManServo(TactileMethod):
     there is no RECOVER). ``cycles`` is always 0 (no execute–recover cycles). ``grasp_force`` is
     recomputed at every evaluation (``GRASP_FORCE_TRACKS_TIME``), not cached with the state.
     ``articulation``: :meth:`tacman_drake.articulation.ArticulationEstimate.as_vector`.
-    ``servo_state``: :data:`SERVO_STATE_NAMES`. All outputs are state, updated every
-    ``servo.period``.
+    ``servo_state``: :data:`SERVO_STATE_NAMES`. ``state``: the whole working state, laid out by
+    :func:`servo_state_codec`. All outputs are state, updated every ``servo.period``;
+    ``articulation`` is fitted to the state's X_WG* samples when it is read.
     """
 
     GRASP_FORCE_TRACKS_TIME = True
