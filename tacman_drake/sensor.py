@@ -51,6 +51,24 @@ def _array_to_transform(a: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.asarray(a[:9]).reshape(3, 3)), np.asarray(a[9:12]))
 
 
+def fan_triangles(face_data: np.ndarray) -> np.ndarray:
+    """(nt, 3) vertex indices of the fan triangulation of a polygon mesh's ``face_data`` ([n, v_0,
+    …, v_{n−1}] per face): (v_0, v_k, v_{k+1}) for k = 1 … n−2, face by face."""
+    starts = []
+    i, size = 0, len(face_data)
+    while i < size:  # one step per face (the face sizes vary)
+        starts.append(i)
+        i += int(face_data[i]) + 1
+    starts = np.asarray(starts, dtype=int)
+    per_face = face_data[starts] - 2 if len(starts) else np.zeros(0, dtype=int)
+    if not np.sum(per_face):
+        return np.zeros((0, 3), dtype=int)
+    face = np.repeat(np.arange(len(starts)), per_face)
+    k = np.arange(len(face)) - np.repeat(np.cumsum(per_face) - per_face, per_face) + 1  # 1 … n−2
+    base = starts[face] + 1  # where each triangle's face's v_0 is
+    return np.stack([face_data[base], face_data[base + k], face_data[base + k + 1]], axis=1)
+
+
 def contact_surface_in_pad(surface, X_PW: RigidTransform):
     """Fan-triangulates a ContactSurface into the pad frame P.
 
@@ -62,15 +80,7 @@ def contact_surface_in_pad(surface, X_PW: RigidTransform):
         tris = np.array([[t.vertex(0), t.vertex(1), t.vertex(2)] for t in mesh.triangles()], dtype=int)
     else:
         mesh, field = surface.poly_mesh_W(), surface.poly_e_MN()
-        data = list(mesh.face_data())
-        tris_list = []
-        i = 0
-        while i < len(data):
-            n = data[i]
-            v0 = data[i + 1]
-            tris_list.extend((v0, data[i + k], data[i + k + 1]) for k in range(2, n))
-            i += n + 1
-        tris = np.array(tris_list, dtype=int).reshape(-1, 3)
+        tris = fan_triangles(np.asarray(mesh.face_data(), dtype=int))
     nv = mesh.num_vertices()
     p_WV = np.array(list(map(mesh.vertex, range(nv)))).reshape(nv, 3)
     p_PV = p_WV @ X_PW.rotation().matrix().T + X_PW.translation()
