@@ -75,3 +75,13 @@ def test_recorded_grasp_surface_reads_only_under_the_bar():
     outside = np.abs(yz[:, 1]) > 0.0075
     assert np.all(d[outside] == 0)
     np.testing.assert_allclose(d[~outside], 1.0468e-3, rtol=0.02)
+
+
+def test_fan_triangles_of_mixed_polygons():
+    """A triangle, a quad and a pentagon: (v_0, v_k, v_{k+1}) face by face; no faces, none."""
+    from tacman_drake.sensor import fan_triangles
+
+    data = np.array([3, 0, 1, 2, 4, 3, 4, 5, 6, 5, 7, 8, 9, 10, 11])
+    assert fan_triangles(data).tolist() == [[0, 1, 2], [3, 4, 5], [3, 5, 6], [7, 8, 9], [7, 9, 10],
+                                            [7, 10, 11]]
+    assert fan_triangles(np.zeros(0, dtype=int)).shape == (0, 3)
