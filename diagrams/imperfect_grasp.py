@@ -32,7 +32,6 @@ Command (full length):
     python diagrams/imperfect_grasp.py --simulation_time 90 --stop_on_success
 """
 
-import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -109,10 +108,8 @@ def main(argv=None) -> int:
         for v in args.variants:
             offset, theta = VARIANTS[v]
             r = direction(theta)
-            scenario = dataclasses.replace(
-                base, name=f"{obj}_{v}",
-                grasp=dataclasses.replace(base.grasp, offset_G=list(offset)),
-                controller=dataclasses.replace(base.controller, direction_G=r))
+            scenario = load_scenario(obj, overlays=[{"name": f"{obj}_{v}", "grasp.offset_G": list(offset),
+                                                     "controller.direction_G": r}])
             cases.append({"case": f"{obj}_{v}", "object": obj, "method": args.method, "scenario": scenario,
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"variant": v, "offset_G_mm": [1e3 * x for x in offset],

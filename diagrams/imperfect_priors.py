@@ -118,8 +118,7 @@ def main(argv=None) -> int:
             runs.append(("preplanned", 1.0, f"{obj}_preplanned_true"))
         runs.append((args.method, 1.0, f"{obj}_{args.method}"))
         for method, sc, name in runs:
-            scenario = dataclasses.replace(base, name=name, run=dataclasses.replace(
-                base.run, prior_radius_scale=sc))
+            scenario = load_scenario(obj, overlays=[{"name": name, "run.prior_radius_scale": sc}])
             cases.append({"case": name, "object": obj, "method": method, "scenario": scenario,
                           "simulation_time": args.simulation_time, "stop_on_success": args.stop_on_success,
                           "info": {"prior_radius_scale": round(sc, 6) if method == "preplanned" else None,

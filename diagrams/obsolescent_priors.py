@@ -43,7 +43,6 @@ Command (full length):
     python diagrams/obsolescent_priors.py --simulation_time 60 --controls
 """
 
-import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -62,7 +61,6 @@ from tacman_drake.batch.experiments import (
 )
 from tacman_drake.evaluation import CONTACT_EPSILON, run_episode
 from tacman_drake.objects import ObjectKinematics
-from tacman_drake.objects.params import BasePushParams
 from tacman_drake.catalog import load_scenario
 
 FIGURE = Path(__file__).resolve().parents[1] / "analysis" / "plot_experiment.py"
@@ -73,18 +71,17 @@ BASELINE_PULL_SPEED = 0.01  # m/s
 
 
 def make_scenario(obj: str, method: str, args, push: bool):
-    base = load_scenario(obj)
-    o = base.object
-    point = [o.front_thickness + o.carcass_depth, -o.front_width / 2, 0.0]
-    bp = BasePushParams(force=[0.0, args.push_force, 0.0], point=point, start_time=args.push_time,
-                        duration=args.push_duration if push else 0.0)
-    obj_params = dataclasses.replace(o, base_mount="sliding", base_mass=args.base_mass,
-                                     base_mu=args.base_mu, base_push=bp)
-    run = base.run
+    o = load_scenario(obj).object
+    point = [o.front_thickness + o.carcass_depth, -o.front_width / 2, 0.0]  # the carcass's back corner
+    cell = {"name": f"{obj}_{method}" + ("" if push else "_no_push"),
+            "object.base_mount": "sliding", "object.base_mass": args.base_mass,
+            "object.base_mu": args.base_mu,
+            "object.base_push.force": [0.0, args.push_force, 0.0], "object.base_push.point": point,
+            "object.base_push.start_time": args.push_time,
+            "object.base_push.duration": args.push_duration if push else 0.0}
     if method == "preplanned":
-        run = dataclasses.replace(run, pull_speed=BASELINE_PULL_SPEED)
-    name = f"{obj}_{method}" + ("" if push else "_no_push")
-    return dataclasses.replace(base, name=name, object=obj_params, run=run)
+        cell["run.pull_speed"] = BASELINE_PULL_SPEED
+    return load_scenario(obj, overlays=[cell])
 
 
 def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop_on_success: bool,

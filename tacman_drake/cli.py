@@ -27,12 +27,7 @@ def _cmd_scenarios(args) -> int:
         names = suite_names(args.check_reach)
         bad = []
         for k, name in enumerate(names, 1):
-            scenario = load_scenario(name)
-            if cell:
-                from tacman_drake.overlay import cell_scenario
-
-                scenario = cell_scenario(scenario, cell)
-                scenario.validate()
+            scenario = load_scenario(name, overlays=[cell] if cell else ())
             ok = library.reachable(scenario)
             bad += [] if ok else [name]
             print(f"[{k}/{len(names)}] {name}: {'reachable' if ok else 'NOT reachable'}", file=sys.stderr)
@@ -74,24 +69,21 @@ def _single_values(args) -> dict:
 
 
 def _load(args):
+    """The scenario of ``run``, ``bench``, ``diagram``, ``station`` and ``control``: SCENARIO with,
+    in order, ``--set``, ``--perturb``, ``--time_step`` and ``--seed`` laid over it as overlays
+    (one ``load_scenario`` call, validated after the last)."""
     from tacman_drake.catalog import load_scenario
 
-    scenario = load_scenario(args.scenario)
-    if getattr(args, "set", None):
-        from tacman_drake.overlay import cell_scenario
-
-        scenario = cell_scenario(scenario, _single_values(args))
+    overlays = [_single_values(args)] if getattr(args, "set", None) else []
     if getattr(args, "perturb", None):
-        from tacman_drake.perturb import parse_perturb, with_perturbations
+        from tacman_drake.perturb import parse_perturb
 
-        scenario = with_perturbations(scenario, parse_perturb(args.perturb))
+        overlays.append({f"perturb.{k}": v for k, v in parse_perturb(args.perturb).items()})
     if args.time_step is not None:
-        scenario.plant_config.time_step = args.time_step
+        overlays.append({"plant_config.time_step": args.time_step})
     if args.seed is not None:
-        scenario.run.seed = args.seed
-        scenario.sensor.seed = args.seed
-    scenario.validate()
-    return scenario
+        overlays.append({"run.seed": args.seed, "sensor.seed": args.seed})
+    return load_scenario(args.scenario, overlays=overlays)
 
 
 def _cmd_run(args) -> int:

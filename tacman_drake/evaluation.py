@@ -25,7 +25,7 @@ from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.methods import DEFAULT_METHOD, get_method
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
-from tacman_drake.perturb import apply_perturbations
+from tacman_drake.perturb import resolve_scenario
 from tacman_drake.preprocess import TactilePreprocessor
 from tacman_drake.replay import add_replay_visualizers, replay_html
 from tacman_drake.scenario import Scenario, scenario_hash
@@ -115,11 +115,11 @@ def build_episode_diagram(scenario: Scenario, method: str = DEFAULT_METHOD, mesh
     The controller sees only the station's robot-side outputs (markers, X_GS, X_WG_measured),
     through the pre-processing step when ``scenario.preprocess.enabled``; the evaluator reads the
     plant and the raw marker ports. The scenario's ``perturb`` block is resolved first
-    (:func:`apply_perturbations`), once, for both the station and the method (a resolved scenario
-    resolves to itself).
+    (:func:`~tacman_drake.perturb.resolve_scenario`), once, for both the station and the method
+    (a resolved scenario is taken as it is).
     """
     entry = get_method(method)
-    scenario, _ = apply_perturbations(entry.station_scenario(scenario))
+    scenario, _ = resolve_scenario(entry.station_scenario(scenario))  # as it is, if resolved
     station = MakeTacManStation(scenario, meshcat)
     info = station_info(station)
     builder = DiagramBuilder()
@@ -205,7 +205,7 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     if seed is not None:  # one seed drives the episode and the sensor noise
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
                                        sensor=dataclasses.replace(scenario.sensor, seed=seed))
-    scenario, draws = apply_perturbations(scenario)  # one resolved world for station, method, record
+    scenario, draws = resolve_scenario(scenario)  # once: one resolved world for station, method, record
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
     if not T > 0:
         raise ValueError(f"simulation_time must be > 0 s, got {T}")

@@ -402,9 +402,9 @@ def run_lcm_station(scenario, url: str, *, simulation_time: float, stop_on_succe
     from pydrake.systems.analysis import Simulator
 
     from tacman_drake.objects import ObjectKinematics
-    from tacman_drake.perturb import apply_perturbations
+    from tacman_drake.perturb import resolve_scenario
 
-    scenario, _ = apply_perturbations(scenario)
+    scenario, _ = resolve_scenario(scenario)
     lcm = DrakeLcm(check_url(url))
     diagram, station, info = MakeLcmStation(scenario, lcm)
     context = diagram.CreateDefaultContext()
@@ -463,12 +463,12 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
 
     from tacman_drake.schema import Stage, Termination
     from tacman_drake.methods import get_method, method_names
-    from tacman_drake.perturb import apply_perturbations
+    from tacman_drake.perturb import resolve_scenario
 
     if not get_method(method).tactile:
         tactile = ", ".join(method_names(tactile=True))
         raise ValueError(f"control --lcm runs a tactile method ({tactile}), got {method!r}")
-    scenario, _ = apply_perturbations(scenario)
+    scenario, _ = resolve_scenario(scenario)
     lcm = DrakeLcm(check_url(url))
     controller = get_method(method).build(scenario, RigidTransform())  # X_WG0 is read from its ports
     n = scenario.gel.marker_rows * scenario.gel.marker_cols

@@ -177,7 +177,10 @@ def _family_object(family: str, k: int) -> ObjectParams:
 
 def make_scenario(name: str, base=None):
     """The Scenario of a library object (``prismatic_{k}``, ``revolute_{k}``,
-    ``pb{order}_{seed}``), on top of ``base`` (default: ``Scenario()``)."""
+    ``pb{order}_{seed}``), on top of ``base`` (default: ``Scenario()``; shallow: it shares
+    ``base``'s blocks). The generator behind :func:`tacman_drake.catalog.load_scenario`, the one
+    way in (which copies its ``defaults`` first, validates, and lays overlays on top).
+    ValueError for a name that is not a library object's."""
 
     m = _NAME.match(str(name))
     if m is None:

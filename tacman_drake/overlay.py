@@ -1,11 +1,12 @@
 """Scenario overlays: a few fields of a scenario set by dotted path, typed and laid over a base
-scenario by the same loader as a scenario file.
+scenario by the same loader as a scenario file — the overlay language of
+:func:`tacman_drake.catalog.load_scenario` (``overlays=``), the one way a scenario is made.
 
-``{"gripper.gel.mu": 0.6}`` is the YAML overlay ``{gripper: {gel: {mu: 0.6}}}``; :func:`cell_scenario`
-lays it over a base with ``yaml_load_typed(schema=Scenario, data=..., defaults=base)`` and
-validates the result. :func:`parse_set` reads the command line's ``PATH=v1,v2,...`` (each value
-typed as YAML for the field it names). Used by ``tacman-drake sweep`` (a grid of overlays) and
-``tacman-drake eval --set`` (one overlay on every episode).
+``{"gripper.gel.mu": 0.6}`` is the YAML overlay ``{gripper: {gel: {mu: 0.6}}}``; :func:`lay` lays
+it over a base with ``yaml_load_typed(schema=Scenario, data=..., defaults=base)`` (not validated:
+``load_scenario`` validates after its last overlay). :func:`parse_set` reads the command line's
+``PATH=v1,v2,...`` (each value typed as YAML for the field it names). Used by ``tacman-drake
+sweep`` (a grid of overlays), ``eval --set`` (one overlay on every episode) and ``run --set``.
 """
 
 import copy
@@ -13,15 +14,16 @@ import json
 import typing
 from typing import Any, Optional
 
-from tacman_drake.scenario import Scenario, _schema_fields
+from tacman_drake.scenario import Scenario, ScenarioError, _schema_fields
 
 SHORTHANDS = {"gel": "gripper.gel"}
 """Path prefixes accepted as shorthand (``Scenario.gel`` is ``Scenario.gripper.gel``)."""
 
 
 
-class OverlayError(ValueError):
-    """A bad overlay (path, value, or the scenario it makes); the message names what is wrong."""
+class OverlayError(ScenarioError):
+    """A bad overlay (path, value, or the scenario it makes); the message names what is wrong.
+    A ScenarioError (a ValueError): what ``load_scenario`` raises is one exception family."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -183,35 +185,19 @@ def parse_set(arg: str) -> tuple:
     return path, values
 
 
-def apply(scenario: Scenario, path: str, value) -> Scenario:
-    """``scenario`` with the field at ``path`` set to ``value`` through a YAML overlay (a new
-    scenario; not validated)."""
-    field_type(path)  # the same errors as parse_set for a bad path
-    return _lay(scenario, {path: value})
-
-
-def _lay(base: Scenario, cell: dict) -> Scenario:
+def lay(base: Scenario, cell: dict) -> Scenario:
+    """``base`` with the cell ``{path: value, ...}`` laid over it as one YAML overlay
+    (:func:`load_overlay`): a new scenario, not validated; ``base`` is not modified. OverlayError
+    for an unknown or non-leaf path (as :func:`field_type`) and, naming the cell, for a value the
+    loader rejects."""
     import yaml
 
-    try:
-        return load_overlay(base, yaml.safe_dump(overlay(cell), default_flow_style=True))
-    except (RuntimeError, TypeError, ValueError) as e:
-        raise OverlayError(f"cell {format_cell(cell)}: {e}") from None
-
-
-def cell_scenario(base: Scenario, cell: dict, *, label: Optional[str] = None) -> Scenario:
-    """``base`` with the cell's YAML overlay laid over it (:func:`load_overlay`), validated.
-
-    ``Scenario.validate()``'s ValueError becomes a OverlayError naming the cell.
-    """
     for path in cell:
         field_type(path)
-    scenario = _lay(base, cell)
     try:
-        scenario.validate()
-    except ValueError as e:
-        raise OverlayError(f"cell {label or format_cell(cell)}: {e}") from None
-    return scenario
+        return load_overlay(base, yaml.safe_dump(overlay(cell), default_flow_style=True))
+    except (RuntimeError, TypeError, ValueError, yaml.YAMLError) as e:
+        raise OverlayError(f"cell {format_cell(cell)}: {e}") from None
 
 
 def format_value(value) -> str:

@@ -7,7 +7,10 @@ into the concrete fields of an ordinary scenario (a turned ``controller.directio
 ``offset_G``, sensor noise / dropout / latency / frame drops, a handle μ, a moving mass, a joint
 damping, a :class:`HandlePushParams` push) and clears the block, so that the station, the
 methods and the result record's ``scenario_hash`` all see one resolved world; the draws go into
-the record (``perturbation``).
+the record (``perturbation``). :func:`resolve_scenario` is the one resolve step of an episode:
+it validates a scenario and applies its perturbations once, and hands an already-resolved scenario
+back as it is (no copy, no second validation), so ``run_episode``, ``build_episode_diagram`` and
+``MakeTacManStation`` can each be given either.
 
 Nothing here imports pydrake: the CLI parses ``--perturb`` without Drake.
 """
@@ -16,6 +19,7 @@ Nothing here imports pydrake: the CLI parses ``--perturb`` without Drake.
 import copy
 import dataclasses
 import math
+import weakref
 import zlib
 from dataclasses import dataclass, field
 
@@ -261,6 +265,43 @@ def apply_perturbations(scenario):
         draws["push_start_fraction"] = round(frac, 4)
     s.perturb = PerturbParams()
     return s, draws
+
+
+_RESOLVED: "weakref.WeakValueDictionary" = weakref.WeakValueDictionary()
+"""id → the scenario objects :func:`resolve_scenario` returned (weakly held: a scenario leaves
+when it is garbage collected). A copy (``copy.deepcopy``, ``dataclasses.replace``, a pickle sent to
+a worker) is a new object and not in it."""
+
+
+def is_resolved(scenario) -> bool:
+    """True if ``scenario`` is an object :func:`resolve_scenario` returned and its ``perturb``
+    block and ``sensor.profile`` are still resolved (cleared, ``ideal``)."""
+    return (_RESOLVED.get(id(scenario)) is scenario and not scenario.perturb.active
+            and getattr(scenario.sensor, "profile", "ideal") == "ideal")
+
+
+def resolve_scenario(scenario):
+    """(resolved scenario, draws): ``scenario`` validated (``Scenario.validate()``), its
+    ``perturb`` block and ``sensor.profile`` realised in concrete fields by
+    :func:`apply_perturbations` (the result validated too when anything was applied), and the
+    drawn values (JSON-ready; ``{}`` when nothing is perturbed).
+
+    The fast path: a scenario this function returned (:func:`is_resolved`) comes back as it is,
+    with ``{}`` — no copy, no validation, no draw — so passing a resolved scenario down
+    (``run_episode`` → ``build_episode_diagram`` → ``MakeTacManStation``) resolves it once. A
+    resolved scenario changed in place is taken as it is unless its ``perturb`` block or
+    ``sensor.profile`` is set again; a copy of one (``dataclasses.replace``, ``copy.deepcopy``) is
+    validated again (its perturbations are not drawn again: they are cleared). The input is not
+    modified. Raises ValueError naming the offending field.
+    """
+    if is_resolved(scenario):
+        return scenario, {}
+    scenario.validate()
+    resolved, draws = apply_perturbations(scenario)
+    if resolved is not scenario:
+        resolved.validate()
+    _RESOLVED[id(resolved)] = resolved
+    return resolved, draws
 
 
 def parse_perturb(text: str) -> dict:

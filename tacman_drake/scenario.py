@@ -3,14 +3,14 @@
 A scenario is one YAML document whose keys mirror :class:`Scenario`. Every omitted field takes
 its default (the paper's values, Table I; each field's docstring gives its unit); an unknown or
 ill-typed field is an error that names it. Built-in scenarios live in
-``tacman_drake/scenarios/*.yaml``. This module is the schema and its YAML only (it imports no
-station and no library); resolving any name — built-in, library object, path — is
-:func:`tacman_drake.catalog.load_scenario`::
+``tacman_drake/scenarios/*.yaml``. This module is the schema only (the dataclasses, their checks
+and YAML dump; it imports no station and no library); loading any scenario — built-in, library
+object, path, YAML text, dotted overlays — is :func:`tacman_drake.catalog.load_scenario`::
 
     from tacman_drake.catalog import load_scenario
-    scenario = load_scenario("drawer")            # built-in
-    scenario = load_scenario("prismatic_7")       # library object
-    scenario = load_scenario("my_scene.yaml")     # any path
+    scenario = load_scenario("drawer")                                # built-in
+    scenario = load_scenario("prismatic_7")                           # library object
+    scenario = load_scenario("my_scene.yaml", overlays=["gel.mu=0.6"])  # any path, a field set
 """
 
 
@@ -20,9 +20,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from tacman_drake.gripper import GelParams, GripperParams
@@ -360,20 +358,6 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
 
 
-def _resolve(name_or_path: str) -> Path:
-    path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        if not path.exists():
-            raise ScenarioError(f"scenario file not found: {path}")
-        return path
-    builtin = SCENARIO_DIR / f"{name_or_path}.yaml"
-    if not builtin.exists():
-        raise ScenarioError(f"unknown scenario {name_or_path!r}; built-ins: {', '.join(builtin_scenarios())}"
-                            "; library objects: prismatic_K, revolute_K (K < 25 in the suites), "
-                            "pb{2..5}_SEED")
-    return builtin
-
-
 def _schema_fields(schema) -> dict:
     if dataclasses.is_dataclass(schema):
         import typing
@@ -434,44 +418,8 @@ def _check_tree(data, schema, path: str) -> None:
         raise ScenarioError(f"{path}: expected true/false, got {data!r}")
 
 
-def load_scenario_yaml(name_or_path: str = "drawer", *, text: Optional[str] = None,
-                       validate: bool = True) -> Scenario:
-    """Loads a built-in scenario by name, a YAML file by path, or YAML ``text`` (library names
-    such as ``prismatic_7`` are resolved a layer up, by :func:`tacman_drake.catalog.load_scenario`).
-
-    Raises ScenarioError naming the file and the offending field for malformed input.
-    ``validate=False`` checks the schema (field names and types) only, not the values.
-    """
-    import yaml
-
-    source = "<text>" if text is not None else str(_resolve(name_or_path))
-    try:
-        raw = yaml.safe_load(text if text is not None else Path(source).read_text())
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{source}: malformed YAML: {e}") from None
-    try:
-        _check_tree({} if raw is None else raw, Scenario, "")
-    except ScenarioError as e:
-        raise ScenarioError(f"{source}: {e}") from None
-    try:
-        if raw is None:  # an empty or comment-only document: all defaults
-            scenario = Scenario()
-        elif text is not None:
-            scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
-        else:
-            scenario = yaml_load_typed(schema=Scenario, filename=source, defaults=Scenario())
-    except (RuntimeError, TypeError, ValueError) as e:
-        raise ScenarioError(f"{source}: {e}") from None
-    try:
-        if validate:
-            scenario.validate()
-    except ValueError as e:
-        raise ScenarioError(f"{source}: {e}") from None
-    return scenario
-
-
 def scenario_to_yaml(scenario: Scenario) -> str:
-    """The scenario as YAML (``yaml_dump_typed``), every field written; ``load_scenario(text=...)``
+    """The scenario as YAML (``yaml_dump_typed``), every field written; ``load_scenario(data=...)``
     reads it back equal."""
     from pydrake.common.yaml import yaml_dump_typed
 

@@ -69,7 +69,7 @@ from tacman_drake.arm import (
 )
 from tacman_drake.gripper import SIDES
 from tacman_drake.objects import ObjectKinematics, make_object_sdf
-from tacman_drake.perturb import apply_perturbations
+from tacman_drake.perturb import resolve_scenario
 from tacman_drake.replay import add_contact_visualizer
 from tacman_drake.scenario import Scenario
 from tacman_drake.sensor import GelSightSensor
@@ -230,10 +230,12 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
     ``sensors=False`` leaves the two GelSight systems out (no ``markers_*``, ``pressure_*``,
     ``X_GS_*`` ports): the same physics for an open-loop command, what ``tacman-drake bench``
     times as the plant-only cost.
+
+    A scenario :func:`~tacman_drake.perturb.resolve_scenario` returned is built as it is; any
+    other is resolved here first (validated, its perturbations applied). Raises ValueError naming
+    the offending field.
     """
-    scenario.validate()
-    scenario.arm.validate()
-    scenario, _ = apply_perturbations(scenario)  # requested perturbations → concrete fields
+    scenario, _ = resolve_scenario(scenario)  # requested perturbations → concrete fields, once
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")

@@ -15,7 +15,8 @@ from tacman_drake.gel_field import (
     stuck_patch_field,
 )
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf, pad_body_names, reference_pad_body_name
-from tacman_drake.scenario import ScenarioError, load_scenario_yaml
+from tacman_drake.catalog import load_scenario
+from tacman_drake.scenario import ScenarioError
 from tacman_drake.studies.partial_slip import brush_stick_fraction
 
 W = L = 0.024
@@ -92,15 +93,15 @@ def test_cattaneo_mindlin_and_brush():
 
 
 def test_shear_model_field_and_errors():
-    s = load_scenario_yaml(text="gripper: {gel: {shear_model: distributed, cells: 5}}")
+    s = load_scenario(data="gripper: {gel: {shear_model: distributed, cells: 5}}")
     assert s.gel.distributed and s.gel.cells == 5
-    assert load_scenario_yaml("drawer").gel.shear_model == "rigid"
+    assert load_scenario("drawer").gel.shear_model == "rigid"
     with pytest.raises(ScenarioError, match="gripper.gel.shear_model"):
-        load_scenario_yaml(text="gripper: {gel: {shear_model: brush}}")
+        load_scenario(data="gripper: {gel: {shear_model: brush}}")
     with pytest.raises(ScenarioError, match="gripper.gel.cells"):
-        load_scenario_yaml(text="gripper: {gel: {shear_model: distributed, cells: 1}}")
+        load_scenario(data="gripper: {gel: {shear_model: distributed, cells: 1}}")
     with pytest.raises(ScenarioError, match="gripper.gel.shear_modulus"):
-        load_scenario_yaml(text="gripper: {gel: {shear_modulus: -1.0}}")
+        load_scenario(data="gripper: {gel: {shear_modulus: -1.0}}")
 
 
 def test_distributed_sdf_names_and_mass():

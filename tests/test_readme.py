@@ -114,7 +114,7 @@ def test_the_quick_start_script_opens_the_drawer(tmp_path):
 
 def test_the_scenario_example_loads_and_its_errors_are_as_shown(tmp_path):
     from tacman_drake.catalog import load_scenario
-    from tacman_drake.scenario import ScenarioError, load_scenario_yaml
+    from tacman_drake.scenario import ScenarioError
 
     text = _section("Scenarios")
     m = re.search(r"^```yaml\n(.*?)^```", text, re.S | re.M)
@@ -127,7 +127,7 @@ def test_the_scenario_example_loads_and_its_errors_are_as_shown(tmp_path):
                         ("grasp: {force: strong}\n", "grasp.force: expected a number, got 'strong'")):
         assert shown in " ".join(text.split())  # the README wraps lines
         try:
-            load_scenario_yaml(text=body)
+            load_scenario(data=body)
         except ScenarioError as e:
             assert shown in str(e)
         else:

@@ -162,9 +162,9 @@ def test_load_from_text():
     _check_overrides(load_scenario(text=OVERRIDES))
 
 
-def test_text_wins_over_name():
+def test_text_is_laid_over_the_named_scenario():
     s = load_scenario("cabinet_left", text="object: {kind: cabinet_bottom}")
-    assert s.object.kind == "cabinet_bottom"
+    assert s.object.kind == "cabinet_bottom" and s.name == "cabinet_left"
 
 
 @pytest.mark.parametrize("suffix", [".yaml", ".yml", ""])
@@ -347,8 +347,7 @@ def test_the_schema_layer_imports_no_station_and_no_library():
             "'tacman_drake.catalog', 'tacman_drake.evaluation')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
-    from tacman_drake.scenario import ScenarioError, load_scenario_yaml
+    import tacman_drake.scenario as schema
 
-    with pytest.raises(ScenarioError, match="unknown scenario 'prismatic_7'"):
-        load_scenario_yaml("prismatic_7")
+    assert not hasattr(schema, "load_scenario_yaml")  # one way in: catalog.load_scenario
     assert load_scenario("prismatic_7").name == "prismatic_7"

@@ -378,14 +378,12 @@ def test_robust_enumeration_rows_and_methods():
 
 
 def test_robust_filtered_rows_are_the_noise_rows_with_the_preprocessor():
-    from tacman_drake.overlay import cell_scenario
-
     raw, filt = suite.episodes("robust", ["tacman"], only=["prismatic_0"],
                                rows="noise_2zeta,noise_2zeta_filtered")
     assert raw["perturb"] == filt["perturb"] == {"noise_mm": 2 * suite.ZETA_MM}
     assert raw["overlay"] is None and filt["overlay"] == {"preprocess.enabled": True}
     assert raw["key"] != filt["key"]
-    assert cell_scenario(load_scenario("prismatic_0"), filt["overlay"]).preprocess.enabled
+    assert load_scenario("prismatic_0", overlays=[filt["overlay"]]).preprocess.enabled
     # --set is laid over the row's own fields
     (both,) = suite.episodes("robust", ["tacman"], only=["prismatic_0"], rows="noise_2zeta_filtered",
                              overlay={"sensor.period": 0.02})

@@ -120,7 +120,7 @@ def test_apply_copies_and_validate_names_the_cell():
     s = cell_scenario(base, {"object.moving_mass": None, "controller.direction_adaptation": 0.0})
     assert s.object.moving_mass is None and s.controller.direction_adaptation == 0.0
     with pytest.raises(SweepError, match=r"cell gripper.gel.mu=-1 .*gripper.gel.mu must be a positive"):
-        cell_scenario(base, {"gripper.gel.mu": -1.0, "grasp.force": 12.0}, label="gripper.gel.mu=-1 x")
+        cell_scenario(base, {"gripper.gel.mu": -1.0, "grasp.force": 12.0})
     with pytest.raises(SweepError, match=r"cell grasp.force=12 gripper.gel.mu=-1: gripper.gel.mu"):
         cell_scenario(base, {"grasp.force": 12.0, "gripper.gel.mu": -1.0})
 

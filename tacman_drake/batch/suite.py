@@ -317,7 +317,7 @@ def episodes(suite: str, methods=None, *, seed: Optional[int] = None,
 
         overlay = {overlay_mod.canonical_path(k): v for k, v in overlay.items()}
         try:
-            overlay_mod.cell_scenario(load_scenario(names[0]), overlay, label=overlay_mod.format_cell(overlay))
+            load_scenario(names[0], overlays=[overlay])
         except overlay_mod.OverlayError as e:
             raise SuiteError(f"--set: {e}") from None
 
@@ -336,20 +336,14 @@ def run_suite_episode(spec: dict) -> dict:
     """Runs one episode (in a worker or in-process) and returns its ``run --json`` record.
 
     ``spec`` is plain data (scenario name, method, seed, simulation_time); the scenario and the
-    Drake diagram are built here. Always ``stop_on_success=True``.
+    Drake diagram are built here: ``load_scenario(name, overlays=[overlay, perturb])`` (the
+    perturbation as ``perturb.K`` fields). Always ``stop_on_success=True``.
     """
     from tacman_drake.evaluation import run_episode
     from tacman_drake.catalog import load_scenario
 
-    scenario = load_scenario(spec["scenario"])
-    if spec.get("overlay"):
-        from tacman_drake.overlay import cell_scenario
-
-        scenario = cell_scenario(scenario, spec["overlay"])
-    if spec.get("perturb"):
-        from tacman_drake.perturb import with_perturbations
-
-        scenario = with_perturbations(scenario, spec["perturb"])
+    perturb = {f"perturb.{k}": v for k, v in (spec.get("perturb") or {}).items()}
+    scenario = load_scenario(spec["scenario"], overlays=[o for o in (spec.get("overlay"), perturb) if o])
     return run_episode(scenario, spec["method"], seed=spec["seed"],
                        simulation_time=spec["simulation_time"], stop_on_success=True)
 

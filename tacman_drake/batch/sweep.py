@@ -7,11 +7,13 @@
 Each ``--set PATH=v1,v2,...`` names one field of :class:`~tacman_drake.scenario.Scenario` by its
 dotted path (``gel.X`` is short for ``gripper.gel.X``) and the values it takes; the grid is the
 cartesian product (times ``--seeds``, if given). A cell is a YAML overlay — ``--set gel.mu=0.6``
-is ``{gripper: {gel: {mu: 0.6}}}`` — laid over the base scenario by ``yaml_load_typed(schema=Scenario,
-defaults=base)`` (:func:`load_overlay`), so a value is typed and checked exactly as in a scenario
-file. Every cell is checked — path, value types and ``Scenario.validate()`` — before anything runs. A cell runs as its own episode
-(:func:`~tacman_drake.evaluation.run_episode`) in a ``spawn`` worker process that rebuilds the
-scenario from its name and the cell's assignments (no Drake object crosses a process boundary).
+is ``{gripper: {gel: {mu: 0.6}}}`` — laid over the base scenario by
+:func:`~tacman_drake.catalog.load_scenario` (``overlays=[cell]``: ``yaml_load_typed(schema=Scenario,
+defaults=base)``), so a value is typed and checked exactly as in a scenario file. Every cell is
+checked — path, value types and ``Scenario.validate()`` — before anything runs. A cell runs as its
+own episode (:func:`~tacman_drake.evaluation.run_episode`) in a ``spawn`` worker process that
+rebuilds the scenario from its name and the cell's assignments (no Drake object crosses a process
+boundary).
 
 The parent process alone appends each finished cell to the JSONL file as one line — the run
 record plus ``cell`` ({path: value}) and ``key`` — in one write, flushed and fsynced, so an
@@ -57,8 +59,23 @@ def _sweep_errors(fn):
 field_type = _sweep_errors(overlay_mod.field_type)
 parse_value = _sweep_errors(overlay_mod.parse_value)
 parse_set = _sweep_errors(overlay_mod.parse_set)
-apply = _sweep_errors(overlay_mod.apply)
-cell_scenario = _sweep_errors(overlay_mod.cell_scenario)
+
+
+@_sweep_errors
+def apply(scenario, path: str, value):
+    """``scenario`` with the field at ``path`` set to ``value``: ``load_scenario(defaults=scenario,
+    overlays=[(path, value)], validate=False)`` (a new scenario, not validated). SweepError for a
+    bad path or value."""
+    return load_scenario(defaults=scenario, overlays=[(path, value)], validate=False)
+
+
+@_sweep_errors
+def cell_scenario(base, cell: dict):
+    """``base`` with the grid cell ``{path: value}`` laid over it, validated:
+    ``load_scenario(defaults=base, overlays=[cell])``. SweepError naming the cell."""
+    return load_scenario(defaults=base, overlays=[cell])
+
+
 canonical_path, overlay, load_overlay = overlay_mod.canonical_path, overlay_mod.overlay, overlay_mod.load_overlay
 format_value, format_cell = overlay_mod.format_value, overlay_mod.format_cell
 
@@ -126,7 +143,7 @@ def run_cell(spec: dict) -> dict:
     """
     from tacman_drake.evaluation import run_episode
 
-    scenario = cell_scenario(load_scenario(spec["scenario"]), spec["cell"])
+    scenario = _sweep_errors(load_scenario)(spec["scenario"], overlays=[spec["cell"]])
     return run_episode(scenario, spec["method"], seed=spec["seed"],
                        simulation_time=spec["simulation_time"],
                        stop_on_success=spec["stop_on_success"])
