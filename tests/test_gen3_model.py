@@ -1,7 +1,7 @@
-"""Tests for tacman_drake/models/gen3/gen3.sdf (Kinova-Gen3-class 7-DoF arm, primitives).
+"""Tests for models/gen3/gen3.sdf (Kinova-Gen3-class 7-DoF arm, primitives).
 
 The expected kinematics are typed in here again from the public Kinova Gen3
-joint-origin table (see tacman_drake/models/gen3/README.md) and composed by hand with
+joint-origin table (see models/gen3/README.md) and composed by hand with
 numpy, so they are an independent check of the SDF, not a re-read of it.
 """
 
@@ -20,7 +20,7 @@ from pydrake.multibody.plant import (
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-SDF_PATH = Path(__file__).resolve().parents[1] / "tacman_drake" / "models" / "gen3" / "gen3.sdf"
+SDF_PATH = Path(__file__).resolve().parents[1] / "models" / "gen3" / "gen3.sdf"
 
 LINKS = [
     "base_link",
@@ -52,7 +52,7 @@ MASSES = [1.697, 1.3773, 1.1636, 1.1636, 0.9302, 0.6781, 0.6781, 0.5006]
 POSITION_LIMITS = [6.28, 2.41, 6.28, 2.66, 6.28, 2.23, 6.28]
 EFFORT_LIMITS = [39.0, 39.0, 39.0, 39.0, 9.0, 9.0, 9.0]
 VELOCITY_LIMITS = [0.87, 0.87, 0.87, 0.87, 1.2, 1.2, 1.2]
-# (Kp [N·m/rad], Kd [N·m·s/rad]) as documented in tacman_drake/models/gen3/README.md.
+# (Kp [N·m/rad], Kd [N·m·s/rad]) as documented in models/gen3/README.md.
 GAINS = [
     (20000.0, 145.0),
     (20000.0, 212.0),

@@ -8,12 +8,12 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
 
-MODEL = Path(__file__).resolve().parent.parent / "tacman_drake" / "models" / "gripper" / "gripper.sdf"
+MODEL = Path(__file__).resolve().parent.parent / "models" / "gripper" / "gripper.sdf"
 
 
 def test_committed_sdf_matches_generator():
     # Regenerate with:
-    #   python -c "from tacman_drake.gripper import write_default_sdf; write_default_sdf("tacman_drake/models/gripper")"
+    #   python -c "from tacman_drake.gripper import write_default_sdf; write_default_sdf("models/gripper")"
     assert MODEL.read_text() == make_gripper_sdf(GripperParams())
 
 

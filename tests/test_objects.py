@@ -30,7 +30,7 @@ from tacman_drake.objects import (
 from tacman_drake.objects.articulated import DEFAULT_SDF_KINDS
 from tacman_drake.objects.params import joint_name, joint_type, moving_link_name, success_threshold
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "tacman_drake" / "models" / "objects"
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models" / "objects"
 
 
 def _build(sdf: str):
@@ -362,7 +362,7 @@ def test_committed_sdf_matches_generator(default_kind):
     # If this fails after an intentional generator change, regenerate with:
     #   python -c \
     #     "from tacman_drake.objects import write_default_sdfs; \
-    #      write_default_sdfs("tacman_drake/models/objects")"
+    #      write_default_sdfs("models/objects")"
     path = MODELS_DIR / f"{default_kind}.sdf"
     assert path.read_text() == make_object_sdf(ObjectParams(kind=default_kind))
     # And the committed file loads on its own.

@@ -1,5 +1,6 @@
-"""The models are package data, found through Drake's PackageMap (package://tacman_drake/...):
-a user's SDFormat can include them, and a built wheel installed outside the source tree runs."""
+"""The models (models/ at the top of the source tree, tacman_drake/models/ in the wheel) are found
+through Drake's PackageMap (package://tacman_drake/...): a user's SDFormat can include them, and a
+built wheel installed outside the source tree runs."""
 
 import subprocess
 import sys
@@ -10,7 +11,9 @@ import pytest
 from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from tacman_drake.resources import GEN3_URL, MODELS_DIR, PACKAGE_XML, add_package, model_path
+from tacman_drake import resources
+from tacman_drake.resources import (GEN3_URL, MODELS_CANDIDATES, MODELS_DIR, PACKAGE_XML, add_package,
+                                    model_path)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,6 +26,16 @@ def test_package_url_resolves_inside_the_package():
     assert PACKAGE_XML.parent == MODELS_DIR and model_path("gen3/gen3.sdf").is_file()
     with pytest.raises(FileNotFoundError, match="no model"):
         model_path("gen3/nope.sdf")
+
+
+def test_a_checkout_finds_the_top_level_models_and_a_broken_install_names_both_places(monkeypatch, tmp_path):
+    assert MODELS_CANDIDATES == (ROOT / "tacman_drake" / "models", ROOT / "models")
+    assert MODELS_DIR == ROOT / "models"  # a checkout or an editable install; the wheel: the first
+    monkeypatch.setattr(resources, "MODELS_DIR", tmp_path)
+    for call in (lambda: add_package(PackageMap.MakeEmpty()), lambda: model_path("gen3/gen3.sdf")):
+        with pytest.raises(FileNotFoundError, match="in neither") as error:
+            call()
+        assert all(str(c) in str(error.value) for c in MODELS_CANDIDATES)
 
 
 def test_a_users_sdformat_includes_the_arm_by_package_url():
@@ -52,6 +65,12 @@ def test_an_installed_wheel_runs_from_another_folder(tmp_path):
     for needed in ("tacman_drake/models/package.xml", "tacman_drake/models/gen3/gen3.sdf",
                    "tacman_drake/scenarios/drawer.yaml"):
         assert needed in names
+    # pyproject.toml lists the packages (models/ is mapped into tacman_drake.models): every module
+    # and every model file is in the wheel, the models where the package's own folder would be.
+    modules = {f.relative_to(ROOT).as_posix() for f in (ROOT / "tacman_drake").rglob("*.py")}
+    models = {"tacman_drake/" + f.relative_to(ROOT).as_posix() for f in (ROOT / "models").rglob("*")
+              if f.is_file()}
+    assert not (modules | models) - set(names), sorted((modules | models) - set(names))
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
                    check=True, capture_output=True, timeout=300)
