@@ -116,10 +116,11 @@ def test_table_only_names_the_cases_without_a_record(tmp_path, monkeypatch):
 
 
 PASTED = ("eval_robust_stamped.md", "eval_robust.md", "fem.md", "eval_paper_limit3.md", "eval_paper_servo.md")
-"""Committed tables the README shows in full: what it shows must be the committed table."""
+"""Committed tables the documentation pages show in full: what they show must be the committed table."""
 
 
 @pytest.mark.parametrize("name", PASTED)
 def test_the_readme_shows_the_committed_table(name):
     body = "\n".join((RESULTS / name).read_text(encoding="utf-8").splitlines()[2:])
-    assert body in (ROOT / "README.md").read_text(encoding="utf-8"), f"README's copy of {name} differs"
+    pages = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+    assert any(body in p.read_text(encoding="utf-8") for p in pages), f"no page shows {name} as committed"

@@ -1,5 +1,6 @@
-"""The README stays true: its layout names every module, script and plot (and each module's layer
-as tests/test_layers.py has it), and every flag its command-line reference shows exists."""
+"""The README and the pages under docs/ stay true: the layout names every module, script and plot
+(and each module's layer as tests/test_layers.py has it), every flag the command-line reference
+shows exists, every link between them resolves, and the README stays a front door (≤ 300 lines)."""
 
 import re
 from pathlib import Path
@@ -9,12 +10,45 @@ from scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+"""The README and the documentation pages (docs/*.md)."""
 
 
 def _section(title: str) -> str:
-    m = re.search(rf"^## {re.escape(title)}\n(.*?)(?=^## |\Z)", README, re.S | re.M)
-    assert m, f"README has no section {title!r}"
-    return m.group(1)
+    """The section ``## title`` of the README or of the page that has it."""
+    for page in PAGES:
+        m = re.search(rf"^## {re.escape(title)}\n(.*?)(?=^## |\Z)", page.read_text(), re.S | re.M)
+        if m:
+            return m.group(1)
+    raise AssertionError(f"neither the README nor a page under docs/ has a section {title!r}")
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces as hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_the_readme_is_a_front_door():
+    lines = README.splitlines()
+    assert len(lines) <= 300, f"README has {len(lines)} lines"
+    assert lines[0] == "# tacman_drake" and "make demo" in README and "make test" in README
+    assert re.search(r"^!\[.+\]\(docs/figures/.+\.png\)", README, re.M), "no picture"
+
+
+def test_every_link_between_the_pages_resolves():
+    checked = 0
+    for page in PAGES:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text()):
+            if target.startswith(("http://", "https://")):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            assert dest.exists(), f"{page.relative_to(ROOT)} links to {target}, which does not exist"
+            if anchor and dest.suffix == ".md":
+                slugs = {_slug(h) for h in re.findall(r"^#{1,4} (.*)$", dest.read_text(), re.M)}
+                assert anchor in slugs, f"{page.relative_to(ROOT)} links to {target}: no such heading"
+            checked += 1
+    assert checked > 40
 
 
 def _code_block(text: str) -> str:
@@ -51,7 +85,7 @@ def test_layout_lists_every_file_and_only_files_that_exist():
                      if f.name != "__init__.py"}
     missing = sorted(expected - set(rows))
     assert not missing, f"README layout does not list: {missing}"
-    for folder in ("tacman_drake/lcmtypes/", "tacman_drake/scenarios/", "tacman_drake/models/", "tests/"):
+    for folder in ("tacman_drake/lcmtypes/", "tacman_drake/scenarios/", "models/", "tests/"):
         assert folder in rows, folder
 
 
