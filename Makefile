@@ -6,12 +6,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench install clean wheel-check browser
+.PHONY: demo test bench install clean wheel-check browser docs lint
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -49,6 +49,16 @@ browser:
 	@if [ -x /usr/bin/chromium ]; then echo "browser: $$(/usr/bin/chromium --version)"; else \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium \
 		&& /usr/bin/chromium --version; fi
+
+# The pages under docs/ and the API reference from the docstrings (Sphinx: MyST, autodoc), every
+# warning an error; from scratch each time (-E: autodoc re-reads every docstring).
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -E -W --keep-going -q -b html docs build/docs
+	@echo "docs: build/docs/index.html"
+
+# pycodestyle and pyflakes over the whole tree (pyproject.toml [tool.ruff]).
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 bench: $(STAMP)
 	$(BIN)/tacman-drake bench

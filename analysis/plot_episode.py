@@ -280,7 +280,8 @@ def draw_constraints(subfig, log, moments):
         return
     axes = subfig.subplots(1, 4, sharex=True)
     t = log["t"]
-    live = np.isin(log["stage"], (EXECUTE, RECOVER, DONE, FAULT)) if has_controller(log) else np.ones(len(t), bool)
+    live = (np.isin(log["stage"], (EXECUTE, RECOVER, DONE, FAULT)) if has_controller(log)
+            else np.ones(len(t), bool))
     for ax, (col, b, title, k, unit, bname) in zip(axes, CONSTRAINT_PANELS):
         y = np.where(live, c[:, col], np.nan) * k
         _shade_stages(ax, log, recover_only=True)
@@ -370,10 +371,12 @@ def draw_markers(subfig, log, moments, scale: float):
         cb = subfig.colorbar(sc, ax=axes, shrink=0.85, pad=0.015, aspect=30)
         cb.set_label("ΔN, normal deformation (mm)", fontsize=8)
         cb.ax.tick_params(labelsize=7.5)
-    legend = [Line2D([], [], marker="o", ls="", mfc="none", mec=COLOUR["rest"], label="reference (rest) p_SM"),
+    legend = [Line2D([], [], marker="o", ls="", mfc="none", mec=COLOUR["rest"],
+                     label="reference (rest) p_SM"),
               Line2D([], [], marker="o", ls="", color=plt.get_cmap(CMAP)(0.7), mec="k", mew=0.3,
                      label=f"current, displacement ×{scale:g}, colour = ΔN"),
-              Line2D([], [], marker="o", ls="", color=COLOUR["inactive"], ms=3.5, label="not in contact (|ΔN| < ε)"),
+              Line2D([], [], marker="o", ls="", color=COLOUR["inactive"], ms=3.5,
+                     label="not in contact (|ΔN| < ε)"),
               Line2D([], [], color=COLOUR["arrow"], lw=1.5, label=f"displacement ×{scale:g}")]
     subfig.legend(handles=legend, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
 
@@ -418,7 +421,8 @@ def make_figure(log, *, n_moments: int = 4, scale: float = 5.0, source: str = ""
         revolute = meta["joint_type"] == "revolute"
         k, u = (180 / math.pi, "°") if revolute else (1e3, " mm")
         if meta.get("progress") is not None and meta.get("target") is not None:
-            bits.append(f"{meta['joint_type']} joint: {k * meta['progress']:.1f}{u} of {k * meta['target']:.0f}{u}")
+            bits.append(f"{meta['joint_type']} joint: {k * meta['progress']:.1f}{u} "
+                        f"of {k * meta['target']:.0f}{u}")
     if meta.get("cycles") is not None:
         bits.append(f"{meta['cycles']} cycle{'' if meta['cycles'] == 1 else 's'}")
     if meta.get("termination"):

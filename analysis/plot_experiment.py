@@ -99,13 +99,16 @@ def case_colour(record) -> str:
 
 def case_label(record) -> str:
     if record.get("pushed") is False:
-        return f"{ {'tacman': 'Tac-Man', 'servo': 'Tac-Man servo'}.get(record.get('method'), record.get('method'))}, no push"
+        method = {"tacman": "Tac-Man", "servo": "Tac-Man servo"}.get(record.get("method"),
+                                                                     record.get("method"))
+        return f"{method}, no push"
     if record.get("method") == "preplanned":
         scale = record.get("prior_radius_scale")
         if scale is not None:
             return f"pre-planned, prior radius ×{scale:.3g}"
         return "pre-planned"
-    return {"tacman": "Tac-Man", "servo": "Tac-Man servo"}.get(record.get("method"), str(record.get("method")))
+    return {"tacman": "Tac-Man", "servo": "Tac-Man servo"}.get(record.get("method"),
+                                                               str(record.get("method")))
 
 
 def draw_progress(ax, record, log, *, colour=None, label=None, shade=True, threshold=True):

@@ -57,10 +57,10 @@ def load_results(path: Path) -> dict:
 def _loader_rect(load: str, params: dict):
     """(y0, z0, width, height) of the loader's contact face on the pad, mm."""
     g, lp = params["gel"], params["loads"]
-    w, l = 1e3 * g["width"], 1e3 * g["length"]
+    w, length = 1e3 * g["width"], 1e3 * g["length"]
     if load == "press":
         z0 = 1e3 * lp["press_edge"]
-        return (-w / 2, z0, w, l / 2 - z0)
+        return (-w / 2, z0, w, length / 2 - z0)
     a = 1e3 * lp["plate_size"]
     return (-a / 2, -a / 2, a, a)
 

@@ -34,7 +34,8 @@ def main(argv=None) -> int:
         q, stuck, touch = d[f"{load}_q"], d[f"{load}_stuck"], d[f"{load}_touching"]
         ramp = d[f"{load}_t"] > float(d[f"{load}_t_ramp"])
         frac = stuck.sum(axis=1) / np.maximum(touch.sum(axis=1), 1)
-        ax.plot(q[ramp], frac[ramp], style, color="k", label=f"measured, ramped {'force' if load == 'shear' else 'torque'}")
+        ax.plot(q[ramp], frac[ramp], style, color="k",
+                label=f"measured, ramped {'force' if load == 'shear' else 'torque'}")
     qs = np.linspace(0, 1, 101)
     ax.plot(qs, cattaneo_mindlin_stick_ratio(qs, 1.0, 1.0) ** 2, color="C0", label="Cattaneo–Mindlin (c/a)²")
     s = summary["shear"]

@@ -59,7 +59,8 @@ def load(path: Path) -> dict:
         if n == 0:
             raise SlipLogError(f"{path}: no trial slipped, nothing to plot")
         missing = [k for k in ("dN_all", "dM_all", "trial_of_point") if k not in data.files]
-        missing += [f"trial{i}_{k}" for i in range(n) for k in TRIAL_KEYS if f"trial{i}_{k}" not in data.files]
+        missing += [f"trial{i}_{k}" for i in range(n) for k in TRIAL_KEYS
+                    if f"trial{i}_{k}" not in data.files]
         if missing:
             raise SlipLogError(f"{path}: not a slip-test result, missing keys: {', '.join(missing[:6])}"
                                + (" …" if len(missing) > 6 else ""))

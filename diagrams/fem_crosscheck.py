@@ -117,14 +117,17 @@ def _vec_mm(v):
 def table_rows(s: dict, load: str):
     """(label, formatter) rows of the side-by-side table for one load."""
     rows = [
-        ("ΔN max / min / mean (mm)", lambda d: f"{_mm(d['dN_max'])} / {_mm(d['dN_min'])} / {_mm(d['dN_mean'])}"),
+        ("ΔN max / min / mean (mm)",
+         lambda d: f"{_mm(d['dN_max'])} / {_mm(d['dN_min'])} / {_mm(d['dN_mean'])}"),
         ("ΔN under / off loader (mm)", lambda d: f"{_mm(d['dN_covered'])} / {_mm(d['dN_uncovered'])}"),
         ("ΔS max / mean (mm)", lambda d: f"{_mm(d['dS_max'])} / {_mm(d['dS_mean'])}"),
         ("ΔS centre / edge ring (mm)", lambda d: f"{_mm(d['dS_centre'])} / {_mm(d['dS_edge'])}"),
         ("Kabsch t, all (mm)", lambda d: _vec_mm(d["kabsch_t"])),
-        ("Kabsch rot, all (deg)", lambda d: f"{d['kabsch_rot_deg']:.3f} (x {d['kabsch_rotvec_deg'][0]:+.3f})"),
+        ("Kabsch rot, all (deg)",
+         lambda d: f"{d['kabsch_rot_deg']:.3f} (x {d['kabsch_rotvec_deg'][0]:+.3f})"),
         ("Kabsch t, under loader (mm)", lambda d: _vec_mm(d["kabsch_covered_t"])),
-        ("Kabsch rot, under (deg)", lambda d: f"{d['kabsch_covered_rot_deg']:.3f} (x {d['kabsch_covered_rotvec_deg'][0]:+.3f})"),
+        ("Kabsch rot, under (deg)",
+         lambda d: f"{d['kabsch_covered_rot_deg']:.3f} (x {d['kabsch_covered_rotvec_deg'][0]:+.3f})"),
         ("plate depth (mm) / F_n (N)", lambda d: f"{_mm(d['plate_depth'])} / {d['normal_force']:.2f}"),
         ("k_n = F_n/ΔN_under (kN/m)", lambda d: f"{d['k_normal'] / 1e3:.1f}"),
         ("plate depth − ΔN_under (µm)", lambda d: f"{1e6 * d['penetration']:.1f}"),
@@ -135,7 +138,8 @@ def table_rows(s: dict, load: str):
                  ("k_t = F_t/ΔS_under (N/m)", lambda d: f"{d['k_shear']:.0f}"),
                  ("slip plate−gel (µm)", lambda d: f"{1e6 * d['slip']:.1f}")]
     if load == "twist":
-        rows += [("plate θ (deg) / τ (mN·m)", lambda d: f"{math.degrees(d['plate_q'][3]):.3f} / {1e3 * d['plate_force'][3]:.2f}"),
+        rows += [("plate θ (deg) / τ (mN·m)",
+                  lambda d: f"{math.degrees(d['plate_q'][3]):.3f} / {1e3 * d['plate_force'][3]:.2f}"),
                  ("k_θ = τ/θ_under (N·m/rad)", lambda d: f"{d['k_twist']:.3f}"),
                  ("slip plate−gel (mrad)", lambda d: f"{1e3 * d['slip']:.2f}")]
     return rows
@@ -179,7 +183,8 @@ def print_table(results: dict, out=sys.stdout):
         for model in ("fem", "hydro"):
             if model in e:
                 r = e[model]
-                line.append(f"{model} {r['wall_time']:.1f} s wall, real-time factor {r['real_time_factor']:.3g}")
+                line.append(f"{model} {r['wall_time']:.1f} s wall, "
+                            f"real-time factor {r['real_time_factor']:.3g}")
         print("  " + "; ".join(line), file=out)
 
 

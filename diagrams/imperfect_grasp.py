@@ -20,7 +20,8 @@ rotated initial grasp (``grasp.offset_G`` is a translation only).
 
 Writes, under --out (default results/imperfect_grasp/): results.jsonl / results.json (records,
 plus the angle between the first commanded execution step and the handle's true path at the
-start, and between it and r; the grasp's initial offset from the handle centre in G, mm), results.md, logs/CASE.npz, paths.npz (``OBJECT_true``: the handle's path
+start, and between it and r; the grasp's initial offset from the handle centre in G, mm),
+results.md, logs/CASE.npz, paths.npz (``OBJECT_true``: the handle's path
 from the kinematic model, m, world) and imperfect_grasp.png: the joint position over time and
 the gripper paths (top view) for each case.
 

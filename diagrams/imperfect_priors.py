@@ -133,7 +133,8 @@ def main(argv=None) -> int:
         ("markers in contact at the end (L, R)", "final_contact_markers")]
     command = experiment_command(EXPERIMENT, argv)
     notes = "".join(f"{o}: true radius {e['r_true_m']:.4f} m, prior {e['r_prior_m']:.4f} m "
-                    f"(×{e['radius_scale']:.4f}); the prior's handle point is {1e3 * e['offset_at_60deg_m']:.1f} "
+                    f"(×{e['radius_scale']:.4f}); the prior's handle point is "
+                    f"{1e3 * e['offset_at_60deg_m']:.1f} "
                     "mm off the true arc at 60°.\n" for o, e in extra.items())
     return finish(EXPERIMENT, args.out, records, command=command, simulation_time=args.simulation_time,
                   columns=columns, extra=extra, figure=None if args.table_only else FIGURE,

@@ -116,7 +116,8 @@ def run_monitored_episode(scenario, method: str, *, simulation_time: float, stop
         "push": {"force_N": list(push.force), "point_m": list(push.point),
                  "start_time_s": push.start_time, "duration_s": push.duration,
                  "ramp_time_s": push.ramp_time,
-                 "impulse_Ns": round(float(np.linalg.norm(push.force)) * max(push.duration - push.ramp_time, 0.0), 4)},
+                 "impulse_Ns": round(float(np.linalg.norm(push.force))
+                                     * max(push.duration - push.ramp_time, 0.0), 4)},
         "base_mass_kg": scenario.object.base_mass, "base_mu": scenario.object.base_mu,
         "base_disp_end_mm": round(1e3 * float(disp[-1]), 3),
         "base_disp_max_mm": round(1e3 * float(disp.max()), 3),
@@ -171,7 +172,8 @@ def main(argv=None) -> int:
     parser.add_argument("--push_time", type=float, default=8.0, help="push start, s (default 8)")
     parser.add_argument("--push_duration", type=positive_float, default=0.5,
                         help="push duration, s (default 0.5; ≥ 0.1 for the 50 ms ramps)")
-    parser.add_argument("--base_mass", type=positive_float, default=20.0, help="carcass mass, kg (default 20)")
+    parser.add_argument("--base_mass", type=positive_float, default=20.0,
+                        help="carcass mass, kg (default 20)")
     parser.add_argument("--base_mu", type=float, default=0.3,
                         help="friction of the feet on the support (default 0.3)")
     args = parser.parse_args(argv)

@@ -62,7 +62,8 @@ def main(argv=None) -> int:
               f"{s['wall_time']:.1f} s wall")
         print("   Q/Q_lim  stuck (measured)  brush   Cattaneo–Mindlin (c/a)²")
         for k, qk in enumerate(s["q"]):
-            print(f"   {qk:6.2f}  {s['measured'][k]:15.3f}  {s['brush'][k]:6.3f}  {s['cattaneo_mindlin'][k]:8.3f}")
+            print(f"   {qk:6.2f}  {s['measured'][k]:15.3f}  {s['brush'][k]:6.3f}  "
+                  f"{s['cattaneo_mindlin'][k]:8.3f}")
     arrays["summary_json"] = np.array(json.dumps(summary))
     arrays["cells"] = gripper.gel.cells
     with atomic_output(args.out) as tmp, open(tmp, "wb") as f:

@@ -153,7 +153,8 @@ def main(argv=None) -> int:
                 "ratio": round(float(tr.dM.mean() / tr.dN_onset.mean()), 4),
                 "onset_time_s": round(tr.onset_time, 4),
                 "normal_force_N": round(tr.summary()["normal_force"], 3),
-                "friction_over_normal": round(tr.summary()["friction_force"] / tr.summary()["normal_force"], 4),
+                "friction_over_normal": round(tr.summary()["friction_force"]
+                                              / tr.summary()["normal_force"], 4),
                 "max_stuck_speed_mm_s": round(tr.max_stuck_speed * 1e3, 4),
             } for tr in trials],
         })

@@ -14,8 +14,10 @@ extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "pydra
 napoleon_google_docstring = True  # the dataclasses' "Attributes:" blocks
 napoleon_numpy_docstring = False
 napoleon_use_ivar = True  # "Attributes:" as fields of the class, not a second description of each
-napoleon_custom_sections = [("Curve", "Attributes"), ("Groove and board", "Attributes"), ("Train", "Attributes"),
-                            ("Pin–wall contact", "Attributes")]  # PlayboardParams groups its fields
+napoleon_custom_sections = [("Curve", "Attributes"), ("Groove and board", "Attributes"),
+                            ("Train", "Attributes"), ("Pin and wall contact", "Attributes"),
+                            ("Handle", "Attributes")]
+# (PlayboardParams groups its fields under these headings)
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build", "results/experiments/*/results.md", "results/*.md", "scenarios", "figures"]

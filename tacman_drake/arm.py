@@ -211,7 +211,8 @@ class GraspFramePose(LeafSystem):
         super().__init__()
         self._base = int(plant.GetBodyByName("gripper_base", gripper_instance).index())
         self._X_BG = plant.GetFrameByName("grasp_frame", gripper_instance).GetFixedPoseInBodyFrame()
-        self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
+        self.DeclareAbstractInputPort("body_poses",
+                                      AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
         self.DeclareAbstractOutputPort("X_WG", lambda: AbstractValue.Make(RigidTransform()), self._calc)
 
     def _calc(self, context, output):

@@ -85,14 +85,20 @@ def make_preplanned(scenario, X_WG0: RigidTransform) -> PreplannedController:
     prior = make_prior(scenario.object, xi_std=run.prior_xi_std, radius_scale=run.prior_radius_scale,
                        rng=np.random.default_rng([run.seed, zlib.crc32(scenario.name.encode())]))
     X_HG = prior.X_WH(0.0).inverse() @ X_WG0
-    path = (lambda s: prior.X_WH(s) @ X_HG)
+
+    def path(s):
+        return prior.X_WH(s) @ X_HG
+
     if any(run.prior_turn_G):  # the model misaligned like r: about p_WG0
         R_WG0 = X_WG0.rotation()
         R_G = Rotation.from_rotvec(run.prior_turn_G).as_matrix()
         R_W = RotationMatrix(R_WG0.matrix() @ R_G @ R_WG0.matrix().T)
         X_turn = (RigidTransform(X_WG0.translation()) @ RigidTransform(R_W)
                   @ RigidTransform(-X_WG0.translation()))
-        path = (lambda s, f=path: X_turn @ f(s))
+
+        def path(s, f=path):
+            return X_turn @ f(s)
+
     grasp = GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)
     t_start = scenario.grasp.ramp_time + scenario.grasp.settle_time
     return PreplannedController(path, prior.s_end, run.pull_speed / prior.handle_speed, t_start, grasp)

@@ -161,5 +161,6 @@ def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
         blocks.append(1e3 * (time.perf_counter() - t0) / calls)
     n_faces = [contact.hydroelastic_contact_info(k).contact_surface().num_faces()
                for k in range(contact.num_hydroelastic_contacts())]
-    return {"bench": "sensor_read", "scenario": scenario.name, "per_call_ms": round(float(np.median(blocks)), 4),
+    return {"bench": "sensor_read", "scenario": scenario.name,
+            "per_call_ms": round(float(np.median(blocks)), 4),
             "min_block_ms": round(min(blocks), 4), "calls": 5 * calls, "contact_faces": n_faces}

@@ -1,4 +1,5 @@
-"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval|station|control|lcm-hub`` (see README, "Command line")."""
+"""Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval|station|control|lcm-hub``
+(see README, "Command line")."""
 
 import argparse
 import sys
@@ -118,7 +119,8 @@ def _cmd_bench(args) -> int:
           f"{s['calls'] // 5}; contact faces {s['contact_faces']})")
     if len(results) > 1:
         e, p = results[1], results[1]["profile"]
-        print(f"episode {e['scenario']}/{e['method']} ({e['sim_time_s']} s simulated, step {e['time_step']} s, "
+        print(f"episode {e['scenario']}/{e['method']} ({e['sim_time_s']} s simulated, "
+              f"step {e['time_step']} s, "
               f"success {e['success']}):")
         print(f"  real-time factor with sensors   {e['rtf']}")
         print(f"  real-time factor, plant only    {e['rtf_plant_only']}")

@@ -71,7 +71,8 @@ def _code_versions() -> dict:
             commit = out + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
-    return {"package_version": version("tacman-drake"), "drake_version": version("drake"), "git_commit": commit}
+    return {"package_version": version("tacman-drake"), "drake_version": version("drake"),
+            "git_commit": commit}
 
 
 class EpisodeLog:
@@ -498,7 +499,8 @@ def stderr_progress(prefix: str):
         if t - last[0] >= 0.5 or t >= t_end - 1e-9:
             last[0] = t
             bar = int(30 * t / t_end)
-            sys.stderr.write(f"\r{prefix} [{'#' * bar}{'.' * (30 - bar)}] t={t:5.2f}/{t_end:.2f} s  q={q:+.4f}")
+            sys.stderr.write(f"\r{prefix} [{'#' * bar}{'.' * (30 - bar)}] "
+                             f"t={t:5.2f}/{t_end:.2f} s  q={q:+.4f}")
             if t >= t_end - 1e-9:
                 sys.stderr.write("\n")
             sys.stderr.flush()

@@ -2,13 +2,13 @@
 
 Channels (messages in ``tacman_drake/lcmtypes/tacman_lcm.lcm``, package ``tacman_lcm``):
 
-================================ ======================= ===========================================
-channel                          message                 who publishes
-================================ ======================= ===========================================
-``TACMAN_TACTILE_LEFT`` / ``_RIGHT`` ``tactile_frame``   the marker tracker of each pad (100 Hz)
-``TACMAN_GRIPPER_STATE``         ``gripper_state``       the arm driver: X_WG measured (100 Hz)
-``TACMAN_GRIPPER_COMMAND``       ``gripper_command``     the method: X_WG_command, grasp force
-================================ ======================= ===========================================
+==================================== ===================== =========================================
+channel                              message               who publishes
+==================================== ===================== =========================================
+``TACMAN_TACTILE_LEFT`` / ``_RIGHT`` ``tactile_frame``     the marker tracker of each pad (100 Hz)
+``TACMAN_GRIPPER_STATE``             ``gripper_state``     the arm driver: X_WG measured (100 Hz)
+``TACMAN_GRIPPER_COMMAND``           ``gripper_command``   the method: X_WG_command, grasp force
+==================================== ===================== =========================================
 
 A ``tactile_frame`` carries p_SM of every marker (m, sensor frame S), a validity mask (a marker
 the tracker lost has ``valid = 0``; the decoder reports it NaN, which the methods leave out),
@@ -523,5 +523,6 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     code = int(controller.GetOutputPort("termination").Eval(controller_context)[0])
     return {"role": "control", "method": method, "url": url, "ended": ended, "stage": stage.name.lower(),
             "termination": Termination(code).name.lower() if code else "running",
-            "fault": controller.fault_message(controller_context), "frames": frames, "sim_time_s": round(t, 4),
+            "fault": controller.fault_message(controller_context), "frames": frames,
+            "sim_time_s": round(t, 4),
             "wall_time_s": round(time.perf_counter() - wall0, 3)}

@@ -108,10 +108,12 @@ class TacManParams:
 
     def validate(self) -> None:
         if self.increment_scale is not None and not self.increment_scale > 0:
-            raise ValueError(f"controller.increment_scale must be positive or null, got {self.increment_scale!r}")
+            raise ValueError("controller.increment_scale must be positive or null, "
+                             f"got {self.increment_scale!r}")
         check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
-                     "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget", "stall_distance",
-                     "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods", "grasp_dN_limit",
+                     "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget",
+                     "stall_distance", "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods",
+                     "grasp_dN_limit",
                      "grasp_dN_target", "grasp_min_force_fraction", "grasp_regulation_wait"))
         if not self.direction_min_chord >= 0:
             raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
@@ -141,10 +143,11 @@ class ServoParams:
     α·e_n = 1.2 mm."""
     latency_ticks: int = 0
     """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
-    this many ticks stops the pull now (0: only one at its bound). Measured during development: 2 ticks (the sensor's
-    sample and the command's differential-IK period) cut the gel's overshoot at the drawer's end
-    stop, but its false stops on the doors' jittery ratio slowed revolute_0–5 by 0.3–0.5 s and
-    steered revolute_1's arm into its wrist singularity (reach_limit at 43°); 0 opens all six."""
+    this many ticks stops the pull now (0: only one at its bound). Measured during development: 2
+    ticks (the sensor's sample and the command's differential-IK period) cut the gel's overshoot at
+    the drawer's end stop, but its false stops on the doors' jittery ratio slowed revolute_0–5 by
+    0.3–0.5 s and steered revolute_1's arm into its wrist singularity (reach_limit at 43°); 0 opens
+    all six."""
     max_turn_rate: float = 0.6
     """Cap on the rate at which the handle turns, rad/s: on a path of curvature κ (the handle's
     measured turn rate over its speed) the pull speed is at most max_turn_rate/κ. A turning
@@ -223,8 +226,10 @@ class ServoParams:
     articulation_max_samples: int = 600
 
     def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed", "max_turn_rate", "max_acceleration", "speed_time_constant", "rotation_gain", "rotation_gain_delay",
-                                        "translation_gain", "velocity_window", "direction_time_constant",
+        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed",
+                                        "max_turn_rate", "max_acceleration", "speed_time_constant",
+                                        "rotation_gain", "rotation_gain_delay", "translation_gain",
+                                        "velocity_window", "direction_time_constant",
                                         "min_direction_speed", "max_angular_speed", "stop_window",
                                         "stop_distance", "start_distance", "start_timeout", "reach_error",
                                         "reach_angle", "reach_time", "articulation_spacing"))
@@ -237,7 +242,8 @@ class ServoParams:
         if not self.latency_ticks >= 0:
             raise ValueError("servo.latency_ticks must be >= 0")
         if self.joint_centering_gain is not None and not self.joint_centering_gain >= 0:
-            raise ValueError(f"servo.joint_centering_gain must be >= 0 or null, got {self.joint_centering_gain}")
+            raise ValueError("servo.joint_centering_gain must be >= 0 or null, "
+                             f"got {self.joint_centering_gain}")
         if not self.articulation_max_samples >= 5:
             raise ValueError("servo.articulation_max_samples must be >= 5")
         if self.velocity_window < self.period:

@@ -317,7 +317,8 @@ def parse_perturb(text: str) -> dict:
             raise ValueError(f"--perturb {item!r}: expected K=V, e.g. direction_deg=20")
         key, value = (x.strip() for x in item.split("=", 1))
         if key not in PERTURB_FIELDS:
-            raise ValueError(f"--perturb: unknown perturbation {key!r}; choose from {', '.join(PERTURB_FIELDS)}")
+            raise ValueError(f"--perturb: unknown perturbation {key!r}; "
+                             f"choose from {', '.join(PERTURB_FIELDS)}")
         if key in out:
             raise ValueError(f"--perturb: {key!r} given twice")
         if key == "sensor_profile":

@@ -99,7 +99,8 @@ class TactilePreprocessor(LeafSystem):
             lo = k * self._size + n3
             self.DeclareVectorOutputPort(
                 f"frame_stamp_{side}", STAMP_SIZE,
-                lambda c, o, lo=lo: o.SetFromVector(c.get_discrete_state(self._xd).value()[lo : lo + STAMP_SIZE]),
+                lambda c, o, lo=lo: o.SetFromVector(
+                    c.get_discrete_state(self._xd).value()[lo : lo + STAMP_SIZE]),
                 prerequisites_of_calc={self.xd_ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)

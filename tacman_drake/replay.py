@@ -8,8 +8,9 @@ sees, recorded into one animation.
 - Both pads' marker fields (:class:`MarkerVisualizer`) as the tracker reports them — the station's
   ``markers_*`` outputs, noise, dropout and latency included — on two panels that float beside
   the gripper facing the camera (:func:`panel_offset`; the true marker field lies between the gel
-  and the handle, hidden from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in the episode plot, drawn
-  ×3, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's normal bound; grey: missing).
+  and the handle, hidden from every viewpoint): each marker at rest + 5·(p_SM.yz − rest) as in
+  the episode plot, drawn ×3, coloured by ΔN = p_SM.x (viridis, 0 → α·e_n, the controller's
+  normal bound; grey: missing).
   The left pad's panel is on the screen's left.
 - The page titled with the episode: scenario, method, outcome (:func:`replay_html`).
 
@@ -69,7 +70,8 @@ def camera_pose(X_WG0: RigidTransform, path_W: np.ndarray | None = None,
 
 def grasp_path(scenario, X_WG0: RigidTransform, n: int = 9) -> np.ndarray:
     """Where G goes if it holds the handle from closed to 1.2 × the success progress (or the end of
-    the object's travel): (≤ n, 3), from the object's kinematics (the scenario's geometry: for the camera, not for the method)."""
+    the object's travel): (≤ n, 3), from the object's kinematics (the scenario's geometry: for the
+    camera, not for the method)."""
     from tacman_drake.objects import ObjectKinematics
 
     kin = ObjectKinematics(scenario.object)
@@ -142,8 +144,9 @@ class MarkerVisualizer(LeafSystem):
     - ``X_WG``: the grasp frame's measured pose (the station's ``X_WG_measured``).
 
     The panels hang at X_WG's origin + :func:`panel_offset` (beside the gripper on the screen, not
-    over it), ∓``PANEL_SIDE`` along the screen's right (left pad on the screen's left), with rotation R_WD (:func:`screen_rotation`). Marker
-    k sits at p_DM = ``PANEL_SCALE``·(0, rest_y + s·(y − rest_y), rest_z + s·(z − rest_z)), s =
+    over it), ∓``PANEL_SIDE`` along the screen's right (left pad on the screen's left), with
+    rotation R_WD (:func:`screen_rotation`). Marker k sits at
+    p_DM = ``PANEL_SCALE``·(0, rest_y + s·(y − rest_y), rest_z + s·(z − rest_z)), s =
     ``shear_scale``, in the colour of ΔN / ``dN_max``; a missing (NaN) marker sits at rest, grey.
     Publishes every ``period`` s and at initialization; while Meshcat records, each publish is a
     keyframe at the context time.
@@ -164,11 +167,13 @@ class MarkerVisualizer(LeafSystem):
         self._s = float(shear_scale)
         self._prefix = prefix
         self._paths = {side: [f"{prefix}/{side}/m{k}" for k in range(self._n)] for side in ("left", "right")}
-        self._ports = [self.DeclareVectorInputPort(f"markers_{side}", 3 * self._n) for side in ("left", "right")]
+        self._ports = [self.DeclareVectorInputPort(f"markers_{side}", 3 * self._n)
+                       for side in ("left", "right")]
         self._X_WG_port = self.DeclareAbstractInputPort("X_WG", AbstractValue.Make(RigidTransform()))
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclareInitializationPublishEvent(self._initialize)
-        pitch = np.min(np.linalg.norm(self._rest[1:, 1:] - self._rest[0, 1:], axis=1)) if self._n > 1 else 3e-3
+        pitch = (np.min(np.linalg.norm(self._rest[1:, 1:] - self._rest[0, 1:], axis=1)) if self._n > 1
+                 else 3e-3)
         self._radius = 0.28 * pitch * PANEL_SCALE
         span = np.ptp(self._rest[:, 1:], axis=0) * PANEL_SCALE + 4 * self._radius
         self._plate = Box(0.001, float(span[0]), float(span[1]))

@@ -338,7 +338,8 @@ class Scenario:
         if not self.run.prior_radius_scale > 0:
             raise ValueError("run.prior_radius_scale must be > 0")
         if len(self.run.prior_turn_G) != 3 or not all(math.isfinite(x) for x in self.run.prior_turn_G):
-            raise ValueError(f"run.prior_turn_G must be a finite 3-vector (rad), got {self.run.prior_turn_G!r}")
+            raise ValueError("run.prior_turn_G must be a finite 3-vector (rad), "
+                             f"got {self.run.prior_turn_G!r}")
         if not 0 < self.grasp.force <= self.gripper.max_force:
             raise ValueError(f"grasp.force must be in (0, gripper.max_force={self.gripper.max_force}] N")
         for name in ("ramp_time", "settle_time", "clearance"):

@@ -229,7 +229,8 @@ class GelSightSensor(LeafSystem):
                             drop=float(frame_drop), repeat=float(frame_repeat))
         self._slots = frames_in_flight(period, latency, latency_jitter)  # frames in flight, at most
         self._ticks = update_ticks(period, latency, latency_jitter, arrival_resolution)
-        self._fault = fault if fault is not None and getattr(fault, "kind", "") and fault.side == side else None
+        self._fault = (fault if fault is not None and getattr(fault, "kind", "") and fault.side == side
+                       else None)
         kw = {} if gripper_instance is None else {"model_instance": gripper_instance}
         self._side = side
         self._stream = 0 if side == "left" else 1  # the side's index in every random stream
@@ -327,7 +328,8 @@ class GelSightSensor(LeafSystem):
         a = context.get_discrete_state(self._state).value()[4 * self._n :]
         output.set_value(_array_to_transform(a))
 
-    def read(self, contact_results: ContactResults, body_poses) -> tuple[np.ndarray, np.ndarray, RigidTransform]:
+    def read(self, contact_results: ContactResults,
+             body_poses) -> tuple[np.ndarray, np.ndarray, RigidTransform]:
         """The noise-free reading: (p_SM (n, 3), pressure (n,), X_GS) for the given physics."""
         if self._distributed:
             return self._read_distributed(contact_results, body_poses)
@@ -410,7 +412,8 @@ class GelSightSensor(LeafSystem):
             if not fate.dropped:
                 free = np.flatnonzero(slots[:, 0] == _EMPTY)
                 if not free.size:  # cannot happen with frames_in_flight's bound; never drop silently
-                    raise RuntimeError(f"GelSightSensor({self._side}): more than {self._slots} frames in flight")
+                    raise RuntimeError(f"GelSightSensor({self._side}): "
+                                       f"more than {self._slots} frames in flight")
                 slots[free[0], :4] = fate.arrival, fate.capture, k, float(fate.repeat)
                 slots[free[0], 4:] = self._frame(context, k)
         f = self._fault

@@ -18,6 +18,20 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 
+def _flag(value, out: np.ndarray) -> Optional[np.ndarray]:
+    """An optional field's first slot: 1 if ``value`` is there; the slots for it, or None (zeroed)."""
+    out[0] = value is not None
+    if value is None:
+        out[1:] = 0.0
+        return None
+    return out[1:]
+
+
+def _unflag(slots: np.ndarray) -> Optional[np.ndarray]:
+    """An optional field's slots for its value, or None when its flag says there is none."""
+    return slots[1:] if slots[0] else None
+
+
 class Field:
     """One field of a layout: ``size`` slots; ``put(value, out)`` writes it into the slots
     ``out`` (a view of the vector), ``get(slots)`` reads it back (arrays as copies)."""
@@ -68,10 +82,8 @@ class Array(Field):
 
     def put(self, value, out):
         if self.optional:
-            out[0] = value is not None
-            out = out[1:]
-            if value is None:
-                out[:] = 0.0
+            out = _flag(value, out)
+            if out is None:
                 return
         a = np.asarray(value, dtype=float)
         if a.shape != tuple(self.shape):
@@ -80,9 +92,9 @@ class Array(Field):
 
     def get(self, slots):
         if self.optional:
-            if not slots[0]:
+            slots = _unflag(slots)
+            if slots is None:
                 return None
-            slots = slots[1:]
         a = np.array(slots, dtype=float).reshape(self.shape)
         return a.astype(bool) if self.dtype is bool else a
 
@@ -102,10 +114,8 @@ class ArrayList(Field):
 
     def put(self, value, out):
         if self.optional:
-            out[0] = value is not None
-            out = out[1:]
-            if value is None:
-                out[:] = 0.0
+            out = _flag(value, out)
+            if out is None:
                 return
         if len(value) != self.count:
             raise ValueError(f"state field holds {self.count} arrays, given {len(value)}")
@@ -118,9 +128,9 @@ class ArrayList(Field):
 
     def get(self, slots):
         if self.optional:
-            if not slots[0]:
+            slots = _unflag(slots)
+            if slots is None:
                 return None
-            slots = slots[1:]
         k = math.prod(self.shape)
         return [np.array(slots[i * k:(i + 1) * k], dtype=float).reshape(self.shape)
                 for i in range(self.count)]
@@ -169,10 +179,8 @@ class Record(Field):
 
     def put(self, value, out):
         if self.optional:
-            out[0] = value is not None
-            out = out[1:]
-            if value is None:
-                out[:] = 0.0
+            out = _flag(value, out)
+            if out is None:
                 return
         parts = self.parts(value)
         i = 0
@@ -182,9 +190,9 @@ class Record(Field):
 
     def get(self, slots):
         if self.optional:
-            if not slots[0]:
+            slots = _unflag(slots)
+            if slots is None:
                 return None
-            slots = slots[1:]
         values, i = {}, 0
         for name, f in self.fields:
             values[name] = f.get(slots[i:i + f.size])

@@ -26,7 +26,7 @@ from tacman_drake import contact
 from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.frames import STAMP_SIZE, FrameClock
 from tacman_drake.params import TacManParams
-from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination
+from tacman_drake.schema import Stage, Termination
 from tacman_drake.state_codec import Array, Field, StateCodec
 
 

@@ -56,7 +56,8 @@ def test_markdown_table_cells_alignment_and_errors():
         tables.markdown_table(["a", "b", "c"], [[1, 2]])
     with pytest.raises(ValueError, match="align"):
         tables.markdown_table(["a"], [[1]], align="lr")
-    md = tables.records_table([{"k": 1, "v": None}], [("K", "k"), ("twice", lambda r: 2 * r["k"]), ("V", "v")])
+    md = tables.records_table([{"k": 1, "v": None}],
+                              [("K", "k"), ("twice", lambda r: 2 * r["k"]), ("V", "v")])
     assert md.splitlines()[-1] == "| 1 | 2 | — |"
 
 

@@ -5,8 +5,8 @@ the parser itself (``tacman_drake.cli.build_parser``), plus strict JSON in the m
   an underscore option (same ``dest``) and still parses;
 - every subcommand that builds a scenario takes ``--set PATH=VALUE``;
 - every subcommand on the shared batch runner takes ``--backend`` and ``--ray_address``;
-- no help text lists methods other than the registry (:func:`tacman_drake.methods.method_names`) (or the option's own
-  choices); an optional positional SCENARIO is shown optional in the usage line;
+- no help text lists methods other than the registry (:func:`tacman_drake.methods.method_names`)
+  (or the option's own choices); an optional positional SCENARIO is shown optional in the usage line;
 - the JSON lines (the CLI's ``--json`` records, diagrams/partial_slip.py's summary) are strict
   JSON: no ``NaN`` / ``Infinity`` tokens.
 """
@@ -25,9 +25,9 @@ from tacman_drake import cli
 from tacman_drake.batch.runner import BACKENDS
 from tacman_drake.methods import method_names
 
-METHODS = method_names()
-
 from scripts import load_script
+
+METHODS = method_names()
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -87,7 +87,8 @@ def test_same_controller_parameters_for_both(drawer, door):
 
 SERVO_TARGETS = {  # issue 10's targets: time to success, s (simulated, from the first squeeze)
     "drawer": 3.0, "cabinet_left": 6.0, "cabinet_bottom": 10.0}
-SERVO_README = {  # README, Experiments: time to success (s), max pad slip (mm), axis error (°), radius error (mm)
+# README, Experiments: time to success (s), max pad slip (mm), axis error (°), radius error (mm)
+SERVO_README = {
     "drawer": (2.8, 0.10, 0.009, None),
     "cabinet_left": (4.65, 0.72, 0.003, 203.9 - 204.0),
     "cabinet_bottom": (3.6, 1.00, 0.24, -0.6),  # the bottom door's pull holds its weight

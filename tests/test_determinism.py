@@ -104,13 +104,15 @@ def test_sigterm_ends_eval_like_ctrl_c_and_takes_the_pool_with_it(tmp_path):
     out = tmp_path / "eval.jsonl"
     cmd = [sys.executable, "-m", "tacman_drake.cli", "eval", "--suite", "smoke", "--methods", "servo",
            "--simulation_time", "0.4", "--workers", "2", "--out", str(out), "--quiet"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     try:
         deadline = time.monotonic() + 240
         while len(_lines(out)) < 1 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         assert proc.poll() is None, "the suite finished before it could be stopped"
-        children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                  text=True).stdout.split()
         assert children  # the pool's workers
         proc.send_signal(signal.SIGTERM)  # the parent only
         _, err = proc.communicate(timeout=60)

@@ -160,3 +160,28 @@ def test_failure_kind_follows_the_chain_of_causes():
     except RuntimeError as e:
         assert failure_kind(e) == "controller_error"
     assert failure_kind(RuntimeError("SAP did not converge")) == "simulator_error"
+
+
+def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
+    """The committed smoke records before (593701d: the hand-written polling loop) and after
+    (b62a609: EpisodeEvaluator and the simulator monitor), all four methods: every outcome is the
+    same; only the sampled maxima move (docs/architecture.md says why)."""
+    import json
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+    def load(name):
+        return {(r["scenario"], r["method"]): r for r in map(json.loads, open(results / name))}
+
+    before, after = load("eval_smoke_593701d.jsonl"), load("eval_smoke_b62a609.jsonl")
+    assert set(before) == set(after) and len(before) == 24
+    assert {r["git_commit"][:7] for r in before.values()} == {"593701d"}
+    assert {r["git_commit"][:7] for r in after.values()} == {"b62a609"}
+    for key in before:
+        for field in ("success", "termination", "sim_time_s", "time_to_success_s", "cycles", "sr_w",
+                      "command_finite", "ik_holds"):
+            assert before[key][field] == after[key][field], (key, field)
+        if "articulation" in before[key]:  # read at the end: the loop sometimes one servo tick later
+            a, b = before[key]["articulation"], after[key]["articulation"]
+            assert a["kind"] == b["kind"] and abs(a["n"] - b["n"]) <= 1, key

@@ -60,8 +60,10 @@ RUNS = {
     "imperfect": ("imperfect_priors.py", ["--simulation_time", "1.5", "--no_control"]),
     "unknown": ("unknown_priors.py", ["--simulation_time", "1.5"]),
     "obsolescent": ("obsolescent_priors.py", ["--simulation_time", "2.0", "--push_time", "1.0",
-                                              "--objects", "cabinet_left", "--methods", "tacman", "--controls"]),
-    "grasp": ("imperfect_grasp.py", ["--simulation_time", "1.5", "--objects", "drawer", "--variants", "offset,dir30"]),
+                                              "--objects", "cabinet_left", "--methods", "tacman",
+                                              "--controls"]),
+    "grasp": ("imperfect_grasp.py", ["--simulation_time", "1.5", "--objects", "drawer",
+                                     "--variants", "offset,dir30"]),
 }
 """Each script's short run: (script, arguments); the module's fixtures run it with the default
 ``--workers 1``, :func:`test_workers_2_gives_the_same_records` again with ``--workers 2``."""
@@ -274,7 +276,8 @@ def test_plot_experiment_redraws_and_rejects(ambiguous, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")  # no PYTHONPATH: the scripts import the installed package only
     out = tmp_path / "redrawn.png"
     proc = subprocess.run([sys.executable, str(ROOT / "analysis" / "plot_experiment.py"), str(ambiguous),
-                           "-o", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120, check=False)
+                           "-o", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120,
+                          check=False)
     assert proc.returncode == 0, proc.stderr
     assert out.read_bytes()[:8] == PNG_MAGIC
     proc = subprocess.run([sys.executable, str(ROOT / "analysis" / "plot_experiment.py"), str(tmp_path)],

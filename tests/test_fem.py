@@ -208,7 +208,8 @@ def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
     out2 = tmp_path / "fem_distributed.npz"
     r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
                         "--fem_from", str(out), "--out", str(out2)],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"))
+                       capture_output=True, text=True, timeout=120, cwd=ROOT,
+                       env=dict(os.environ, MPLBACKEND="Agg"))
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["params"]["gel"]["shear_model"] == "distributed"

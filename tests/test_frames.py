@@ -108,8 +108,10 @@ def test_the_sensor_delivers_what_the_fates_say():
     s.sensor.frame_drop, s.sensor.frame_repeat, s.sensor.seed = 0.2, 0.1, 5
     s, _ = apply_perturbations(s)
     out = _stamps(s, 2.0)
-    fate = lambda k: frame_fate(k, period=0.04, latency=0.04, jitter=0.02, drop=0.2, repeat=0.1,
-                                seed=5, stream=0)
+
+    def fate(k):
+        return frame_fate(k, period=0.04, latency=0.04, jitter=0.02, drop=0.2, repeat=0.1, seed=5, stream=0)
+
     # Replay the delivery by hand: at each instant the newest-arriving frame that is neither
     # dropped nor repeated is on the port.
     shown = 0
@@ -179,7 +181,8 @@ class StampRig:
 
     def set(self, markers, stamp, right=None):
         self.c.GetInputPort("markers_left").FixValue(self.ctx, np.asarray(markers).ravel())
-        self.c.GetInputPort("markers_right").FixValue(self.ctx, np.asarray(markers if right is None else right).ravel())
+        self.c.GetInputPort("markers_right").FixValue(self.ctx,
+                                                      np.asarray(markers if right is None else right).ravel())
         for side in ("left", "right"):
             self.c.GetInputPort(f"frame_stamp_{side}").FixValue(self.ctx, np.asarray(stamp, float))
 

@@ -14,7 +14,8 @@ from tacman_drake.gel_field import (
     layer_stiffness,
     stuck_patch_field,
 )
-from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf, pad_body_names, reference_pad_body_name
+from tacman_drake.gripper import (GelParams, GripperParams, make_gripper_sdf, pad_body_names,
+                                  reference_pad_body_name)
 from tacman_drake.catalog import load_scenario
 from tacman_drake.scenario import ScenarioError
 from tacman_drake.studies.partial_slip import brush_stick_fraction

@@ -15,8 +15,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from tacman_drake.tactile import TACTILE_INPUTS
 from tacman_drake.frames import STAMP_SIZE
-from tacman_drake.hardware import (CHANNEL_COMMAND, NO_FRAME_STAMP, GripperCommandDecoder, TactileFrameDecoder,
-                                   TactileFrameEncoder, check_url, decode_tactile, encode_tactile)
+from tacman_drake.hardware import (CHANNEL_COMMAND, NO_FRAME_STAMP, GripperCommandDecoder,
+                                   TactileFrameDecoder, TactileFrameEncoder, check_url, decode_tactile,
+                                   encode_tactile)
 from tacman_drake.lcmtypes.tacman_lcm import gripper_command, tactile_frame
 
 
@@ -222,7 +223,8 @@ def test_station_and_servo_in_two_processes_open_the_drawer_over_tcpq(hub_url):
                 p.kill()
     assert record["success"] and record["time_to_success_s"] < 8.0
     ctrl = json.loads(c_out.splitlines()[-1])
-    assert ctrl["stage"] == "execute" and ctrl["termination"] == "running"  # it was pulling when the station ended
+    # it was pulling when the station ended
+    assert ctrl["stage"] == "execute" and ctrl["termination"] == "running"
     assert ctrl["ended"].startswith("no gripper state")
     for side in ("left", "right"):  # the method saw the frames' sequence numbers climb, in order
         f = ctrl["frames"][side]
@@ -239,6 +241,7 @@ def test_generated_message_code_is_what_lcm_gen_writes(tmp_path):
         lcm_gen = shutil.which("lcm-gen")
     assert lcm_gen, "lcm-gen (pip install lcm) is part of the test dependencies"
     root = Path(__file__).resolve().parents[1] / "tacman_drake" / "lcmtypes"
-    subprocess.run([str(lcm_gen), "--python", "--ppath", str(tmp_path), str(root / "tacman_lcm.lcm")], check=True)
+    subprocess.run([str(lcm_gen), "--python", "--ppath", str(tmp_path), str(root / "tacman_lcm.lcm")],
+                   check=True)
     for f in sorted((root / "tacman_lcm").glob("*.py")):
         assert (tmp_path / "tacman_lcm" / f.name).read_text() == f.read_text(), f.name

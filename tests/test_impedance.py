@@ -279,8 +279,10 @@ def test_impedance_station_structure(drawer_station):
     assert names == {"X_WG_command", "grasp_force"}
     plant = station.GetSubsystemByName("plant")
     # the arm is torque-controlled (no joint PD); the gel's shear joints keep theirs
-    assert not any(plant.get_joint_actuator(i).has_controller() for i in plant.GetJointActuatorIndices(info.arm))
-    assert any(plant.get_joint_actuator(i).has_controller() for i in plant.GetJointActuatorIndices(info.gripper))
+    assert not any(plant.get_joint_actuator(i).has_controller()
+                   for i in plant.GetJointActuatorIndices(info.arm))
+    assert any(plant.get_joint_actuator(i).has_controller()
+               for i in plant.GetJointActuatorIndices(info.gripper))
 
 
 def _free_space_run(station, info, X_WG_command, times, external=None):

@@ -4,8 +4,9 @@ the bottom layer (what analysis/ and the batch store use) never loads pydrake.
 
 The layers, bottom up (README "Layout"):
 
-0. pure: schema, io, validation, categories, frames, marker_filter, perturb, contact, articulation, episode_log,
-   state_codec, resources, lcm_hub, lcmtypes, batch.store / tables / runner — no pydrake at import time;
+0. pure: schema, io, validation, categories, frames, marker_filter, perturb, contact, articulation,
+   episode_log, state_codec, resources, lcm_hub, lcmtypes, batch.store / tables / runner — no pydrake
+   at import time;
 1. params and objects: the methods' parameter dataclasses, gripper (gel params + SDFormat),
    objects (params, SDFormat, kinematics);
 2. scenario: the dataclasses and their YAML; overlay (dotted-path fields laid over a scenario);
@@ -28,16 +29,17 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "tacman_drake"
 
 LAYERS = [
-    ["schema", "io", "validation", "categories", "frames", "marker_filter", "perturb", "contact", "articulation",
-     "episode_log", "state_codec",
-     "gel_field", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm", "lcmtypes.tacman_lcm.tactile_frame",
-     "lcmtypes.tacman_lcm.gripper_state", "lcmtypes.tacman_lcm.gripper_command",
+    ["schema", "io", "validation", "categories", "frames", "marker_filter", "perturb", "contact",
+     "articulation", "episode_log", "state_codec",
+     "gel_field", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm",
+     "lcmtypes.tacman_lcm.tactile_frame", "lcmtypes.tacman_lcm.gripper_state",
+     "lcmtypes.tacman_lcm.gripper_command",
      "batch", "batch.store", "batch.tables", "batch.runner"],
     ["params", "gripper", "objects.sdf_text", "objects.handle", "objects.curves", "objects.playboard",
      "objects.playboard_model", "objects.params", "objects.articulated", "objects.kinematics", "objects"],
     ["scenario", "overlay"],
-    ["proximity", "sensor", "preprocess", "baselines", "impedance", "tactile", "controller", "servo", "methods",
-     "evaluator", "priors", "arm", "replay", "station"],
+    ["proximity", "sensor", "preprocess", "baselines", "impedance", "tactile", "controller", "servo",
+     "methods", "evaluator", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
     ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem", "studies.partial_slip"],
     ["batch.suite", "batch.sweep", "batch.experiments"],

@@ -144,7 +144,8 @@ def test_every_perturbation_is_a_documented_scenario_field():
 def test_a_sensor_profile_perturbation_lays_the_profile():
     from tacman_drake.frames import SENSOR_PROFILES
 
-    assert parse_perturb("sensor_profile=digit,noise_mm=0.01") == {"sensor_profile": "digit", "noise_mm": 0.01}
+    assert parse_perturb("sensor_profile=digit,noise_mm=0.01") == {"sensor_profile": "digit",
+                                                                     "noise_mm": 0.01}
     with pytest.raises(ValueError, match="sensor_profile: expected one of ideal, gelsight_mini, digit"):
         parse_perturb("sensor_profile=kinect")
     s, draws = _resolved(sensor_profile="digit")

@@ -45,7 +45,10 @@ def test_quadratic_length_matches_high_resolution_quadrature():
     from scipy.integrate import quad
 
     curve = BezierCurve([[0.0, 0.0], [0.25, 0.45], [0.4, -0.1]])
-    speed = lambda u: float(np.linalg.norm(curve.derivative(u)))
+
+    def speed(u):
+        return float(np.linalg.norm(curve.derivative(u)))
+
     for u in (1.0, 0.37):
         ref, err = quad(speed, 0.0, u, epsabs=1e-14, epsrel=1e-13, limit=500)
         assert err < 1e-12

@@ -32,7 +32,8 @@ def test_plots_and_tables_a_sweep(tmp_path):
 
 def test_later_line_for_a_cell_wins(tmp_path):
     log = tmp_path / "gf.jsonl"
-    log.write_text(json.dumps(_record("door", 8, False, 1)) + "\n" + json.dumps(_record("door", 8, True, 9)) + "\n")
+    log.write_text(json.dumps(_record("door", 8, False, 1)) + "\n"
+                   + json.dumps(_record("door", 8, True, 9)) + "\n")
     (recs,) = pgf.load([log]).values()
     assert len(recs) == 1 and recs[0]["success"] and recs[0]["cycles"] == 9
 

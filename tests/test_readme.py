@@ -96,7 +96,8 @@ def test_layout_layers_match_the_spine_test():
             continue
         module = path[len("tacman_drake/"):].removesuffix(".py").rstrip("/").replace("/", ".")
         assert module in layer_of, f"{path}: not in tests/test_layers.py's LAYERS"
-        assert int(layer) == layer_of[module], f"{path}: README says layer {layer}, the spine {layer_of[module]}"
+        assert int(layer) == layer_of[module], \
+            f"{path}: the layout says layer {layer}, the spine {layer_of[module]}"
 
 
 def _flags(argv: list) -> set:
@@ -125,7 +126,8 @@ def test_every_flag_in_the_command_line_reference_exists():
         if words[0] == "python":
             continue  # the analysis scripts: checked by their own tests
         for flag in re.findall(r"(?<![\w-])(--[a-z][\w-]*)", line):
-            assert flag in known, f"README shows {flag} for `tacman-drake {command}`, which has no such option"
+            assert flag in known, \
+                f"the reference shows {flag} for `tacman-drake {command}`, which has no such option"
             checked += 1
     assert checked > 30
 

@@ -48,7 +48,8 @@ def test_a_users_sdformat_includes_the_arm_by_package_url():
 </model></sdf>""", "sdf")
     assert [plant.GetModelInstanceName(i) for i in instances] == ["my_cell", "my_cell::arm"]
     plant.Finalize()
-    revolute = [plant.get_joint(j) for j in plant.GetJointIndices() if plant.get_joint(j).type_name() == "revolute"]
+    revolute = [plant.get_joint(j) for j in plant.GetJointIndices()
+                if plant.get_joint(j).type_name() == "revolute"]
     assert len(revolute) == 7
 
 
@@ -72,7 +73,8 @@ def test_an_installed_wheel_runs_from_another_folder(tmp_path):
               if f.is_file()}
     assert not (modules | models) - set(names), sorted((modules | models) - set(names))
     site = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
+                    str(wheel)],
                    check=True, capture_output=True, timeout=300)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -85,7 +87,8 @@ def test_an_installed_wheel_runs_from_another_folder(tmp_path):
     assert listing.returncode == 0, listing.stderr[-2000:]
     assert "cabinet_bottom" in listing.stdout and "suite robust" in listing.stdout
     run = subprocess.run([sys.executable, "-m", "tacman_drake.cli", "run", "drawer", "--simulation_time", "1",
-                          "--json", "--quiet"], cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300)
+                          "--json", "--quiet"], cwd=elsewhere, env=env, capture_output=True, text=True,
+                         timeout=300)
     assert run.returncode == 1, run.stderr[-2000:]  # 1 s does not open the drawer: exit 1, a record
     record = run.stdout.splitlines()[-1]
     assert '"sim_time_s": 1.0' in record

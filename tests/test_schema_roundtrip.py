@@ -69,7 +69,8 @@ def test_every_field_round_trips_with_a_non_default_value():
     default = Scenario()
     changed = _change_all(default)
     # Every leaf differs from its default: the test covers the whole schema.
-    same = [k for (k, a), (_, b) in zip(_leaves(scenario_to_dict(changed)), _leaves(scenario_to_dict(default)))
+    same = [k for (k, a), (_, b) in zip(_leaves(scenario_to_dict(changed)),
+                                        _leaves(scenario_to_dict(default)))
             if a == b]
     assert same == []
     text = scenario_to_yaml(changed)

@@ -3,7 +3,8 @@
 Run: make test   (or: .venv/bin/python -m pytest \
     tests/test_station.py -q)
 
-Expensive builds and simulations live in module-scoped fixtures; the whole file takes ≈ 10–15 s (the episode is most of it).
+Expensive builds and simulations live in module-scoped fixtures; the whole file takes ≈ 10–15 s
+(the episode is most of it).
 """
 
 import dataclasses
@@ -369,4 +370,5 @@ def test_monitor_sees_every_sample_and_the_state_the_record_reports():
     times = [t for t, _, _ in seen]
     assert times == pytest.approx([0.0] + [MONITOR_PERIOD * k for k in range(1, 5)])
     assert [c for _, c, _ in seen] == pytest.approx(times)  # the context is at the sample's time
-    assert ObjectKinematics(scenario.object).progress(seen[-1][2]) == pytest.approx(record["progress"], abs=1e-5)
+    assert ObjectKinematics(scenario.object).progress(seen[-1][2]) == pytest.approx(record["progress"],
+                                                                                   abs=1e-5)

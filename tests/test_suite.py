@@ -11,10 +11,10 @@ import pytest
 from tacman_drake.batch import store, suite
 from tacman_drake.cli import main
 from tacman_drake.methods import method_names
-
-METHODS = method_names()
 from tacman_drake.batch.suite import SuiteError, episode_key, episodes, run_suite, summarize, table_markdown
 from tacman_drake.catalog import load_scenario
+
+METHODS = method_names()
 
 FAKE_SUITE = {"smoke": ["prismatic_0", "prismatic_1", "revolute_0", "pb2_0", "pb2_1", "pb2_2"]}
 
@@ -372,7 +372,8 @@ def test_robust_enumeration_rows_and_methods():
     assert {s["row"] for s in specs if s["method"] == "preplanned"} == set(suite.ROBUST_BASELINE_ROWS)
     assert len({s["key"] for s in specs}) == len(specs)
     few = suite.episodes("robust", ["servo"], limit=1, rows="push_5N,noise_2zeta")
-    assert [(s["scenario"], s["row"]) for s in few[:2]] == [("prismatic_0", "noise_2zeta"), ("prismatic_0", "push_5N")]
+    assert [(s["scenario"], s["row"]) for s in few[:2]] == [("prismatic_0", "noise_2zeta"),
+                                                             ("prismatic_0", "push_5N")]
     assert len(few) == 12 and few[0]["perturb"] == {"noise_mm": 2 * suite.ZETA_MM}
     assert few[0]["overlay"] is None
 
@@ -443,9 +444,11 @@ def test_plot_suite_robust_writes_the_heat_map_and_table(tmp_path):
 
     path = tmp_path / "r.jsonl"
     path.write_text("".join(json.dumps(r) + "\n" for r in [
-        _row_record("prismatic_0", "servo", "push_5N", 1.0), _row_record("prismatic_0", "tacman", "push_5N", 0.2)]))
+        _row_record("prismatic_0", "servo", "push_5N", 1.0),
+        _row_record("prismatic_0", "tacman", "push_5N", 0.2)]))
     script = Path(__file__).resolve().parents[1] / "analysis" / "plot_suite.py"
-    out = subprocess.run([sys.executable, str(script), str(path), "--robust", "--out", str(tmp_path / "r.png")],
+    out = subprocess.run([sys.executable, str(script), str(path), "--robust",
+                          "--out", str(tmp_path / "r.png")],
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "r.png").stat().st_size > 5000

@@ -309,6 +309,9 @@ def test_cli_real_two_cell_sweep(tmp_path, capsys):
     pooled = tmp_path / "pooled.jsonl"
     assert main(["sweep", "drawer", "--set", "grasp.force=12,16", "--simulation_time", "0.7",
                  "--workers", "2", "--out", str(pooled), "--quiet"]) == 0
-    strip = lambda rows: sorted(({k: v for k, v in x.items() if k not in ("wall_time_s", "rtf")} for x in rows),
-                                key=lambda x: x["cell"]["grasp.force"])
+
+    def strip(rows):
+        return sorted(({k: v for k, v in x.items() if k not in ("wall_time_s", "rtf")} for x in rows),
+                      key=lambda x: x["cell"]["grasp.force"])
+
     assert strip(_lines(pooled)) == strip(lines)

@@ -83,8 +83,8 @@ def experiment_parser(doc: str, experiment: str, objects, *, simulation_time: fl
                       tactile_method: bool = True):
     """The arguments every experiment script shares: ``--simulation_time`` (cap per ``per``, s),
     ``--out`` (default results/EXPERIMENT), ``--html``, ``--objects`` (a subset of ``objects``),
-    ``--stop_on_success``, ``--workers``, ``--backend`` and, with ``tactile_method``, ``--method`` (the tactile
-    method the script runs: tacman or servo). The script adds its own before ``parse_args``."""
+    ``--stop_on_success``, ``--workers``, ``--backend`` and, with ``tactile_method``, ``--method``
+    (the tactile method the script runs: tacman or servo). The script adds its own before ``parse_args``."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--simulation_time", type=positive_float, default=simulation_time,
                         help=f"cap on simulated time per {per}, s (default {simulation_time:g})")
@@ -141,7 +141,8 @@ def case_key(case: dict, *, html: bool) -> str:
     simulated time, stop-on-success and the replay flag."""
     from tacman_drake.scenario import scenario_hash
 
-    return json.dumps({"case": case["case"], "method": case["method"], "scenario": scenario_hash(case["scenario"]),
+    return json.dumps({"case": case["case"], "method": case["method"],
+                       "scenario": scenario_hash(case["scenario"]),
                        "simulation_time": case["simulation_time"],
                        "stop_on_success": bool(case.get("stop_on_success", False)), "html": bool(html)},
                       sort_keys=True, separators=(",", ":"))
@@ -159,8 +160,8 @@ def run_case(spec: dict) -> dict:
 
 
 def run_cases(experiment: str, cases: list, folder, *, html: bool = False, workers: int = 1,
-              backend: str = "process", runner: Optional[Callable[[dict], dict]] = None, progress: bool = True,
-              stream=None, table_only: bool = False) -> list:
+              backend: str = "process", runner: Optional[Callable[[dict], dict]] = None,
+              progress: bool = True, stream=None, table_only: bool = False) -> list:
     """Runs the cases not yet in FOLDER/results.jsonl and returns every case's latest record, in
     case order (:func:`tacman_drake.batch.runner.run_batch`).
 
@@ -268,12 +269,14 @@ def finish(experiment: str, folder, records: list, *, command: str, simulation_t
         proc = subprocess.run([sys.executable, str(figure), str(folder)], env=env, check=False)
         status = 1 if proc.returncode else 0
         if proc.returncode:
-            sys.stderr.write(f"figure failed: {figure} exited with {proc.returncode} (the records are saved)\n")
+            sys.stderr.write(f"figure failed: {figure} exited with {proc.returncode} "
+                             "(the records are saved)\n")
     errors = [r["case"] for r in records if r.get("termination") == "error"]
     if errors:
         sys.stderr.write(f"episodes that raised: {', '.join(errors)}\n")
         status = 1
     if expected is not None and len(records) < expected:
-        sys.stderr.write(f"{expected - len(records)} of {expected} episodes have no record (rerun to resume)\n")
+        sys.stderr.write(f"{expected - len(records)} of {expected} episodes have no record "
+                         "(rerun to resume)\n")
         status = 1
     return status

@@ -15,11 +15,11 @@ from its name.
 
 Only the parent writes ``--out``: each finished episode is appended as one JSON line — the
 ``run --json`` record plus ``category``, ``suite`` and ``key`` — in one fsynced write, under an
-exclusive lock (:mod:`tacman_drake.batch.runner`, shared with ``tacman-drake sweep`` and the experiments). An interrupted
-run loses only the episodes in flight; rerunning skips every episode whose key — (scenario,
-method, seed, simulation_time), independent of the suite — is in the file. An episode that raised
-is recorded with ``termination: "error"`` and ``error``, does not stop the run, and is retried
-on the next run.
+exclusive lock (:mod:`tacman_drake.batch.runner`, shared with ``tacman-drake sweep`` and the
+experiments). An interrupted run loses only the episodes in flight; rerunning skips every
+episode whose key — (scenario, method, seed, simulation_time), independent of the suite — is in
+the file. An episode that raised is recorded with ``termination: "error"`` and ``error``, does
+not stop the run, and is retried on the next run.
 
 :func:`summarize` reduces records to SR_W per (category, method) — the numbers of the paper's
 Fig. 14 — and :func:`table_markdown` writes them as markdown, with the FlowBot3D baseline kept as
@@ -353,7 +353,8 @@ def _describe(spec: dict) -> str:
                                                        else "")
             + (f" [{spec['row']}]" if spec.get("row") else "")
             + (f" perturb={spec['perturb']}" if spec.get("perturb") and not spec.get("row") else "")
-            + (f" set {' '.join(f'{k}={v}' for k, v in spec['overlay'].items())}" if spec.get("overlay") else ""))
+            + (f" set {' '.join(f'{k}={v}' for k, v in spec['overlay'].items())}" if spec.get("overlay")
+               else ""))
 
 
 def _decorate(spec: dict, record: dict) -> dict:

@@ -76,7 +76,8 @@ def cell_scenario(base, cell: dict):
     return load_scenario(defaults=base, overlays=[cell])
 
 
-canonical_path, overlay, load_overlay = overlay_mod.canonical_path, overlay_mod.overlay, overlay_mod.load_overlay
+canonical_path, overlay = overlay_mod.canonical_path, overlay_mod.overlay
+load_overlay = overlay_mod.load_overlay
 format_value, format_cell = overlay_mod.format_value, overlay_mod.format_cell
 
 

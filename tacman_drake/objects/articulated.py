@@ -51,8 +51,8 @@ Base mount (``ObjectParams.base_mount``; the obsolescent-prior experiment, Fig. 
 * ``"welded"`` (default): the carcass is welded to the world, as above.
 * ``"sliding"``: the carcass is a free body of mass ``base_mass`` standing on a
   support (a rigid table top, link ``support``, welded to the world, raised by the
-  feet's static sag so the carcass rests in its nominal pose) on four ball feet (point contact, Coulomb friction
-  ``base_mu``), so a push moves it only once it overcomes the friction, and it
+  feet's static sag so the carcass rests in its nominal pose) on four ball feet (point contact,
+  Coulomb friction ``base_mu``), so a push moves it only once it overcomes the friction, and it
   stays where it slid to. It translates in x, y, z and yaws (a prismatic-z joint
   ``base_z`` from the world to a light link ``base_lift``, then a planar joint
   ``base_planar`` (x, y, yaw) to the carcass; roll and pitch are locked: the

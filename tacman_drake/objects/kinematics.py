@@ -81,7 +81,8 @@ class ObjectKinematics:
         X_WF = joint.frame_on_parent().CalcPoseInWorld(self._context)
         if kind == "prismatic":
             return "prismatic", X_WF.rotation() @ np.asarray(joint.translation_axis(), dtype=float), None
-        return "revolute", X_WF.rotation() @ np.asarray(joint.revolute_axis(), dtype=float), X_WF.translation()
+        return ("revolute", X_WF.rotation() @ np.asarray(joint.revolute_axis(), dtype=float),
+                X_WF.translation())
 
     def X_WH(self, s: float) -> RigidTransform:
         self._plant.SetPositions(self._context, self.positions(s))

@@ -163,9 +163,10 @@ class PlayboardParams:
         translational_damping: viscous damping of the planar joint's x and y [N·s/m].
         rotational_damping: viscous damping of the planar joint's yaw [N·m·s/rad].
 
-    Pin–wall contact (point contact; both sides get the same properties):
+    Pin and wall contact:
         pin_wall_mu: Coulomb friction of pins and walls, static = dynamic [-] (low: greased
-            groove). Drake's combination 2·μ1·μ2/(μ1 + μ2) gives this value for the pair.
+            groove). Point contact; both sides get the same properties (these): Drake's
+            combination 2·μ1·μ2/(μ1 + μ2) gives this value for the pair.
         contact_stiffness: ``drake:point_contact_stiffness`` of each pin and wall [N/m]; Drake
             combines the pair in series (k/2).
         contact_dissipation: ``drake:hunt_crossley_dissipation`` [s/m] (TAMSI / similar / lagged).

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from tacman_drake.objects.playboard import PLAYBOARD_MODEL_NAME, TRAIN_JOINT_NAME, PlayboardParams, _Geometry, _make_sdf
+from tacman_drake.objects.playboard import (PLAYBOARD_MODEL_NAME, TRAIN_JOINT_NAME, PlayboardParams,
+                                            _Geometry, _make_sdf)
 
 __all__ = ["Playboard"]
 

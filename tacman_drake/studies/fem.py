@@ -9,7 +9,8 @@ identically, so the two marker fields can be compared marker by marker.
 FEM pad
     A structured tetrahedral mesh of the 24 × 24 × 4 mm block (:func:`make_gel_mesh`; each hex
     cell is split into 6 Kuhn tetrahedra along a main diagonal, reflected on odd cell indices so
-    no diagonal direction is preferred; the mesh conforms across cells). It is written as legacy-VTK text and registered, in memory, as a deformable body
+    no diagonal direction is preferred; the mesh conforms across cells). It is written as
+    legacy-VTK text and registered, in memory, as a deformable body
     (``DeformableModel.RegisterDeformableBody``: Drake meshes only a ``Mesh`` (.vtk) or a
     ``Sphere`` for deformables, not a ``Box``). Material: linear-corotated, Young's modulus E =
     ``gel.hydroelastic_modulus`` unless overridden, Poisson's ratio 0.45 (see
@@ -188,8 +189,8 @@ def make_gel_mesh(gel: Optional[GelParams] = None, resolution=(12, 12, 3),
     def index(i, j, k):
         return (i * (ny + 1) + j) * (nz + 1) + k
 
-    I, J, K = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
-    cell = [I.ravel(), J.ravel(), K.ravel()]
+    ci, cj, ck = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    cell = [ci.ravel(), cj.ravel(), ck.ravel()]
     # Kuhn (Freudenthal) split: one tetrahedron per monotone path from a corner of the cell to
     # the opposite corner (6 paths = 6 tetrahedra); every face is cut along the diagonal through
     # those two corners. "mirrored": each cell's split is reflected along every axis on which its
@@ -207,7 +208,7 @@ def make_gel_mesh(gel: Optional[GelParams] = None, resolution=(12, 12, 3),
         for step in (None,) + perm:
             if step is not None:
                 local[step] = local[step] + 1
-            path.append(index(*[c + np.where(f, 1 - l, l) for c, f, l in zip(cell, flip, local)]))
+            path.append(index(*[c + np.where(f, 1 - d, d) for c, f, d in zip(cell, flip, local)]))
         tets.append(np.stack(path, axis=1))
     tets = np.concatenate(tets, axis=0)
     mesh = GelMesh(vertices, tets, (ny, nz, nx), np.array([], int), np.array([], int))
@@ -373,8 +374,9 @@ class _Loader:
         size = shape.size()
         self.plate = plant.AddRigidBody("plate", self.instance, SpatialInertia.SolidBoxWithMass(
             lp.plate_mass, *size))
-        plant.RegisterCollisionGeometry(self.plate, X_PG, shape, "plate",
-                                        rigid_hydroelastic_properties(gel.mu, resolution_hint=resolution_hint))
+        plant.RegisterCollisionGeometry(
+            self.plate, X_PG, shape, "plate",
+            rigid_hydroelastic_properties(gel.mu, resolution_hint=resolution_hint))
         plant.RegisterVisualGeometry(self.plate, X_PG, shape, "plate", [0.3, 0.3, 0.8, 0.5])
         parents = [base] + [b.body_frame() for b in links]
         children = [b.body_frame() for b in links] + [self.plate.body_frame()]

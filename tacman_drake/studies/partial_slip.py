@@ -156,7 +156,8 @@ def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear
     link_y = plant.AddRigidBody("indenter_y", inst, SpatialInertia.SolidBoxWithMass(0.001, 0.01, 0.01, 0.01))
     jx = plant.AddJoint(PrismaticJoint("indenter_x", base, link.body_frame(), [1.0, 0, 0]))
     jy = plant.AddJoint(PrismaticJoint("indenter_y", link.body_frame(), link_y.body_frame(), [0, 1.0, 0]))
-    jt = plant.AddJoint(RevoluteJoint("indenter_theta", link_y.body_frame(), sphere.body_frame(), [1.0, 0, 0]))
+    jt = plant.AddJoint(RevoluteJoint("indenter_theta", link_y.body_frame(), sphere.body_frame(),
+                                      [1.0, 0, 0]))
     gains = {"shear": ((0.0, 30.0), (0.0, 5.0), (50.0, 0.05)),
              "twist": ((0.0, 30.0), (1.0e6, 300.0), (0.0, 0.002))}[load]
     for j, (kp, kd) in zip((jx, jy, jt), gains):
@@ -232,7 +233,8 @@ def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear
         log_k.append(touching)
     t = np.array(log_t)
     Q = np.interp(t, breaks, uff[1] if load == "shear" else uff[2])
-    return PartialSlipResult(load=load, limit=limit, t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y), cell_y=np.array(log_c),
+    return PartialSlipResult(load=load, limit=limit, t=t, Q=Q, P=P, mu=mu, sphere_y=np.array(log_y),
+                             cell_y=np.array(log_c),
                              friction_ratio=np.array(log_r), touching=np.array(log_k),
                              contact=contact, depth=depth, t_ramp=t_ramp,
                              slip_ratio=slip_ratio, wall_time=time.perf_counter() - wall0)
@@ -252,7 +254,8 @@ def summarize(r: PartialSlipResult, gel, qs=(0.2, 0.4, 0.6, 0.8, 0.9, 0.95)) -> 
     return {"load": r.load, "limit": r.cells_limit(gel), "q": list(qs),
             "measured": [float(np.interp(q, q_ratio[r.t > r.t_ramp], frac[r.t > r.t_ramp])) for q in qs],
             "brush": brush.tolist(),
-            "cattaneo_mindlin": (cattaneo_mindlin_stick_ratio(np.array(qs) * r.mu * r.P, r.P, r.mu) ** 2).tolist(),
+            "cattaneo_mindlin": (cattaneo_mindlin_stick_ratio(np.array(qs) * r.mu * r.P, r.P, r.mu)
+                                 ** 2).tolist(),
             "contact_cells": int(r.contact.sum()),
             "gross_slip_q": float(q_ratio[g]) if g >= 0 else math.nan,
             "wall_time": r.wall_time}
