@@ -20,7 +20,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from tacman_drake.articulation import ArticulationEstimate, axis_angle_error
-from tacman_drake.evaluator import CONTACT_EPSILON, EpisodeEvaluator, EvaluatorSummary, initial_accumulators
+from tacman_drake.evaluator import (
+    CONTACT_EPSILON,
+    EVALUATOR_PERIOD,
+    EpisodeEvaluator,
+    EvaluatorSummary,
+    initial_accumulators,
+)
 from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.methods import DEFAULT_METHOD, get_method
@@ -37,7 +43,7 @@ __all__ = ["CONTACT_EPSILON", "EpisodeLog", "EpisodeMonitor", "EpisodeOutcome", 
            "MethodReadout", "build_episode_diagram", "episode_record", "failure_kind", "make_method",
            "method_readout", "run_episode", "station_scenario", "stderr_progress"]
 
-MONITOR_PERIOD = 0.05  # s: the evaluator samples ground truth, markers and the log this often
+MONITOR_PERIOD = EVALUATOR_PERIOD  # s: the evaluator samples ground truth, markers and the log this often
 
 
 def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
@@ -236,7 +242,7 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
         meshcat.StopRecording()
         meshcat.PublishRecording()
     record = episode_record(scenario, method, draws, watch.outcome(wall, finish <= T),
-                            method_readout(view, entry), kinematics=ObjectKinematics(scenario.object),
+                            method_readout(view, entry), kinematics=view.evaluator.kinematics,
                             X_WG0=info.X_WG0)
     if meshcat is not None:
         write_text_atomic(html_path, replay_html(meshcat, record))  # titled with the episode

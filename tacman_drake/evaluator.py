@@ -207,6 +207,11 @@ class EpisodeEvaluator(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
 
     @property
+    def kinematics(self):
+        """The object's :class:`~tacman_drake.objects.ObjectKinematics` (ground truth)."""
+        return self._kinematics
+
+    @property
     def target(self) -> float:
         """The object's target progress (m or rad)."""
         return self._target

@@ -369,10 +369,6 @@ class TactileMethod(LeafSystem):
     def _vector(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state_index).value()
 
-    def _s(self, context):
-        """The method's state as an object (a fresh copy: changing it changes nothing)."""
-        return self._load(context)
-
     def _load(self, context):
         """The state object of ``context``: the vector unpacked, and the fault message."""
         s = self._codec.unpack(self._vector(context))
