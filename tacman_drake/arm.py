@@ -220,7 +220,7 @@ class GraspFramePose(LeafSystem):
         output.set_value(poses[self._base] @ self._X_BG)
 
 
-def _remove_pd_gains(plant: MultibodyPlant, model_instance) -> None:
+def remove_pd_gains(plant: MultibodyPlant, model_instance) -> None:
     """Removes the implicit joint PD of ``model_instance``'s actuators (before Finalize).
 
     Zero gains remove a controller (``JointActuator.set_controller_gains``); the effort limits
@@ -240,7 +240,7 @@ NULLSPACE_DAMPING_HALVINGS = 6
 """How many times the impedance law's null-space damping may be halved to stabilise its loop."""
 
 
-def _make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario, q_arm0: np.ndarray):
+def make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario, q_arm0: np.ndarray):
     """The arm's Cartesian impedance law from ``scenario.arm``, checked against the plant step.
 
     The torque is explicit (zero-order held over ``plant_config.time_step``), so a gain can be

@@ -24,7 +24,7 @@ from tacman_drake import library
 from tacman_drake import overlay as overlay_mod
 from tacman_drake.overlay import OverlayError
 from tacman_drake.perturb import is_resolved, resolve_scenario  # noqa: F401 (re-exported: one way in)
-from tacman_drake.scenario import SCENARIO_DIR, Scenario, ScenarioError, _check_tree, builtin_scenarios
+from tacman_drake.scenario import SCENARIO_DIR, Scenario, ScenarioError, check_tree, builtin_scenarios
 
 __all__ = ["OverlayError", "ScenarioError", "is_resolved", "load_scenario", "resolve_scenario"]
 
@@ -141,7 +141,7 @@ def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: malformed YAML: {e}") from None
     try:
-        _check_tree({} if raw is None else raw, Scenario, "")
+        check_tree({} if raw is None else raw, Scenario, "")
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None
     if raw is None:

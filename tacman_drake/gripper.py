@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tacman_drake.gel_field import cell_centres, layer_stiffness
-from tacman_drake.validation import check_positive
+from tacman_drake.validation import check_int, check_nonnegative, check_positive_fields
 
 SIDES = ("left", "right")
 CHAIN_LINK_MASS = 0.001  # kg: each of the two small links of a pad's shear chain (y, then z)
@@ -156,18 +156,17 @@ class GelParams:
         return mu * self.normal_stiffness(contact_area) / self.shear_stiffness
 
     def validate(self) -> None:
-        check_positive(self, "gripper.gel.", ("width", "length", "thickness", "hydroelastic_modulus", "mu",
-                     "relaxation_time", "shear_stiffness", "pad_mass", "marker_spacing"))
-        if self.hunt_crossley_dissipation < 0:
-            raise ValueError("gripper.gel.hunt_crossley_dissipation must be >= 0")
+        check_positive_fields(self, "gripper.gel.", (
+            "width", "length", "thickness", "hydroelastic_modulus", "mu", "relaxation_time",
+            "shear_stiffness", "pad_mass", "marker_spacing"))
+        check_nonnegative("gripper.gel.hunt_crossley_dissipation", self.hunt_crossley_dissipation)
         if self.torsional_stiffness is not None and not self.torsional_stiffness > 0:
             raise ValueError("gripper.gel.torsional_stiffness must be positive or null")
         if self.shear_model not in SHEAR_MODELS:
             raise ValueError(f"gripper.gel.shear_model must be one of {', '.join(SHEAR_MODELS)}, "
                              f"got {self.shear_model!r}")
-        if isinstance(self.cells, bool) or not isinstance(self.cells, int) or self.cells < 2:
-            raise ValueError(f"gripper.gel.cells must be an integer >= 2, got {self.cells!r}")
-        check_positive(self, "gripper.gel.", ("shear_modulus", "cell_mass"))
+        check_int("gripper.gel.cells", self.cells, 2)
+        check_positive_fields(self, "gripper.gel.", ("shear_modulus", "cell_mass"))
         if self.membrane_thickness is not None and not (math.isfinite(self.membrane_thickness)
                                                         and self.membrane_thickness > 0):
             raise ValueError("gripper.gel.membrane_thickness must be positive or null, got "
@@ -219,8 +218,9 @@ class GripperParams:
         return self.base_mass + 2 * (self.finger_mass + 2 * CHAIN_LINK_MASS + self.gel.pad_mass)
 
     def validate(self) -> None:
-        check_positive(self, "gripper.", ("finger_length", "stroke", "finger_mass", "base_mass",
-                     "finger_damping", "max_force", "backing_thickness"))
+        check_positive_fields(self, "gripper.", (
+            "finger_length", "stroke", "finger_mass", "base_mass", "finger_damping", "max_force",
+            "backing_thickness"))
         self.gel.validate()
 
 

@@ -76,7 +76,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tacman_drake.validation import check_positive
+from tacman_drake.validation import check_positive_fields
 
 INITIAL_VELOCITY_STD = 1.0
 """Velocity standard deviation (m/s) at (re-)initialisation: far above any marker speed, so the
@@ -111,7 +111,7 @@ class MarkerFilterParams:
 
     def validate(self) -> None:
         """Raises ValueError naming the field (``preprocess.<name>``) of the first bad value."""
-        check_positive(self, "preprocess.", ("acceleration_std", "gate_sigmas"))
+        check_positive_fields(self, "preprocess.", ("acceleration_std", "gate_sigmas"))
         for name, low in (("max_rejections", 0), ("max_coast", 0), ("calibration_frames", 2)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:

@@ -14,7 +14,7 @@ import json
 import typing
 from typing import Any, Optional
 
-from tacman_drake.scenario import Scenario, ScenarioError, _schema_fields
+from tacman_drake.scenario import Scenario, ScenarioError, schema_fields
 
 SHORTHANDS = {"gel": "gripper.gel"}
 """Path prefixes accepted as shorthand (``Scenario.gel`` is ``Scenario.gripper.gel``)."""
@@ -70,14 +70,14 @@ def field_type(path: str):
     schema = Scenario
     for depth, name in enumerate(names):
         where = ".".join(names[: depth + 1])
-        fields = _schema_fields(_unwrap_optional(schema)[0])
+        fields = schema_fields(_unwrap_optional(schema)[0])
         if not fields:
             parent = ".".join(names[:depth])
             raise OverlayError(f"{parent!r} is a {_type_name(schema)} field, it has no field {name!r}")
         if name not in fields:
             raise OverlayError(f"unknown field {where!r} (known: {', '.join(fields)})")
         schema = fields[name]
-    sub = _schema_fields(_unwrap_optional(schema)[0])
+    sub = schema_fields(_unwrap_optional(schema)[0])
     if sub:
         raise OverlayError(f"{full!r} is a group of fields, not a value; sweep one of its fields: "
                          f"{', '.join(full + '.' + k for k in sub)}")

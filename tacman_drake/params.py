@@ -12,7 +12,7 @@ from typing import Optional
 import numpy as np
 
 from tacman_drake import contact
-from tacman_drake.validation import check_positive
+from tacman_drake.validation import check_positive_fields
 
 
 @dataclass
@@ -110,11 +110,11 @@ class TacManParams:
         if self.increment_scale is not None and not self.increment_scale > 0:
             raise ValueError("controller.increment_scale must be positive or null, "
                              f"got {self.increment_scale!r}")
-        check_positive(self, "controller.", ("e_n", "e_s", "delta0", "d", "period", "max_speed",
-                     "recover_settle_time", "recovery_speed", "recovery_angular_speed", "travel_budget",
-                     "stall_distance", "epsilon_floor", "epsilon_fraction", "stale_timeout", "stale_periods",
-                     "grasp_dN_limit",
-                     "grasp_dN_target", "grasp_min_force_fraction", "grasp_regulation_wait"))
+        check_positive_fields(self, "controller.", (
+            "e_n", "e_s", "delta0", "d", "period", "max_speed", "recover_settle_time", "recovery_speed",
+            "recovery_angular_speed", "travel_budget", "stall_distance", "epsilon_floor",
+            "epsilon_fraction", "stale_timeout", "stale_periods", "grasp_dN_limit", "grasp_dN_target",
+            "grasp_min_force_fraction", "grasp_regulation_wait"))
         if not self.direction_min_chord >= 0:
             raise ValueError(f"controller.direction_min_chord must be >= 0 m, got {self.direction_min_chord}")
         if not 0 < self.alpha < 1:
@@ -226,7 +226,8 @@ class ServoParams:
     articulation_max_samples: int = 600
 
     def validate(self) -> None:
-        check_positive(self, "servo.", ("period", "delay_window", "velocity_window_delays", "max_speed",
+        check_positive_fields(self, "servo.", (
+                                        "period", "delay_window", "velocity_window_delays", "max_speed",
                                         "max_turn_rate", "max_acceleration", "speed_time_constant",
                                         "rotation_gain", "rotation_gain_delay", "translation_gain",
                                         "velocity_window", "direction_time_constant",

@@ -359,7 +359,7 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
 
 
-def _schema_fields(schema) -> dict:
+def schema_fields(schema) -> dict:
     if dataclasses.is_dataclass(schema):
         import typing
 
@@ -375,7 +375,7 @@ def _raise():
     raise ValueError
 
 
-def _check_tree(data, schema, path: str) -> None:
+def check_tree(data, schema, path: str) -> None:
     """Names the dotted path of the first unknown field or ill-typed scalar in ``data``."""
     import typing
 
@@ -392,9 +392,9 @@ def _check_tree(data, schema, path: str) -> None:
         (item,) = typing.get_args(schema) or (None,)
         for k, x in enumerate(data):
             if item is not None:
-                _check_tree(x, item, f"{path}[{k}]")
+                check_tree(x, item, f"{path}[{k}]")
         return
-    fields = _schema_fields(schema)
+    fields = schema_fields(schema)
     if fields:
         if not isinstance(data, dict):
             raise ScenarioError(f"{path or 'scenario'}: expected a mapping, got {data!r}")
@@ -402,7 +402,7 @@ def _check_tree(data, schema, path: str) -> None:
             if key not in fields:
                 where = f"{path}.{key}" if path else key
                 raise ScenarioError(f"unknown field {where!r} (known: {', '.join(fields)})")
-            _check_tree(value, fields[key], f"{path}.{key}" if path else key)
+            check_tree(value, fields[key], f"{path}.{key}" if path else key)
         return
     if schema is float and (isinstance(data, bool) or not isinstance(data, (int, float))):
         # PyYAML (YAML 1.1) reads 3.0e5 as a string; Drake's loader takes it as a number.

@@ -60,8 +60,8 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 from tacman_drake.arm import (
     ArmPoseCommander,
     GraspFramePose,
-    _make_impedance_controller,
-    _remove_pd_gains,
+    make_impedance_controller,
+    remove_pd_gains,
     add_arm_and_gripper,
     initial_grasp_pose,
     make_arm_control_plant,
@@ -243,7 +243,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
     arm, gripper = add_arm_and_gripper(plant, scenario)
     obj = Parser(plant, "object").AddModelsFromString(make_object_sdf(scenario.object), "sdf")[0]
     if scenario.arm.control == "impedance":
-        _remove_pd_gains(plant, arm)
+        remove_pd_gains(plant, arm)
     X_WG0 = initial_grasp_pose(scenario)
     plant.AddFrame(FixedOffsetFrame(START_GRASP_FRAME, plant.world_frame(), X_WG0))
     plant.Finalize()
@@ -275,7 +275,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
         builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(arm))
         builder.ExportInput(diff_ik.get_input_port(), "X_WG_command")
         builder.ExportOutput(diff_ik.GetOutputPort("status"), "diff_ik_status")
-    else:  # "impedance": torque control; the arm has no PD (see _remove_pd_gains), its
+    else:  # "impedance": torque control; the arm has no PD (see remove_pd_gains), its
         # desired-state port stays unconnected and its actuation port carries the whole torque.
         # The torque law's model carries the gripper's true payload (mass, CoM, inertia about the
         # flange, fingers at their start opening): the box lumping above puts the CoM 5 cm too far
@@ -283,7 +283,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
         default_context = plant.CreateDefaultContext()
         payload = plant.CalcSpatialInertia(default_context, plant.GetFrameByName("tool_frame", arm),
                                            plant.GetBodyIndices(gripper))
-        law, _ = _make_impedance_controller(make_arm_control_plant(scenario, payload), scenario, q_arm0)
+        law, _ = make_impedance_controller(make_arm_control_plant(scenario, payload), scenario, q_arm0)
         impedance = builder.AddNamedSystem("arm_impedance", law)
         builder.Connect(plant.get_state_output_port(arm), impedance.GetInputPort("arm_state"))
         builder.Connect(impedance.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))

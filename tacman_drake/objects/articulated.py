@@ -69,9 +69,9 @@ import math
 from pathlib import Path
 
 from tacman_drake.objects.params import (
-    _CARCASS_WALL,
-    _DRAWER_GAP,
-    _DRAWER_WALL,
+    CARCASS_WALL,
+    DRAWER_GAP,
+    DRAWER_WALL,
     ObjectParams,
     hinge_line,
     joint_name,
@@ -164,7 +164,7 @@ def _box_visual(name: str, center: tuple, size: tuple, color: str,
 def _carcass_link(p: ObjectParams) -> str:
     w, h, t, d = (p.front_width, p.front_height, p.front_thickness,
                   p.carcass_depth)
-    c = _CARCASS_WALL
+    c = CARCASS_WALL
     x0 = t  # the carcass starts right behind the (overlay) front panel
     xm = x0 + d / 2  # mid-depth of the carcass
     ind = "      "
@@ -307,7 +307,7 @@ def _base_mount(p: ObjectParams) -> str:
 def _drawer_box(p: ObjectParams):
     """Outer dimensions (lx, ly, lz) and centre of the drawer box visual."""
     w, h, t = p.front_width, p.front_height, p.front_thickness
-    c, g = _CARCASS_WALL, _DRAWER_GAP
+    c, g = CARCASS_WALL, DRAWER_GAP
     lx = p.carcass_depth - c - g
     ly = w - 2 * (c + g)
     lz = h - 2 * (c + g)
@@ -323,7 +323,7 @@ def _moving_link(p: ObjectParams) -> str:
     vis = _box_visual("front", (t / 2, 0, 0), (t, w, h), _COLOR_FRONT, ind)
     if p.kind == "drawer":
         (bx, by, bz), (cx, _, _) = _drawer_box(p)
-        dw = _DRAWER_WALL
+        dw = DRAWER_WALL
         vis += "".join([
             _box_visual("box_back", (t + bx - dw / 2, 0, 0), (dw, by, bz),
                         _COLOR_DRAWER_BOX, ind),

@@ -399,7 +399,7 @@ def sample_control_points(order: int, seed: int, H: float = 0.40, W: float = 0.6
 # =============================================================================================
 
 
-class _TrainTable:
+class TrainTable:
     """Train poses along the groove, tabulated by the rear pin's arc length a.
 
     For each a (every GroovePath._DS): the front pin at the first b > a with |c(b) − c(a)| =

@@ -1,28 +1,17 @@
 """The handle bar every object carries: the only collision geometry the gripper touches."""
 
-import math
 from dataclasses import dataclass
+
+from tacman_drake.validation import check_nonnegative, check_positive
 
 #: Handle bar orientations on a front (see HandleParams.orientation).
 HANDLE_ORIENTATIONS = ("horizontal", "vertical")
 
 
-def _check_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(value)
 
 
-def _check_positive(name: str, value: object) -> None:
-    if _check_finite(name, value) <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
 
 
-def _check_nonnegative(name: str, value: object) -> None:
-    if _check_finite(name, value) < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
 
 
 @dataclass
@@ -78,11 +67,11 @@ class HandleParams:
                              f"got {self.orientation!r}")
         for name in ("length", "depth", "height", "standoff",
                      "mesh_resolution_hint"):
-            _check_positive(prefix + name, getattr(self, name))
-        _check_nonnegative(prefix + "mu", self.mu)
-        _check_nonnegative(prefix + "hunt_crossley_dissipation",
+            check_positive(prefix + name, getattr(self, name))
+        check_nonnegative(prefix + "mu", self.mu)
+        check_nonnegative(prefix + "hunt_crossley_dissipation",
                            self.hunt_crossley_dissipation)
-        _check_nonnegative(prefix + "relaxation_time", self.relaxation_time)
+        check_nonnegative(prefix + "relaxation_time", self.relaxation_time)
         if self.standoff <= self.depth / 2:
             raise ValueError(
                 f"{prefix}standoff ({self.standoff}) must exceed "

@@ -10,13 +10,9 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
-from tacman_drake.objects.handle import (  # noqa: F401  (HandleParams re-exported)
-    HandleParams,
-    _check_finite,
-    _check_nonnegative,
-    _check_positive,
-)
+from tacman_drake.objects.handle import HandleParams  # noqa: F401  (re-exported)
 from tacman_drake.objects.playboard import PlayboardParams
+from tacman_drake.validation import check_nonnegative, check_positive, check_real
 
 __all__ = [
     "BASE_MOUNTS",
@@ -72,9 +68,9 @@ _VISE_TARGET = math.radians(90.0)
 
 
 # Purely cosmetic dimensions of the visual-only geometry [m].
-_CARCASS_WALL = 0.012  # thickness of the carcass walls
-_DRAWER_WALL = 0.008  # thickness of the drawer box walls
-_DRAWER_GAP = 0.004  # clearance between drawer box and carcass walls
+CARCASS_WALL = 0.012  # thickness of the carcass walls
+DRAWER_WALL = 0.008  # thickness of the drawer box walls
+DRAWER_GAP = 0.004  # clearance between drawer box and carcass walls
 
 
 #: Values of ObjectParams.base_mount.
@@ -112,9 +108,9 @@ class BasePushParams:
             if not isinstance(v, (list, tuple)) or len(v) != 3:
                 raise ValueError(f"{prefix}{name} must be a 3-vector, got {v!r}")
             for k, x in enumerate(v):
-                _check_finite(f"{prefix}{name}[{k}]", x)
+                check_real(f"{prefix}{name}[{k}]", x)
         for name in ("start_time", "duration", "ramp_time"):
-            _check_nonnegative(prefix + name, getattr(self, name))
+            check_nonnegative(prefix + name, getattr(self, name))
         if self.duration > 0 and self.ramp_time > self.duration / 2:
             raise ValueError(f"{prefix}ramp_time ({self.ramp_time}) must be <= duration / 2 "
                              f"({self.duration / 2})")
@@ -276,22 +272,22 @@ class ObjectParams:
                 f"kind must be one of {OBJECT_KINDS}, got {self.kind!r}")
         for name in ("front_width", "front_height", "front_thickness",
                      "carcass_depth", "travel", "max_angle"):
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         for name in ("x_front", "y_center", "z_center"):
-            _check_finite(name, getattr(self, name))
+            check_real(name, getattr(self, name))
         if self.moving_mass is not None:
-            _check_positive("moving_mass", self.moving_mass)
+            check_positive("moving_mass", self.moving_mass)
         if self.joint_damping is not None:
-            _check_nonnegative("joint_damping", self.joint_damping)
+            check_nonnegative("joint_damping", self.joint_damping)
         if self.max_angle > math.pi:
             raise ValueError(
                 f"max_angle must be <= pi rad, got {self.max_angle!r}")
         for name in ("slide_tilt_ratio", "screw_pitch", "crank_radius"):
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         if self.hinge_inset is not None:
             if self.kind not in _HINGES:
                 raise ValueError(f"hinge_inset applies to hinged doors only, not {self.kind!r}")
-            _check_nonnegative("hinge_inset", self.hinge_inset)
+            check_nonnegative("hinge_inset", self.hinge_inset)
             half = (self.front_height if self.kind == "cabinet_bottom" else self.front_width) / 2
             if self.hinge_inset >= half:
                 raise ValueError(f"hinge_inset ({self.hinge_inset}) must be less than half the "
@@ -303,17 +299,17 @@ class ObjectParams:
             if not isinstance(self.handle_offset, (list, tuple)) or len(self.handle_offset) != 2:
                 raise ValueError(f"handle_offset must be [dy, dz], got {self.handle_offset!r}")
             for k, v in enumerate(self.handle_offset):
-                _check_finite(f"handle_offset[{k}]", v)
-        if self.carcass_depth <= 2 * _CARCASS_WALL + _DRAWER_GAP \
-                + 2 * _DRAWER_WALL:
+                check_real(f"handle_offset[{k}]", v)
+        if self.carcass_depth <= 2 * CARCASS_WALL + DRAWER_GAP \
+                + 2 * DRAWER_WALL:
             raise ValueError(
                 f"carcass_depth ({self.carcass_depth}) too small for the "
                 "carcass walls")
         if min(self.front_width, self.front_height) <= 2 * (
-                _CARCASS_WALL + _DRAWER_GAP + _DRAWER_WALL):
+                CARCASS_WALL + DRAWER_GAP + DRAWER_WALL):
             raise ValueError(
                 "front_width and front_height must exceed "
-                f"{2 * (_CARCASS_WALL + _DRAWER_GAP + _DRAWER_WALL)} m "
+                f"{2 * (CARCASS_WALL + DRAWER_GAP + DRAWER_WALL)} m "
                 "(carcass and drawer walls)")
         if not isinstance(self.handle, HandleParams):
             raise ValueError(
@@ -325,8 +321,8 @@ class ObjectParams:
                 f"front_width ({self.front_width})")
         if self.base_mount not in BASE_MOUNTS:
             raise ValueError(f"base_mount must be one of {BASE_MOUNTS}, got {self.base_mount!r}")
-        _check_positive("base_mass", self.base_mass)
-        _check_nonnegative("base_mu", self.base_mu)
+        check_positive("base_mass", self.base_mass)
+        check_nonnegative("base_mu", self.base_mu)
         if not isinstance(self.base_push, BasePushParams):
             raise ValueError(f"base_push must be a BasePushParams, got {type(self.base_push)}")
         self.base_push.validate()

@@ -81,9 +81,10 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from tacman_drake.objects.curves import BezierCurve, GroovePath, _TrainTable, sample_control_points
+from tacman_drake.objects.curves import BezierCurve, GroovePath, TrainTable, sample_control_points
 from tacman_drake.objects.handle import HandleParams
 from tacman_drake.objects.sdf_text import box_inertia as _box_inertia, fmt as _f, vec as _vec
+from tacman_drake.validation import check_int, check_nonnegative, check_positive, check_real
 
 __all__ = ["PLAYBOARD_MODEL_NAME", "TRAIN_JOINT_NAME", "PlayboardParams", "make_playboard_sdf"]
 
@@ -94,32 +95,6 @@ TRAIN_JOINT_NAME = "train_joint"
 # =============================================================================================
 # 2. Parameters.
 # =============================================================================================
-
-
-def _check_real(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(value)
-
-
-def _check_positive(name: str, value) -> None:
-    if _check_real(name, value) <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
-def _check_nonnegative(name: str, value) -> None:
-    if _check_real(name, value) < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-
-
-def _check_int(name: str, value, lo: int, hi: int | None = None) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < lo or (hi is not None and value > hi):
-        rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
-        raise ValueError(f"{name} must be {rng}, got {value!r}")
 
 
 @dataclass
@@ -222,26 +197,26 @@ class PlayboardParams:
     def validate(self, prefix: str = "") -> None:
         """Raises ValueError naming the offending field (``prefix`` + name)."""
         P = prefix
-        _check_int(P + "order", self.order, 2, 5)
-        _check_int(P + "seed", self.seed, 0)
+        check_int(P + "order", self.order, 2, 5)
+        check_int(P + "seed", self.seed, 0)
         for name in ("area_H", "area_W", "padding", "min_radius_of_curvature", "pin_radius",
                      "groove_clearance", "wall_height", "wall_thickness", "board_thickness",
                      "pin_spacing", "train_height", "train_gap", "train_mass",
                      "contact_stiffness"):
-            _check_positive(P + name, getattr(self, name))
+            check_positive(P + name, getattr(self, name))
         for name in ("end_overtravel", "translational_damping", "rotational_damping",
                      "pin_wall_mu", "contact_dissipation", "contact_relaxation_time"):
-            _check_nonnegative(P + name, getattr(self, name))
-        if not 0.0 < _check_real(P + "eta", self.eta) < 0.5:
+            check_nonnegative(P + name, getattr(self, name))
+        if not 0.0 < check_real(P + "eta", self.eta) < 0.5:
             raise ValueError(f"{P}eta must be in (0, 0.5), got {self.eta!r}")
         if len(self.center_xyz) != 3:
             raise ValueError(f"{P}center_xyz must have 3 entries, got {list(self.center_xyz)!r}")
         for i, v in enumerate(self.center_xyz):
-            _check_real(f"{P}center_xyz[{i}]", v)
+            check_real(f"{P}center_xyz[{i}]", v)
         cp = list(self.control_points)
         if cp:
             for i, v in enumerate(cp):
-                _check_real(f"{P}control_points[{i}]", v)
+                check_real(f"{P}control_points[{i}]", v)
             if len(cp) != 2 * (self.order + 1):
                 raise ValueError(
                     f"{P}control_points must hold order + 1 = {self.order + 1} (x, y) points "
@@ -394,7 +369,7 @@ def _groove_boxes(p: PlayboardParams, path: GroovePath, center_xy: np.ndarray):
     return boxes
 
 
-def _board_link(p: PlayboardParams, geo: "_Geometry", include_groove: bool) -> str:
+def _board_link(p: PlayboardParams, geo: "PlayboardGeometry", include_groove: bool) -> str:
     ind = "      "
     hz = p.wall_height
     boxes = _groove_boxes(p, geo.path, geo.center_xy) if include_groove else []
@@ -503,7 +478,7 @@ def _handle_link(p: PlayboardParams) -> str:
         "    </link>\n")
 
 
-class _Geometry:
+class PlayboardGeometry:
     """Everything make_playboard_sdf and Playboard derive from the parameters."""
 
     def __init__(self, p: PlayboardParams):
@@ -521,7 +496,7 @@ class _Geometry:
         margin = d + p.pin_radius + p.end_overtravel + 0.02
         # Groove run-outs are set below; first tabulate generously past both ends.
         table_path = GroovePath(self.curve, 0.0, 0.0, table_margin=margin)
-        self.train = _TrainTable(table_path, d, -margin + 1e-6, L + margin - d - 1e-6)
+        self.train = TrainTable(table_path, d, -margin + 1e-6, L + margin - d - 1e-6)
         self.s_start = self.curve.arc_length(p.eta)
         _, _, a0, _ = self.train.at(self.s_start)
         b_end = L + p.end_overtravel  # the far end wall stops the front pin here
@@ -543,10 +518,10 @@ def make_playboard_sdf(params: PlayboardParams, include_groove: bool = True) -> 
     """
     if not isinstance(params, PlayboardParams):
         raise TypeError(f"expected PlayboardParams, got {type(params)}")
-    return _make_sdf(_Geometry(params), include_groove)
+    return geometry_sdf(PlayboardGeometry(params), include_groove)
 
 
-def _make_sdf(geo: _Geometry, include_groove: bool) -> str:
+def geometry_sdf(geo: PlayboardGeometry, include_groove: bool) -> str:
     p = geo.params
     (fx, fy), fyaw = geo.F_in_B
     header_lines = [

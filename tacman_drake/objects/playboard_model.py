@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from tacman_drake.objects.playboard import (PLAYBOARD_MODEL_NAME, TRAIN_JOINT_NAME, PlayboardParams,
-                                            _Geometry, _make_sdf)
+                                            PlayboardGeometry, geometry_sdf)
 
 __all__ = ["Playboard"]
 
@@ -36,7 +36,7 @@ class Playboard:
     joint_name = TRAIN_JOINT_NAME
 
     def __init__(self, params: PlayboardParams):
-        self._geo = _Geometry(params)
+        self._geo = PlayboardGeometry(params)
         g = self._geo
         self.params = params
         self.control_points = g.ctrl_W.copy()
@@ -56,11 +56,11 @@ class Playboard:
     @property
     def sdf(self) -> str:
         if self._sdf is None:
-            self._sdf = _make_sdf(self._geo, True)
+            self._sdf = geometry_sdf(self._geo, True)
         return self._sdf
 
     def make_sdf(self, include_groove: bool = True) -> str:
-        return self.sdf if include_groove else _make_sdf(self._geo, False)
+        return self.sdf if include_groove else geometry_sdf(self._geo, False)
 
     # -- train pose ---------------------------------------------------------------------------
     def _check_progress(self, progress: float) -> float:
