@@ -144,3 +144,37 @@ print("ok")
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
+
+
+def _private_imports(tree: ast.AST, where: str) -> list:
+    """``from tacman_drake.X import _name`` (or a relative one) and ``module._name`` on an imported
+    package module, as "file:line: what"."""
+    out, modules = [], set()
+    for node in ast.walk(tree):
+        ours = isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith(PKG.name))
+        if ours:
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    out.append(f"{where}:{node.lineno}: imports {node.module}.{alias.name}")
+                modules.add(alias.asname or alias.name)
+        elif isinstance(node, ast.Import):
+            modules |= {(a.asname or a.name).split(".")[0] for a in node.names if a.name.startswith(PKG.name)}
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in modules
+                and node.attr.startswith("_") and not node.attr.startswith("__")):
+            out.append(f"{where}:{node.lineno}: reads {node.value.id}.{node.attr}")
+    return out
+
+
+def test_no_module_imports_another_modules_private_name():
+    bad = []
+    for name, path in _modules().items():
+        if not name.startswith("lcmtypes"):  # lcm-gen's output reads its own classes' private names
+            bad += _private_imports(ast.parse(path.read_text(encoding="utf-8")), path.name)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_private_import_check_finds_one():
+    tree = ast.parse("from tacman_drake.arm import _hidden\nfrom tacman_drake import arm\narm._other()\n")
+    assert _private_imports(tree, "x.py") == ["x.py:1: imports tacman_drake.arm._hidden",
+                                              "x.py:3: reads arm._other"]
