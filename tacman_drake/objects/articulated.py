@@ -77,18 +77,17 @@ from tacman_drake.objects.params import (
     joint_name,
     moving_link_name,
 )
+from tacman_drake.objects.handle import HANDLE_COLOR, HANDLE_MASS, handle_link_body
 from tacman_drake.objects.playboard import make_playboard_sdf
-from tacman_drake.objects.sdf_text import box_inertia as _box_inertia, fmt as _f, vec as _vec
+from tacman_drake.objects.sdf_text import box_visual as _box_visual, fmt as _f, vec as _vec
+from tacman_drake.objects.sdf_text import inertial_box as _inertial
 
 __all__ = ["DEFAULT_SDF_KINDS", "make_object_sdf", "write_default_sdfs"]
 
 # Mass of the ice machine's slider link (the carriage between the two coupled joints) [kg].
 _SLIDER_MASS = 0.05
 # Purely cosmetic dimensions of the visual-only geometry [m] (the walls': objects.params).
-_POST_SIDE = 0.008  # square cross-section of the handle posts
-_POST_INSET = 0.015  # post centre distance from each bar end
 
-_HANDLE_MASS = 0.05  # [kg] mass of the handle link (bar + posts)
 _CARCASS_MASS = 1.0  # [kg] irrelevant: the carcass is welded to the world
 
 # The sliding mount (base_mount = "sliding"). Ball feet under the carcass's bottom corners and a
@@ -114,7 +113,6 @@ _COLOR_SUPPORT = "0.45 0.45 0.47 1"
 _COLOR_CARCASS = "0.55 0.42 0.30 1"
 _COLOR_FRONT = "0.80 0.70 0.55 1"
 _COLOR_DRAWER_BOX = "0.70 0.60 0.45 1"
-_COLOR_HANDLE = "0.25 0.25 0.28 1"
 
 
 
@@ -122,43 +120,28 @@ _COLOR_HANDLE = "0.25 0.25 0.28 1"
 # SDF text helpers.
 
 
-def _inertial(mass: float, com: tuple, dims: tuple, note: str,
-              indent: str) -> str:
-    ixx, iyy, izz = _box_inertia(mass, *dims)
-    lx, ly, lz = dims
-    return (
-        f"{indent}<!-- {note}\n"
-        f"{indent}     solid box m = {_f(mass)} kg, "
-        f"(lx, ly, lz) = ({_f(lx)}, {_f(ly)}, {_f(lz)}) m:\n"
-        f"{indent}     Ixx = m (ly^2 + lz^2) / 12 = {_f(ixx)} kg m^2\n"
-        f"{indent}     Iyy = m (lx^2 + lz^2) / 12 = {_f(iyy)} kg m^2\n"
-        f"{indent}     Izz = m (lx^2 + ly^2) / 12 = {_f(izz)} kg m^2 -->\n"
-        f"{indent}<inertial>\n"
-        f"{indent}  <pose>{_vec(*com)} 0 0 0</pose>\n"
-        f"{indent}  <mass>{_f(mass)}</mass>\n"
-        f"{indent}  <inertia>\n"
-        f"{indent}    <ixx>{_f(ixx)}</ixx><iyy>{_f(iyy)}</iyy>"
-        f"<izz>{_f(izz)}</izz>\n"
-        f"{indent}    <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz>\n"
-        f"{indent}  </inertia>\n"
-        f"{indent}</inertial>\n")
 
 
-def _box_visual(name: str, center: tuple, size: tuple, color: str,
-                indent: str) -> str:
-    return (
-        f"{indent}<visual name=\"{name}\">\n"
-        f"{indent}  <pose>{_vec(*center)} 0 0 0</pose>\n"
-        f"{indent}  <geometry><box><size>{_vec(*size)}</size></box>"
-        f"</geometry>\n"
-        f"{indent}  <material><diffuse>{color}</diffuse></material>\n"
-        f"{indent}</visual>\n")
 
 
 # ----------------------------------------------------------------------------
 # Links. All coordinates below are in the link's own frame; link frames are
 # parallel to world at q = 0. The carcass and moving link origin O is the
 # centre of the front's outer face; +x points into the cabinet.
+
+
+def _open_box(prefix: str, x0: float, size: tuple, wall: float, color: str, ind: str, top: bool) -> str:
+    """Visual walls (thickness ``wall``, m) of a box of outer ``size`` (m) open towards −x, its
+    open face at x = x0: back, left, right, bottom and (``top``) top."""
+    lx, ly, lz = size
+    xm = x0 + lx / 2
+    walls = [("back", (x0 + lx - wall / 2, 0, 0), (wall, ly, lz)),
+             ("left", (xm, ly / 2 - wall / 2, 0), (lx, wall, lz)),
+             ("right", (xm, -ly / 2 + wall / 2, 0), (lx, wall, lz)),
+             ("bottom", (xm, 0, -lz / 2 + wall / 2), (lx, ly - 2 * wall, wall))]
+    if top:
+        walls.append(("top", (xm, 0, lz / 2 - wall / 2), (lx, ly - 2 * wall, wall)))
+    return "".join(_box_visual(prefix + name, c, sz, color, ind) for name, c, sz in walls)
 
 
 def _carcass_link(p: ObjectParams) -> str:
@@ -168,18 +151,7 @@ def _carcass_link(p: ObjectParams) -> str:
     x0 = t  # the carcass starts right behind the (overlay) front panel
     xm = x0 + d / 2  # mid-depth of the carcass
     ind = "      "
-    vis = "".join([
-        _box_visual("back", (x0 + d - c / 2, 0, 0), (c, w, h),
-                    _COLOR_CARCASS, ind),
-        _box_visual("side_left", (xm, w / 2 - c / 2, 0), (d, c, h),
-                    _COLOR_CARCASS, ind),
-        _box_visual("side_right", (xm, -w / 2 + c / 2, 0), (d, c, h),
-                    _COLOR_CARCASS, ind),
-        _box_visual("top", (xm, 0, h / 2 - c / 2), (d, w - 2 * c, c),
-                    _COLOR_CARCASS, ind),
-        _box_visual("bottom", (xm, 0, -h / 2 + c / 2), (d, w - 2 * c, c),
-                    _COLOR_CARCASS, ind),
-    ])
+    vis = _open_box("", x0, (d, w, h), c, _COLOR_CARCASS, ind, top=True)
     if p.kind == "vise":  # the vise body: one block behind the crank
         vis = _box_visual("vise_body", (xm, 0, 0), (d, 0.12, 0.10), _COLOR_CARCASS, ind)
     if p.base_mount == "sliding":
@@ -244,7 +216,7 @@ def _base_sag(p: ObjectParams) -> float:
     kinematic model and the initial grasp put the handle). The point-contact stiffnesses of foot
     and support combine in series (k/2 each, Drake); the weight is split evenly over the four
     feet (roll and pitch are locked)."""
-    mass = p.base_mass + p.resolved_moving_mass + _HANDLE_MASS + _BASE_LIFT_MASS
+    mass = p.base_mass + p.resolved_moving_mass + HANDLE_MASS + _BASE_LIFT_MASS
     if p.kind == "ice_machine":
         mass += _SLIDER_MASS
     return 9.81 * mass / (4 * _BASE_CONTACT_STIFFNESS / 2)
@@ -324,16 +296,7 @@ def _moving_link(p: ObjectParams) -> str:
     if p.kind == "drawer":
         (bx, by, bz), (cx, _, _) = _drawer_box(p)
         dw = DRAWER_WALL
-        vis += "".join([
-            _box_visual("box_back", (t + bx - dw / 2, 0, 0), (dw, by, bz),
-                        _COLOR_DRAWER_BOX, ind),
-            _box_visual("box_left", (cx, by / 2 - dw / 2, 0), (bx, dw, bz),
-                        _COLOR_DRAWER_BOX, ind),
-            _box_visual("box_right", (cx, -by / 2 + dw / 2, 0), (bx, dw, bz),
-                        _COLOR_DRAWER_BOX, ind),
-            _box_visual("box_bottom", (cx, 0, -bz / 2 + dw / 2),
-                        (bx, by - 2 * dw, dw), _COLOR_DRAWER_BOX, ind),
-        ])
+        vis += _open_box("box_", cx - bx / 2, (bx, by, bz), dw, _COLOR_DRAWER_BOX, ind, top=False)
         # Envelope of front panel + drawer box, x in [0, t + bx].
         lx = t + bx
         inertial = _inertial(
@@ -349,9 +312,9 @@ def _moving_link(p: ObjectParams) -> str:
         vis = "".join([
             _box_visual("crank_arm", (t / 2, 0, r / 2), (t, 0.02, r + 0.02), _COLOR_FRONT, ind),
             _box_visual("spindle", (t + p.carcass_depth / 2, 0, 0),
-                        (p.carcass_depth, 0.02, 0.02), _COLOR_HANDLE, ind),
+                        (p.carcass_depth, 0.02, 0.02), HANDLE_COLOR, ind),
         ])
-        z_com = -_HANDLE_MASS * r / m
+        z_com = -HANDLE_MASS * r / m
         inertial = _inertial(
             m, (t / 2, 0, z_com), (t, 2 * r, 2 * r),
             "Crank: solid box (t, 2r, 2r) like a hand wheel; centroid at z = -m_handle r / m "
@@ -381,46 +344,6 @@ def _moving_link(p: ObjectParams) -> str:
 
 def _handle_link(p: ObjectParams) -> str:
     hp = p.handle
-    ind = "      "
-    bar = (hp.depth, hp.length, hp.height)
-    # Posts: from the bar's back face (x = depth/2) to the front face
-    # (x = standoff), in the handle frame (origin at the bar centre).
-    post_len = hp.standoff - hp.depth / 2
-    post_x = (hp.standoff + hp.depth / 2) / 2
-    post_y = max(hp.length / 2 - min(_POST_INSET, hp.length / 4), 0.0)
-    post_side_z = min(_POST_SIDE, hp.height)
-    post_side_y = min(_POST_SIDE, hp.length / 4)
-    post = (post_len, post_side_y, post_side_z)
-    vis = "".join([
-        _box_visual("bar", (0, 0, 0), bar, _COLOR_HANDLE, ind),
-        _box_visual("post_left", (post_x, post_y, 0), post, _COLOR_HANDLE,
-                    ind),
-        _box_visual("post_right", (post_x, -post_y, 0), post, _COLOR_HANDLE,
-                    ind),
-    ])
-    inertial = _inertial(
-        _HANDLE_MASS, (0, 0, 0), bar,
-        "Handle: solid box of the bar (posts neglected).", ind)
-    collision = (
-        f"{ind}<collision name=\"bar_collision\">\n"
-        f"{ind}  <!-- The only collision geometry of the model. -->\n"
-        f"{ind}  <pose>0 0 0 0 0 0</pose>\n"
-        f"{ind}  <geometry><box><size>{_vec(*bar)}</size></box></geometry>\n"
-        f"{ind}  <drake:proximity_properties>\n"
-        f"{ind}    <drake:rigid_hydroelastic/>\n"
-        f"{ind}    <drake:mesh_resolution_hint>{_f(hp.mesh_resolution_hint)}"
-        f"</drake:mesh_resolution_hint>\n"
-        f"{ind}    <drake:mu_dynamic>{_f(hp.mu)}</drake:mu_dynamic>\n"
-        f"{ind}    <drake:mu_static>{_f(hp.mu)}</drake:mu_static>\n"
-        f"{ind}    <drake:hunt_crossley_dissipation>"
-        f"{_f(hp.hunt_crossley_dissipation)}"
-        f"</drake:hunt_crossley_dissipation>\n"
-        f"{ind}    <drake:relaxation_time>{_f(hp.relaxation_time)}"
-        f"</drake:relaxation_time>\n"
-        f"{ind}    <drake:point_contact_stiffness>{_f(HANDLE_POINT_CONTACT_STIFFNESS)}"
-        f"</drake:point_contact_stiffness>\n"
-        f"{ind}  </drake:proximity_properties>\n"
-        f"{ind}</collision>\n")
     x = p.x_front - hp.standoff
     dy, dz = p.resolved_handle_offset
     roll = math.pi / 2 if hp.orientation == "vertical" else 0.0
@@ -431,7 +354,7 @@ def _handle_link(p: ObjectParams) -> str:
         "           (parallel to world when closed, rolled +90 deg about x if vertical). "
         "-->\n"
         f"      <pose>{_vec(x, p.y_center + dy, p.z_center + dz)} {_f(roll)} 0 0</pose>\n"
-        f"{inertial}{vis}{collision}"
+        f"{handle_link_body(hp, '      ', HANDLE_POINT_CONTACT_STIFFNESS)}"
         "    </link>\n")
 
 

@@ -2,10 +2,20 @@
 
 from dataclasses import dataclass
 
+from tacman_drake.objects.sdf_text import box_visual, fmt, inertial_box, vec
 from tacman_drake.validation import check_nonnegative, check_positive
 
 #: Handle bar orientations on a front (see HandleParams.orientation).
 HANDLE_ORIENTATIONS = ("horizontal", "vertical")
+
+HANDLE_MASS = 0.05
+"""Mass of the handle link (bar + posts), kg."""
+POST_SIDE = 0.008
+"""Square cross-section of the handle's visual-only posts, m."""
+POST_INSET = 0.015
+"""Post centre distance from each bar end, m."""
+HANDLE_COLOR = "0.25 0.25 0.28 1"
+"""RGBA of the bar and posts."""
 
 
 
@@ -77,3 +87,44 @@ class HandleParams:
                 f"{prefix}standoff ({self.standoff}) must exceed "
                 f"{prefix}depth / 2 ({self.depth / 2}) so the bar clears the "
                 "front")
+
+
+def handle_link_body(hp: HandleParams, indent: str, point_contact_stiffness: float | None = None) -> str:
+    """The elements inside the handle's ``<link>`` (its frame: origin at the bar centre, x into the
+    object, y along the bar, z the pinch direction): the bar's inertial (the posts neglected), the
+    bar and two posts as visuals, and the bar's collision — the only collision geometry an object
+    has, rigid hydroelastic with the bar's friction, dissipation and relaxation time.
+
+    ``point_contact_stiffness`` (N/m): the bar's ``drake:point_contact_stiffness``, used only by
+    point contacts (a distributed pad's cells); None leaves Drake's default.
+    """
+    bar = (hp.depth, hp.length, hp.height)
+    # Posts: from the bar's back face (x = depth/2) to the front face (x = standoff).
+    post_len = hp.standoff - hp.depth / 2
+    post_x = (hp.standoff + hp.depth / 2) / 2
+    post_y = max(hp.length / 2 - min(POST_INSET, hp.length / 4), 0.0)
+    post = (post_len, min(POST_SIDE, hp.length / 4), min(POST_SIDE, hp.height))
+    stiffness = ("" if point_contact_stiffness is None else
+                 f"{indent}    <drake:point_contact_stiffness>{fmt(point_contact_stiffness)}"
+                 "</drake:point_contact_stiffness>\n")
+    return (
+        inertial_box(HANDLE_MASS, (0, 0, 0), bar, "Handle: solid box of the bar (posts neglected).", indent)
+        + box_visual("bar", (0, 0, 0), bar, HANDLE_COLOR, indent)
+        + box_visual("post_left", (post_x, post_y, 0), post, HANDLE_COLOR, indent)
+        + box_visual("post_right", (post_x, -post_y, 0), post, HANDLE_COLOR, indent)
+        + f"{indent}<collision name=\"bar_collision\">\n"
+        f"{indent}  <!-- The only collision geometry of the model. -->\n"
+        f"{indent}  <pose>0 0 0 0 0 0</pose>\n"
+        f"{indent}  <geometry><box><size>{vec(*bar)}</size></box></geometry>\n"
+        f"{indent}  <drake:proximity_properties>\n"
+        f"{indent}    <drake:rigid_hydroelastic/>\n"
+        f"{indent}    <drake:mesh_resolution_hint>{fmt(hp.mesh_resolution_hint)}"
+        "</drake:mesh_resolution_hint>\n"
+        f"{indent}    <drake:mu_dynamic>{fmt(hp.mu)}</drake:mu_dynamic>\n"
+        f"{indent}    <drake:mu_static>{fmt(hp.mu)}</drake:mu_static>\n"
+        f"{indent}    <drake:hunt_crossley_dissipation>{fmt(hp.hunt_crossley_dissipation)}"
+        "</drake:hunt_crossley_dissipation>\n"
+        f"{indent}    <drake:relaxation_time>{fmt(hp.relaxation_time)}</drake:relaxation_time>\n"
+        f"{stiffness}"
+        f"{indent}  </drake:proximity_properties>\n"
+        f"{indent}</collision>\n")

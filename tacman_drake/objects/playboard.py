@@ -82,8 +82,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from tacman_drake.objects.curves import BezierCurve, GroovePath, TrainTable, sample_control_points
-from tacman_drake.objects.handle import HandleParams
-from tacman_drake.objects.sdf_text import box_inertia as _box_inertia, fmt as _f, vec as _vec
+from tacman_drake.objects.handle import HandleParams, handle_link_body
+from tacman_drake.objects.sdf_text import fmt as _f, inertial_box as _inertial, vec as _vec
 from tacman_drake.validation import check_int, check_nonnegative, check_positive, check_real
 
 __all__ = ["PLAYBOARD_MODEL_NAME", "TRAIN_JOINT_NAME", "PlayboardParams", "make_playboard_sdf"]
@@ -257,16 +257,6 @@ class PlayboardParams:
 # =============================================================================================
 
 
-def _inertial(mass: float, com, dims, note: str, ind: str) -> str:
-    ixx, iyy, izz = _box_inertia(mass, *dims)
-    return (
-        f"{ind}<!-- {note} Solid box m = {_f(mass)} kg, sides ({_vec(*dims)}) m. -->\n"
-        f"{ind}<inertial>\n"
-        f"{ind}  <pose>{_vec(*com)} 0 0 0</pose>\n"
-        f"{ind}  <mass>{_f(mass)}</mass>\n"
-        f"{ind}  <inertia><ixx>{_f(ixx)}</ixx><iyy>{_f(iyy)}</iyy><izz>{_f(izz)}</izz>"
-        f"<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>\n"
-        f"{ind}</inertial>\n")
 
 
 def _visual(name: str, pose: str, geometry: str, color: str, ind: str) -> str:
@@ -293,9 +283,6 @@ def _point_contact_props(p: PlayboardParams, ind: str) -> str:
         f"{ind}  </drake:proximity_properties>\n")
 
 
-_HANDLE_MASS = 0.05  # [kg] handle link (bar + posts), as in articulated.py
-_POST_SIDE = 0.008  # [m] square cross-section of the visual posts
-_POST_INSET = 0.015  # [m] post centre distance from each bar end
 _WALL_SAGITTA = 2.0e-4  # [m] max deviation of a wall box face (chord) from the offset curve
 _WALL_SEG_MAX = 0.02  # [m] max wall box length along the centre line
 _WALL_SEG_MIN = 1.0e-3  # [m] min wall box length (only reached on curves too tight anyway)
@@ -303,7 +290,6 @@ _COLOR_BOARD = "0.92 0.92 0.90 1"
 _COLOR_WALL = "0.60 0.60 0.62 1"
 _COLOR_TRAIN = "0.80 0.12 0.10 1"
 _COLOR_PIN = "0.20 0.20 0.22 1"
-_COLOR_HANDLE = "0.25 0.25 0.28 1"
 # R_TH: columns H x = −z_T, H y = x_T, H z = −y_T; as roll-pitch-yaw (SDF <pose> convention
 # R = Rz(yaw) Ry(pitch) Rx(roll)): (0, π/2, −π/2).
 _RPY_TH = (0.0, 0.5 * math.pi, -0.5 * math.pi)
@@ -440,42 +426,16 @@ def _train_link(p: PlayboardParams) -> str:
 
 
 def _handle_link(p: PlayboardParams) -> str:
-    """The bar, exactly like articulated._handle_link (same proximity properties)."""
-    hp = p.handle
-    ind = "      "
-    bar = (hp.depth, hp.length, hp.height)
-    post_len = hp.standoff - hp.depth / 2
-    post_x = (hp.standoff + hp.depth / 2) / 2
-    post_y = max(hp.length / 2 - min(_POST_INSET, hp.length / 4), 0.0)
-    post = (post_len, min(_POST_SIDE, hp.length / 4), min(_POST_SIDE, hp.height))
-    z_h = p.train_gap + p.train_height + hp.standoff
+    """The bar (:func:`~tacman_drake.objects.handle.handle_link_body`) riding on the train."""
+    z_h = p.train_gap + p.train_height + p.handle.standoff
     return (
         "    <link name=\"handle\">\n"
         "      <!-- Frame H = handle_frame: x down (approach, world -z), y along the bar = x_T\n"
         "           (forward along the curve), z = x X y = -y_T (pinch direction). -->\n"
         f"      <pose relative_to=\"train\">{_vec(0, 0, z_h)} "
         f"{' '.join(format(v, '.17g') for v in _RPY_TH)}</pose>\n"
-        + _inertial(_HANDLE_MASS, (0, 0, 0), bar, "Handle: the bar (posts neglected).", ind)
-        + _visual("bar", "0 0 0 0 0 0", _box(bar), _COLOR_HANDLE, ind)
-        + _visual("post_left", f"{_vec(post_x, post_y, 0)} 0 0 0", _box(post), _COLOR_HANDLE,
-                  ind)
-        + _visual("post_right", f"{_vec(post_x, -post_y, 0)} 0 0 0", _box(post),
-                  _COLOR_HANDLE, ind)
-        + f"{ind}<collision name=\"bar_collision\">\n"
-        f"{ind}  <pose>0 0 0 0 0 0</pose>\n"
-        f"{ind}  <geometry>{_box(bar)}</geometry>\n"
-        f"{ind}  <drake:proximity_properties>\n"
-        f"{ind}    <drake:rigid_hydroelastic/>\n"
-        f"{ind}    <drake:mesh_resolution_hint>{_f(hp.mesh_resolution_hint)}"
-        f"</drake:mesh_resolution_hint>\n"
-        f"{ind}    <drake:mu_dynamic>{_f(hp.mu)}</drake:mu_dynamic>\n"
-        f"{ind}    <drake:mu_static>{_f(hp.mu)}</drake:mu_static>\n"
-        f"{ind}    <drake:hunt_crossley_dissipation>{_f(hp.hunt_crossley_dissipation)}"
-        f"</drake:hunt_crossley_dissipation>\n"
-        f"{ind}    <drake:relaxation_time>{_f(hp.relaxation_time)}</drake:relaxation_time>\n"
-        f"{ind}  </drake:proximity_properties>\n"
-        f"{ind}</collision>\n"
-        "    </link>\n")
+        + handle_link_body(p.handle, "      ")
+        + "    </link>\n")
 
 
 class PlayboardGeometry:
