@@ -8,7 +8,10 @@ writer, ``analysis/plot_suite.py``, ``analysis/plot_grasp_force.py``), and compa
 the script that wrote them is rerun with ``--table_only`` on a copy of the records (nothing is
 simulated; a case without a record fails). A table
 edited by hand, or records changed without their table, fails here. Regenerate with the command
-in the table's README section.
+shown at the table on its page.
+
+The pages show a committed table only by including its file (a MyST ```{include}``` of
+docs/results/NAME.md): a page (or the README) holding a hand copy of any row of one fails here.
 """
 
 import re
@@ -115,12 +118,63 @@ def test_table_only_names_the_cases_without_a_record(tmp_path, monkeypatch):
         script.main(["--out", "empty", "--table_only"])
 
 
-PASTED = ("eval_robust_stamped.md", "eval_robust.md", "fem.md", "eval_paper_limit3.md", "eval_paper_servo.md")
-"""Committed tables the documentation pages show in full: what they show must be the committed table."""
+SHOWN = ("eval_robust_stamped.md", "eval_robust.md", "fem.md", "eval_paper_limit3.md", "eval_paper_servo.md")
+"""Committed tables the documentation pages show in full, each through a MyST include of its file."""
+
+PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
+"""The README and the documentation pages (docs/*.md)."""
+
+INCLUDE = re.compile(r"^```\{include\}[ \t]+(\S+)[ \t]*\n((?:[ \t]*:[\w-]+:.*\n)*)```[ \t]*$", re.M)
+"""A MyST include: ```` ```{include} PATH ````, its ``:option: value`` lines, the closing fence."""
 
 
-@pytest.mark.parametrize("name", PASTED)
-def test_the_readme_shows_the_committed_table(name):
-    body = "\n".join((RESULTS / name).read_text(encoding="utf-8").splitlines()[2:])
-    pages = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
-    assert any(body in p.read_text(encoding="utf-8") for p in pages), f"no page shows {name} as committed"
+def _includes(page):
+    """(the file an include on the page names, its options) for every include directive on it."""
+    for m in INCLUDE.finditer(page.read_text(encoding="utf-8")):
+        options = dict(re.findall(r"^[ \t]*:([\w-]+):[ \t]*(.*?)[ \t]*$", m.group(2), re.M))
+        yield (page.parent / m.group(1)).resolve(), options
+
+
+def _data_rows(text):
+    """The rows of every Markdown table in the text but its header and separator rows."""
+    rows, block = set(), []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            block.append(line.rstrip())
+        else:
+            rows |= set(block[2:])
+            block = []
+    return rows
+
+
+@pytest.mark.parametrize("name", SHOWN)
+def test_a_page_shows_the_committed_table_by_including_it(name):
+    target = (RESULTS / name).resolve()
+    shown = [(page, options) for page in PAGES for path, options in _includes(page) if path == target]
+    assert shown, f"no page includes docs/results/{name} (```{{include}} results/{name}```)"
+    for page, options in shown:
+        # the whole table: at most the title line and the blank line after it skipped, nothing cut off
+        assert int(options.get("start-line", 0)) <= 2 and not {"end-line", "end-before", "start-after"} & set(
+            options), f"{page.relative_to(ROOT)} includes only part of docs/results/{name}: {options}"
+
+
+def test_every_included_table_is_a_committed_one():
+    committed = {p.resolve() for p in TABLES} | {(f / "results.md").resolve() for f in EXPERIMENTS}
+    included = [(page, path) for page in PAGES for path, _ in _includes(page)]
+    assert included
+    for page, path in included:
+        assert path.is_file(), f"{page.relative_to(ROOT)} includes {path}, which does not exist"
+        if RESULTS.resolve() in path.parents:
+            assert path in committed, f"{page.relative_to(ROOT)} includes {path.name}, no committed table"
+
+
+def test_no_page_pastes_a_committed_table():
+    # a hand copy of any row (the header and separator rows aside) of any committed table fails
+    tables = TABLES + [f / "results.md" for f in EXPERIMENTS]
+    rows = {row: t for t in tables for row in _data_rows(t.read_text(encoding="utf-8"))}
+    assert len(rows) > 100
+    for page in PAGES:
+        for line in page.read_text(encoding="utf-8").splitlines():
+            table = rows.get(line.rstrip())
+            assert table is None, (f"{page.relative_to(ROOT)} pastes a row of "
+                                   f"{table.relative_to(ROOT)}; include the file instead: {line[:80]}")
