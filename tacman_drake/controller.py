@@ -36,6 +36,7 @@ from tacman_drake.tactile import (
     TactileMethod,
     calibrated_epsilon,
     contact_constraints,
+    document_ports,
     grasp_settled,
     initial_tactile_state,
     markers_in_G,
@@ -93,28 +94,11 @@ def state_codec(n_markers: int, params: TacManParams) -> StateCodec:
     ])
 
 
+@document_ports()
 class TacManController(TactileMethod):
     """Tac-Man: tactile-informed, prior-free manipulation of articulated objects.
 
-    .. pydrake_system::
-
-        name: TacManController
-        input_ports:
-        - markers_left
-        - markers_right
-        - X_GS_left
-        - X_GS_right
-        - X_WG_measured
-        - frame_stamp_left (optional)
-        - frame_stamp_right (optional)
-        output_ports:
-        - X_WG_command
-        - grasp_force
-        - stage
-        - constraints
-        - cycles
-        - termination
-        - state
+    {ports}
 
     - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
     - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.

@@ -54,6 +54,7 @@ from tacman_drake.tactile import (
     TactileMethod,
     calibrated_epsilon,
     contact_constraints,
+    document_ports,
     grasp_settled,
     initial_tactile_state,
     markers_in_G,
@@ -162,30 +163,11 @@ def servo_scenario(scenario):
     return dataclasses.replace(scenario, arm=dataclasses.replace(scenario.arm, joint_centering_gain=gain))
 
 
+@document_ports("articulation", "servo_state")
 class TacManServo(TactileMethod):
     """Tac-Man as a continuous tactile servo (module docstring).
 
-    .. pydrake_system::
-
-        name: TacManServo
-        input_ports:
-        - markers_left
-        - markers_right
-        - X_GS_left
-        - X_GS_right
-        - X_WG_measured
-        - frame_stamp_left (optional)
-        - frame_stamp_right (optional)
-        output_ports:
-        - X_WG_command
-        - grasp_force
-        - stage
-        - constraints
-        - cycles
-        - termination
-        - state
-        - articulation
-        - servo_state
+    {ports}
 
     Inputs and ``X_WG_command``, ``grasp_force``, ``stage``, ``constraints``, ``termination`` as
     :class:`~tacman_drake.tactile.TactileMethod` (``stage`` goes GRASP → EXECUTE → DONE or FAULT;

@@ -10,16 +10,16 @@ controller: plug one into ``X_WG_command`` and ``grasp_force`` (see ``tacman_dra
     - X_WG_command
     - grasp_force
     output_ports:
+    - diff_ik_status
     - markers_left
-    - markers_right
     - pressure_left
-    - pressure_right
     - X_GS_left
-    - X_GS_right
     - frame_stamp_left
+    - markers_right
+    - pressure_right
+    - X_GS_right
     - frame_stamp_right
     - X_WG_measured
-    - diff_ik_status
     - arm_state
     - contact_results
     - body_poses

@@ -120,6 +120,33 @@ class FramesField(Field):
 TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
                   "frame_stamp_left", "frame_stamp_right")
 """The tactile methods' input ports, in declaration order."""
+OPTIONAL_INPUTS = ("frame_stamp_left", "frame_stamp_right")
+"""Inputs a tactile method runs without (unconnected: the ideal sensor)."""
+TACTILE_OUTPUTS = ("X_WG_command", "grasp_force", "stage", "constraints", "cycles", "termination", "state")
+"""The outputs every tactile method declares first, in declaration order."""
+
+PORTS_PLACEHOLDER = "{ports}"
+"""The line of a tactile method's docstring that :func:`document_ports` replaces by its port block."""
+
+
+def document_ports(*extra_outputs: str):
+    """Class decorator of a :class:`TactileMethod`: writes the ``.. pydrake_system::`` port block of
+    the class into its docstring, in place of the line ``{ports}``: the inputs
+    (:data:`TACTILE_INPUTS`), the common outputs (:data:`TACTILE_OUTPUTS`) and ``extra_outputs``
+    (the subclass's own, in declaration order). One list of ports, so no method's docstring can
+    disagree with the base's."""
+    def decorate(cls):
+        lines = ([".. pydrake_system::", "", f"    name: {cls.__name__}", "    input_ports:"]
+                 + [f"    - {p}" + (" (optional)" if p in OPTIONAL_INPUTS else "") for p in TACTILE_INPUTS]
+                 + ["    output_ports:"] + [f"    - {p}" for p in TACTILE_OUTPUTS + extra_outputs])
+        doc = cls.__doc__ or ""
+        marker = next((ln for ln in doc.splitlines() if ln.strip() == PORTS_PLACEHOLDER), None)
+        if marker is None:
+            raise ValueError(f"{cls.__name__}'s docstring has no line {PORTS_PLACEHOLDER!r}")
+        indent = marker[: len(marker) - len(marker.lstrip())]
+        cls.__doc__ = doc.replace(marker, "\n".join((indent + ln).rstrip() for ln in lines), 1)
+        return cls
+    return decorate
 
 
 def declare_tactile_inputs(system: LeafSystem, n_markers: int) -> dict:
@@ -264,30 +291,13 @@ def contact_constraints(p_SM, p_SM0, epsilon: float):
     return masks, dN, dS, fs
 
 
+@document_ports()
 class TactileMethod(LeafSystem):
     """The base of the tactile methods (:class:`~tacman_drake.controller.TacManController`,
     :class:`~tacman_drake.servo.TacManServo`): the robot-side inputs, the method's state in the
     context and the outputs every tactile method reports.
 
-    .. pydrake_system::
-
-        name: TactileMethod
-        input_ports:
-        - markers_left
-        - markers_right
-        - X_GS_left
-        - X_GS_right
-        - X_WG_measured
-        - frame_stamp_left (optional)
-        - frame_stamp_right (optional)
-        output_ports:
-        - X_WG_command
-        - grasp_force
-        - stage
-        - constraints
-        - cycles
-        - termination
-        - state
+    {ports}
 
     - ``markers_*``: p_SM of the pad's markers (3·n, metres, sensor frame S).
     - ``X_GS_*``: the pads' sensor frames in G; ``X_WG_measured``: the gripper's measured pose.
