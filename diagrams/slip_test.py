@@ -36,7 +36,7 @@ import numpy as np
 
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
-from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, fit_delta0, run_slip_trial
+from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, SlipTrialParams, fit_delta0, run_slip_trial
 from tacman_drake.io import atomic_output, json_line
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces
@@ -106,9 +106,9 @@ def main(argv=None) -> int:
         trial = None
         for attempt, gap in enumerate(GAPS):
             try:
-                trial = run_slip_trial(force, gel=gel, block_mu=args.block_mu, pull_speed=args.pull_speed,
-                                       time_step=args.time_step, simulation_time=args.simulation_time,
-                                       gap=gap)
+                trial = run_slip_trial(SlipTrialParams(
+                    grasp_force=force, gel=gel, block_mu=args.block_mu, pull_speed=args.pull_speed,
+                    time_step=args.time_step, simulation_time=args.simulation_time, gap=gap))
                 break
             except RuntimeError as e:  # SAP failed to converge
                 error = str(e).split(". Reasons")[0]

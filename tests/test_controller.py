@@ -2,6 +2,8 @@
 
 No plant here: the marker ports are fixed by hand, so each test states exactly which contact
 the controller sees and checks what it commands.
+
+The rig is the ``controller_rig`` fixture (tests/conftest.py).
 """
 
 import numpy as np
@@ -14,51 +16,12 @@ from tacman_drake.controller import Stage, TacManController, TacManParams, Termi
 from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, pressed
 
 
-class Rig:
-    def __init__(self, params=None):
-        self.c = TacManController(params or TacManParams(), grasp_force=16.0, ramp_time=0.2,
-                                  settle_time=0.4)
-        self.ctx = self.c.CreateDefaultContext()
-        self.set_markers(REST, REST)
-        for side in ("left", "right"):
-            self.c.GetInputPort(f"X_GS_{side}").FixValue(self.ctx, X_GS[side])
-        self.c.GetInputPort("X_WG_measured").FixValue(self.ctx, X_WG0)
-        self.sim = Simulator(self.c, self.ctx)
-        self.sim.Initialize()
-
-    def set_markers(self, left, right):
-        self.c.GetInputPort("markers_left").FixValue(self.ctx, np.asarray(left).ravel())
-        self.c.GetInputPort("markers_right").FixValue(self.ctx, np.asarray(right).ravel())
-
-    def advance(self, t):
-        self.sim.AdvanceTo(t)
-
-    def stage(self):
-        return Stage(int(self.c.GetOutputPort("stage").Eval(self.ctx)[0]))
-
-    def termination(self):
-        return Termination(int(self.c.GetOutputPort("termination").Eval(self.ctx)[0]))
-
-    def command(self):
-        # Copy: Eval returns the cached value, which the next evaluation overwrites.
-        return RigidTransform(self.c.GetOutputPort("X_WG_command").Eval(self.ctx))
-
-    def constraints(self):
-        return self.c.GetOutputPort("constraints").Eval(self.ctx)
-
-    def calibrated(self, depth=1.0e-3):
-        self.set_markers(pressed(depth), pressed(depth))
-        self.advance(GRASP_DONE + 1e-6)
-        assert self.stage() == Stage.EXECUTE
-        return self
-
-
 def _close(X, Y, tol=1e-9):
     return np.allclose(X.GetAsMatrix4(), Y.GetAsMatrix4(), atol=tol)
 
 
-def test_grasp_holds_the_start_pose_and_ramps_the_force():
-    rig = Rig()
+def test_grasp_holds_the_start_pose_and_ramps_the_force(controller_rig):
+    rig = controller_rig()
     rig.set_markers(pressed(), pressed())
     rig.advance(0.1)
     assert rig.stage() == Stage.GRASP
@@ -68,17 +31,17 @@ def test_grasp_holds_the_start_pose_and_ramps_the_force():
     assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0)
 
 
-def test_calibration_records_epsilon_and_contact():
-    rig = Rig().calibrated()
+def test_calibration_records_epsilon_and_contact(controller_rig):
+    rig = controller_rig().calibrated()
     dN, dS, fs, fd, eps, n = rig.constraints()
     assert eps == pytest.approx(0.5e-3)  # 0.5 × ΔN₍₈₎ on a flat 1 mm press
     assert n == 70  # 5 rows × 7 markers × 2 pads
     assert dN == pytest.approx(1e-3) and dS == 0 and fd == 0
 
 
-def test_execution_advances_along_r_by_the_increment():
+def test_execution_advances_along_r_by_the_increment(controller_rig):
     p = TacManParams(speed_ramp_time=0.0)
-    rig = Rig(p).calibrated()
+    rig = controller_rig(p).calibrated()
     X0 = rig.command()
     ticks = 5
     rig.advance(GRASP_DONE + ticks * p.period + 1e-6)
@@ -88,8 +51,8 @@ def test_execution_advances_along_r_by_the_increment():
     assert rig.stage() == Stage.EXECUTE
 
 
-def _trip(params, left, right):
-    rig = Rig(params).calibrated()
+def _trip(make_rig, params, left, right):
+    rig = make_rig(params).calibrated()
     rig.advance(GRASP_DONE + 2 * rig.c.params.period + 1e-6)
     X_before = rig.command()
     rig.set_markers(left, right)
@@ -97,47 +60,47 @@ def _trip(params, left, right):
     return rig, X_before
 
 
-def test_normal_deformation_bound_stops_execution():
-    rig, X = _trip(TacManParams(), pressed(1.25e-3), pressed(1.0e-3))  # ≥ α·e_n = 1.2 mm
+def test_normal_deformation_bound_stops_execution(controller_rig):
+    rig, X = _trip(controller_rig, TacManParams(), pressed(1.25e-3), pressed(1.0e-3))  # ≥ α·e_n = 1.2 mm
     assert rig.stage() == Stage.RECOVER
     assert _close(rig.command(), X)  # stopped: no increment on the tripping tick
     assert rig.constraints()[0] == pytest.approx(1.25e-3)
 
 
-def test_shear_bound_stops_execution():
+def test_shear_bound_stops_execution(controller_rig):
     # Shear-only trip: with δ0 large, only ΔS ≥ α·e_s can fire.
     params = TacManParams(e_s=1.0e-3, delta0=10.0, d=10e-3)
     left = pressed()
     left[np.abs(REST[:, 2]) <= 0.0061, 1] += 0.65e-3  # ΔS = 0.65 mm ≥ 0.6 mm
-    rig, X = _trip(params, left, pressed())
+    rig, X = _trip(controller_rig, params, left, pressed())
     assert rig.stage() == Stage.RECOVER
     c = rig.constraints()
     assert c[1] == pytest.approx(0.65e-3) and c[2] < 0.6 * 10.0 and c[3] < 0.6 * 10e-3
 
 
-def test_slip_ratio_bound_stops_execution():
+def test_slip_ratio_bound_stops_execution(controller_rig):
     params = TacManParams(e_s=10e-3, d=10e-3)
     left = pressed(0.5e-3)
     left[np.abs(REST[:, 2]) <= 0.0061, 2] += 0.46e-3  # ΔS/ΔN = 0.92 ≥ α·δ0 = 0.9
-    rig, X = _trip(params, left, pressed())
+    rig, X = _trip(controller_rig, params, left, pressed())
     assert rig.stage() == Stage.RECOVER
     assert rig.constraints()[2] == pytest.approx(0.92)
 
 
-def test_deviation_bound_stops_execution():
+def test_deviation_bound_stops_execution(controller_rig):
     params = TacManParams(e_s=10e-3, delta0=10.0)
     shifted = [m.copy() for m in (pressed(), pressed())]
     for m in shifted:
         m[np.abs(REST[:, 2]) <= 0.0061, 2] += 0.25e-3  # f_d = 0.25 mm ≥ α·d = 0.24 mm
-    rig, X = _trip(params, *shifted)
+    rig, X = _trip(controller_rig, params, *shifted)
     assert rig.stage() == Stage.RECOVER
     assert rig.constraints()[3] == pytest.approx(0.25e-3)
 
 
-def test_recovery_commands_the_kabsch_pose():
+def test_recovery_commands_the_kabsch_pose(controller_rig):
     # Fast glide limits so the whole Kabsch motion fits in one tick (the glide is tested below).
     params = TacManParams(speed_ramp_time=0.0, recovery_speed=1.0, recovery_angular_speed=10.0)
-    rig = Rig(params).calibrated()
+    rig = controller_rig(params).calibrated()
     # The handle turned 20 mrad about G's x axis and slid 0.3 mm along G y, relative to the
     # gripper: every contact marker in G moved by D.
     D = RigidTransform(RotationMatrix.MakeXRotation(0.02), [0, 0.3e-3, 0])
@@ -167,9 +130,9 @@ def test_recovery_commands_the_kabsch_pose():
     assert int(rig.c.GetOutputPort("cycles").Eval(rig.ctx)[0]) == 1
 
 
-def test_recovery_glides_within_its_speed_limits():
+def test_recovery_glides_within_its_speed_limits(controller_rig):
     params = TacManParams(speed_ramp_time=0.0)
-    rig = Rig(params).calibrated()
+    rig = controller_rig(params).calibrated()
     shifted = [m.copy() for m in (pressed(), pressed())]
     for m, sign in zip(shifted, (1, -1)):  # 1 mm along G y (S y is −G y on the right pad)
         m[np.abs(REST[:, 2]) <= 0.0061, 1] += sign * 1e-3
@@ -192,8 +155,8 @@ def test_recovery_glides_within_its_speed_limits():
 
 @pytest.mark.parametrize("where", ["left", "right"])
 @pytest.mark.parametrize("bad_value", [np.nan, np.inf])
-def test_a_pad_with_every_marker_corrupt_faults_and_holds(where, bad_value):
-    rig = Rig().calibrated()
+def test_a_pad_with_every_marker_corrupt_faults_and_holds(where, bad_value, controller_rig):
+    rig = controller_rig().calibrated()
     rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
     X_hold = rig.command()
     bad = pressed()
@@ -211,10 +174,10 @@ def test_a_pad_with_every_marker_corrupt_faults_and_holds(where, bad_value):
 
 
 @pytest.mark.parametrize("bad_value", [np.nan, np.inf])
-def test_single_missing_markers_are_left_out_and_the_method_carries_on(bad_value):
+def test_single_missing_markers_are_left_out_and_the_method_carries_on(bad_value, controller_rig):
     """A tracker that loses a few markers: they leave the contact set, execution goes on, and
     the step is the same as with the full set (the constraints are far from their bounds)."""
-    full, holey = Rig().calibrated(), Rig().calibrated()
+    full, holey = controller_rig().calibrated(), controller_rig().calibrated()
     for rig in (full, holey):
         rig.advance(GRASP_DONE + 3 * 0.02 + 1e-6)
     bad = pressed()
@@ -249,8 +212,8 @@ def test_wrong_size_markers_are_rejected_at_the_port():
         c.GetInputPort("markers_left").FixValue(ctx, np.zeros(3 * 48))
 
 
-def test_too_few_correspondences_is_contact_lost():
-    rig = Rig().calibrated()
+def test_too_few_correspondences_is_contact_lost(controller_rig):
+    rig = controller_rig().calibrated()
     rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
     X_hold = rig.command()
     lifted = REST.copy()
@@ -262,8 +225,8 @@ def test_too_few_correspondences_is_contact_lost():
     assert _close(rig.command(), X_hold)
 
 
-def test_calibration_without_contact_faults():
-    rig = Rig()
+def test_calibration_without_contact_faults(controller_rig):
+    rig = controller_rig()
     rig.set_markers(REST, pressed())  # the left pad never touched
     rig.advance(GRASP_DONE + 1e-6)
     assert rig.stage() == Stage.FAULT
@@ -271,9 +234,9 @@ def test_calibration_without_contact_faults():
     assert _close(rig.command(), X_WG0)
 
 
-def test_travel_budget_ends_the_run():
+def test_travel_budget_ends_the_run(controller_rig):
     params = TacManParams(speed_ramp_time=0.0, travel_budget=0.002)
-    rig = Rig(params).calibrated()
+    rig = controller_rig(params).calibrated()
     rig.advance(GRASP_DONE + 10 * params.period)
     assert rig.stage() == Stage.DONE and rig.termination() == Termination.TRAVEL_BUDGET
     moved = np.linalg.norm(rig.command().translation() - X_WG0.translation())
@@ -305,18 +268,18 @@ def test_unconnected_pose_input_is_a_wiring_error():
         Simulator(c, ctx).Initialize()
 
 
-def test_increment_follows_delta0():
+def test_increment_follows_delta0(controller_rig):
     # ε·δ0 with δ0 = 0.5 and ε = 0.5 mm: 0.25 mm per tick, below the 0.4 mm speed cap.
     params = TacManParams(speed_ramp_time=0.0, delta0=0.5)
-    rig = Rig(params).calibrated()
+    rig = controller_rig(params).calibrated()
     X0 = rig.command()
     rig.advance(GRASP_DONE + 4 * params.period + 1e-6)
     expected = X0 @ RigidTransform(4 * 0.25e-3 * np.array(params.direction_G))
     assert _close(rig.command(), expected)
 
 
-def test_non_finite_pad_pose_faults_and_holds():
-    rig = Rig().calibrated()
+def test_non_finite_pad_pose_faults_and_holds(controller_rig):
+    rig = controller_rig().calibrated()
     rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
     X_hold = rig.command()
     rig.c.GetInputPort("X_GS_left").FixValue(rig.ctx, RigidTransform([np.nan, 0, 0]))
@@ -325,10 +288,10 @@ def test_non_finite_pad_pose_faults_and_holds():
     assert _close(rig.command(), X_hold)
 
 
-def test_fewer_than_three_correspondences_in_a_recovery_is_a_fit_fault_not_a_crash():
+def test_fewer_than_three_correspondences_in_a_recovery_is_a_fit_fault_not_a_crash(controller_rig):
     """With min_correspondences lowered to 1, a contact shrunk to one marker per pad still counts
     as held; the recovery's Kabsch then has 2 points: the controller faults FAULT_FIT and holds."""
-    rig = Rig(TacManParams(min_correspondences=1)).calibrated()
+    rig = controller_rig(TacManParams(min_correspondences=1)).calibrated()
     rig.advance(GRASP_DONE + 2 * 0.02 + 1e-6)
     one = pressed()
     keep = 24  # the centre marker
@@ -341,12 +304,12 @@ def test_fewer_than_three_correspondences_in_a_recovery_is_a_fit_fault_not_a_cra
     assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
 
 
-def test_an_out_of_bounds_grasp_is_squeezed_less_before_the_pull():
+def test_an_out_of_bounds_grasp_is_squeezed_less_before_the_pull(controller_rig):
     # ΔN = 1.2 mm at the settling grasp: past grasp_dN_limit·α·e_n = 0.9·1.2 = 1.08 mm. After the
     # ramp (0.2 s) the squeeze is scaled by grasp_dN_target·α·e_n/ΔN = 0.9/1.2 = 0.75 (16 → 12 N);
     # still 1.2 mm grasp_regulation_wait = 0.1 s later, again (12 → 9 N); the calibration comes a
     # whole settle_time (0.4 s) after the last reduction.
-    rig = Rig()
+    rig = controller_rig()
     rig.set_markers(pressed(1.2e-3), pressed(1.2e-3))
     rig.advance(0.19)
     assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0 * 0.19 / 0.2)
@@ -362,6 +325,6 @@ def test_an_out_of_bounds_grasp_is_squeezed_less_before_the_pull():
     assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(9.0)
 
 
-def test_a_grasp_within_bounds_keeps_its_squeeze():
-    rig = Rig().calibrated(1.0e-3)  # 1.0 mm < 1.08 mm
+def test_a_grasp_within_bounds_keeps_its_squeeze(controller_rig):
+    rig = controller_rig().calibrated(1.0e-3)  # 1.0 mm < 1.08 mm
     assert rig.c.GetOutputPort("grasp_force").Eval(rig.ctx)[0] == pytest.approx(16.0)

@@ -7,9 +7,6 @@ and complete, not that the physics is converged (README "FEM cross-check" has th
 
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -140,11 +137,9 @@ def test_summary_of_a_rigid_motion():
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, run_script):
     out = tmp_path_factory.mktemp("fem") / "fem.npz"
-    env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--out", str(out)],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    proc = run_script(SCRIPT, "--smoke", "--out", str(out), timeout=120)
     return proc, out
 
 
@@ -179,37 +174,32 @@ def test_smoke_run_is_finite_and_complete(smoke):
     assert not list(out.parent.glob(".*.tmp"))  # atomic write left no temporary behind
 
 
-def test_plot_fem_draws_the_smoke_run(smoke, tmp_path):
+def test_plot_fem_draws_the_smoke_run(smoke, tmp_path, run_script):
     proc, out = smoke
     assert proc.returncode == 0
     png = tmp_path / "fem.png"
-    r = subprocess.run([sys.executable, str(PLOT), str(out), "-o", str(png)], capture_output=True,
-                       text=True, timeout=120, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"))
+    r = run_script(PLOT, str(out), "-o", str(png), timeout=120)
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == PNG_MAGIC
     bad = tmp_path / "bad.npz"
     np.savez(bad, x=np.zeros(3))
-    r = subprocess.run([sys.executable, str(PLOT), str(bad), "-o", str(tmp_path / "b.png")],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    r = run_script(PLOT, str(bad), "-o", str(tmp_path / "b.png"), timeout=120)
     assert r.returncode == 1 and "missing" in r.stderr
     assert not (tmp_path / "b.png").exists()
 
 
-def test_cli_rejects_bad_arguments():
+def test_cli_rejects_bad_arguments(run_script):
     for args in (["--loads", "press,poke"], ["--resolution", "12x12"], ["--resolution", "0x4x4"]):
-        r = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
-                           timeout=60, cwd=ROOT)
+        r = run_script(SCRIPT, *args, timeout=60)
         assert r.returncode == 2, (args, r.stderr)
 
 
-def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
+def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path, run_script):
     proc, out = smoke
     assert proc.returncode == 0
     out2 = tmp_path / "fem_distributed.npz"
-    r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
-                        "--fem_from", str(out), "--out", str(out2)],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT,
-                       env=dict(os.environ, MPLBACKEND="Agg"))
+    r = run_script(SCRIPT, "--smoke", "--shear_model", "distributed", "--fem_from", str(out),
+                   "--out", str(out2), timeout=120)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["params"]["gel"]["shear_model"] == "distributed"
@@ -220,19 +210,17 @@ def test_distributed_pad_against_a_reused_fem_run(smoke, tmp_path):
             assert np.isfinite(summary["fem_crosscheck"][load]["compare"]["rms_dS_diff"])
 
 
-def test_fem_table_reads_the_committed_kind_of_files(smoke, tmp_path):
+def test_fem_table_reads_the_committed_kind_of_files(smoke, tmp_path, run_script):
     """analysis/fem_table.py on the smoke runs: its cells are the files' fields, the rigid pad's
     shear is one translation (centre = ring = corner, no under-read), and a bad file is named."""
     proc, out = smoke
     assert proc.returncode == 0
     out2 = tmp_path / "fem_distributed.npz"
-    r = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--shear_model", "distributed",
-                        "--fem_from", str(out), "--out", str(out2)], capture_output=True, text=True,
-                       timeout=120, cwd=ROOT)
+    r = run_script(SCRIPT, "--smoke", "--shear_model", "distributed", "--fem_from", str(out),
+                   "--out", str(out2), timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     md = tmp_path / "fem.md"
-    r = subprocess.run([sys.executable, str(TABLE), str(out), str(out2), "--out", str(md)],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    r = run_script(TABLE, str(out), str(out2), "--out", str(md), timeout=120)
     assert r.returncode == 0, r.stderr
     text = md.read_text()
     assert text.splitlines()[0] == f"### FEM cross-check: from {out.name}, {out2.name}"
@@ -253,8 +241,7 @@ def test_fem_table_reads_the_committed_kind_of_files(smoke, tmp_path):
     assert len(met) == 8 and set(met) <= {"yes", "**no**"}
     bad = tmp_path / "bad.npz"
     np.savez(bad, x=np.zeros(3))
-    r = subprocess.run([sys.executable, str(TABLE), str(bad)], capture_output=True, text=True,
-                       timeout=60, cwd=ROOT)
+    r = run_script(TABLE, str(bad), timeout=60)
     assert r.returncode == 1 and "bad.npz" in r.stderr and "missing" in r.stderr
 
 

@@ -2,12 +2,13 @@
 
 No plant: the marker ports and the measured pose are fixed by hand, so each test states the
 contact the servo sees and checks what it commands.
+
+The rig is the ``servo_rig`` fixture (tests/conftest.py).
 """
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.analysis import Simulator
+from pydrake.math import RotationMatrix
 
 from tacman_drake.articulation import PORT_SIZE
 from tacman_drake.controller import Stage, TacManParams, Termination
@@ -24,50 +25,8 @@ def turned_about_x_G(p_S, side, angle):
     return (p_G - X.translation()) @ X.rotation().matrix()
 
 
-class Rig:
-    def __init__(self, params=None, bounds=None):
-        self.p = params or ServoParams()
-        self.c = TacManServo(bounds or TacManParams(), self.p, grasp_force=16.0, ramp_time=0.2,
-                             settle_time=0.4)
-        self.ctx = self.c.CreateDefaultContext()
-        self.set_markers(REST, REST)
-        for side in ("left", "right"):
-            self.c.GetInputPort(f"X_GS_{side}").FixValue(self.ctx, X_GS[side])
-        self.set_measured(X_WG0)
-        self.sim = Simulator(self.c, self.ctx)
-        self.sim.Initialize()
-
-    def set_markers(self, left, right):
-        self.c.GetInputPort("markers_left").FixValue(self.ctx, np.asarray(left).ravel())
-        self.c.GetInputPort("markers_right").FixValue(self.ctx, np.asarray(right).ravel())
-
-    def set_measured(self, X):
-        self.c.GetInputPort("X_WG_measured").FixValue(self.ctx, X)
-
-    def advance(self, t):
-        self.sim.AdvanceTo(t)
-
-    def out(self, name):
-        return self.c.GetOutputPort(name).Eval(self.ctx)
-
-    def stage(self):
-        return Stage(int(self.out("stage")[0]))
-
-    def termination(self):
-        return Termination(int(self.out("termination")[0]))
-
-    def command(self):
-        return RigidTransform(self.out("X_WG_command"))
-
-    def calibrated(self):
-        self.set_markers(pressed(), pressed())
-        self.advance(GRASP_DONE + 1e-6)
-        assert self.stage() == Stage.EXECUTE
-        return self
-
-
-def test_grasp_holds_the_start_pose_and_outputs_have_their_sizes():
-    rig = Rig()
+def test_grasp_holds_the_start_pose_and_outputs_have_their_sizes(servo_rig):
+    rig = servo_rig()
     rig.set_markers(pressed(), pressed())
     rig.advance(0.3)
     assert rig.stage() == Stage.GRASP
@@ -78,9 +37,9 @@ def test_grasp_holds_the_start_pose_and_outputs_have_their_sizes():
     assert rig.out("cycles")[0] == 0
 
 
-def test_pull_starts_from_rest_along_r_within_the_acceleration_cap():
+def test_pull_starts_from_rest_along_r_within_the_acceleration_cap(servo_rig):
     p = ServoParams()
-    rig = Rig(p).calibrated()
+    rig = servo_rig(p).calibrated()
     X0 = rig.command()
     ticks = 10
     rig.advance(GRASP_DONE + ticks * p.period + 1e-6)
@@ -96,9 +55,9 @@ def test_pull_starts_from_rest_along_r_within_the_acceleration_cap():
 
 
 @pytest.mark.parametrize("angle", [+0.01, -0.01])
-def test_a_turned_contact_turns_the_command_after_it(angle):
+def test_a_turned_contact_turns_the_command_after_it(angle, servo_rig):
     p = ServoParams(feedforward_rotation=False)
-    rig = Rig(p).calibrated()
+    rig = servo_rig(p).calibrated()
     rig.advance(GRASP_DONE + 2 * p.period + 1e-6)
     X_before = rig.command()
     rig.set_markers(turned_about_x_G(pressed(), "left", angle), turned_about_x_G(pressed(), "right", angle))
@@ -112,11 +71,11 @@ def test_a_turned_contact_turns_the_command_after_it(angle):
     assert rig.out("servo_state")[6] == pytest.approx(abs(angle), rel=1e-6)  # rotation error
 
 
-def test_the_rotation_feedback_is_capped_by_the_loop_delay_the_stamps_show():
+def test_the_rotation_feedback_is_capped_by_the_loop_delay_the_stamps_show(servo_rig):
     # Frames 0.1 s old on arrival, one new frame a tick: the stamps show a loop delay
     # D = 0.1 + period/2 = 0.105 s, so K_R is capped at rotation_gain_delay/D = 4.76/s (< 10/s).
     p = ServoParams(feedforward_rotation=False)
-    rig = Rig(p)
+    rig = servo_rig(p)
     age = 0.1
 
     def tick_to(t_end):
@@ -141,9 +100,9 @@ def test_the_rotation_feedback_is_capped_by_the_loop_delay_the_stamps_show():
     assert w[0] == pytest.approx(K * angle * p.period, rel=1e-6)
 
 
-def test_arm_that_does_not_follow_ends_in_reach_limit():
+def test_arm_that_does_not_follow_ends_in_reach_limit(servo_rig):
     p = ServoParams()
-    rig = Rig(p).calibrated()  # X_WG_measured stays at X_WG0 while the command moves away
+    rig = servo_rig(p).calibrated()  # X_WG_measured stays at X_WG0 while the command moves away
     rig.advance(GRASP_DONE + 2.0)
     assert rig.stage() == Stage.DONE
     assert rig.termination() == Termination.REACH_LIMIT
@@ -153,17 +112,17 @@ def test_arm_that_does_not_follow_ends_in_reach_limit():
     assert np.all(np.isfinite(rig.command().GetAsMatrix4()))
 
 
-def test_a_handle_that_never_moves_ends_in_handle_stopped():
+def test_a_handle_that_never_moves_ends_in_handle_stopped(servo_rig):
     p = ServoParams(reach_error=1.0, reach_angle=3.0, start_timeout=0.5)
-    rig = Rig(p).calibrated()
+    rig = servo_rig(p).calibrated()
     rig.advance(GRASP_DONE + 0.45)
     assert rig.stage() == Stage.EXECUTE
     rig.advance(GRASP_DONE + 0.6)
     assert rig.termination() == Termination.HANDLE_STOPPED and rig.stage() == Stage.DONE
 
 
-def test_all_markers_nan_faults_and_holds_a_finite_command():
-    rig = Rig().calibrated()
+def test_all_markers_nan_faults_and_holds_a_finite_command(servo_rig):
+    rig = servo_rig().calibrated()
     rig.advance(GRASP_DONE + 0.05)
     X_held = rig.command()
     bad = pressed()
@@ -176,15 +135,15 @@ def test_all_markers_nan_faults_and_holds_a_finite_command():
     assert np.allclose(X.GetAsMatrix4(), X_held.GetAsMatrix4(), atol=0.01 * 0.2)  # at most a tick on
 
 
-def test_losing_the_contact_ends_the_episode():
-    rig = Rig().calibrated()
+def test_losing_the_contact_ends_the_episode(servo_rig):
+    rig = servo_rig().calibrated()
     rig.set_markers(REST, REST)
     rig.advance(GRASP_DONE + 0.05)
     assert rig.stage() == Stage.DONE and rig.termination() == Termination.CONTACT_LOST
 
 
-def test_no_contact_at_calibration_faults():
-    rig = Rig()
+def test_no_contact_at_calibration_faults(servo_rig):
+    rig = servo_rig()
     rig.advance(GRASP_DONE + 0.05)
     assert rig.stage() == Stage.FAULT and rig.termination() == Termination.FAULT_CALIBRATION
 
@@ -205,9 +164,9 @@ def _with_missing(p, fraction, seed):
     return q
 
 
-def test_missing_markers_are_left_out_and_the_pull_carries_on():
+def test_missing_markers_are_left_out_and_the_pull_carries_on(servo_rig):
     p = ServoParams()
-    rig = Rig(p)
+    rig = servo_rig(p)
     rig.set_markers(_with_missing(REST, 0.2, 1), REST)  # C_0 itself has holes
     rig.sim.Initialize()
     rig.set_markers(_with_missing(pressed(), 0.2, 2), _with_missing(pressed(), 0.2, 3))

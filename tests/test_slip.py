@@ -9,10 +9,9 @@ script's smoke test and the physics checks share it.
 Run: make test   (or: PYTHONPATH=. MPLBACKEND=Agg python -m pytest tests/test_slip.py -q)
 """
 
+import dataclasses
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +22,12 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 from tacman_drake.gripper import GelParams
 from tacman_drake.studies.slip import (
     SlipTrial,
+    SlipTrialParams,
     combine_mu,
     contact_area_of,
     fit_delta0,
     predicted_delta0,
+    run_slip_trial,
 )
 
 from scripts import load_script  # noqa: E402
@@ -38,19 +39,6 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FORCE = 8.0       # N per pad
 BLOCK_MU = 0.4    # combined with the gel's 0.8: 2·0.8·0.4/1.2 = 8/15
 A_BAR = 0.015 * 0.024  # m², the drawer bar's contact on the pad
-
-
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    env["MPLBACKEND"] = "Agg"
-    return env
-
-
-def _run(script: Path, *args: str, timeout: float = 60) -> subprocess.CompletedProcess:
-    """Runs a repository script in a subprocess (exit status checked by the caller)."""
-    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True,
-                          env=_env(), cwd=ROOT, timeout=timeout, check=False)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -116,13 +104,47 @@ def test_predicted_delta0_hand_computed():
 
 
 # ----------------------------------------------------------------------------------------------
+# The trial's parameters
+# ----------------------------------------------------------------------------------------------
+
+def test_trial_params_defaults_are_the_drawer_bar_on_the_station():
+    p = SlipTrialParams(grasp_force=FORCE)
+    p.validate()
+    assert (p.block_mu, p.block_mass, p.pull_speed, p.gap) == (0.4, 0.5, 0.005, 0.001)
+    assert contact_area_of(p.resolved_gripper().gel, p.block_size) == pytest.approx(A_BAR)
+    assert (p.time_step, p.sensor_period, p.pull_stiffness, p.onset_speed, p.plant_config) == (None,) * 5
+    # gel replaces gripper.gel on a copy; the params' own gripper is left alone.
+    soft = GelParams(shear_stiffness=2500.0)
+    q = dataclasses.replace(p, gel=soft)
+    assert q.resolved_gripper().gel is soft and q.gripper.gel == GelParams()
+
+
+@pytest.mark.parametrize("field_name, value", [
+    ("grasp_force", 0.0), ("grasp_force", 41.0), ("grasp_force", float("nan")), ("block_mu", -0.1),
+    ("block_mass", 0.0), ("pull_speed", -0.005), ("time_step", 0.0), ("sensor_period", -1.0),
+    ("squeeze_time", 0.0), ("settle_time", -0.1), ("gap", -1e-3), ("contact_fraction", 1.5),
+    ("block_size", (0.015, 0.0, 0.02)), ("block_size", (0.015, 0.024))])
+def test_trial_params_name_the_bad_field(field_name, value):
+    params = dataclasses.replace(SlipTrialParams(grasp_force=FORCE), **{field_name: value})
+    with pytest.raises(ValueError, match=f"SlipTrialParams.{field_name}"):
+        params.validate()
+
+
+def test_run_slip_trial_takes_the_params_and_checks_them_first():
+    with pytest.raises(TypeError, match="SlipTrialParams"):
+        run_slip_trial(FORCE)
+    with pytest.raises(ValueError, match="SlipTrialParams.block_mu"):
+        run_slip_trial(SlipTrialParams(grasp_force=FORCE, block_mu=-0.1))
+
+
+# ----------------------------------------------------------------------------------------------
 # One real trial, through the script
 # ----------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def slip_run(tmp_path_factory):
+def slip_run(tmp_path_factory, run_script):
     out = tmp_path_factory.mktemp("slip") / "slip.npz"
-    proc = _run(SCRIPT, "--forces", f"{FORCE:g}", "--block_mu", f"{BLOCK_MU:g}",
+    proc = run_script(SCRIPT, "--forces", f"{FORCE:g}", "--block_mu", f"{BLOCK_MU:g}",
                 "--simulation_time", "1.0", "--out", str(out), timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     record = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -258,11 +280,11 @@ DELTA0_TABLE = [
 
 @pytest.mark.pin
 @pytest.mark.parametrize("pad, block_mu, delta0, r2", DELTA0_TABLE)
-def test_delta0_study_gives_the_readme_table(pad, block_mu, delta0, r2, tmp_path):
+def test_delta0_study_gives_the_readme_table(pad, block_mu, delta0, r2, tmp_path, run_script):
     args = ["--quiet", "--block_mu", str(block_mu), "--out", str(tmp_path / "slip.npz")]
     if pad == "distributed":
         args += ["--scenario", str(ROOT / "docs" / "scenarios" / "drawer_distributed.yaml")]
-    out = _run(SCRIPT, *args, timeout=600)
+    out = run_script(SCRIPT, *args, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     record = json.loads(out.stdout.strip().splitlines()[-1])
     assert record["n_trials"] == 6 and not record["failures"], record

@@ -14,8 +14,8 @@ Pure functions (numpy only; pydrake is imported by :func:`run_slip_trial` alone)
   incipient slip each pad carries μF_n in shear, ΔS = μF_n/k_s, and indents ΔN = F_n/k_n with
   k_n = E·A/H for a flat contact of area A, so ΔS/ΔN = μ·E·A/(H·k_s).
 
-The experiment, :func:`run_slip_trial`. One small SAP plant (the station's plant config), gravity
-off so that nothing but the pull loads the contact:
+The experiment, :func:`run_slip_trial`, set up by a :class:`SlipTrialParams`. One small SAP plant
+(the station's plant config), gravity off so that nothing but the pull loads the contact:
 
 - the gripper (``make_gripper_sdf``, the station's model) is welded to the world; its fingers
   squeeze with a constant effort (ramped over ``squeeze_time``), as in the station;
@@ -62,6 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
+from tacman_drake.validation import check_nonnegative, check_positive, check_positive_fields, check_real
 
 PAPER_DELTA0 = 1.5
 """The paper's chosen δ0 (Table I), dimensionless."""
@@ -142,6 +143,93 @@ def contact_area_of(gel: GelParams, block_size: Sequence[float]) -> float:
 # ----------------------------------------------------------------------------------------------
 # The trial
 # ----------------------------------------------------------------------------------------------
+
+@dataclass
+class SlipTrialParams:
+    """One squeeze-and-pull trial's set-up (:func:`run_slip_trial`; the rig is the module
+    docstring's): everything but ``grasp_force`` has a default, the drawer's bar on the station's
+    gripper, gel and plant step. A field left ``None`` takes the default its docstring names when
+    the trial runs. :meth:`validate` raises ValueError naming the field
+    (``SlipTrialParams.block_mu must be …``); :func:`run_slip_trial` calls it.
+    """
+
+    grasp_force: float
+    """Commanded squeeze of each pad, N; in (0, ``gripper.max_force``]."""
+    gel: GelParams | None = None
+    """The pads; replaces ``gripper.gel`` when given (None: ``gripper.gel``)."""
+    gripper: GripperParams = field(default_factory=GripperParams)
+    """The gripper (the trial runs on a copy; its gel is replaced by ``gel`` when that is given)."""
+    block_mu: float = 0.4
+    """Coulomb coefficient of the block (static = dynamic), dimensionless; Drake combines it with
+    ``gel.mu``. The default 0.4 makes the combined μ 0.53, clearly below the handle's 0.8."""
+    block_size: tuple[float, float, float] = (0.015, 0.024, 0.020)
+    """(depth along the pull = S z, width along S y, height along the closing axis), m. The
+    default is the drawer's bar as the pad sees it: 15 mm deep along the pull and as wide as the
+    24 mm pad (the 120 mm bar overhangs it), so A = 15 × 24 mm; its pinched height does not
+    matter. (A block wider than the pad made SAP fail to converge more often.)"""
+    block_mass: float = 0.5
+    """Mass of the block, kg (heavy: it stands in for the paper's piece held by the table)."""
+    pull_speed: float = 0.005
+    """Speed of the pull target, m/s."""
+    pull_stiffness: float | None = None
+    """PD stiffness of the pull, N/m (None: 20·k_s, ten times the pads' 2k_s); critically damped
+    on ``block_mass``."""
+    onset_speed: float | None = None
+    """Relative-speed threshold of slip onset, m/s (None: ``pull_speed``/2)."""
+    time_step: float | None = None
+    """Plant step, s (None: ``plant_config``'s, by default the station's,
+    ``Scenario().plant_config.time_step``)."""
+    plant_config: object | None = None
+    """A pydrake ``MultibodyPlantConfig`` to use instead of the station's (None); its time step is
+    replaced by ``time_step`` when that is given. The trial runs on a copy."""
+    sensor_period: float | None = None
+    """GelSightSensor period, s (None: the plant step: 333 Hz at 3 ms, which resolves the shear to
+    pull_speed·period = 15 µm)."""
+    squeeze_time: float = 0.2
+    """The squeeze ramps up from 0 over this time, s."""
+    settle_time: float = 0.2
+    """Hold after the ramp before the pull starts, s."""
+    gap: float = 0.001
+    """Initial gap between each pad face and the block, m."""
+    simulation_time: float = 3.0
+    """Cap on the simulated time, s."""
+    post_onset_time: float = 0.15
+    """Keep simulating this long after onset (to show the slide), s."""
+    contact_fraction: float = 0.5
+    """Contact markers have ΔN ≥ this × the pad's deepest ΔN at onset, dimensionless, in [0, 1]."""
+
+    def resolved_gripper(self) -> GripperParams:
+        """A copy of ``gripper`` carrying ``gel`` (when given): the gripper the trial runs."""
+        gp = dataclasses.replace(self.gripper)
+        if self.gel is not None:
+            gp.gel = self.gel
+        return gp
+
+    def validate(self) -> None:
+        """Raises ValueError naming the offending ``SlipTrialParams.`` field (or the gripper's,
+        ``gripper.…``)."""
+        gp = self.resolved_gripper()
+        gp.validate()
+        P = "SlipTrialParams."
+        if not 0 < check_real(P + "grasp_force", self.grasp_force) <= gp.max_force:
+            raise ValueError(f"{P}grasp_force must be in (0, gripper.max_force = "
+                             f"{gp.max_force}] N, got {self.grasp_force}")
+        check_positive_fields(self, P, ("block_mass", "pull_speed", "squeeze_time", "simulation_time"))
+        for name in ("time_step", "sensor_period", "pull_stiffness", "onset_speed"):  # None: a default
+            if getattr(self, name) is not None:
+                check_positive(P + name, getattr(self, name))
+        for name in ("block_mu", "settle_time", "gap", "post_onset_time"):
+            check_nonnegative(P + name, getattr(self, name))
+        if not 0 <= check_real(P + "contact_fraction", self.contact_fraction) <= 1:
+            raise ValueError(f"{P}contact_fraction must be in [0, 1], got {self.contact_fraction}")
+        size = tuple(self.block_size)
+        if len(size) != 3:
+            raise ValueError(f"{P}block_size must be three lengths > 0 (m), got {size}")
+        for k, x in enumerate(size):
+            check_positive(f"{P}block_size[{k}]", x)
+        if self.time_step is None and self.plant_config is not None:
+            check_positive(P + "plant_config.time_step", self.plant_config.time_step)
+
 
 @dataclass
 class SlipTrial:
@@ -326,59 +414,19 @@ class SlipTrial:
         return cls(**kw)
 
 
-def run_slip_trial(
-    grasp_force: float,
-    *,
-    gel: GelParams | None = None,
-    gripper: GripperParams | None = None,
-    block_mu: float = 0.4,
-    block_size: Sequence[float] = (0.015, 0.024, 0.020),
-    block_mass: float = 0.5,
-    pull_speed: float = 0.005,
-    pull_stiffness: float | None = None,
-    onset_speed: float | None = None,
-    time_step: float | None = None,
-    plant_config=None,
-    sensor_period: float | None = None,
-    squeeze_time: float = 0.2,
-    settle_time: float = 0.2,
-    gap: float = 0.001,
-    simulation_time: float = 3.0,
-    post_onset_time: float = 0.15,
-    contact_fraction: float = 0.5,
-) -> SlipTrial:
-    """Squeezes a block with ``grasp_force`` (N per pad), pulls it at ``pull_speed`` and records
-    the markers until it slips; see the module docstring for the rig.
+def run_slip_trial(params: SlipTrialParams) -> SlipTrial:
+    """Squeezes a block with ``params.grasp_force`` (N per pad), pulls it at ``params.pull_speed``
+    and records the markers until it slips; see the module docstring for the rig and
+    :class:`SlipTrialParams` for the set-up.
 
-    Args:
-        gel: the pads (default ``GelParams()``); replaces ``gripper.gel`` if both are given.
-        gripper: the gripper (default ``GripperParams()``).
-        block_mu: Coulomb coefficient of the block (static = dynamic); Drake combines it with
-            ``gel.mu``. The default 0.4 makes the combined μ 0.53, clearly below the handle's 0.8.
-        block_size: (depth along the pull = S z, width along S y, height along the closing
-            axis), m. The default is the drawer's bar as the pad sees it: 15 mm deep along the
-            pull and as wide as the 24 mm pad (the 120 mm bar overhangs it), so A = 15 × 24 mm;
-            its pinched height does not matter. (A block wider than the pad made SAP fail to
-            converge more often.)
-        block_mass: kg.
-        pull_speed: speed of the pull target, m/s.
-        pull_stiffness: PD stiffness of the pull, N/m (default 20·k_s, ten times the pads' 2k_s);
-            critically damped on the block mass.
-        onset_speed: relative-speed threshold of slip onset, m/s (default pull_speed/2).
-        time_step: plant step, s (default the station's, ``Scenario().plant_config.time_step``).
-        plant_config: a ``MultibodyPlantConfig`` to use instead of the station's (its time step
-            is replaced by ``time_step`` when that is given).
-        sensor_period: GelSightSensor period, s (default the plant step: 333 Hz at 3 ms, which
-            resolves the shear to pull_speed·period = 15 µm).
-        squeeze_time: the squeeze ramps up from 0 over this time, s.
-        settle_time: hold after the ramp before the pull starts, s.
-        gap: initial gap between each pad face and the block, m.
-        simulation_time: cap on the simulated time, s.
-        post_onset_time: keep simulating this long after onset (to show the slide), s.
-        contact_fraction: contact markers have ΔN ≥ this × the pad's deepest ΔN at onset.
-
-    Raises RuntimeError (from Drake) if the SAP solver fails to converge.
+    Raises ValueError for a bad ``params`` (:meth:`SlipTrialParams.validate`, before anything is
+    built) and RuntimeError (from Drake) if the SAP solver fails to converge.
     """
+    if not isinstance(params, SlipTrialParams):
+        raise TypeError(f"run_slip_trial takes a SlipTrialParams, e.g. SlipTrialParams(grasp_force=8.0), "
+                        f"got {type(params).__name__}")
+    params.validate()
+
     import time
 
     from pydrake.geometry import Box
@@ -402,34 +450,24 @@ def run_slip_trial(
     from tacman_drake.sensor import GelSightSensor
 
     wall0 = time.perf_counter()
-    gp = dataclasses.replace(gripper) if gripper is not None else GripperParams()
-    if gel is not None:
-        gp.gel = gel
-    gp.validate()
+    gp = params.resolved_gripper()
     gel = gp.gel
+    # The fields the rig below reads more than once.
+    grasp_force, block_mu, block_size = params.grasp_force, params.block_mu, params.block_size
+    block_mass, squeeze_time, gap = params.block_mass, params.squeeze_time, params.gap
+    pull_stiffness, onset_speed = params.pull_stiffness, params.onset_speed
     config = Scenario().plant_config  # a fresh MultibodyPlantConfig: the station's settings
-    if plant_config is not None:
-        config = copy.deepcopy(plant_config)
-    dt = float(config.time_step if time_step is None else time_step)
+    if params.plant_config is not None:
+        config = copy.deepcopy(params.plant_config)
+    dt = float(config.time_step if params.time_step is None else params.time_step)
     config.time_step = dt
-    period = float(dt if sensor_period is None else sensor_period)
-    v_pull = float(pull_speed)
-    if not 0 < grasp_force <= gp.max_force:
-        raise ValueError(f"grasp_force must be in (0, gripper.max_force = {gp.max_force}] N, "
-                         f"got {grasp_force}")
-    for name, value in (("time_step", dt), ("sensor_period", period), ("pull_speed", v_pull),
-                        ("simulation_time", simulation_time), ("block_mass", block_mass)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be > 0, got {value}")
-    if block_mu < 0:
-        raise ValueError(f"block_mu must be >= 0, got {block_mu}")
+    period = float(dt if params.sensor_period is None else params.sensor_period)
+    v_pull = float(params.pull_speed)
     depth, width, height = (float(x) for x in block_size)
-    if not min(depth, width, height) > 0:
-        raise ValueError(f"block_size entries must be > 0, got {tuple(block_size)}")
     v_onset = 0.5 * v_pull if onset_speed is None else float(onset_speed)
     k_pull = 20.0 * gel.shear_stiffness if pull_stiffness is None else float(pull_stiffness)
     d_pull = 2.0 * math.sqrt(k_pull * block_mass)
-    t_pull = squeeze_time + settle_time
+    t_pull = squeeze_time + params.settle_time
     mu_c = combine_mu(gel.mu, block_mu)
     area = contact_area_of(gel, block_size)
 
@@ -507,7 +545,7 @@ def run_slip_trial(
     C0 = [m.copy() for m in markers()]  # the reference before contact (1 mm gap)
     log = {key: [] for key in ("t", "dN", "dS", "pos", "vel", "shear", "Fn", "Ft")}
     onset, k_pull0 = -1, None
-    t_stop = float(simulation_time)
+    t_stop = float(params.simulation_time)
     k = 0
     while (k + 1) * period <= t_stop + 1e-12:
         k += 1
@@ -551,7 +589,7 @@ def run_slip_trial(
                 k_pull0 = len(log["t"]) - 1
             if onset < 0 and max(abs(vel[0]), abs(vel[1])) > v_onset:
                 onset = len(log["t"]) - 1
-                t_stop = min(t_stop, t + post_onset_time)
+                t_stop = min(t_stop, t + params.post_onset_time)
 
     arr = {key: np.asarray(value, dtype=float) for key, value in log.items()}
     pos = arr["pos"]
@@ -560,7 +598,7 @@ def run_slip_trial(
     if onset >= 0:
         lag = 0 if period <= dt * (1 + 1e-9) else 1  # see SlipTrial.peak_index
         dn = arr["dN"][max(k_pull0, min(onset - 1 + lag, len(arr["t"]) - 1))]
-        contact = (dn > 0) & (dn >= contact_fraction * dn.max(axis=1, keepdims=True))
+        contact = (dn > 0) & (dn >= params.contact_fraction * dn.max(axis=1, keepdims=True))
     return SlipTrial(
         grasp_force=float(grasp_force), block_mu=float(block_mu), gel_mu=float(gel.mu),
         mu_combined=mu_c, block_size=np.array([depth, width, height]), contact_area=area,
