@@ -295,6 +295,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="--backend ray: connect to this Ray cluster instead of starting a local "
                             "instance on 127.0.0.1")
 
+    def batch_flags(p, what, unit, default_out, table):
+        """The flags of a resumable batch (sweep, eval): the backend, --out and --table."""
+        backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
+        p.add_argument("--out", metavar=f"{what}.jsonl", default=None,
+                       help=f"results, one line per {unit}; {unit}s already in it are skipped "
+                            f"(default: {default_out})")
+        p.add_argument("--table", metavar=f"{what}.md", default=None,
+                       help=f"{table} (default: the --out path with .md)")
+
     def common(p):
         p.add_argument("scenario", nargs="?", default="drawer", metavar="SCENARIO",
                        help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path "
@@ -357,12 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "null/none for an Optional field; lists as [a,b,c]); repeat for a grid")
     p.add_argument("--seeds", default=None, metavar="0,1,...", help="extra grid axis: episode seeds")
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS))
-    backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
-    p.add_argument("--out", metavar="SWEEP.jsonl", default=None,
-                   help="results, one line per cell; cells already in it are skipped "
-                        "(default: results/sweep_<scenario>.jsonl)")
-    p.add_argument("--table", metavar="SWEEP.md", default=None,
-                   help="markdown table (default: the --out path with .md)")
+    batch_flags(p, "SWEEP", "cell", "results/sweep_<scenario>.jsonl", "markdown table")
     p.add_argument("--table_only", "--table-only", dest="table_only", metavar="SWEEP.jsonl", default=None,
                    help="only write the table of an existing sweep file (--table-only: the old spelling)")
     p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
@@ -386,12 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "overlay, e.g. gripper.gel.shear_model=distributed); repeatable")
     p.add_argument("--methods", default=None, metavar="M1,M2,...",
                    help=f"comma-separated methods (default: all, i.e. {','.join(METHODS)})")
-    backend_flags(p, "parallel workers (default: os.cpu_count(); 1 = in-process with --backend process)")
-    p.add_argument("--out", metavar="EVAL.jsonl", default=None,
-                   help="results, one line per episode; episodes already in it are skipped "
-                        "(default: results/eval_<suite>.jsonl)")
-    p.add_argument("--table", metavar="EVAL.md", default=None,
-                   help="markdown SR_W table (default: the --out path with .md)")
+    batch_flags(p, "EVAL", "episode", "results/eval_<suite>.jsonl", "markdown SR_W table")
     p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed of every episode "
                                                           "(default: each scenario's own)")
     p.add_argument("--simulation_time", type=float, default=None,

@@ -29,22 +29,24 @@ _TOL = 1e-9  # s: two times closer than this are the same instant
 
 @dataclass(frozen=True)
 class SensorProfile:
-    """A camera-based tactile sensor's timing and tracking noise, as ``sensor.profile`` names it.
-
-    ``period`` (s) is the camera's nominal frame period; ``latency`` (s) the mean
-    exposure-to-arrival delay and ``latency_jitter`` (s) its standard deviation; ``frame_drop``
-    the fraction of frames that never arrive, ``frame_repeat`` the fraction the driver repeats;
-    ``noise_std`` (m) the marker tracker's per-coordinate noise; ``dropout`` the fraction of
-    markers lost per frame. ``sources`` says where each number comes from."""
+    """A camera-based tactile sensor's timing and tracking noise, as ``sensor.profile`` names it."""
 
     period: float
+    """The camera's nominal frame period, s."""
     latency: float = 0.0
+    """Mean exposure-to-arrival delay of a frame, s."""
     latency_jitter: float = 0.0
+    """Standard deviation of the delay, s."""
     frame_drop: float = 0.0
+    """Fraction of frames that never arrive."""
     frame_repeat: float = 0.0
+    """Fraction of frames the driver repeats (the old frame, its old stamp and sequence number)."""
     noise_std: float = 0.0
+    """The marker tracker's per-coordinate noise, m."""
     dropout: float = 0.0
+    """Fraction of markers lost per frame."""
     sources: str = ""
+    """Where each number comes from."""
 
 
 SENSOR_PROFILES = {

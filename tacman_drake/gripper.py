@@ -72,7 +72,9 @@ class GelParams:
     pad_mass: float = 0.004
     """Mass of the moving gel + window, kg."""
     marker_rows: int = 7
+    """Marker grid rows, along +z of the sensor frame S (towards the fingertip), ≥ 2."""
     marker_cols: int = 7
+    """Marker grid columns, along +y of S, ≥ 2."""
     marker_spacing: float = 0.003
     """Marker pitch, m; the 7×7 grid spans 18 mm, leaving 3 mm to the pad edges."""
     shear_model: str = "rigid"

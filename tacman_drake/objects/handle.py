@@ -27,45 +27,36 @@ HANDLE_COLOR = "0.25 0.25 0.28 1"
 @dataclass
 class HandleParams:
     """A straight bar handle: one rigid box plus two visual-only posts.
-
-    Attributes:
-        length: bar length along the front's width (world y) [m].
-        depth: bar size along world x, the direction the robot pulls [m].
-        height: bar size along world z [m]; the dimension a parallel gripper
-            pinches from above and below.
-        standoff: distance from the front's outer face to the bar centre,
-            along −x [m]. Must exceed ``depth / 2`` so the bar clears the
-            front (the gap is bridged by the visual posts).
-        mu: Coulomb friction coefficient of the bar, used as both static and
-            dynamic friction [-]. Drake combines it with the other body's
-            coefficient as 2·mu1·mu2 / (mu1 + mu2).
-        mesh_resolution_hint: ``drake:mesh_resolution_hint`` [m]. Drake needs
-            it for rigid hydroelastic curved shapes; for a box it is accepted
-            but ignored (a box's rigid mesh is exact). Kept so that the bar
-            could be swapped for a cylinder/capsule.
-        hunt_crossley_dissipation: ``drake:hunt_crossley_dissipation`` [s/m].
-            Drake combines dissipations weighted by stiffness, so against a
-            compliant-hydroelastic finger pad the pad's value dominates and
-            this one barely matters; it matters for point-contact fallback
-            (rigid vs rigid). 10 s/m is a damped, non-bouncy choice.
-        relaxation_time: SAP's ``drake:relaxation_time`` of the bar [s]. SAP
-            adds the two bodies' values, so the handle's own must be small as
-            well: Drake's default (0.1 s) makes a grasp creep for seconds.
-        orientation: ``"horizontal"`` (bar along world y, pinched from above
-            and below) or ``"vertical"`` (bar along world z, pinched from the
-            sides; the handle frame is the horizontal one rolled +90° about x,
-            and the grasp rolls with it).
     """
 
     length: float = 0.12
+    """Bar length along the front's width (world y) [m]."""
     depth: float = 0.015
+    """Bar size along world x, the direction the robot pulls [m]."""
     height: float = 0.020
+    """Bar size along world z [m]; the dimension a parallel gripper pinches from above and below."""
     standoff: float = 0.040
+    """Distance from the front's outer face to the bar centre, along −x [m]. Must exceed ``depth / 2``
+    so the bar clears the front (the gap is bridged by the visual posts)."""
     mu: float = 0.8
+    """Coulomb friction coefficient of the bar, used as both static and dynamic friction [-]. Drake
+    combines it with the other body's coefficient as 2·mu1·mu2 / (mu1 + mu2)."""
     mesh_resolution_hint: float = 0.001
+    """``drake:mesh_resolution_hint`` [m]. Drake needs it for rigid hydroelastic curved shapes; for a
+    box it is accepted but ignored (a box's rigid mesh is exact). Kept so that the bar could be
+    swapped for a cylinder/capsule."""
     hunt_crossley_dissipation: float = 10.0
+    """``drake:hunt_crossley_dissipation`` [s/m]. Drake combines dissipations weighted by stiffness, so
+    against a compliant-hydroelastic finger pad the pad's value dominates and this one barely
+    matters; it matters for point-contact fallback (rigid vs rigid). 10 s/m is a damped, non-bouncy
+    choice."""
     relaxation_time: float = 0.0
+    """SAP's ``drake:relaxation_time`` of the bar [s]. SAP adds the two bodies' values, so the handle's
+    own must be small as well: Drake's default (0.1 s) makes a grasp creep for seconds."""
     orientation: str = "horizontal"
+    """``"horizontal"`` (bar along world y, pinched from above and below) or ``"vertical"`` (bar along
+    world z, pinched from the sides; the handle frame is the horizontal one rolled +90° about x, and
+    the grasp rolls with it)."""
 
     def __post_init__(self) -> None:
         self.validate()

@@ -132,83 +132,70 @@ class BasePushParams:
 class ObjectParams:
     """Parameters of one articulated object (see module docstring).
 
-    Attributes:
-        kind: one of :data:`OBJECT_KINDS`.
-        front_width: front panel size along world y [m].
-        front_height: front panel size along world z [m].
-        front_thickness: front panel size along world x [m]; the panel
-            occupies x in [x_front, x_front + front_thickness] when closed.
-        x_front: world x of the front's outer face (towards the robot) [m].
-        y_center: world y of the front centre [m].
-        z_center: world z of the front centre [m]. The handle sits at the
-            centre of the front.
-        carcass_depth: depth of the carcass behind the front, along +x [m].
-            Sets the visuals and the drawer's inertia envelope.
-        moving_mass: mass of the drawer/door link [kg]. ``None`` = kind
-            default: 2.0 (drawer) or 1.5 (door). Resolved value:
-            :attr:`resolved_moving_mass`. The handle adds 0.05 kg.
-        joint_damping: viscous damping of the joint, N·s/m (prismatic) or
-            N·m·s/rad (revolute). ``None`` = kind default: 2.0 (drawer) or
-            0.2 (door). Resolved value: :attr:`resolved_joint_damping`.
-        travel: prismatic upper limit [m] (drawer only).
-        max_angle: revolute upper limit [rad] (doors only), in (0, pi].
-        handle: the handle parameters.
-        hinge_inset: distance of the hinge line in from the front's edge,
-            in the front plane [m] (doors). ``None`` = kind default: 0.10 for
-            ``off_axis_door``, 0 otherwise (hinge on the edge).
-        handle_offset: [dy, dz] position of the handle centre relative to
-            the front centre, in the front plane [m]. ``None`` = kind
-            default: [0, 0]; ``microwave`` [−(front_width/2 − 0.07), 0] (near
-            the free edge); ``ice_machine`` [0, −(front_height/2 − 0.05)]
-            (near the lid's bottom edge); ``vise`` [0, crank_radius].
-        slide_tilt_ratio: ``ice_machine`` only: the lid tilts by this many
-            radians per metre of slide [rad/m] (a ``drake:mimic`` coupler).
-        screw_pitch: ``vise`` only: the crank advances this far towards the
-            robot per turn [m/rev] (``ScrewJoint``).
-        crank_radius: ``vise`` only: distance of the crank's handle bar from
-            the screw axis [m]; the default handle offset.
-        playboard: ``playboard`` only: the board, groove and train
-            (:class:`~tacman_drake.objects.playboard.PlayboardParams`). Its bar
-            is ``handle`` (``playboard.handle`` is replaced by it), so the
-            station sizes the grasp from one place.
-        base_mount: ``"welded"`` (the carcass is welded to the world) or
-            ``"sliding"`` (a free carcass on ball feet on a support, with Coulomb
-            friction; see the module docstring). Not for ``playboard``.
-        base_mass: ``sliding`` only: mass of the carcass [kg] (a solid box over
-            its envelope). The default 20 kg with ``base_mu`` 0.3 needs
-            μ·m·g = 59 N to slide.
-        base_mu: ``sliding`` only: Coulomb friction of the feet on the support
-            (static = dynamic) [-].
-        base_push: ``sliding`` only: an external push on the carcass
-            (:class:`BasePushParams`; default: none).
-
     Coulomb joint friction is deliberately absent: Drake's SDF parser does
     not support ``<dynamics><friction>``.
     """
 
     kind: str = "drawer"
+    """One of :data:`OBJECT_KINDS`."""
     front_width: float = 0.40
+    """Front panel size along world y [m]."""
     front_height: float = 0.30
+    """Front panel size along world z [m]."""
     front_thickness: float = 0.02
+    """Front panel size along world x [m]; the panel occupies x in [x_front, x_front + front_thickness]
+    when closed."""
     x_front: float = 0.75
+    """World x of the front's outer face (towards the robot) [m]."""
     y_center: float = 0.0
+    """World y of the front centre [m]."""
     z_center: float = 0.35
+    """World z of the front centre [m]. The handle sits at the centre of the front."""
     carcass_depth: float = 0.40
+    """Depth of the carcass behind the front, along +x [m]. Sets the visuals and the drawer's inertia
+    envelope."""
     moving_mass: Optional[float] = None
+    """Mass of the drawer/door link [kg]. ``None`` = kind default: 2.0 (drawer) or 1.5 (door). Resolved
+    value: :attr:`resolved_moving_mass`. The handle adds 0.05 kg."""
     joint_damping: Optional[float] = None
+    """Viscous damping of the joint, N·s/m (prismatic) or N·m·s/rad (revolute). ``None`` = kind default:
+    2.0 (drawer) or 0.2 (door). Resolved value: :attr:`resolved_joint_damping`."""
     travel: float = 0.35
+    """Prismatic upper limit [m] (drawer only)."""
     max_angle: float = 1.92
+    """Revolute upper limit [rad] (doors only), in (0, pi]."""
     handle: HandleParams = field(default_factory=HandleParams)
+    """The handle parameters."""
     hinge_inset: Optional[float] = None
+    """Distance of the hinge line in from the front's edge, in the front plane [m] (doors). ``None`` =
+    kind default: 0.10 for ``off_axis_door``, 0 otherwise (hinge on the edge)."""
     handle_offset: Optional[list[float]] = None
+    """[dy, dz] position of the handle centre relative to the front centre, in the front plane [m].
+    ``None`` = kind default: [0, 0]; ``microwave`` [−(front_width/2 − 0.07), 0] (near the free edge);
+    ``ice_machine`` [0, −(front_height/2 − 0.05)] (near the lid's bottom edge); ``vise`` [0,
+    crank_radius]."""
     slide_tilt_ratio: float = 6.0
+    """``ice_machine`` only: the lid tilts by this many radians per metre of slide [rad/m] (a
+    ``drake:mimic`` coupler)."""
     screw_pitch: float = 0.10
+    """``vise`` only: the crank advances this far towards the robot per turn [m/rev] (``ScrewJoint``)."""
     crank_radius: float = 0.10
+    """``vise`` only: distance of the crank's handle bar from the screw axis [m]; the default handle
+    offset."""
     playboard: PlayboardParams = field(default_factory=PlayboardParams)
+    """``playboard`` only: the board, groove and train
+    (:class:`~tacman_drake.objects.playboard.PlayboardParams`). Its bar is ``handle``
+    (``playboard.handle`` is replaced by it), so the station sizes the grasp from one place."""
     base_mount: str = "welded"
+    """``"welded"`` (the carcass is welded to the world) or ``"sliding"`` (a free carcass on ball feet
+    on a support, with Coulomb friction; see the module docstring). Not for ``playboard``."""
     base_mass: float = 20.0
+    """``sliding`` only: mass of the carcass [kg] (a solid box over its envelope). The default 20 kg
+    with ``base_mu`` 0.3 needs μ·m·g = 59 N to slide."""
     base_mu: float = 0.3
+    """``sliding`` only: Coulomb friction of the feet on the support (static = dynamic) [-]."""
     base_push: BasePushParams = field(default_factory=BasePushParams)
+    """``sliding`` only: an external push on the carcass (:class:`BasePushParams`; default: none)."""
 
     def __post_init__(self) -> None:
         self.validate()

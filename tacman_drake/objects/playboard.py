@@ -100,86 +100,72 @@ TRAIN_JOINT_NAME = "train_joint"
 @dataclass
 class PlayboardParams:
     """Parameters of one playboard. Defaults: the paper's Table A1 where it gives a value.
-
-    Curve:
-        order: Bézier order n = n_ctrl − 1, 2 … 5 (paper: n_ctrl = 3 … 6).
-        seed: sampling seed (≥ 0); the control points are a function of (order, seed).
-        control_points: explicit control points, flattened [x0, y0, x1, y1, …] [m], relative to
-            the area centre (world axes). Empty (default) = sample them from (order, seed). If
-            given, there must be order + 1 points, and they are used as is (no rejection).
-        area_H: area size along world x, H [m] (paper 40 cm).
-        area_W: area size along world y, W [m] (paper 60 cm).
-        padding: w [m] (paper 4 cm): far-apart parts of the curve stay ≥ w apart (see
-            :meth:`BezierCurve.self_intersects`), and the board is (H + 2w) × (W + 2w).
-        min_radius_of_curvature: smallest admissible radius of curvature of a sampled curve [m];
-            must be ≥ 2·pin_radius + groove_clearance/2 (see :func:`sample_control_points`).
-        eta: the train starts at B(η) (paper η = 0.02) [-], in (0, 0.5).
-        center_xyz: world position of the area centre on the board's top surface [m]. Default
-            (0.35, 0, 0.05): with the arm base at the origin looking along +x the area spans
-            x ∈ [0.15, 0.55], y ∈ [−0.3, 0.3].
-
-    Groove and board:
-        pin_radius: r_pin, radius of the two locating pins [m] (paper 1.5 cm).
-        groove_clearance: c [m]; the groove is 2·r_pin + c wide, so a centred pin has c/2 of
-            play on each side.
-        wall_height: groove depth = height of the wall boxes [m].
-        wall_thickness: thickness of each wall box [m]. Must be ≤ padding − groove width so the
-            walls of two legs ``padding`` apart never reach into each other's groove.
-        board_thickness: base plate thickness (visual only) [m].
-        end_overtravel: how far the front pin centre can travel past B(1) before the end wall
-            stops it, and the rear pin behind its start position [m].
-
-    Train:
-        pin_spacing: distance between the two pin centres [m] (> 2·pin_radius).
-        train_height: height of the train body [m]; its bottom face is ``train_gap`` above the
-            board top.
-        train_gap: clearance between the train body and the board top [m].
-        train_mass: mass of the train link (body + pins) [kg]; the handle link adds 0.05 kg.
-        translational_damping: viscous damping of the planar joint's x and y [N·s/m].
-        rotational_damping: viscous damping of the planar joint's yaw [N·m·s/rad].
-
-    Pin and wall contact:
-        pin_wall_mu: Coulomb friction of pins and walls, static = dynamic [-] (low: greased
-            groove). Point contact; both sides get the same properties (these): Drake's
-            combination 2·μ1·μ2/(μ1 + μ2) gives this value for the pair.
-        contact_stiffness: ``drake:point_contact_stiffness`` of each pin and wall [N/m]; Drake
-            combines the pair in series (k/2).
-        contact_dissipation: ``drake:hunt_crossley_dissipation`` [s/m] (TAMSI / similar / lagged).
-        contact_relaxation_time: ``drake:relaxation_time`` [s] (SAP; the pair's values add).
-
-    Handle:
-        handle: the bar (:class:`~tacman_drake.objects.handle.HandleParams`). Here
-            ``length`` lies along the curve tangent (H y), ``depth`` is vertical (H x, world
-            −z), ``height`` is across the groove (H z), and ``standoff`` is the height of the
-            bar centre above the train's top face.
     """
 
     order: int = 3
+    """Bézier order n = n_ctrl − 1, 2 … 5 (paper: n_ctrl = 3 … 6)."""
     seed: int = 0
+    """Sampling seed (≥ 0); the control points are a function of (order, seed)."""
     control_points: list[float] = field(default_factory=list)
+    """Explicit control points, flattened [x0, y0, x1, y1, …] [m], relative to the area centre (world
+    axes). Empty (default) = sample them from (order, seed). If given, there must be order + 1
+    points, and they are used as is (no rejection)."""
     area_H: float = 0.40
+    """Area size along world x, H [m] (paper 40 cm)."""
     area_W: float = 0.60
+    """Area size along world y, W [m] (paper 60 cm)."""
     padding: float = 0.04
+    """w [m] (paper 4 cm): far-apart parts of the curve stay ≥ w apart (see
+    :meth:`BezierCurve.self_intersects`), and the board is (H + 2w) × (W + 2w)."""
     min_radius_of_curvature: float = 0.035
+    """Smallest admissible radius of curvature of a sampled curve [m]; must be ≥ 2·pin_radius +
+    groove_clearance/2 (see :func:`sample_control_points`)."""
     eta: float = 0.02
+    """The train starts at B(η) (paper η = 0.02) [-], in (0, 0.5)."""
     center_xyz: list[float] = field(default_factory=lambda: [0.35, 0.0, 0.05])
+    """World position of the area centre on the board's top surface [m]. Default (0.35, 0, 0.05): with
+    the arm base at the origin looking along +x the area spans x ∈ [0.15, 0.55], y ∈ [−0.3, 0.3]."""
     pin_radius: float = 0.015
+    """r_pin, radius of the two locating pins [m] (paper 1.5 cm)."""
     groove_clearance: float = 0.003
+    """c [m]; the groove is 2·r_pin + c wide, so a centred pin has c/2 of play on each side."""
     wall_height: float = 0.015
+    """Groove depth = height of the wall boxes [m]."""
     wall_thickness: float = 0.005
+    """Thickness of each wall box [m]. Must be ≤ padding − groove width so the walls of two legs
+    ``padding`` apart never reach into each other's groove."""
     board_thickness: float = 0.02
+    """Base plate thickness (visual only) [m]."""
     end_overtravel: float = 0.01
+    """How far the front pin centre can travel past B(1) before the end wall stops it, and the rear pin
+    behind its start position [m]."""
     pin_spacing: float = 0.04
+    """Distance between the two pin centres [m] (> 2·pin_radius)."""
     train_height: float = 0.025
+    """Height of the train body [m]; its bottom face is ``train_gap`` above the board top."""
     train_gap: float = 0.002
+    """Clearance between the train body and the board top [m]."""
     train_mass: float = 0.3
+    """Mass of the train link (body + pins) [kg]; the handle link adds 0.05 kg."""
     translational_damping: float = 2.0
+    """Viscous damping of the planar joint's x and y [N·s/m]."""
     rotational_damping: float = 0.02
+    """Viscous damping of the planar joint's yaw [N·m·s/rad]."""
     pin_wall_mu: float = 0.1
+    """Coulomb friction of pins and walls, static = dynamic [-] (low: greased groove). Point contact;
+    both sides get the same properties (these): Drake's combination 2·μ1·μ2/(μ1 + μ2) gives this
+    value for the pair."""
     contact_stiffness: float = 2.0e5
+    """``drake:point_contact_stiffness`` of each pin and wall [N/m]; Drake combines the pair in series
+    (k/2)."""
     contact_dissipation: float = 10.0
+    """``drake:hunt_crossley_dissipation`` [s/m] (TAMSI / similar / lagged)."""
     contact_relaxation_time: float = 0.002
+    """``drake:relaxation_time`` [s] (SAP; the pair's values add)."""
     handle: HandleParams = field(default_factory=HandleParams)
+    """The bar (:class:`~tacman_drake.objects.handle.HandleParams`). Here ``length`` lies along the
+    curve tangent (H y), ``depth`` is vertical (H x, world −z), ``height`` is across the groove (H
+    z), and ``standoff`` is the height of the bar centre above the train's top face."""
 
     def __post_init__(self) -> None:
         self.validate()
