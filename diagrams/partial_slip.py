@@ -1,13 +1,13 @@
 """Partial slip on the distributed gel pad (issue 13): a sphere pressed into the pad, then a ramped
 tangential force and, separately, a ramped torque, until gross slip.
 
-Each run is tacman_drake.studies.partial_slip.run_partial_slip (the project's gripper with
-gripper.gel.shear_model = distributed, a rigid sphere on a force-controlled chain, 3 ms SAP). A
-cell sticks while its contact force stays inside the friction cone (|F_t| < 0.98·μ·F_n, the
-solver's force); prints the stuck fraction of the contact cells against Q/Q_lim next to the brush
-model's and Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3), then one line of strict JSON (a
-non-finite value, e.g. the twist's brush column or a gross slip never reached, is null). Saves
-the time series to --out (.npz) for analysis/plot_partial_slip.py.
+Each run is tacman_drake.studies.partial_slip.run_partial_slip of a PartialSlipParams (the
+scenario's gripper with gripper.gel.shear_model = distributed, a rigid sphere on a force-controlled
+chain, 3 ms SAP). A cell sticks while its contact force stays inside the friction cone
+(|F_t| < 0.98·μ·F_n, the solver's force); prints the stuck fraction of the contact cells against
+Q/Q_lim next to the brush model's and Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3), then one line
+of strict JSON (a non-finite value, e.g. the twist's brush column or a gross slip never reached,
+is null). Saves the time series to --out (.npz) for analysis/plot_partial_slip.py.
 
 Usage:
   python diagrams/partial_slip.py [--normal_force 8] [--radius 0.02] [--scenario drawer]
@@ -24,7 +24,7 @@ import numpy as np
 from tacman_drake.catalog import load_scenario
 from tacman_drake import io
 from tacman_drake.io import atomic_output
-from tacman_drake.studies.partial_slip import run_partial_slip, summarize
+from tacman_drake.studies.partial_slip import PartialSlipParams, run_partial_slip, summarize
 
 
 def json_line(summary) -> str:
@@ -49,8 +49,8 @@ def main(argv=None) -> int:
     gripper.gel.shear_model = "distributed"
     arrays, summary = {}, {}
     for load in ("shear", "twist"):
-        r = run_partial_slip(gripper, load=load, normal_force=args.normal_force, radius=args.radius,
-                             ramp_time=args.ramp_time)
+        r = run_partial_slip(PartialSlipParams(gripper=gripper, load=load, normal_force=args.normal_force,
+                                               radius=args.radius, ramp_time=args.ramp_time))
         s = summarize(r, gripper.gel)
         summary[load] = s
         q = r.Q / r.cells_limit(gripper.gel)

@@ -56,10 +56,10 @@ def test_servo_opens_the_drawer_with_the_distributed_pad():
 
 def test_partial_slip_comes_before_gross_slip():
     from tacman_drake.gel_field import cell_centres
-    from tacman_drake.studies.partial_slip import run_partial_slip
+    from tacman_drake.studies.partial_slip import PartialSlipParams, run_partial_slip
 
     gp = _distributed()
-    r = run_partial_slip(gp, ramp_time=0.3, q_max=1.2)
+    r = run_partial_slip(PartialSlipParams(gripper=gp, ramp_time=0.3, q_max=1.2))
     q = r.Q / r.cells_limit(gp.gel)
     frac = r.stuck_fraction()
     ramp = r.t > r.t_ramp

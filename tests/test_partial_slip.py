@@ -9,8 +9,13 @@ is deterministic, so a drift of the physics, of the stick criterion or of the su
 The Cattaneo–Mindlin row is checked against (c/a)² = (1 − Q/μP)^(2/3) computed here, and the
 ramp's top in twist against the Winkler torque-limit estimate μ·P·8a/15 computed here from the
 drawer gripper's gel.
+
+The study's set-up, ``PartialSlipParams``, is checked first without a simulation (pure, no
+fixture): its defaults, that ``validate`` names a bad field, and that ``run_partial_slip`` takes
+nothing else.
 """
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -19,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from tacman_drake.gripper import GripperParams
+from tacman_drake.studies.partial_slip import PartialSlipParams, run_partial_slip
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "diagrams" / "partial_slip.py"
@@ -34,6 +42,53 @@ README_TWIST_RAMP_TOP = 1.15  # "to the end of the ramp (1.15 × the torque limi
 README_CONTACT_CELLS = 21     # "over the 21 contact cells"
 TWO_DECIMALS = 0.005          # half a unit of the last quoted digit
 SPHERE_RADIUS, NORMAL_FORCE, SPHERE_MU = 0.02, 8.0, 0.8  # the README's rig (script defaults)
+
+
+# ---------------------------------------------------------------------------------------------
+# The study's parameters (pure)
+
+
+def test_params_defaults_are_the_documented_rig():
+    p = PartialSlipParams()
+    p.validate()
+    assert (p.load, p.normal_force, p.radius) == ("shear", NORMAL_FORCE, SPHERE_RADIUS)
+    assert p.sphere_mu == SPHERE_MU
+    assert (p.q_max, p.normal_ramp, p.settle, p.ramp_time) == (1.15, 0.15, 0.1, 0.6)
+    assert (p.time_step, p.slip_ratio) == (0.003, 0.98)
+    assert p.gripper == GripperParams()
+    # The run's gripper is a copy with the distributed pad; the params' own is left alone.
+    gp = p.resolved_gripper()
+    assert gp.gel.shear_model == "distributed" and gp is not p.gripper and gp.gel is not p.gripper.gel
+    assert p.gripper.gel.shear_model == GripperParams().gel.shear_model
+
+
+@pytest.mark.parametrize("field_name, value", [
+    ("load", "torsion"), ("normal_force", 0.0), ("normal_force", float("nan")), ("radius", -0.02),
+    ("q_max", 0.0), ("normal_ramp", 0.0), ("settle", -0.1), ("ramp_time", float("inf")),
+    ("time_step", 0.0), ("slip_ratio", 0.0), ("slip_ratio", 1.5), ("slip_ratio", "0.98"),
+    ("sphere_mu", 0.0), ("radius", True)])
+def test_params_name_the_bad_field(field_name, value):
+    params = dataclasses.replace(PartialSlipParams(), **{field_name: value})
+    with pytest.raises(ValueError, match=f"PartialSlipParams.{field_name} "):
+        params.validate()
+
+
+def test_params_check_the_gripper_too():
+    params = PartialSlipParams(gripper=GripperParams(max_force=0.0))
+    with pytest.raises(ValueError, match="gripper.max_force"):
+        params.validate()
+
+
+def test_run_partial_slip_takes_the_params_and_checks_them_first():
+    for legacy in (GripperParams(), None):  # the former signature's first argument
+        with pytest.raises(TypeError, match="PartialSlipParams"):
+            run_partial_slip(legacy)
+    with pytest.raises(ValueError, match="PartialSlipParams.load"):
+        run_partial_slip(PartialSlipParams(load="torsion"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The study's numbers (one run of the script)
 
 
 def cattaneo_mindlin_area(q):

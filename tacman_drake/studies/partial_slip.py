@@ -15,6 +15,8 @@ force reaches the cone, |F_t| ≥ 0.98·μ·F_n, otherwise *stuck* (SAP's regula
 stuck contact creep, so a displacement test would call every cell slipping). The stuck area
 fraction is compared with Cattaneo–Mindlin's (c/a)² = (1 − Q/μP)^(2/3) (Hertz) and with the
 brush model's own prediction (:func:`brush_stick_fraction`).
+
+The run, :func:`run_partial_slip`, is set up by a :class:`PartialSlipParams`.
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tacman_drake.gripper import GripperParams, cell_name, make_gripper_sdf
+from tacman_drake.validation import check_nonnegative, check_positive_fields, check_real
 
 
 def brush_stick_fraction(q_ratio, contact_depths: np.ndarray, k_n: float, k_f: float,
@@ -110,12 +113,79 @@ class PartialSlipResult:
         return int(idx[0]) if len(idx) else -1
 
 
-def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear", normal_force: float = 8.0,
-                     radius: float = 0.02, q_max: float = 1.15, normal_ramp: float = 0.15,
-                     settle: float = 0.1, ramp_time: float = 0.6, time_step: float = 0.003,
-                     slip_ratio: float = 0.98, sphere_mu: float = 0.8) -> PartialSlipResult:
-    """Presses a sphere into the left pad with ``normal_force`` (N) and ramps a tangential force
-    along S y to ``q_max``·μP over ``ramp_time`` (s); see the module docstring."""
+LOADS = ("shear", "twist")
+
+
+@dataclass
+class PartialSlipParams:
+    """One partial-slip run's set-up (:func:`run_partial_slip`; the rig is the module docstring's):
+    every field has a default, the shear run of docs/studies.md "Partial slip (distributed pad)"
+    (an 8 N press of a 20 mm sphere, ramped over 0.6 s to 1.15 × μP) on ``GripperParams()``.
+    :meth:`validate` raises ValueError naming the field (``PartialSlipParams.radius must be …``);
+    :func:`run_partial_slip` calls it.
+    """
+
+    gripper: GripperParams = field(default_factory=GripperParams)
+    """The gripper; the run uses a copy whose ``gel.shear_model`` is ``"distributed"`` (whatever
+    this one's is)."""
+    load: str = "shear"
+    """``"shear"`` (a force Q along S y, the twist axis held) or ``"twist"`` (a torque Q about
+    S x, y held)."""
+    normal_force: float = 8.0
+    """Normal load P pressing the sphere into the left pad, N."""
+    radius: float = 0.02
+    """Radius of the rigid sphere, m."""
+    q_max: float = 1.15
+    """Top of the tangential ramp, dimensionless: × μP for shear, × the Winkler contact's
+    friction-torque limit μ·P·8a/15 for twist."""
+    normal_ramp: float = 0.15
+    """The normal load ramps up from 0 over this time, s."""
+    settle: float = 0.1
+    """Hold at P after the normal ramp, before the tangential ramp starts, s."""
+    ramp_time: float = 0.6
+    """Duration of the tangential ramp from 0 to its top, s (the run ends with it)."""
+    time_step: float = 0.003
+    """Plant (SAP) step, which is also the sample period, s."""
+    slip_ratio: float = 0.98
+    """A contact cell slips once |F_t| ≥ this × μ·F_n, dimensionless, in (0, 1]."""
+    sphere_mu: float = 0.8
+    """Coulomb coefficient of the sphere (static = dynamic), dimensionless; Drake combines it with
+    ``gripper.gel.mu`` (2μ₁μ₂/(μ₁+μ₂))."""
+
+    def resolved_gripper(self) -> GripperParams:
+        """A copy of ``gripper`` with the ``distributed`` pad: the gripper the run uses."""
+        gp = copy.deepcopy(self.gripper)
+        gp.gel.shear_model = "distributed"
+        return gp
+
+    def validate(self) -> None:
+        """Raises ValueError naming the offending ``PartialSlipParams.`` field (or the gripper's,
+        ``gripper.…``)."""
+        self.resolved_gripper().validate()
+        P = "PartialSlipParams."
+        if self.load not in LOADS:
+            raise ValueError(f"{P}load must be 'shear' or 'twist', got {self.load!r}")
+        check_positive_fields(self, P, ("normal_force", "radius", "q_max", "normal_ramp", "ramp_time",
+                                        "time_step", "sphere_mu"))
+        check_nonnegative(P + "settle", self.settle)
+        if not 0 < check_real(P + "slip_ratio", self.slip_ratio) <= 1:
+            raise ValueError(f"{P}slip_ratio must be in (0, 1], got {self.slip_ratio}")
+
+
+def run_partial_slip(params: PartialSlipParams) -> PartialSlipResult:
+    """Presses a sphere into the left pad with ``params.normal_force`` (N) and ramps a tangential
+    force along S y (``load="shear"``) or a torque about S x (``load="twist"``) to ``params.q_max``
+    × its gross-slip limit over ``params.ramp_time`` (s); see the module docstring for the rig and
+    :class:`PartialSlipParams` for the set-up.
+
+    Raises ValueError for a bad ``params`` (:meth:`PartialSlipParams.validate`, before anything is
+    built) and RuntimeError (from Drake) if the SAP solver fails to converge.
+    """
+    if not isinstance(params, PartialSlipParams):
+        raise TypeError(f"run_partial_slip takes a PartialSlipParams, e.g. PartialSlipParams(load='twist'), "
+                        f"got {type(params).__name__}")
+    params.validate()
+
     from pydrake.geometry import Sphere
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
@@ -130,12 +200,13 @@ def run_partial_slip(gripper: GripperParams | None = None, *, load: str = "shear
     from tacman_drake.proximity import rigid_hydroelastic_properties
     from tacman_drake.studies.slip import combine_mu
 
-    if load not in ("shear", "twist"):
-        raise ValueError(f"load must be 'shear' or 'twist', got {load!r}")
     wall0 = time.perf_counter()
-    gp = copy.deepcopy(gripper) if gripper is not None else GripperParams()
-    gp.gel.shear_model = "distributed"
+    gp = params.resolved_gripper()
     gel = gp.gel
+    # The fields the rig below reads.
+    load, normal_force, radius, q_max = params.load, params.normal_force, params.radius, params.q_max
+    normal_ramp, settle, ramp_time = params.normal_ramp, params.settle, params.ramp_time
+    time_step, slip_ratio, sphere_mu = params.time_step, params.slip_ratio, params.sphere_mu
     mu = combine_mu(gel.mu, sphere_mu)
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
