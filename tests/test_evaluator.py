@@ -185,3 +185,25 @@ def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
         if "articulation" in before[key]:  # read at the end: the loop sometimes one servo tick later
             a, b = before[key]["articulation"], after[key]["articulation"]
             assert a["kind"] == b["kind"] and abs(a["n"] - b["n"]) <= 1, key
+
+
+def test_the_front_door_refactor_changed_no_record_of_the_smoke_suite():
+    """Issue 20's clean-up (the shared value checks, the handle link written once, the studies'
+    dataclasses, the port blocks from one list): the smoke suite's records at b36a41c equal those
+    at b62a609 in every field but the commit, wall time and real-time factor."""
+    import json
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+    def load(name):
+        return {(r["scenario"], r["method"]): r for r in map(json.loads, open(results / name))}
+
+    before, after = load("eval_smoke_b62a609.jsonl"), load("eval_smoke_b36a41c.jsonl")
+    assert set(before) == set(after) and len(before) == 24
+    assert {r["git_commit"][:7] for r in after.values()} == {"b36a41c"}
+    ignored = {"git_commit", "wall_time_s", "rtf"}
+    for key in before:
+        a = {f: v for f, v in before[key].items() if f not in ignored}
+        b = {f: v for f, v in after[key].items() if f not in ignored}
+        assert a == b, key
