@@ -151,24 +151,39 @@ def _target(key, fem, rigid, dist):
     return f"{ratio:.2f}× rigid's, {TARGETS[key]}", ratio <= 0.5
 
 
-def table(rigid_run, dist_run=None, title=None) -> str:
+def model_name(run) -> str:
+    """The pad a run read: ``distributed pad`` (gel.shear_model), ``layer field`` (the rigid pad
+    read through gel.marker_field layer) or ``rigid pad``."""
+    gel = run["summary"].get("params", {}).get("gel", {})
+    if gel.get("shear_model") == "distributed":
+        return "distributed pad"
+    if gel.get("marker_field") == "layer":
+        return "layer field"
+    return "rigid pad"
+
+
+def table(rigid_run, *other_runs, title=None) -> str:
+    """The table: the FEM pad and the rigid pad (``rigid_run``), then each of ``other_runs`` (the
+    distributed pad's, the layer field's: runs on the same FEM fields) with the targets (issue 13's
+    for the distributed pad, the same for every model) and whether they are met."""
     head = [f"### {title}", ""] if title else []
     cols = ["load", "quantity", "FEM", "rigid pad"]
-    if dist_run:
-        cols += ["distributed pad", "target (issue 13)", "met"]
+    for k, run in enumerate(other_runs):
+        target = "target (issue 13)" if len(other_runs) == 1 else f"{model_name(run)}: target"
+        cols += [model_name(run), target, "met"]
     rows = head + ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for load in LOADS:
         if load not in rigid_run:
             continue
         fem = metrics(rigid_run, load, "fem")
         rig = metrics(rigid_run, load, "hydro")
-        dist = metrics(dist_run, load, "hydro") if dist_run and load in dist_run else None
+        others = [metrics(run, load, "hydro") if load in run else None for run in other_runs]
         for k, (label, cell, key) in enumerate(ROWS[load]):
             cells = [load if k == 0 else "", label, cell(fem), cell(rig)]
-            if dist_run:
-                cells.append(cell(dist) if dist else "—")
-                if key and dist:
-                    text, met = _target(key, fem, rig, dist)
+            for other in others:
+                cells.append(cell(other) if other else "—")
+                if key and other:
+                    text, met = _target(key, fem, rig, other)
                     cells += [text, "yes" if met else "**no**"]
                 else:
                     cells += ["", ""]
@@ -179,19 +194,17 @@ def table(rigid_run, dist_run=None, title=None) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("npz", nargs="+",
-                        help="the rigid pad's cross-check, then optionally the distributed pad's")
+                        help="the rigid pad's cross-check, then the other models' on its FEM fields "
+                             "(the distributed pad's, the layer field's)")
     parser.add_argument("--out", default=None, metavar="F.md",
                         help="write the table here (default: stdout only)")
     args = parser.parse_args(argv)
-    if len(args.npz) > 2:
-        parser.error("at most two files: the rigid pad's run and the distributed pad's")
     try:
         runs = [load_run(p) for p in args.npz]
     except ValueError as e:
         print(f"fem_table: {e}", file=sys.stderr)
         return 1
-    text = table(runs[0], runs[1] if len(runs) > 1 else None,
-                 title=TITLE + ", ".join(Path(p).name for p in args.npz))
+    text = table(runs[0], *runs[1:], title=TITLE + ", ".join(Path(p).name for p in args.npz))
     if args.out:
         write_text_atomic(args.out, text)
     print(text, end="")

@@ -20,7 +20,7 @@ takes about five minutes. --smoke is a tiny version (coarse mesh, 30 ms) for the
 
 Usage:
   python diagrams/fem_crosscheck.py [--resolution 12x12x3] [--loads press,shear,twist]
-      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed]
+      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed] [--marker_field rigid|layer]
       [--fem_from results/fem.npz] [--smoke]
 """
 
@@ -94,6 +94,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--shear_model", choices=("rigid", "distributed"), default=None,
                         help="gel shear model of the pad under test (default: the scenario's "
                              "gripper.gel.shear_model)")
+    parser.add_argument("--marker_field", choices=("rigid", "layer"), default=None,
+                        help="marker field of the rigid pad under test (default: the scenario's "
+                             "gripper.gel.marker_field)")
     parser.add_argument("--fem_from", type=Path, default=None,
                         help="reuse the FEM pad's results from this earlier --out .npz (same loads "
                              "and FEM parameters) instead of simulating it")
@@ -251,6 +254,9 @@ def main(argv=None) -> int:
         gripper = load_scenario(args.scenario).gripper
         if args.shear_model is not None:
             gripper.gel.shear_model = args.shear_model
+        if args.marker_field is not None:
+            gripper.gel.marker_field = args.marker_field
+        gripper.gel.validate()
     except ValueError as e:
         print(f"fem_crosscheck: {e}", file=sys.stderr)
         return 2

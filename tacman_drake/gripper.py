@@ -35,6 +35,7 @@ from tacman_drake.validation import check_int, check_nonnegative, check_positive
 SIDES = ("left", "right")
 CHAIN_LINK_MASS = 0.001  # kg: each of the two small links of a pad's shear chain (y, then z)
 SHEAR_MODELS = ("rigid", "distributed")
+MARKER_FIELDS = ("rigid", "layer")
 
 
 @dataclass
@@ -105,6 +106,20 @@ class GelParams:
     the whole layer; a linear through-thickness profile would give thickness/3, which spreads the
     shear less than the FEM pad does (README "FEM cross-check")."""
 
+    marker_field: str = "rigid"
+    """How the ``rigid`` pad's markers show its contact. ``rigid`` (default): every marker shears by
+    the pad body's translation and twist, ΔN is the contact's penetration under it. ``layer``: the
+    bonded elastic layer's surface displacement under the simulated contact — its penetration,
+    its hydroelastic pressure as local Coulomb limits, and the pad's shear force and twist torque on
+    its joints — through the layer's influence functions (:mod:`tacman_drake.gel_layer`); the
+    physics is the same."""
+    poissons_ratio: float = 0.45
+    """Poisson's ratio ν of the gel, for the ``layer`` marker field (the FEM cross-check's gel)."""
+    layer_grid: int = 2
+    """Grid nodes per marker pitch of the ``layer`` marker field, per side: 2 (default, 1.5 mm at
+    the default pitch) gives a stuck 15 mm plate the FEM pad's torsional stiffness within 3 %;
+    1 (the markers' own grid) is cheaper and 35 % too soft in torsion."""
+
     def k_theta(self) -> float:
         if self.torsional_stiffness is not None:
             return self.torsional_stiffness
@@ -164,6 +179,16 @@ class GelParams:
         check_nonnegative("gripper.gel.hunt_crossley_dissipation", self.hunt_crossley_dissipation)
         if self.torsional_stiffness is not None and not self.torsional_stiffness > 0:
             raise ValueError("gripper.gel.torsional_stiffness must be positive or null")
+        if self.marker_field not in MARKER_FIELDS:
+            raise ValueError(f"gripper.gel.marker_field must be one of {', '.join(MARKER_FIELDS)}, "
+                             f"got {self.marker_field!r}")
+        if self.marker_field == "layer" and self.shear_model != "rigid":
+            raise ValueError("gripper.gel.marker_field layer reads the rigid pad: it needs "
+                             "gripper.gel.shear_model rigid (the distributed pad has its own readout)")
+        if isinstance(self.layer_grid, bool) or not isinstance(self.layer_grid, int) or self.layer_grid < 1:
+            raise ValueError(f"gripper.gel.layer_grid must be an integer >= 1, got {self.layer_grid!r}")
+        if not (isinstance(self.poissons_ratio, (int, float)) and 0 <= self.poissons_ratio < 0.5):
+            raise ValueError(f"gripper.gel.poissons_ratio must be in [0, 0.5), got {self.poissons_ratio!r}")
         if self.shear_model not in SHEAR_MODELS:
             raise ValueError(f"gripper.gel.shear_model must be one of {', '.join(SHEAR_MODELS)}, "
                              f"got {self.shear_model!r}")

@@ -36,6 +36,7 @@ from pydrake.systems.framework import LeafSystem
 
 from tacman_drake.frames import STAMP_SIZE, frame_fate, frames_in_flight, update_ticks
 from tacman_drake.gel_field import cell_centres, interpolation_matrix, layer_response_matrix
+from tacman_drake.gel_layer import LayerReadout
 from tacman_drake.gripper import GelParams, pad_body_names
 
 _BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
@@ -49,6 +50,11 @@ def _transform_to_array(X: RigidTransform) -> np.ndarray:
 
 def _array_to_transform(a: np.ndarray) -> RigidTransform:
     return RigidTransform(RotationMatrix(np.asarray(a[:9]).reshape(3, 3)), np.asarray(a[9:12]))
+
+
+def _twist_about_x(R: np.ndarray) -> float:
+    """The rotation angle of R about x (rad): atan2(R_zy − R_yz, R_yy + R_zz)."""
+    return float(np.arctan2(R[2, 1] - R[1, 2], R[1, 1] + R[2, 2]))
 
 
 def fan_triangles(face_data: np.ndarray) -> np.ndarray:
@@ -197,12 +203,18 @@ class GelSightSensor(LeafSystem):
 
     - ``frame_stamp``: [t_capture (s), sequence number] of the published frame (its exposure time
       and the camera's frame counter, frame 0 at t = 0).
+
+    With ``gel.marker_field`` ``layer`` the rigid pad's markers show the bonded layer's surface
+    displacement under the contact (:mod:`tacman_drake.gel_layer`): ΔN may then be negative
+    beside a contact (the layer bulges), and the shear falls off away from it. ``scene_graph``
+    (optional) gives the contact pair's friction for the layer's local Coulomb limits (Drake's
+    combination of both geometries' ``coulomb_friction``); without it the gel's own ``mu``.
     """
 
     def __init__(self, plant: MultibodyPlant, side: str, gel: GelParams, *, period: float = 0.01,
                  noise_std: float = 0.0, seed: int = 0, gripper_instance=None, dropout: float = 0.0,
                  latency: float = 0.0, frame_drop: float = 0.0, fault=None, latency_jitter: float = 0.0,
-                 frame_repeat: float = 0.0, arrival_resolution: float = 0.005):
+                 frame_repeat: float = 0.0, arrival_resolution: float = 0.005, scene_graph=None):
         super().__init__()
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -238,6 +250,11 @@ class GelSightSensor(LeafSystem):
         self._noise_std = float(noise_std)
         self._seed = int(seed)
         self._distributed = gel.distributed
+        self._layer = LayerReadout(gel) if gel.marker_field == "layer" else None
+        self.last_layer_solution = None  # the layer's latest ContactSolution (marker_field layer)
+        self._gel_mu = float(gel.mu)
+        self._inspector = None if scene_graph is None else scene_graph.model_inspector()
+        self._pair_mu_cache = {}
         if self._distributed:
             cells = [plant.GetBodyByName(name, **kw) for name in pad_body_names(gel, side)]
             self._cell_indices = np.array([int(b.index()) for b in cells])
@@ -338,9 +355,11 @@ class GelSightSensor(LeafSystem):
         X_WG = body_poses[self._base_index] @ self._X_BG
         X_SP = X_WS.inverse() @ X_WP
         X_PW = X_WP.inverse()
-        depth = np.zeros(self._n)
-        press = np.zeros(self._n)
-        yz = self._p_PM[:, 1:]
+        layer = self._layer
+        yz = self._p_PM[:, 1:] if layer is None else layer.grid
+        depth = np.zeros(len(yz))
+        press = np.zeros(len(yz))
+        mu = np.full(len(yz), self._gel_mu)
         for k in range(contact_results.num_hydroelastic_contacts()):
             surface = contact_results.hydroelastic_contact_info(k).contact_surface()
             if surface.id_M() not in self._pad_geometries and surface.id_N() not in self._pad_geometries:
@@ -349,9 +368,30 @@ class GelSightSensor(LeafSystem):
             deeper = d > depth
             depth[deeper] = d[deeper]
             press[deeper] = p[deeper]
+            if layer is not None:
+                other = surface.id_N() if surface.id_M() in self._pad_geometries else surface.id_M()
+                mu[deeper] = self._pair_mu(other)
+        if layer is not None:
+            self.last_layer_solution = solution = layer.solve(
+                depth, press, X_SP.translation()[1:], _twist_about_x(X_SP.rotation().matrix()), mu)
+            return (layer.markers(solution), press[layer.marker_nodes], X_WG.inverse() @ X_WS)
         p_SM = self._p_PM @ X_SP.rotation().matrix().T + X_SP.translation()
         p_SM[:, 0] = depth
         return p_SM, press, X_WG.inverse() @ X_WS
+
+    def _pair_mu(self, geometry_id) -> float:
+        """The contact pair's Coulomb friction (Drake's combination 2·μ1·μ2/(μ1 + μ2) of the gel's
+        and the other geometry's dynamic friction); the gel's own without a ``scene_graph``."""
+        mu = self._pair_mu_cache.get(geometry_id)
+        if mu is None:
+            mu = self._gel_mu
+            if self._inspector is not None:
+                props = self._inspector.GetProximityProperties(geometry_id)
+                if props is not None and props.HasProperty("material", "coulomb_friction"):
+                    other = props.GetProperty("material", "coulomb_friction").dynamic_friction()
+                    mu = 2 * mu * other / (mu + other) if mu + other > 0 else 0.0
+            self._pair_mu_cache[geometry_id] = mu
+        return mu
 
     def _read_distributed(self, contact_results, body_poses):
         """A segmented pad: the cells' displacements in S (their body poses) are the forces their

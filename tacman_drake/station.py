@@ -312,7 +312,7 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
             plant, side, scenario.gel, period=s.period, noise_std=s.noise_std, seed=s.seed + 7919 * k,
             gripper_instance=gripper, dropout=s.dropout, latency=s.latency, frame_drop=s.frame_drop,
             fault=s.fault, latency_jitter=s.latency_jitter, frame_repeat=s.frame_repeat,
-            arrival_resolution=s.arrival_resolution))
+            arrival_resolution=s.arrival_resolution, scene_graph=scene_graph))
         builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.ExportOutput(sensor.get_markers_output_port(), f"markers_{side}")

@@ -5,8 +5,8 @@ the bottom layer (what analysis/ and the batch store use) never loads pydrake.
 The layers, bottom up (README "Layout"):
 
 0. pure: schema, io, validation, categories, frames, marker_filter, perturb, contact, articulation,
-   episode_log, state_codec, resources, lcm_hub, lcmtypes, batch.store / tables / runner — no pydrake
-   at import time;
+   episode_log, state_codec, gel_field, gel_layer, resources, lcm_hub, lcmtypes, batch.store /
+   tables / runner — no pydrake at import time;
 1. params and objects: the methods' parameter dataclasses, gripper (gel params + SDFormat),
    objects (params, SDFormat, kinematics);
 2. scenario: the dataclasses and their YAML; overlay (dotted-path fields laid over a scenario);
@@ -31,7 +31,7 @@ PKG = Path(__file__).resolve().parents[1] / "tacman_drake"
 LAYERS = [
     ["schema", "io", "validation", "categories", "frames", "marker_filter", "perturb", "contact",
      "articulation", "episode_log", "state_codec",
-     "gel_field", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm",
+     "gel_field", "gel_layer", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm",
      "lcmtypes.tacman_lcm.tactile_frame", "lcmtypes.tacman_lcm.gripper_state",
      "lcmtypes.tacman_lcm.gripper_command",
      "batch", "batch.store", "batch.tables", "batch.runner"],
