@@ -19,8 +19,10 @@ Winkler column). ``gripper.gel.marker_field: layer`` reads the same physics thro
   (m/N, scaling as 1/E): ``C[3i + a, 3j + b]`` is u_a at node i for f_b at node j, a, b ∈
   (x, y, z) of the sensor frame S.
 - **The contact problem** (:func:`solve_contact`). Nodes where the simulated contact surface
-  reaches the gel (its penetration d_i > 0) are in contact. Their normal displacement is the
-  penetration (the contact's geometry); their tangential displacement is one rigid motion
+  reaches the gel (its penetration d_i > 0) are in contact. Their normal displacement has the
+  contact's shape, the penetration profile scaled so that the layer carries the contact's
+  simulated normal force (the rigid pad's hydroelastic layer is a third as stiff as the bonded
+  layer, so its penetration is three times the layer's); their tangential displacement is one rigid motion
   (δ, θ) of the stuck contact — the handle does not move over a stuck gel surface — and the
   tangential forces carry the pad's simulated shear force F = k_s·u and twist torque τ = k_θ·θ
   (its joints' springs, what the contact transmits). Where a node's tangential force would
@@ -196,8 +198,8 @@ def solve_contact(C: np.ndarray, grid: np.ndarray, depth: np.ndarray, mu: np.nda
     the contact's penetration at each node, m (≤ 0: not in contact); ``mu``: (m,) the contact's
     friction coefficient at each node; ``normal_force``: the normal force the contact carries, N;
     ``force_t``: (F_y, F_z) its shear force, N; ``torque``: its twist about S x through the face
-    centre, N·m. The layer's surface takes the contact's shape (the penetration profile, less a
-    uniform approach Δ that makes the layer carry ``normal_force``), its stuck part one rigid
+    centre, N·m. The layer's surface takes the contact's shape (the penetration profile, scaled
+    so that the layer carries ``normal_force``), its stuck part one rigid
     tangential motion, and a node whose tangential force would pass μ times its normal force
     slips at that limit, along the force (iterated to ``tolerance``, N).
     """
@@ -245,9 +247,11 @@ def solve_contact(C: np.ndarray, grid: np.ndarray, depth: np.ndarray, mu: np.nda
 
 def _solve_active(C, grid, depth, normal_force, force_t, torque, contact, slipping, slip_force):
     """One linear solve for a given contact and slip set: unknowns f_x (contact nodes), f_y, f_z
-    (stuck contact nodes), δ_y, δ_z, θ and the approach Δ; the slipping nodes' tangential forces
-    are given (``slip_force``). The matrix depends on the two sets alone: its factorisation is
-    reused while they stay (a held grasp)."""
+    (stuck contact nodes), δ_y, δ_z, θ and the scale s of the contact's shape (u_x = s·depth);
+    the slipping nodes' tangential forces are given (``slip_force``).
+
+    The matrix without s depends on the two sets alone: its factorisation is reused while they
+    stay (a held grasp); s follows from Σ f_x = N by one more solve (a bordered system)."""
     m = len(grid)
     c = np.flatnonzero(contact)
     s = np.flatnonzero(contact & ~slipping)
@@ -264,16 +268,20 @@ def _solve_active(C, grid, depth, normal_force, force_t, torque, contact, slippi
     nf = len(cols)
     fixed = np.zeros((m, 3))
     fixed[p, 1:] = slip_force[p]
-    b = np.zeros(nf + 4)
+    b = np.zeros(nf + 3)
     if p.size:  # the slipping nodes' given forces, moved to the right-hand side
         b[:nf] = -(C[np.ix_(cols, 3 * p + 1)] @ slip_force[p, 0]
                    + C[np.ix_(cols, 3 * p + 2)] @ slip_force[p, 1])
-    b[:nc] += depth[c]  # normal rows: u_x = depth − Δ
     fp = slip_force[p]
-    b[nf:nf + 4] = (force_t[0] - fp[:, 0].sum(), force_t[1] - fp[:, 1].sum(),
-                    torque - np.sum(grid[p, 0] * fp[:, 1] - grid[p, 1] * fp[:, 0]), normal_force)
-    x = np.zeros(nf + 4)
-    x[keep] = _lu_solve(factors, b[keep])
+    b[nf:] = (force_t[0] - fp[:, 0].sum(), force_t[1] - fp[:, 1].sum(),
+              torque - np.sum(grid[p, 0] * fp[:, 1] - grid[p, 1] * fp[:, 0]))
+    d = np.zeros(nf + 3)
+    d[:nc] = depth[c]  # the contact's shape, on the normal rows
+    x_b, x_d = np.zeros(nf + 3), np.zeros(nf + 3)
+    x_b[keep], x_d[keep] = _lu_solve(factors, np.stack([b[keep], d[keep]], axis=1)).T
+    denominator = x_d[:nc].sum()
+    scale = (normal_force - x_b[:nc].sum()) / denominator if denominator > 0 else 0.0
+    x = x_b + scale * x_d
     f = fixed
     f[c, 0] = x[:nc]
     f[s, 1] = x[nc:nc + ns]
@@ -286,29 +294,28 @@ _LU_CACHE_SIZE = 32
 
 
 def _factor(C, grid, c, s):
-    """The factorised matrix of :func:`_solve_active`'s system for contact nodes ``c`` and stuck
-    nodes ``s``: (factors, the force unknowns' dofs, the unknowns kept)."""
+    """The factorised matrix of :func:`_solve_active`'s system (without the shape's scale) for
+    contact nodes ``c`` and stuck nodes ``s``: (factors, the force unknowns' dofs, the unknowns
+    kept)."""
     import scipy.linalg as sla
 
     nc, ns = len(c), len(s)
     # Unknown force columns: x at contact nodes, y and z at stuck ones; the same dofs' displacement rows.
     cols = np.concatenate([3 * c, 3 * s + 1, 3 * s + 2])
     nf = len(cols)
-    A = np.zeros((nf + 4, nf + 4))
+    A = np.zeros((nf + 3, nf + 3))
     A[:nf, :nf] = C[np.ix_(cols, cols)]
-    A[:nc, nf + 3] = 1.0  # normal rows: + Δ
     # Tangential rows of stuck nodes: u_t − δ − θ·(−z, y) = 0.
     ry, rz = grid[s, 0], grid[s, 1]
     iy, iz = nc + np.arange(ns), nc + ns + np.arange(ns)
     A[iy, nf], A[iz, nf + 1] = -1.0, -1.0
     A[iy, nf + 2], A[iz, nf + 2] = rz, -ry
-    # Equilibrium: Σ f_t = F, Σ (y f_z − z f_y) = τ, Σ f_x = N.
+    # Equilibrium: Σ f_t = F, Σ (y f_z − z f_y) = τ.
     A[nf, nc:nc + ns] = 1.0
     A[nf + 1, nc + ns:nf] = 1.0
     A[nf + 2, nc:nc + ns], A[nf + 2, nc + ns:nf] = -rz, ry
-    A[nf + 3, :nc] = 1.0
     # Gross slip (no stuck node): the shear force and torque are what friction gives, not unknowns.
-    keep = np.arange(nf + 4) if ns else np.r_[np.arange(nc), nf + 3]
+    keep = np.arange(nf + 3) if ns else np.arange(nc)
     A = A[np.ix_(keep, keep)]
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", sla.LinAlgWarning)  # singular: detected below
