@@ -20,8 +20,8 @@ takes about five minutes. --smoke is a tiny version (coarse mesh, 30 ms) for the
 
 Usage:
   python diagrams/fem_crosscheck.py [--resolution 12x12x3] [--loads press,shear,twist]
-      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed] [--marker_field rigid|layer]
-      [--fem_from results/fem.npz] [--smoke]
+      [--simulation_time 0.5] [--out results/fem.npz] [--shear_model rigid|distributed]
+      [--marker_field rigid|layer] [--fem_from results/fem.npz] [--smoke]
 """
 
 import argparse

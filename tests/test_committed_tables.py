@@ -14,6 +14,7 @@ The pages show a committed table only by including its file (a MyST ```{include}
 docs/results/NAME.md): a page (or the README) holding a hand copy of any row of one fails here.
 """
 
+import json
 import re
 import shlex
 import shutil
@@ -67,6 +68,11 @@ def _regenerate(text: str) -> str:
     if m:  # analysis/fem_table.py
         ft = _script(ROOT / "analysis" / "fem_table.py")
         return ft.table(*[ft.load_run(RESULTS / n) for n in m.group(1).split(", ")], title=title)
+    m = re.match(r"δ0 slip test on the FEM pad: from (\S+\.jsonl) ", title)
+    if m:  # diagrams/fem_slip_test.py
+        fst = _script(ROOT / "diagrams" / "fem_slip_test.py")
+        lines = (RESULTS / m.group(1)).read_text(encoding="utf-8").splitlines()
+        return fst.markdown([json.loads(line) for line in lines if line.strip()], m.group(1))
     raise AssertionError(f"no generator known for a table titled {title!r}")
 
 

@@ -41,7 +41,8 @@ LAYERS = [
     ["proximity", "sensor", "preprocess", "baselines", "impedance", "tactile", "controller", "servo",
      "methods", "evaluator", "priors", "arm", "replay", "station"],
     ["library", "catalog"],
-    ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem", "studies.partial_slip"],
+    ["evaluation", "bench", "hardware", "studies", "studies.slip", "studies.fem", "studies.fem_slip",
+     "studies.partial_slip"],
     ["batch.suite", "batch.sweep", "batch.experiments"],
     ["cli"],
 ]

@@ -431,6 +431,19 @@ def _plant_config(time_step: float) -> MultibodyPlantConfig:
                                 contact_model="hydroelastic_with_fallback")
 
 
+def plant_config(time_step: float) -> MultibodyPlantConfig:
+    """The plant configuration of both rigs (SAP, hydroelastic with fallback) at ``time_step``, s:
+    for other rigs that load the same FEM pad (:mod:`tacman_drake.studies.fem_slip`)."""
+    return _plant_config(time_step)
+
+
+def material_model(name: str) -> MaterialModel:
+    """Drake's ``MaterialModel`` for a ``FemParams.material`` name; ValueError for another name."""
+    if name not in _MATERIALS:
+        raise ValueError(f"FemParams.material must be one of {', '.join(_MATERIALS)}, got {name!r}")
+    return _MATERIALS[name]
+
+
 class FemRig:
     """The FEM pad (S = world) bonded to a backing, loaded by the loader."""
 
