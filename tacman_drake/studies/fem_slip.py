@@ -76,7 +76,7 @@ import numpy as np
 
 from tacman_drake.gripper import GelParams
 from tacman_drake.studies.fem import FemParams, material_model
-from tacman_drake.studies.slip import PAPER_DELTA0, combine_mu, fit_delta0, predicted_delta0
+from tacman_drake.studies.slip import PAPER_DELTA0, PullTrial, combine_mu, fit_delta0, predicted_delta0
 from tacman_drake.validation import (
     check_int,
     check_nonnegative,
@@ -329,7 +329,7 @@ class FemSlipParams:
 # ----------------------------------------------------------------------------------------------
 
 @dataclass
-class FemSlipTrial:
+class FemSlipTrial(PullTrial):
     """One press-and-pull trial on the FEM pad (:func:`run_fem_slip_trial`).
 
     Arrays over samples have length T (one per plant step, ``t`` ascending); per-marker arrays
@@ -394,19 +394,6 @@ class FemSlipTrial:
     """F_t ≥ this × μ·F_n counts as full friction (``full_friction_index``)."""
     wall_time: float = 0.0
 
-    @property
-    def slipped(self) -> bool:
-        return self.onset_index >= 0
-
-    @property
-    def onset_time(self) -> float:
-        """Time of slip onset after the pull started, s (NaN if none)."""
-        return float(self.t[self.onset_index] - self.t_pull) if self.slipped else math.nan
-
-    @property
-    def pull_index(self) -> int:
-        """First sample of the pull."""
-        return int(np.searchsorted(self.t, self.t_pull - 1e-9))
 
     @property
     def peak_index(self) -> int:
@@ -522,18 +509,6 @@ class FemSlipTrial:
                          "rel_speed_at_full_friction": float(self.rel_speed[kf])})
         return base
 
-    def to_arrays(self, prefix: str = "") -> dict:
-        """Flat dict of numpy arrays for ``np.savez`` (keys ``prefix + field name``)."""
-        return {prefix + f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
-
-    @classmethod
-    def from_arrays(cls, data, prefix: str = "") -> FemSlipTrial:
-        kw = {}
-        for f in dataclasses.fields(cls):
-            v = np.asarray(data[prefix + f.name])
-            kw[f.name] = v if v.ndim > 0 else v.item()
-        kw["onset_index"] = int(kw["onset_index"])
-        return cls(**kw)
 
 
 # Stiff holds of the loader's z and twist axes (fem.py's).

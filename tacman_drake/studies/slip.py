@@ -231,8 +231,42 @@ class SlipTrialParams:
             check_positive(P + "plant_config.time_step", self.plant_config.time_step)
 
 
+class PullTrial:
+    """What a pull-to-slip trial's time series says about its onset: needs ``t`` (s), ``t_pull``
+    (s, the pull's start) and ``onset_index`` (−1: no slip), and its arrays round-trip through
+    ``np.savez`` (a dataclass subclass). Shared by :class:`SlipTrial` and
+    :class:`tacman_drake.studies.fem_slip.FemSlipTrial`."""
+
+    @property
+    def slipped(self) -> bool:
+        return self.onset_index >= 0
+
+    @property
+    def onset_time(self) -> float:
+        """Time of slip onset after the pull started, s (NaN if none)."""
+        return float(self.t[self.onset_index] - self.t_pull) if self.slipped else math.nan
+
+    @property
+    def pull_index(self) -> int:
+        """First sample of the pull."""
+        return int(np.searchsorted(self.t, self.t_pull - 1e-9))
+
+    def to_arrays(self, prefix: str = "") -> dict:
+        """(A dataclass's) flat dict of numpy arrays for ``np.savez`` (keys ``prefix + field name``)."""
+        return {prefix + f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_arrays(cls, data, prefix: str = "") -> PullTrial:
+        kw = {}
+        for f in dataclasses.fields(cls):
+            v = np.asarray(data[prefix + f.name])
+            kw[f.name] = v if v.ndim > 0 else v.item()
+        kw["onset_index"] = int(kw["onset_index"])
+        return cls(**kw)
+
+
 @dataclass
-class SlipTrial:
+class SlipTrial(PullTrial):
     """One squeeze-and-pull trial (:func:`run_slip_trial`).
 
     Arrays over samples have length T (sensor samples, ``t`` ascending); per-marker arrays are
@@ -285,19 +319,6 @@ class SlipTrial:
     """(2, n) contact markers at onset (at ``peak_index``)."""
     wall_time: float = 0.0
 
-    @property
-    def slipped(self) -> bool:
-        return self.onset_index >= 0
-
-    @property
-    def onset_time(self) -> float:
-        """Time of slip onset after the pull started, s (NaN if none)."""
-        return float(self.t[self.onset_index] - self.t_pull) if self.slipped else math.nan
-
-    @property
-    def pull_index(self) -> int:
-        """First sample of the pull."""
-        return int(np.searchsorted(self.t, self.t_pull - 1e-9))
 
     @property
     def peak_index(self) -> int:
@@ -400,18 +421,6 @@ class SlipTrial:
             "wall_time": self.wall_time,
         }
 
-    def to_arrays(self, prefix: str = "") -> dict:
-        """Flat dict of numpy arrays for ``np.savez`` (keys ``prefix + field name``)."""
-        return {prefix + f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
-
-    @classmethod
-    def from_arrays(cls, data, prefix: str = "") -> SlipTrial:
-        kw = {}
-        for f in dataclasses.fields(cls):
-            v = np.asarray(data[prefix + f.name])
-            kw[f.name] = v if v.ndim > 0 else v.item()
-        kw["onset_index"] = int(kw["onset_index"])
-        return cls(**kw)
 
 
 def run_slip_trial(params: SlipTrialParams) -> SlipTrial:
