@@ -172,8 +172,8 @@ class ContactSolution:
 
     force: np.ndarray
     """(m, 3) force of each grid node on the gel, N (x: normal, pressing in > 0; y, z)."""
-    displacement: np.ndarray
-    """(m, 3) surface displacement of every grid node, m."""
+    compliance: np.ndarray
+    """The influence matrix C it was solved with (m/N)."""
     contact: np.ndarray
     """(m,) bool: the node is in contact."""
     slipping: np.ndarray
@@ -181,6 +181,18 @@ class ContactSolution:
     rigid: np.ndarray
     """(δ_y, δ_z, θ): the stuck contact's rigid motion, m, m, rad."""
     iterations: int
+
+    @property
+    def displacement(self) -> np.ndarray:
+        """(m, 3) surface displacement of every grid node, m."""
+        return self.displacement_at(np.arange(len(self.force)))
+
+    def displacement_at(self, nodes: np.ndarray) -> np.ndarray:
+        """(k, 3) surface displacement of grid ``nodes``, m: only the contact's forces act."""
+        loaded = np.flatnonzero(np.any(self.force != 0.0, axis=1))
+        rows = (3 * np.asarray(nodes)[:, None] + np.arange(3)).ravel()
+        cols = (3 * loaded[:, None] + np.arange(3)).ravel()
+        return (self.compliance[np.ix_(rows, cols)] @ self.force[loaded].ravel()).reshape(-1, 3)
 
     @property
     def stuck_fraction(self) -> float:
@@ -241,8 +253,7 @@ def solve_contact(C: np.ndarray, grid: np.ndarray, depth: np.ndarray, mu: np.nda
         break
     if not contact.any():
         f = np.zeros((m, 3))
-    u = (C @ f.ravel()).reshape(m, 3)
-    return ContactSolution(f, u, contact, slipping, rigid, it)
+    return ContactSolution(f, C, contact, slipping, rigid, it)
 
 
 def _solve_active(C, grid, depth, normal_force, force_t, torque, contact, slipping, slip_force):
@@ -334,6 +345,21 @@ def _lu_solve(factors, b):
     return np.linalg.lstsq(data, b, rcond=None)[0]
 
 
+_BLAS_LIMIT = None
+
+
+def _one_blas_thread() -> None:
+    """Limits BLAS to one thread for the rest of the process (once). The layer's per-frame solves
+    are a few hundred unknowns: threads do not speed them, and on a busy machine a threaded
+    solve waits for its threads — measured 62 ms against 0.46 ms for one 193×193 solve under
+    load. Results are the same: only the layer field, which is opt-in, asks for it."""
+    global _BLAS_LIMIT
+    if _BLAS_LIMIT is None:
+        from threadpoolctl import threadpool_limits
+
+        _BLAS_LIMIT = threadpool_limits(limits=1, user_api="blas")
+
+
 class LayerReadout:
     """The ``layer`` marker field of one rigid pad (module docstring), for a gel's parameters:
     its influence functions, grid and the markers' nodes. ``markers(...)`` turns one instant's
@@ -357,6 +383,9 @@ class LayerReadout:
         self.node_area = (h * h * np.where((iy == 0) | (iy == ny - 1), 0.5, 1.0)
                           * np.where((iz == 0) | (iz == nz - 1), 0.5, 1.0))  # m², the hat's integral
         self.C = influence_matrix(geometry, float(gel.hydroelastic_modulus))
+        rows = (3 * self.marker_nodes[:, None] + np.arange(3)).ravel()
+        self._C_markers = np.ascontiguousarray(self.C[rows])  # the markers' rows, m/N
+        _one_blas_thread()
         self.k_s = float(gel.shear_stiffness)
         self.k_theta = float(gel.k_theta())
         self.rest = gel.marker_positions()
@@ -372,4 +401,4 @@ class LayerReadout:
 
     def markers(self, solution: ContactSolution) -> np.ndarray:
         """(n, 3) p_SM of the markers under ``solution``, m."""
-        return self.rest + solution.displacement[self.marker_nodes]
+        return self.rest + (self._C_markers @ solution.force.ravel()).reshape(-1, 3)
