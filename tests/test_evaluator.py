@@ -162,19 +162,20 @@ def test_failure_kind_follows_the_chain_of_causes():
     assert failure_kind(RuntimeError("SAP did not converge")) == "simulator_error"
 
 
+def _smoke_records(name):
+    """{(scenario, method): record} of a committed smoke-suite file in docs/results/."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / name
+    return {(r["scenario"], r["method"]): r for r in map(json.loads, open(path))}
+
+
 def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
     """The committed smoke records before (593701d: the hand-written polling loop) and after
     (b62a609: EpisodeEvaluator and the simulator monitor), all four methods: every outcome is the
     same; only the sampled maxima move (docs/architecture.md says why)."""
-    import json
-    from pathlib import Path
-
-    results = Path(__file__).resolve().parents[1] / "docs" / "results"
-
-    def load(name):
-        return {(r["scenario"], r["method"]): r for r in map(json.loads, open(results / name))}
-
-    before, after = load("eval_smoke_593701d.jsonl"), load("eval_smoke_b62a609.jsonl")
+    before, after = _smoke_records("eval_smoke_593701d.jsonl"), _smoke_records("eval_smoke_b62a609.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in before.values()} == {"593701d"}
     assert {r["git_commit"][:7] for r in after.values()} == {"b62a609"}
@@ -191,15 +192,7 @@ def test_the_front_door_refactor_changed_no_record_of_the_smoke_suite():
     """Issue 20's clean-up (the shared value checks, the handle link written once, the studies'
     dataclasses, the port blocks from one list): the smoke suite's records at b36a41c equal those
     at b62a609 in every field but the commit, wall time and real-time factor."""
-    import json
-    from pathlib import Path
-
-    results = Path(__file__).resolve().parents[1] / "docs" / "results"
-
-    def load(name):
-        return {(r["scenario"], r["method"]): r for r in map(json.loads, open(results / name))}
-
-    before, after = load("eval_smoke_b62a609.jsonl"), load("eval_smoke_b36a41c.jsonl")
+    before, after = _smoke_records("eval_smoke_b62a609.jsonl"), _smoke_records("eval_smoke_b36a41c.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in after.values()} == {"b36a41c"}
     ignored = {"git_commit", "wall_time_s", "rtf"}
