@@ -44,6 +44,7 @@ import functools
 import hashlib
 import os
 import warnings
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -268,7 +269,7 @@ def _solve_active(C, grid, depth, normal_force, force_t, torque, contact, slippi
     s = np.flatnonzero(contact & ~slipping)
     p = np.flatnonzero(slipping)
     nc, ns = len(c), len(s)
-    key = (id(C), contact.tobytes(), slipping.tobytes())
+    key = (_cache_id(C), contact.tobytes(), slipping.tobytes())
     lu = _LU_CACHE.get(key)
     if lu is None:
         lu = _factor(C, grid, c, s)
@@ -302,6 +303,23 @@ def _solve_active(C, grid, depth, normal_force, force_t, torque, contact, slippi
 
 _LU_CACHE: dict = {}
 _LU_CACHE_SIZE = 32
+_LIVE: set = set()  # ids of the influence matrices whose factorisations the cache holds
+
+
+def _cache_id(C: np.ndarray) -> int:
+    """``id(C)``, with its factorisations dropped when C is freed (so a new array at the same
+    address never finds the old matrix's factors)."""
+    key = id(C)
+    if key not in _LIVE:
+        _LIVE.add(key)
+        weakref.finalize(C, _forget, key)
+    return key
+
+
+def _forget(key: int) -> None:
+    _LIVE.discard(key)
+    for k in [k for k in _LU_CACHE if k[0] == key]:
+        del _LU_CACHE[k]
 
 
 def _factor(C, grid, c, s):

@@ -359,7 +359,7 @@ class GelSightSensor(LeafSystem):
         yz = self._p_PM[:, 1:] if layer is None else layer.grid
         depth = np.zeros(len(yz))
         press = np.zeros(len(yz))
-        mu = np.full(len(yz), self._gel_mu)
+        mu = None if layer is None else np.full(len(yz), self._gel_mu)
         for k in range(contact_results.num_hydroelastic_contacts()):
             surface = contact_results.hydroelastic_contact_info(k).contact_surface()
             if surface.id_M() not in self._pad_geometries and surface.id_N() not in self._pad_geometries:
