@@ -37,6 +37,7 @@ from tacman_drake.studies.fem import (
     FemParams,
     LoadParams,
     load_fem_runs,
+    resolution_arg,
     run_crosscheck,
 )
 from tacman_drake.io import atomic_output, json_line
@@ -44,19 +45,6 @@ from tacman_drake.catalog import load_scenario
 
 SMOKE_RESOLUTION = (4, 4, 1)
 SMOKE_TIME = 0.03
-
-
-def parse_resolution(text: str) -> tuple:
-    parts = text.replace(",", "x").lower().split("x")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError("resolution is NYxNZxNX cells, e.g. 12x12x3")
-    try:
-        res = tuple(int(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must be integers, got {text!r}")
-    if min(res) < 1:
-        raise argparse.ArgumentTypeError("resolution needs at least one cell per axis")
-    return res
 
 
 def parse_loads(text: str) -> tuple:
@@ -71,7 +59,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--resolution", type=parse_resolution, default=None,
+    parser.add_argument("--resolution", type=resolution_arg, default=None,
                         help="FEM cells along S y, S z, S x (thickness), e.g. 12x12x3 (default; "
                              "4x4x1 with --smoke)")
     parser.add_argument("--loads", type=parse_loads, default=LOADS,

@@ -42,7 +42,7 @@ import numpy as np
 
 from tacman_drake.catalog import load_scenario
 from tacman_drake.io import atomic_output, json_line
-from tacman_drake.studies.fem import FemParams
+from tacman_drake.studies.fem import FemParams, resolution_arg
 from tacman_drake.studies.fem_slip import (
     PAPER_DELTA0,
     FemSlipParams,
@@ -87,17 +87,6 @@ def positive(text: str) -> float:
     return value
 
 
-def parse_resolution(text: str) -> tuple:
-    parts = text.replace(",", "x").lower().split("x")
-    try:
-        res = tuple(int(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must be integers NYxNZxNX, got {text!r}")
-    if len(res) != 3 or min(res) < 1:
-        raise argparse.ArgumentTypeError(f"resolution is NYxNZxNX cells >= 1, e.g. 12x12x3; got {text!r}")
-    return res
-
-
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1],
@@ -113,7 +102,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--table_from", type=Path, default=None,
                         help="simulate nothing: write --table (default: stdout) from this earlier --out")
     parser.add_argument("--npz", type=Path, default=None, help="also save every trial's time series here")
-    parser.add_argument("--resolution", type=parse_resolution, default=None,
+    parser.add_argument("--resolution", type=resolution_arg, default=None,
                         help="FEM cells along S y, S z, S x (default 12x12x3; 4x4x1 with --smoke)")
     parser.add_argument("--time_step", type=positive, default=None, help="plant step, s (default 0.002)")
     parser.add_argument("--youngs_modulus", type=positive, default=None,

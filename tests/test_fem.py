@@ -14,9 +14,12 @@ import pytest
 
 from tacman_drake.studies.fem import (
     LOADS,
+    FemParams,
     LoadParams,
     covered_mask,
     make_gel_mesh,
+    parse_resolution,
+    run_crosscheck,
     summarize,
 )
 from tacman_drake.gripper import GelParams
@@ -288,3 +291,33 @@ def test_fem_pad_shears_like_the_analytic_layer():
     ratio = force_y / dS[:, 0].mean() / k_layer
     print(f"\nFEM shear stiffness {force_y / dS[:, 0].mean():.0f} N/m = {ratio:.3f} × G·A/H")
     assert 0.90 <= ratio <= 1.00, ratio
+
+
+@pytest.mark.parametrize("change, field", [
+    (dict(resolution=(4, 4)), r"FemParams\.resolution must be three"),
+    (dict(resolution=(4, 0, 1)), r"FemParams\.resolution\[1\]"),
+    (dict(youngs_modulus=-1.0), r"FemParams\.youngs_modulus"),
+    (dict(poissons_ratio=0.5), r"FemParams\.poissons_ratio"),
+    (dict(mass_density=0.0), r"FemParams\.mass_density"),
+    (dict(time_step=float("nan")), r"FemParams\.time_step"),
+    (dict(stiffness_damping=-0.1), r"FemParams\.stiffness_damping"),
+    (dict(material="jelly"), r"FemParams\.material must be one of"),
+])
+def test_fem_params_name_the_bad_field(change, field):
+    FemParams().validate()  # the defaults are valid
+    with pytest.raises(ValueError, match=field):
+        FemParams(**change).validate()
+    with pytest.raises(ValueError, match=field.replace("FemParams", "X\\.fem")):
+        FemParams(**change).validate("X.fem.")
+    with pytest.raises(ValueError, match=field):  # the cross-check checks before building
+        run_crosscheck(("shear",), fem=FemParams(**change))
+
+
+@pytest.mark.parametrize("text, expected", [("12x12x3", (12, 12, 3)), ("4,5,1", (4, 5, 1)),
+                                            ("8X8X2", (8, 8, 2))])
+def test_the_scripts_resolution_argument(text, expected):
+    assert parse_resolution(text) == expected
+    for bad, message in (("12x12", "NYxNZxNX cells >= 1"), ("0x4x4", "NYxNZxNX cells >= 1"),
+                         ("4xax1", "must be integers")):
+        with pytest.raises(ValueError, match=message):
+            parse_resolution(bad)

@@ -49,6 +49,7 @@ Nothing here is used by the station: it is an offline cross-check (``diagrams/fe
 
 from __future__ import annotations
 
+import argparse
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -86,6 +87,13 @@ from tacman_drake.contact import kabsch
 from tacman_drake.gripper import GelParams, GripperParams, make_gripper_sdf
 from tacman_drake.sensor import GelSightSensor
 from tacman_drake.proximity import rigid_hydroelastic_properties
+from tacman_drake.validation import (
+    check_int,
+    check_nonnegative,
+    check_positive,
+    check_positive_fields,
+    check_real,
+)
 
 LOADS = ("press", "shear", "twist")
 HYDRO_TIME_STEP = 0.003  # s, the station's plant step (tacman_drake.scenario)
@@ -256,6 +264,51 @@ class FemParams:
     def modulus(self, gel: GelParams) -> float:
         return float(self.youngs_modulus if self.youngs_modulus is not None
                      else gel.hydroelastic_modulus)
+
+    def validate(self, prefix: str = "FemParams.") -> None:
+        """Raises ValueError naming the offending field, ``prefix`` first (e.g.
+        ``FemSlipParams.fem.resolution[1]``)."""
+        F = prefix
+        try:
+            res = tuple(self.resolution)
+        except TypeError:
+            res = (self.resolution,)
+        if len(res) != 3:
+            raise ValueError(f"{F}resolution must be three cell counts (n_y, n_z, n_x), got {res}")
+        for k, r in enumerate(res):
+            check_int(f"{F}resolution[{k}]", r, 1)
+        if self.youngs_modulus is not None:
+            check_positive(F + "youngs_modulus", self.youngs_modulus)
+        if not 0 <= check_real(F + "poissons_ratio", self.poissons_ratio) < 0.5:
+            raise ValueError(f"{F}poissons_ratio must be in [0, 0.5), got {self.poissons_ratio}")
+        check_positive_fields(self, F, ("mass_density", "time_step", "contact_resolution_hint"))
+        check_nonnegative(F + "stiffness_damping", self.stiffness_damping)
+        try:
+            material_model(self.material)
+        except ValueError as e:
+            raise ValueError(str(e).replace("FemParams.", F)) from None
+
+
+def parse_resolution(text: str) -> tuple:
+    """``"NYxNZxNX"`` (or ``"NY,NZ,NX"``) → (n_y, n_z, n_x), each an int ≥ 1: the scripts'
+    ``--resolution`` type. ValueError saying what is wrong (argparse reports it as the
+    argument's error when raised as ``argparse.ArgumentTypeError``; see :func:`resolution_arg`)."""
+    parts = text.replace(",", "x").lower().split("x")
+    try:
+        res = tuple(int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"resolution must be integers NYxNZxNX, got {text!r}") from None
+    if len(res) != 3 or min(res) < 1:
+        raise ValueError(f"resolution is NYxNZxNX cells >= 1, e.g. 12x12x3; got {text!r}")
+    return res
+
+
+def resolution_arg(text: str) -> tuple:
+    """:func:`parse_resolution` as an argparse ``type`` (its ValueError → ArgumentTypeError)."""
+    try:
+        return parse_resolution(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 _MATERIALS = {"linear_corotated": MaterialModel.kLinearCorotated,
@@ -716,6 +769,7 @@ def run_crosscheck(loads=LOADS, *, gripper: Optional[GripperParams] = None,
     fem = fem or FemParams()
     lp = lp or LoadParams()
     lp.validate()
+    fem.validate()
     gel = gripper.gel
     for load in loads:
         if load not in LOADS:

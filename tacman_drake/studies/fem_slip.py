@@ -75,10 +75,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tacman_drake.gripper import GelParams
-from tacman_drake.studies.fem import FemParams, material_model
+from tacman_drake.studies.fem import FemParams
 from tacman_drake.studies.slip import PAPER_DELTA0, PullTrial, combine_mu, fit_delta0, predicted_delta0
 from tacman_drake.validation import (
-    check_int,
     check_nonnegative,
     check_positive,
     check_positive_fields,
@@ -299,22 +298,7 @@ class FemSlipParams:
         if not self.simulation_time > self.t_pull:
             raise ValueError(f"{P}simulation_time must exceed normal_ramp_time + settle_time = "
                              f"{self.t_pull} s (the start of the pull), got {self.simulation_time}")
-        F = P + "fem."
-        res = tuple(self.fem.resolution)
-        if len(res) != 3:
-            raise ValueError(f"{F}resolution must be three cell counts (n_y, n_z, n_x), got {res}")
-        for k, r in enumerate(res):
-            check_int(f"{F}resolution[{k}]", r, 1)
-        if self.fem.youngs_modulus is not None:
-            check_positive(F + "youngs_modulus", self.fem.youngs_modulus)
-        if not 0 <= check_real(F + "poissons_ratio", self.fem.poissons_ratio) < 0.5:
-            raise ValueError(f"{F}poissons_ratio must be in [0, 0.5), got {self.fem.poissons_ratio}")
-        check_positive_fields(self.fem, F, ("mass_density", "time_step", "contact_resolution_hint"))
-        check_nonnegative(F + "stiffness_damping", self.fem.stiffness_damping)
-        try:
-            material_model(self.fem.material)
-        except ValueError as e:
-            raise ValueError(f"{P}{str(e).replace('FemParams.', 'fem.')}") from None
+        self.fem.validate(P + "fem.")
         G = P + "gel."
         check_positive_fields(self.gel, G, ("width", "length", "thickness", "hydroelastic_modulus"))
         check_nonnegative(G + "mu", self.gel.mu)
