@@ -3,13 +3,16 @@
 ``tacman-drake bench SCENARIO --method M [--json]`` (tacman_drake.cli) runs, in one process:
 
 1. **the episode** (``run_episode(..., stop_on_success=True)``): its real-time factor with the two
-   GelSight sensors and the method in the loop, and the method's command sampled every
-   ``MONITOR_PERIOD``;
+   GelSight sensors and the method in the loop, and the method's two commands (X_WG_command,
+   grasp_force) recorded after every simulator step (:class:`CommandRecorder`, a
+   ``step_monitor``; its cost, a few µs a step, is inside this RTF);
 2. **the same episode, plant only**: a station built without the sensors
-   (``MakeTacManStation(..., sensors=False)``) driven open-loop by that command, linearly
-   interpolated (``PiecewisePose``), for the same simulated time — the physics without the
-   tactile readout or the method; the *sensing overhead* is the ratio of the two RTFs
-   (1 = free);
+   (``MakeTacManStation(..., sensors=False)``) driven open-loop by those commands, replayed
+   sample for sample (:class:`CommandReplay`), for the same simulated time. The plant receives
+   the episode's inputs at every step, so it repeats the episode's physics exactly —
+   ``replay_state_error`` is the largest difference of the plant's positions and velocities at
+   the end (0 when exact) — without the tactile readout or the method. The *sensing overhead* is
+   the ratio of the two RTFs (1 = free), the price of the sensors and the method alone;
 3. **a profile** of the episode under ``cProfile``: the time inside each sensor update, the
    method's callbacks, the differential-IK update and the evaluator (its samples and the
    simulator monitor), and the rest of the simulator's step (the
@@ -29,16 +32,20 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.trajectories import PiecewisePose
 
-from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.evaluation import run_episode, station_scenario
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation, station_info
 
 
 class CommandReplay(LeafSystem):
-    """Replays a recorded X_WG command (piecewise linear in time) and the grasp-force ramp.
+    """Replays the commands an episode sent the station, sample for sample.
+
+    ``times`` (s, increasing) are the episode's update instants and ``poses[i]`` (X_WG_command),
+    ``forces[i]`` (grasp_force, N) what the station read from the method at t_i
+    (:class:`CommandRecorder`). The output at time t is sample i with the largest t_i ≤ t
+    (compared exactly), so a replayed station is given at every update the inputs it read in
+    the episode.
 
     .. pydrake_system::
 
@@ -48,23 +55,71 @@ class CommandReplay(LeafSystem):
         - grasp_force
     """
 
-    def __init__(self, times, poses, grasp: GraspForceRamp):
+    def __init__(self, times, poses, forces):
         super().__init__()
-        self._trajectory = PiecewisePose.MakeLinear(list(times), list(poses))
-        self._grasp = grasp
+        self._times = np.asarray(times, dtype=float)
+        self._poses = [RigidTransform(X) for X in poses]
+        self._forces = np.asarray(forces, dtype=float).reshape(-1)
+        if not (len(self._times) == len(self._poses) == len(self._forces) > 0):
+            raise ValueError("CommandReplay needs as many poses and forces as times, at least one")
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
-                                       lambda c, o: o.set_value(RigidTransform(
-                                           self._trajectory.GetPose(c.get_time()).GetAsMatrix4())))
+                                       lambda c, o: o.set_value(self._poses[self._index(c)]))
         self.DeclareVectorOutputPort("grasp_force", 1,
-                                     lambda c, o: o.SetFromVector([self._grasp(c.get_time())]))
+                                     lambda c, o: o.SetFromVector([self._forces[self._index(c)]]))
+
+    def _index(self, context) -> int:
+        # the last sample at or before t, compared exactly: the episode had steps ending at both
+        # 0.15 and 0.15000000000000002 (the 3 ms and the 10 ms grids), with different ramp forces
+        return max(int(np.searchsorted(self._times, context.get_time(), side="right")) - 1, 0)
 
 
-def _plant_only_rtf(scenario: Scenario, times, poses, t_end: float) -> float:
+class CommandRecorder:
+    """A ``run_episode`` ``step_monitor``: what the station read from the method at every update
+    instant, and the plant's state at the end (to check that the replay is exact).
+
+    Drake's simulator applies a step's unrestricted updates (the tactile methods' ticks) before
+    its discrete updates (the plant, the differential IK), and calls its monitor at the end of
+    the step, before the next instant's updates. So the values the station read at t_i are the
+    method's outputs as they stand at the following monitor call, evaluated at time t_i: on a
+    context of the method's own holding a copy of its state, set back to t_i (the grasp force's
+    ramp depends on time; neither output depends on the method's inputs). The live context is
+    only read, so the recording changes nothing in the episode. A method that caches its grasp
+    force with its state (``GRASP_FORCE_TRACKS_TIME`` false: the paper's controller) gave the
+    station, during the grasp ramp, the value cached at the first read after its update, where
+    the replay gives the ramp at each instant: there ``replay_state_error`` is small, not 0
+    (≈ 1e-6 on the drawer)."""
+
+    def __init__(self):
+        self.times, self.poses, self.forces = [], [], []
+        self.final_state = None
+        self._t_prev = None
+        self._scratch = None
+
+    def _sample(self, view, t):
+        if self._scratch is None:
+            self._scratch = view.controller.CreateDefaultContext()
+        context = self._scratch
+        context.SetTimeStateAndParametersFrom(view.controller_context)
+        context.SetTime(t)
+        self.times.append(t)
+        self.poses.append(RigidTransform(view.controller.GetOutputPort("X_WG_command").Eval(context)))
+        self.forces.append(float(view.controller.GetOutputPort("grasp_force").Eval(context)[0]))
+
+    def __call__(self, t, view):
+        if self._t_prev is not None and t <= self._t_prev:
+            return
+        if self._t_prev is not None:
+            self._sample(view, self._t_prev)
+        self._t_prev = t
+        self.final_state = np.array(view.plant.GetPositionsAndVelocities(view.plant_context))
+
+
+def _plant_only_run(scenario: Scenario, recorder: CommandRecorder, t_end: float) -> tuple:
+    """(RTF, the plant's largest |Δ| of positions and velocities against the episode's at t_end)."""
     station = MakeTacManStation(scenario, sensors=False)
     builder = DiagramBuilder()
     builder.AddNamedSystem("station", station)
-    replay = builder.AddNamedSystem("replay", CommandReplay(
-        times, poses, GraspForceRamp(scenario.grasp.force, scenario.grasp.ramp_time)))
+    replay = builder.AddNamedSystem("replay", CommandReplay(recorder.times, recorder.poses, recorder.forces))
     builder.Connect(replay.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
     builder.Connect(replay.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
     diagram = builder.Build()
@@ -73,7 +128,10 @@ def _plant_only_rtf(scenario: Scenario, times, poses, t_end: float) -> float:
     simulator.Initialize()
     t0 = time.perf_counter()
     simulator.AdvanceTo(t_end)
-    return t_end / (time.perf_counter() - t0)
+    rtf = t_end / (time.perf_counter() - t0)
+    plant = station.GetSubsystemByName("plant")
+    x = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(simulator.get_context()))
+    return rtf, float(np.max(np.abs(x - recorder.final_state)))
 
 
 def _find(stats: pstats.Stats, file_suffix: str, func: str):
@@ -121,22 +179,17 @@ def _profile_split(scenario: Scenario, method: str, simulation_time) -> dict:
 
 def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> dict:
     """The three measurements of the module docstring, as one JSON-ready dict."""
-    times, poses = [], []
-
-    def monitor(t, view):
-        times.append(t)
-        poses.append(RigidTransform(view.controller.GetOutputPort("X_WG_command").Eval(
-            view.controller_context)))
-
+    recorder = CommandRecorder()
     record = run_episode(scenario, method, simulation_time=simulation_time, stop_on_success=True,
-                         monitor=monitor)
+                         step_monitor=recorder)
     t_end = record["sim_time_s"]
     rtf = record["rtf"]
-    rtf_plant = _plant_only_rtf(station_scenario(scenario, method), times, poses, t_end)
+    rtf_plant, replay_error = _plant_only_run(station_scenario(scenario, method), recorder, t_end)
     return {"bench": "episode", "scenario": scenario.name, "method": method,
             "time_step": scenario.plant_config.time_step, "sim_time_s": t_end,
             "wall_time_s": record["wall_time_s"], "success": record["success"],
             "rtf": rtf, "rtf_plant_only": round(float(rtf_plant), 3),
+            "replay_state_error": replay_error,
             "sensing_overhead": round(float(rtf / rtf_plant), 3) if rtf else None,
             "profile": _profile_split(scenario, method, simulation_time)}
 

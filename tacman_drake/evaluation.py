@@ -201,13 +201,16 @@ class EpisodeView:
 def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optional[int] = None,
                 simulation_time: Optional[float] = None, progress=None,
                 stop_on_success: bool = False, log_path=None, html_path=None,
-                monitor: Optional[Callable[[float, EpisodeView], None]] = None) -> dict:
+                monitor: Optional[Callable[[float, EpisodeView], None]] = None,
+                step_monitor: Optional[Callable[[float, EpisodeView], None]] = None) -> dict:
     """Runs one episode and returns the result record (see README "Result record").
 
     ``log_path``: save an :class:`EpisodeLog` (.npz). ``html_path``: save a self-contained
     Meshcat replay (Meshcat served on loopback only). ``monitor(t, view)``: called once at
     t = 0 (after ``Simulator.Initialize``) and after every evaluator sample (every
     ``MONITOR_PERIOD`` s of simulated time), with an :class:`EpisodeView`.
+    ``step_monitor(t, view)``: called after ``Simulator.Initialize`` and after every simulator
+    step (every event time: the plant's steps and every system's updates), for reading only.
     """
     if seed is not None:  # one seed drives the episode and the sensor noise
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
@@ -225,7 +228,7 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     finish = T if entry.finish_time is None else entry.finish_time(controller) + 0.5
     watch = EpisodeMonitor(view, entry, t_end=min(T, finish), stop_on_success=stop_on_success,
                            log=EpisodeLog() if log_path is not None else None, progress=progress,
-                           monitor=monitor)
+                           monitor=monitor, step_monitor=step_monitor)
     simulator.set_monitor(watch)
     if meshcat is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
@@ -282,9 +285,10 @@ class EpisodeMonitor:
     target, or when a tactile method reports DONE or FAULT."""
 
     def __init__(self, view: EpisodeView, entry, *, t_end: float, stop_on_success: bool, log=None,
-                 progress=None, monitor=None):
+                 progress=None, monitor=None, step_monitor=None):
         self.view, self.entry, self.t_end = view, entry, float(t_end)
         self.stop_on_success, self.log, self.progress, self.monitor = stop_on_success, log, progress, monitor
+        self.step_monitor = step_monitor
         self.period = view.evaluator.period
         self.k = 1
         self.t = 0.0
@@ -294,6 +298,8 @@ class EpisodeMonitor:
 
     def __call__(self, context) -> EventStatus:
         t = float(context.get_time())
+        if self.step_monitor is not None:
+            self.step_monitor(t, self.view)
         if t < min(self.k * self.period, self.t_end) - 1e-9:
             return EventStatus.Succeeded()
         while self.k * self.period <= t + 1e-9:
