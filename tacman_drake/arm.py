@@ -94,6 +94,8 @@ def initial_grasp_pose(scenario: Scenario) -> RigidTransform:
     return X_WG @ RigidTransform(scenario.grasp.offset_G)
 
 
+_SOLUTION_FOUND = DifferentialInverseKinematicsStatus.kSolutionFound
+
 IK_RESTARTS = 8  # extra initial guesses of solve_arm_ik when the first one fails
 
 
@@ -163,7 +165,7 @@ class ArmPoseCommander(LeafSystem):
         self._n = n
         X0 = control_plant.CalcRelativeTransform(
             self._context_at(q0), control_plant.world_frame(), self._frame_G)
-        self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(X0))
+        self._desired = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(X0))
         self._state = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(n)]))
         self._status = self.DeclareDiscreteState(np.zeros(2))
         self.DeclareStateOutputPort("desired_state", self._state)
@@ -175,24 +177,24 @@ class ArmPoseCommander(LeafSystem):
         return self._plant_context
 
     def _update(self, context, discrete_state):
-        x = context.get_discrete_state(self._state).value()
-        q, v = x[: self._n], x[self._n :]
-        X_WG_desired = self.get_input_port().Eval(context)
-        ctx = self._context_at(q)
-        self._plant.SetVelocities(ctx, v)
+        n = self._n
+        x = context.get_discrete_state(self._state).value()  # [q, v]
+        self._plant.SetPositionsAndVelocities(self._plant_context, x)
         result = DoDifferentialInverseKinematics(
-            self._plant, ctx, X_WG_desired, self._frame_G, self._params)
-        holds = context.get_discrete_state(self._status).value()[1]
-        if result.status == DifferentialInverseKinematicsStatus.kSolutionFound:
+            self._plant, self._plant_context, self._desired.Eval(context), self._frame_G, self._params)
+        if result.status == _SOLUTION_FOUND:
             v_next = np.asarray(result.joint_velocities).ravel()
             code = 0.0
         else:
-            v_next = np.zeros(self._n)  # hold: no feasible motion towards the command
+            v_next = np.zeros(n)  # hold: no feasible motion towards the command
             code = 1.0 if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound else 2.0
-            holds += 1
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([q + self._dt * v_next, v_next]))
-        discrete_state.get_mutable_vector(self._status).SetFromVector([code, holds])
+        x_next = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+        x_next[:n] = x[:n] + self._dt * v_next
+        x_next[n:] = v_next
+        status = context.get_discrete_state(self._status).value()  # [code, holds]
+        if code or status[0]:  # (``discrete_state`` comes in as the context's: [0, holds] stays as it is)
+            discrete_state.get_mutable_vector(self._status).SetFromVector(
+                [code, status[1] + 1 if code else status[1]])
 
 
 class GraspFramePose(LeafSystem):
@@ -211,13 +213,12 @@ class GraspFramePose(LeafSystem):
         super().__init__()
         self._base = int(plant.GetBodyByName("gripper_base", gripper_instance).index())
         self._X_BG = plant.GetFrameByName("grasp_frame", gripper_instance).GetFixedPoseInBodyFrame()
-        self.DeclareAbstractInputPort("body_poses",
-                                      AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()] * plant.num_bodies()))
         self.DeclareAbstractOutputPort("X_WG", lambda: AbstractValue.Make(RigidTransform()), self._calc)
 
     def _calc(self, context, output):
-        poses = self.get_input_port().Eval(context)
-        output.set_value(poses[self._base] @ self._X_BG)
+        output.set_value(self._poses.Eval(context)[self._base] @ self._X_BG)
 
 
 def remove_pd_gains(plant: MultibodyPlant, model_instance) -> None:

@@ -9,13 +9,102 @@ tangential; for the two-pad computations (f_d, Kabsch) both pads are stacked in 
 G as p_GM = X_GS·p_SM.
 """
 
+import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+try:  # scipy's compiled Rotation backend (scipy >= 1.16): the routines Rotation itself calls
+    from scipy.spatial.transform import _rotation_cy as _ROT
+
+    _ROT.from_matrix(np.eye(3), assume_valid=True)
+except (ImportError, AttributeError, TypeError):  # an older scipy: the public Rotation only
+    _ROT = None
+
 MIN_CONTACT_MARKERS = 8  # Table I: "at least 8 contact points" (more than the 7 of a grid line)
 SIM_EPSILON = 0.25e-3  # m: the paper's simulated contact threshold (Table A1), our ε floor
+
+
+# -- numpy's arithmetic without its per-call dispatch ------------------------------------------
+# The tactile methods run these on a few dozen markers every tick, where np.mean and
+# np.linalg.norm spend most of their time checking arguments: the same ufunc calls, bit for bit.
+
+def mean0(a: np.ndarray) -> np.ndarray:
+    """``np.mean(a, axis=0)`` of a float array: numpy's own sum over axis 0 divided by the count."""
+    return np.add.reduce(a, axis=0) / a.shape[0]
+
+
+def row_norms(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(a, axis=1)`` of a real float array: numpy's own √(Σ a²) along axis 1."""
+    return np.sqrt(np.add.reduce(a * a, axis=1))
+
+
+# -- rotations: scipy's own arithmetic, without its per-call dispatch ----------------------------
+# A scipy Rotation call on one 3×3 matrix costs 0.05–0.5 ms, nearly all of it input checking and
+# array-API dispatch around a few dozen flops; the tactile methods make several every tick. The
+# functions below call the same compiled routines scipy's Rotation calls (``_ROT``), in the same
+# order, so their results are bit-identical to the Rotation expressions they name
+# (tests/test_tick_exact.py checks them against scipy); with an older scipy they are those
+# expressions.
+
+_ORTHONORMAL_TOL = 5e-13
+"""How far (entry-wise) R·Rᵀ may be from I for :func:`_is_plainly_rotation`: half the 1e-12 below
+which ``Rotation.from_matrix`` takes a matrix as orthogonal as it is (it orthogonalises others)."""
+
+
+def _is_plainly_rotation(R: np.ndarray) -> bool:
+    """Whether ``Rotation.from_matrix`` would take the 3×3 ``R`` as it is: R·Rᵀ within
+    :data:`_ORTHONORMAL_TOL` of I (half scipy's own tolerance, so rounding in how the Gramian is
+    computed cannot matter) and det R > 0 (a rotation, not a reflection). NaN: False."""
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    tol = _ORTHONORMAL_TOL
+    return (abs(a * a + b * b + c * c - 1.0) <= tol and abs(d * d + e * e + f * f - 1.0) <= tol
+            and abs(g * g + h * h + i * i - 1.0) <= tol and abs(a * d + b * e + c * f) <= tol
+            and abs(a * g + b * h + c * i) <= tol and abs(d * g + e * h + f * i) <= tol
+            and a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.5)
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    """The quaternion ``Rotation.from_matrix(R)`` holds for one 3×3 float matrix (``_ROT`` only):
+    the conversion alone when scipy would skip its checks' consequences anyway, else scipy's
+    whole path (its determinant error, its orthogonalisation)."""
+    return _ROT.from_matrix(R, assume_valid=_is_plainly_rotation(R))
+
+
+def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
+    """``Rotation.from_matrix(R).as_rotvec()`` for one 3×3 float matrix, bit for bit."""
+    if _ROT is None:
+        return Rotation.from_matrix(R).as_rotvec()
+    return _ROT.as_rotvec(_quat(R)[None])[0]
+
+
+def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
+    """``Rotation.from_rotvec(rotvec).as_matrix()`` for one float rotation vector (3,), bit for bit."""
+    if _ROT is None:
+        return Rotation.from_rotvec(rotvec).as_matrix()
+    return _ROT.as_matrix(_ROT.from_rotvec(rotvec)[None])[0]
+
+
+def align_vectors_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``Rotation.align_vectors(a, b)[0].as_matrix()`` (unweighted) for two (n, 3) float arrays,
+    n ≥ 2, bit for bit: the rotation R minimising Σ‖a_k − R·b_k‖². scipy's own steps (its normal
+    path: the SVD of Σ a_k·b_kᵀ, the reflection case flipped, the quaternion of U·Vᵀ), without the
+    residual it also computes."""
+    if _ROT is None or len(a) < 2:
+        return Rotation.align_vectors(a, b)[0].as_matrix()
+    weights = np.ones(len(a))
+    B = np.einsum("ji,jk->ik", weights[:, None] * a, b)
+    u, s, vh = np.linalg.svd(B)
+    if np.linalg.det(u @ vh) < 0:  # as in Kabsch: a proper rotation, never a reflection
+        s[-1] = -s[-1]
+        u[:, -1] = -u[:, -1]
+    C = np.dot(u, vh)
+    if s[1] + s[2] < 1e-16 * s[0]:
+        warnings.warn("Optimal rotation is not uniquely or poorly defined for the given sets of vectors.",
+                      UserWarning, stacklevel=2)
+    return _ROT.as_matrix(_ROT.from_matrix(C, assume_valid=True)[None])[0]  # U·Vᵀ is orthogonal
 
 
 def contact_mask(p_SM: np.ndarray, epsilon: float) -> np.ndarray:
@@ -28,7 +117,20 @@ def is_non_collinear(points_yz: np.ndarray, tol: float = 1e-4) -> bool:
     pts = np.asarray(points_yz, dtype=float)
     if len(pts) < 3:
         return False
-    s = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    centred = pts - mean0(pts)
+    if centred.shape[1] == 2:
+        # The same decision without the SVD where it is plain: s_min² is the smaller eigenvalue of
+        # the 2×2 Gram matrix; when that is farther from the threshold n·tol² than a billionth of
+        # the matrix's trace (its rounding, and the SVD's, are ~1e-14 of it), both agree.
+        (a, b), (_, d) = (centred.T @ centred).tolist()
+        low = 0.5 * (a + d) - math.sqrt(0.25 * (a - d) ** 2 + b * b)
+        threshold = len(pts) * tol * tol
+        margin = 1e-9 * (a + d + threshold)
+        if low > threshold + margin:
+            return True
+        if low < threshold - margin:
+            return False
+    s = np.linalg.svd(centred, compute_uv=False)
     return bool(s[-1] / np.sqrt(len(pts)) > tol)
 
 
@@ -61,7 +163,7 @@ def adaptive_epsilon(p_SM: np.ndarray, *, min_markers: int = MIN_CONTACT_MARKERS
 def shear(p_SM: np.ndarray, p_SM0: np.ndarray) -> np.ndarray:
     """ΔS per marker: tangential displacement from the no-contact reference C_0 (m)."""
     d = np.asarray(p_SM)[:, 1:] - np.asarray(p_SM0)[:, 1:]
-    return np.linalg.norm(d, axis=1)
+    return row_norms(d)
 
 
 def f_e(p_SM: np.ndarray, p_SM0: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
@@ -78,6 +180,16 @@ def f_s(p_SM: np.ndarray, p_SM0: np.ndarray, mask: np.ndarray) -> float:
     return float(np.max(shear(p_SM, p_SM0)[mask] / np.abs(p_SM[mask, 0])))
 
 
+def constraint_maxima(p_SM: np.ndarray, p_SM0: np.ndarray, mask: np.ndarray) -> tuple[float, float, float]:
+    """(max ΔN, max ΔS, max ΔS/ΔN) over the contact set: :func:`f_e` and :func:`f_s` in one pass
+    (the same values; the shear evaluated once). (0, 0, 0) for an empty set."""
+    if not mask.any():
+        return 0.0, 0.0, 0.0
+    dS = shear(p_SM, p_SM0)[mask]
+    dN = np.abs(p_SM[mask, 0])
+    return float(dN.max()), float(dS.max()), float((dS / dN).max())
+
+
 def f_d(p_i: np.ndarray, mask_i: np.ndarray, p_1: np.ndarray, mask_1: np.ndarray) -> tuple[float, int]:
     """Mean correspondence distance to C_1 (eq. d) and |K_1i|.
 
@@ -88,7 +200,7 @@ def f_d(p_i: np.ndarray, mask_i: np.ndarray, p_1: np.ndarray, mask_1: np.ndarray
     n = int(np.sum(k))
     if n == 0:
         return float("inf"), 0
-    return float(np.mean(np.linalg.norm(p_i[k] - p_1[k], axis=1))), n
+    return float(mean0(row_norms(p_i[k] - p_1[k]))), n
 
 
 @dataclass
@@ -111,21 +223,27 @@ class RigidTransform3:
         return T
 
 
-def kabsch(u: np.ndarray, v: np.ndarray) -> tuple[RigidTransform3, float]:
-    """The rigid T minimising Σ‖T·u_k − v_k‖² (eq. stage2) and the RMS residual (m).
-
-    Uses scipy's ``Rotation.align_vectors`` on the centred sets, which solves the Kabsch/Wahba
-    problem with the reflection case handled (det R = +1 always).
-    """
+def _kabsch_rotation(u: np.ndarray, v: np.ndarray):
+    """(R, centroid of u, centroid of v) of :func:`kabsch` (inputs checked there), no residual."""
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
     if u.shape != v.shape or u.ndim != 2 or u.shape[1] != 3:
         raise ValueError(f"kabsch needs two (n, 3) arrays of equal shape, got {u.shape} and {v.shape}")
     if len(u) < 3:
         raise ValueError(f"kabsch needs at least 3 correspondences, got {len(u)}")
-    cu, cv = u.mean(axis=0), v.mean(axis=0)
-    rot, _ = Rotation.align_vectors(v - cv, u - cu)
-    R = rot.as_matrix()
+    cu, cv = mean0(u), mean0(v)
+    return align_vectors_matrix(v - cv, u - cu), cu, cv
+
+
+def kabsch(u: np.ndarray, v: np.ndarray) -> tuple[RigidTransform3, float]:
+    """The rigid T minimising Σ‖T·u_k − v_k‖² (eq. stage2) and the RMS residual (m).
+
+    Uses scipy's ``Rotation.align_vectors`` on the centred sets (:func:`align_vectors_matrix`),
+    which solves the Kabsch/Wahba problem with the reflection case handled (det R = +1 always).
+    """
+    R, cu, cv = _kabsch_rotation(u, v)
+    u = np.asarray(u, dtype=float)
+    v = np.asarray(v, dtype=float)
     T = RigidTransform3(R, cv - R @ cu)
     rms = float(np.sqrt(np.mean(np.sum((T.apply(u) - v) ** 2, axis=1))))
     return T, rms
@@ -140,9 +258,36 @@ def normal_slopes(p_SM: np.ndarray, mask: np.ndarray) -> np.ndarray:
     p = np.asarray(p_SM, dtype=float)[np.asarray(mask, dtype=bool)]
     if len(p) < 3 or not is_non_collinear(p[:, 1:]):
         raise ValueError(f"normal_slopes needs >= 3 non-collinear contact markers, got {len(p)}")
-    A = np.column_stack([np.ones(len(p)), p[:, 1], p[:, 2]])
+    A = np.ones((len(p), 3))  # [1, y, z] per marker (np.column_stack's array, built in place)
+    A[:, 1:] = p[:, 1:]
     coef, *_ = np.linalg.lstsq(A, p[:, 0], rcond=None)
     return coef[1:]
+
+
+_REFERENCE_SLOPES: dict = {}
+""":func:`_reference_slopes`' memo: (shape, bytes of p_SM, bytes of mask) → slopes or the error."""
+_REFERENCE_SLOPES_SIZE = 64  # entries before the memo is emptied (a new reference, a new mask)
+
+
+def _reference_slopes(p_SM: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """:func:`normal_slopes` of a reference reading (C_1: the same array tick after tick, and a
+    contact set that changes now and then), memoised on the exact inputs' bytes: the same value
+    (a copy), or the same ValueError."""
+    p = np.asarray(p_SM, dtype=float)
+    m = np.asarray(mask, dtype=bool)
+    key = (p.shape, p.tobytes(), m.tobytes())
+    hit = _REFERENCE_SLOPES.get(key)
+    if hit is None:
+        try:
+            hit = normal_slopes(p, m)
+        except ValueError as e:
+            hit = str(e)
+        if len(_REFERENCE_SLOPES) >= _REFERENCE_SLOPES_SIZE:
+            _REFERENCE_SLOPES.clear()
+        _REFERENCE_SLOPES[key] = hit
+    if isinstance(hit, str):
+        raise ValueError(hit)
+    return hit.copy()
 
 
 def tilt_rotation_G(slopes_left, slopes_right) -> np.ndarray:
@@ -169,16 +314,18 @@ def restoring_transform(p_G_now: np.ndarray, p_G_1: np.ndarray, k: np.ndarray, p
     k = np.asarray(k, dtype=bool)
     p_now = np.asarray(p_G_now, dtype=float)[k]
     p_ref = np.asarray(p_G_1, dtype=float)[k]
-    T, _ = kabsch(p_now, p_ref)
-    R = T.R
+    R, c_now, c_ref = _kabsch_rotation(p_now, p_ref)
     if p_SM is not None:
         try:
-            k_pads = np.split(k, 2)
-            d = [normal_slopes(m, kk) - normal_slopes(m1, kk) for m, m1, kk in zip(p_SM, p_SM1, k_pads)]
+            if len(k) % 2:  # (as np.split(k, 2) would)
+                raise ValueError("array split does not result in an equal division")
+            k_pads = (k[: len(k) // 2], k[len(k) // 2:])
+            # (C_1's slopes are memoised: the reference and, mostly, its contact set stay the same)
+            d = [normal_slopes(m, kk) - _reference_slopes(m1, kk) for m, m1, kk in zip(p_SM, p_SM1, k_pads)]
             w_y, w_z = tilt_rotation_G(d[0], d[1])  # the handle's roll relative to G
-            rv = Rotation.from_matrix(T.R).as_rotvec()
+            rv = matrix_to_rotvec(R)
             rv[1], rv[2] = -w_y, -w_z  # T maps the current contact back: the inverse turn
-            R = Rotation.from_rotvec(rv).as_matrix()
+            R = rotvec_to_matrix(rv)
         except ValueError:  # a pad's contact no longer spans a plane: plain Kabsch
             pass
-    return RigidTransform3(R, p_ref.mean(axis=0) - R @ p_now.mean(axis=0))
+    return RigidTransform3(R, c_ref - R @ c_now)

@@ -243,7 +243,8 @@ class TacManController(TactileMethod):
         mask = np.concatenate(masks)
         fd, n_corr = contact.f_d(p_GM, mask, s.p_GM1, s.mask1)
         s.constraints = np.array([dN, dS, fs, fd, s.epsilon, float(mask.sum())])
-        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
+        n = self._n  # (mask1's halves, as np.split(mask1, 2) gives them)
+        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, (s.mask1[:n], s.mask1[n:]))]
         lost = min(per_pad) < p.min_correspondences
         at_bound = (dN >= p.alpha * p.e_n or dS >= p.alpha * p.e_s or fs >= p.alpha * p.delta0
                     or fd >= p.alpha * p.d)

@@ -36,12 +36,12 @@ Prior-free: it reads only the tactile ports, the pads' poses in G and the grippe
 """
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from scipy.spatial.transform import Rotation
 
 from tacman_drake import articulation, contact
 from tacman_drake.frames import PoseHistory
@@ -146,6 +146,24 @@ def servo_state_codec(n_markers: int, params: ServoParams, *, window: int, stop_
         ("art_n", Scalar("int")),
         ("frames", FramesField(n)), ("force_scale", Scalar()), ("t_squeeze", Scalar()),
     ])
+
+
+def _push(ring: np.ndarray, value) -> None:
+    """Drops a ring's oldest entry (index 0) and puts ``value`` last, in place: the values of
+    ``np.roll(ring, -1)`` with its last entry replaced, without the new array."""
+    ring[:-1] = ring[1:]
+    ring[-1] = value
+
+
+def _norm(x: np.ndarray) -> float:
+    """``np.linalg.norm(x)`` of a float vector: numpy's own √(x·x) (x raveled), as a float."""
+    x = x.ravel(order="K")
+    return math.sqrt(x.dot(x))
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``float(np.clip(x, lo, hi))`` for a scalar (lo ≤ hi): the same value (NaN stays NaN)."""
+    return float(min(max(x, lo), hi))
 
 
 def _loop_delay(s: _ServoState) -> float:
@@ -312,7 +330,8 @@ class TacManServo(TactileMethod):
         mask = np.concatenate(masks)
         fd, _ = contact.f_d(p_GM, mask, s.p_GM1, s.mask1)
         s.constraints = np.array([dN, dS, fs, fd, s.epsilon, float(mask.sum())])
-        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, np.split(s.mask1, 2))]
+        n = self._n  # (mask1's halves, as np.split(mask1, 2) gives them)
+        per_pad = [int(np.sum(k & k1)) for k, k1 in zip(masks, (s.mask1[:n], s.mask1[n:]))]
         if min(per_pad) < b.min_correspondences:
             s.stage, s.termination = int(Stage.DONE), int(Termination.CONTACT_LOST)
             return False
@@ -330,7 +349,7 @@ class TacManServo(TactileMethod):
         pull = -float(t_E @ r)  # how far G leads the contact along r: the pull's shear
         t_perp = t_E + pull * r
         D = p_GM[k] - s.p_GM1[k]
-        fd_perp = float(np.mean(np.linalg.norm(D - np.outer(D @ r, r), axis=1)))
+        fd_perp = float(contact.mean0(contact.row_norms(D - np.outer(D @ r, r))))
         # Speed from the constraints' distance to their α-bounds, as the share of the margin the
         # grasp left (the squeeze alone puts ΔN at ≈ 80 % of α·e_n).
         values = np.array([dN, dS, fs, fd_perp])
@@ -348,11 +367,9 @@ class TacManServo(TactileMethod):
 
         # Where the handle's grasp frame was at the capture, and how it moves.
         X_star = X_WG_sample @ RigidTransform(RotationMatrix(R_E), t_E)
-        s.star_t = np.roll(s.star_t, -1)
-        s.star_X = np.roll(s.star_X, -1, axis=0)
-        s.star_t[-1], s.star_X[-1] = t_cap, X_star.GetAsMatrix4()
-        s.star_c = np.roll(s.star_c, -1)
-        s.star_c[-1] = c
+        _push(s.star_t, t_cap)
+        _push(s.star_X, X_star.GetAsMatrix4())
+        _push(s.star_c, c)
         # The handle's velocity and c's rate over the velocity window (once per frame: between
         # frames the ring does not change); a rate over two noisy frames a few ms apart is mostly
         # the tracker's noise.
@@ -361,7 +378,7 @@ class TacManServo(TactileMethod):
         if j is not None:
             span = s.star_t[-1] - s.star_t[j]
             v_W = (s.star_X[-1, :3, 3] - s.star_X[j, :3, 3]) / span
-            w_W = Rotation.from_matrix(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T).as_rotvec() / span
+            w_W = contact.matrix_to_rotvec(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T) / span
             c_rate = float((s.star_c[-1] - s.star_c[j]) / span)
         s.fit = (fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate)
         self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
@@ -386,33 +403,33 @@ class TacManServo(TactileMethod):
         dt = p.period
         fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate = s.fit
         r = s.r_G
-        handle_speed = float(np.linalg.norm(v_W))
+        handle_speed = _norm(v_W)
         age = t - dt - s.t_fit  # how much older the frame is than one control period
         R_WC = s.X_WG_cmd[:3, :3]
         if handle_speed > p.min_direction_speed and s.speed > 0:
             r_obs = R_WC.T @ (v_W / handle_speed)
             a = min(1.0, dt / p.direction_time_constant)
             r = (1 - a) * r + a * r_obs
-            s.r_G = r = r / np.linalg.norm(r)
+            s.r_G = r = r / _norm(r)
 
         # The arm's own limit: G lagging its command (a wrist near its singularity, differential IK
         # scaling the motion down) slows the pull too, so the arm gets through it.
         lag = X_WG.inverse() @ RigidTransform(s.X_WG_cmd)
-        lag_dist = float(np.linalg.norm(lag.translation()))
+        lag_dist = _norm(lag.translation())
         lag_angle = float(abs(lag.rotation().ToAngleAxis().angle()))
         c_arm = max(lag_dist / p.reach_error, lag_angle / p.reach_angle)
         # The schedule reads c where the frames will show it when this tick's command first shows
         # in them: the frame is ``age`` older than the loop was tuned for, and the command's effect
         # arrives as much later again (c extrapolated at its rate over the velocity window).
         c_sched = c + c_rate * 2.0 * max(0.0, age)
-        g = float(np.clip((1.0 - max(c_sched, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0))
+        g = _clip((1.0 - max(c_sched, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0)
         # On a curved path the contact must also be turned: cap the handle's turn rate.
-        turn = float(np.linalg.norm(w_W))
+        turn = _norm(w_W)
         v_cap = p.max_speed if turn * p.max_speed <= p.max_turn_rate * max(handle_speed, 1e-3) \
             else p.max_turn_rate * max(handle_speed, 1e-3) / turn
         dv = p.max_acceleration * dt
         change = (g * v_cap - s.speed) * min(1.0, dt / p.speed_time_constant)
-        s.speed = float(s.speed + np.clip(change, -dv, dv))
+        s.speed = float(s.speed + _clip(change, -dv, dv))
         # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
         # that, at its rate over the last frames, is there by now: the frame is ``age`` old, one
         # control period of which the loop was tuned with (the ideal sensor's frame).
@@ -421,11 +438,11 @@ class TacManServo(TactileMethod):
             s.speed = min(s.speed, max(g, 0.0) * v_cap)
 
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
-        rv_E = Rotation.from_matrix(R_E).as_rotvec()
+        rv_E = contact.matrix_to_rotvec(R_E)
         w = min(p.rotation_gain, p.rotation_gain_delay / max(_loop_delay(s), 1e-9)) * rv_E
         if p.feedforward_rotation:
             w = w + R_WC.T @ w_W
-        wn = np.linalg.norm(w)
+        wn = _norm(w)
         if wn > p.max_angular_speed:
             w *= p.max_angular_speed / wn
         # Along r the pull's shear is left alone (it is the force that moves the handle), unless the
@@ -447,11 +464,10 @@ class TacManServo(TactileMethod):
                 s.stage, s.termination = int(Stage.DONE), int(Termination.REACH_LIMIT)
         else:
             s.t_lag = float("nan")
-        step = RigidTransform(RotationMatrix(Rotation.from_rotvec(w * dt).as_matrix()), v * dt)
+        step = RigidTransform(RotationMatrix(contact.rotvec_to_matrix(w * dt)), v * dt)
         s.X_WG_cmd = (RigidTransform(s.X_WG_cmd) @ step).GetAsMatrix4()
         s.travel += abs(s.speed) * dt
-        s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist, np.linalg.norm(rv_E),
-                            np.linalg.norm(t_perp)])
+        s.servo = np.array([s.speed, c, handle_speed, fd_perp, pull, lag_dist, _norm(rv_E), _norm(t_perp)])
 
         if s.stage == Stage.EXECUTE and s.travel >= b.travel_budget:
             s.stage, s.termination = int(Stage.DONE), int(Termination.TRAVEL_BUDGET)
@@ -460,7 +476,7 @@ class TacManServo(TactileMethod):
         """Articulation samples and the handle-stopped test, from X_WG*."""
         p = self._p
         p_star = X_star.translation()
-        if s.art_n == 0 or np.linalg.norm(p_star - s.art_p[s.art_n - 1]) >= p.articulation_spacing:
+        if s.art_n == 0 or _norm(p_star - s.art_p[s.art_n - 1]) >= p.articulation_spacing:
             if s.art_n == len(s.art_p):  # full: keep every other sample, spacing doubles
                 s.art_R[: s.art_n // 2] = s.art_R[: s.art_n : 2][: s.art_n // 2]
                 s.art_p[: s.art_n // 2] = s.art_p[: s.art_n : 2][: s.art_n // 2]
@@ -468,16 +484,15 @@ class TacManServo(TactileMethod):
             s.art_R[s.art_n], s.art_p[s.art_n] = X_star.rotation().matrix(), p_star
             s.art_n += 1
             # (the estimate is computed from these samples when the ``articulation`` output is read)
-        s.stop_t = np.roll(s.stop_t, -1)
-        s.stop_p = np.roll(s.stop_p, -1, axis=0)
-        s.stop_t[-1], s.stop_p[-1] = t, p_star
+        _push(s.stop_t, t)
+        _push(s.stop_p, p_star)
         if not np.isfinite(s.t_moving):
-            if np.linalg.norm(p_star - s.p_start) >= p.start_distance:
+            if _norm(p_star - s.p_start) >= p.start_distance:
                 s.t_moving = t
             elif t - s.t_start >= p.start_timeout:
                 s.stage, s.termination = int(Stage.DONE), int(Termination.HANDLE_STOPPED)
             return
         if np.isfinite(s.stop_t[0]) and s.stop_t[0] >= s.t_moving:
-            moved = np.linalg.norm(s.stop_p[-1] - s.stop_p[0])
+            moved = _norm(s.stop_p[-1] - s.stop_p[0])
             if moved < p.stop_distance:
                 s.stage, s.termination = int(Stage.DONE), int(Termination.HANDLE_STOPPED)

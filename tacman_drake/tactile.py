@@ -17,6 +17,8 @@ outputs.
   ``constraints``, ``cycles``, ``termination``) from the method's abstract state.
 """
 
+import operator
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -27,7 +29,7 @@ from tacman_drake.baselines import GraspForceRamp
 from tacman_drake.frames import STAMP_SIZE, FrameClock
 from tacman_drake.params import TacManParams
 from tacman_drake.schema import Stage, Termination
-from tacman_drake.state_codec import Array, Field, StateCodec
+from tacman_drake.state_codec import Array, Field, StateCodec, is_plain_array
 
 
 class TactileFrames:
@@ -73,6 +75,8 @@ class TactileFrames:
 
 
 _CLOCK_FIELDS = FrameClock.__slots__  # seq, t_capture, t_arrival, first_seq, first_t, n_new
+_clock_values = operator.attrgetter(*_CLOCK_FIELDS)  # a clock's fields, as a tuple
+_clock_times = operator.attrgetter(*(name for name in _CLOCK_FIELDS if name != "n_new"))  # its floats
 
 
 class FramesField(Field):
@@ -87,15 +91,15 @@ class FramesField(Field):
         self.size = 1 + 2 * self._pad
 
     def put(self, value, out):
-        out[:] = 0.0
         if value is None:
+            out[:] = 0.0
             return
-        out[0] = 1.0
+        out[0] = 1.0  # (every other slot is written below)
         nc, nm = len(_CLOCK_FIELDS), self._markers.size
         for k in range(2):
             o = out[1 + k * self._pad:1 + (k + 1) * self._pad]
             clock = value.clocks[k]
-            o[:nc] = [getattr(clock, name) for name in _CLOCK_FIELDS]
+            o[:nc] = _clock_values(clock)
             self._markers.put(value.p_SM[k], o[nc:nc + nm])
             X = value.X_GS[k]
             self._pose.put(None if X is None else X.GetAsMatrix4(), o[nc + nm:])
@@ -108,13 +112,27 @@ class FramesField(Field):
         for k in range(2):
             o = slots[1 + k * self._pad:1 + (k + 1) * self._pad]
             clock = f.clocks[k]
-            for name, v in zip(_CLOCK_FIELDS, o[:nc]):
-                setattr(clock, name, float(v))
+            for name, v in zip(_CLOCK_FIELDS, o[:nc].tolist()):
+                setattr(clock, name, v)
             clock.n_new = int(clock.n_new)
             f.p_SM[k] = self._markers.get(o[nc:nc + nm])
             X = self._pose.get(o[nc + nm:])
             f.X_GS[k] = None if X is None else RigidTransform(X)
         return f
+
+    def keeps(self, value) -> bool:
+        # What get builds: TactileFrames of FrameClocks (float fields, an int count), float (n, 3)
+        # marker arrays and RigidTransforms (each the object's own: TactileFrames.accept copies).
+        if value is None:
+            return True
+        if type(value) is not TactileFrames or len(value.clocks) != 2:
+            return False
+        c0, c1 = value.clocks
+        return (type(c0) is FrameClock and type(c1) is FrameClock
+                and type(c0.n_new) is int and type(c1.n_new) is int
+                and set(map(type, _clock_times(c0) + _clock_times(c1))) == {float}
+                and all(m is None or is_plain_array(m, self._markers._shape) for m in value.p_SM)
+                and all(X is None or type(X) is RigidTransform for X in value.X_GS))
 
 
 TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
@@ -206,7 +224,7 @@ def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: 
         m = np.asarray(port.Eval(context), dtype=float)
         if m.shape != (3 * n_markers,):
             raise ValueError(f"markers_{side} has {m.size} entries, expected {3 * n_markers}")
-        if not np.all(np.isfinite(m)):
+        if not np.isfinite(m).all():
             if not allow_missing:
                 raise ValueError(f"markers_{side} has {int(np.sum(~np.isfinite(m)))} non-finite entries")
             m = m.reshape(n_markers, 3).copy()
@@ -219,11 +237,11 @@ def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: 
         if not port.HasValue(context):
             raise ValueError(f"X_GS_{side} is not connected")
         X = port.Eval(context)
-        if not np.all(np.isfinite(X.GetAsMatrix4())):
+        if not np.isfinite(X.GetAsMatrix4()).all():
             raise ValueError(f"X_GS_{side} is not finite")
         X_GS.append(X)
     X_WG = ports["X_WG_measured"].Eval(context)
-    if not np.all(np.isfinite(X_WG.GetAsMatrix4())):
+    if not np.isfinite(X_WG.GetAsMatrix4()).all():
         raise ValueError("X_WG_measured is not finite")
     return p_SM, X_GS, X_WG
 
@@ -253,7 +271,9 @@ def regulate_squeeze(s, p_SM, t: float, ramp_time: float, params: "TacManParams"
     p = params
     if t < ramp_time - 1e-9 or t - s.t_squeeze < p.grasp_regulation_wait - 1e-9 or s.p_SM0 is None:
         return
-    dN = max(float(np.nanmax(np.concatenate([[0.0], m[:, 0] - m0[:, 0]]))) for m, m0 in zip(p_SM, s.p_SM0))
+    # (np.fmax.reduce: np.nanmax's own arithmetic, without its all-NaN check: the 0 entry is never NaN)
+    dN = max(float(np.fmax.reduce(np.concatenate([[0.0], m[:, 0] - m0[:, 0]])))
+             for m, m0 in zip(p_SM, s.p_SM0))
     limit = p.alpha * p.e_n
     if dN > p.grasp_dN_limit * limit and s.force_scale > p.grasp_min_force_fraction + 1e-12:
         s.force_scale = max(p.grasp_min_force_fraction, s.force_scale * p.grasp_dN_target * limit / dN)
@@ -275,7 +295,7 @@ def calibrated_epsilon(p_SM, params: "TacManParams") -> float:
 
 def markers_in_G(p_SM, X_GS) -> np.ndarray:
     """Both pads' markers stacked in G: p_GM = X_GS·p_SM, left pad first."""
-    return np.vstack([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
+    return np.concatenate([p @ X.rotation().matrix().T + X.translation() for p, X in zip(p_SM, X_GS)])
 
 
 def contact_constraints(p_SM, p_SM0, epsilon: float):
@@ -285,9 +305,9 @@ def contact_constraints(p_SM, p_SM0, epsilon: float):
     masks = [contact.contact_mask(m, epsilon) & np.isfinite(m0[:, 0]) for m, m0 in zip(p_SM, p_SM0)]
     dN = dS = fs = 0.0
     for m, m0, k in zip(p_SM, p_SM0, masks):
-        a, b = contact.f_e(m, m0, k)
+        a, b, c = contact.constraint_maxima(m, m0, k)  # f_e and f_s
         dN, dS = max(dN, a), max(dS, b)
-        fs = max(fs, contact.f_s(m, m0, k))
+        fs = max(fs, c)
     return masks, dN, dS, fs
 
 
@@ -319,11 +339,14 @@ class TactileMethod(LeafSystem):
     :class:`~tacman_drake.state_codec.StateCodec` (``codec``; its object type has the fields
     ``X_WG_cmd`` (4×4), ``force_scale``, ``stage``, ``constraints``, ``termination`` and
     ``fault``, and ``cycles`` if ``HAS_CYCLES``), and the fault message (a string, abstract state).
-    An update reads the object (:meth:`_load`), changes it and writes it back (:meth:`_store`).
-    The outputs read the vector alone, so they have no direct feedthrough; ``grasp_force`` also
-    reads the time, and is recomputed at every evaluation when ``GRASP_FORCE_TRACKS_TIME``
-    (otherwise it is cached with the state). The subclass declares its events and any further
-    outputs (after these). The grasp: C_1 is recorded ``settle_time`` (s) after the ramp.
+    An update reads the object (:meth:`_load`), changes it and writes it back (:meth:`_store`);
+    the object written is carried over to the next update as long as the vector is still the
+    one it was written to (the same object the decode would give: no update pays for decoding
+    what it wrote itself). The outputs read the vector alone, so they have no direct
+    feedthrough; ``grasp_force`` also reads the time, and is recomputed at every evaluation when
+    ``GRASP_FORCE_TRACKS_TIME`` (otherwise it is cached with the state). The subclass declares
+    its events and any further outputs (after these). The grasp: C_1 is recorded
+    ``settle_time`` (s) after the ramp.
     """
 
     GRASP_FORCE_TRACKS_TIME = False
@@ -343,10 +366,15 @@ class TactileMethod(LeafSystem):
         self._codec = codec
         self._ports = declare_tactile_inputs(self, self._n)
         self._state_index = self.DeclareDiscreteState(codec.pack(initial_state))
+        self._carried = []  # [(bytes of the vector _store wrote last, that state object)]
+        # Carried over only if the decode sets every attribute but the fault (which _load sets):
+        # an attribute outside the layout would keep its value where a decode resets it.
+        self._carry = set(vars(initial_state)) <= set(codec.names) | {"fault"}
         self._fault_index = self.DeclareAbstractState(AbstractValue.Make(""))
         deps = {self.discrete_state_ticket(self._state_index)}
         self._state_deps = deps
         self._cmd = codec.slice("X_WG_cmd")
+        self._stage_slot = codec.slice("stage").start
         self._force_scale = codec.slice("force_scale").start
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
                                        self._calc_command, prerequisites_of_calc=deps)
@@ -380,20 +408,35 @@ class TactileMethod(LeafSystem):
         return context.get_discrete_state(self._state_index).value()
 
     def _load(self, context):
-        """The state object of ``context``: the vector unpacked, and the fault message."""
-        s = self._codec.unpack(self._vector(context))
+        """The state object of ``context``: the vector unpacked, and the fault message.
+
+        When the vector is, bit for bit, the one the last :meth:`_store` wrote, the object stored
+        then is handed back instead of a new decode of the same bytes: :meth:`_store` settled it
+        (:meth:`~tacman_drake.state_codec.StateCodec.settle`) into what the decode would give.
+        It is taken out as it is handed back, so an update that raises leaves nothing behind."""
+        v = self._vector(context)
+        try:
+            vector, s = self._carried.pop()
+        except IndexError:
+            vector = None
+        if vector is None or vector != v.tobytes():
+            s = self._codec.unpack(v)
         s.fault = context.get_abstract_state(self._fault_index).get_value()
         return s
 
     def _store(self, state, s) -> None:
-        """Writes the state object ``s`` into the update's ``state``."""
-        self._codec.pack(s, state.get_mutable_discrete_state(self._state_index).get_mutable_value())
+        """Writes the state object ``s`` into the update's ``state`` (and keeps ``s``, settled,
+        for the next :meth:`_load`)."""
+        out = state.get_mutable_discrete_state(self._state_index).get_mutable_value()
+        self._codec.pack(s, out, settle=self._carry)
         fault = state.get_mutable_abstract_state(self._fault_index)
         if fault.get_value() != s.fault:
             fault.set_value(s.fault)
+        if self._carry:
+            self._carried[:] = [(out.tobytes(), s)]
 
     def _stage(self, context) -> int:
-        return int(self._vector(context)[self._codec.slice("stage").start])
+        return int(self._vector(context)[self._stage_slot])
 
     def _calc_command(self, context, output):
         output.set_value(RigidTransform(np.reshape(self._vector(context)[self._cmd], (4, 4))))
