@@ -28,6 +28,8 @@ Cost: one call (both inputs evaluated, per pad) is O(contact polygons × markers
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
@@ -42,10 +44,14 @@ from tacman_drake.gripper import GelParams, pad_body_names
 _BARY_TOL = 1e-9  # slack on the barycentric point-in-triangle test (edges shared by two faces)
 _EMPTY = -1.0  # an empty in-flight slot's arrival time (the state stays finite)
 _MIN_FACING = 0.2  # |n·x̂| ≤ 0.2: a face tilted > 78.5° from the pad normal is a wall seen edge-on
+_FACING2 = _MIN_FACING**2
+# X.GetAsMatrix34() = [R | p], flattened row by row: where R (row-major) and then p are in it.
+_R_THEN_P = np.array([0, 1, 2, 4, 5, 6, 8, 9, 10, 3, 7, 11])
 
 
 def _transform_to_array(X: RigidTransform) -> np.ndarray:
-    return np.concatenate([X.rotation().matrix().ravel(), X.translation()])
+    """X as 12 numbers: its rotation matrix row by row, then its translation (one copy of each)."""
+    return X.GetAsMatrix34().ravel()[_R_THEN_P]
 
 
 def _array_to_transform(a: np.ndarray) -> RigidTransform:
@@ -57,14 +63,16 @@ def _twist_about_x(R: np.ndarray) -> float:
     return float(np.arctan2(R[2, 1] - R[1, 2], R[1, 1] + R[2, 2]))
 
 
-def fan_triangles(face_data: np.ndarray) -> np.ndarray:
+def fan_triangles(face_data) -> np.ndarray:
     """(nt, 3) vertex indices of the fan triangulation of a polygon mesh's ``face_data`` ([n, v_0,
     …, v_{n−1}] per face): (v_0, v_k, v_{k+1}) for k = 1 … n−2, face by face."""
+    face_data = np.asarray(face_data)
+    data = face_data.tolist()  # the scan for the faces' starts runs on Python ints: no numpy scalars
     starts = []
-    i, size = 0, len(face_data)
+    i, size = 0, len(data)
     while i < size:  # one step per face (the face sizes vary)
         starts.append(i)
-        i += int(face_data[i]) + 1
+        i += int(data[i]) + 1
     starts = np.asarray(starts, dtype=int)
     per_face = face_data[starts] - 2 if len(starts) else np.zeros(0, dtype=int)
     if not np.sum(per_face):
@@ -75,39 +83,56 @@ def fan_triangles(face_data: np.ndarray) -> np.ndarray:
     return np.stack([face_data[base], face_data[base + k], face_data[base + k + 1]], axis=1)
 
 
+@functools.lru_cache(maxsize=128)
+def _fan_triangles_cached(face_data: tuple) -> np.ndarray:
+    """:func:`fan_triangles` of a ``face_data`` tuple, remembered (read-only). A contact surface's
+    polygons change far less often than its vertices move: most frames repeat a recent one's."""
+    tris = fan_triangles(np.asarray(face_data, dtype=int))
+    tris.flags.writeable = False
+    return tris
+
+
 def contact_surface_in_pad(surface, X_PW: RigidTransform):
     """Fan-triangulates a ContactSurface into the pad frame P.
 
-    Returns (p_PV: (nv, 3) vertex positions in P, pressure: callable(vertex indices) → Pa,
-    tris: (nt, 3) int indices). Pressure is evaluated lazily, only at the vertices that matter.
+    Returns (p_PV: (nv, 3) vertex positions in P, m; pressure: callable(vertex indices) → Pa;
+    tris: (nt, 3) int indices, read-only for a polygon mesh). Pressure is evaluated lazily, only
+    at the vertices that matter, each once.
     """
     if surface.is_triangle():
         mesh, field = surface.tri_mesh_W(), surface.tri_e_MN()
         tris = np.array([[t.vertex(0), t.vertex(1), t.vertex(2)] for t in mesh.triangles()], dtype=int)
     else:
         mesh, field = surface.poly_mesh_W(), surface.poly_e_MN()
-        tris = fan_triangles(np.asarray(mesh.face_data(), dtype=int))
+        tris = _fan_triangles_cached(tuple(mesh.face_data()))
     nv = mesh.num_vertices()
-    p_WV = np.array(list(map(mesh.vertex, range(nv)))).reshape(nv, 3)
+    # One pybind call per vertex (pydrake 1.51's PolygonSurfaceMesh has no bulk accessor); their
+    # bytes joined and read back as one (nv, 3) array, the same doubles bit for bit.
+    p_WV = np.frombuffer(b"".join(map(mesh.vertex, range(nv))), dtype=float).reshape(nv, 3)
     p_PV = p_WV @ X_PW.rotation().matrix().T + X_PW.translation()
 
     def pressure(vertices: np.ndarray) -> np.ndarray:
-        unique, inverse = np.unique(vertices, return_inverse=True)
-        values = np.fromiter(map(field.EvaluateAtVertex, unique.tolist()), float, len(unique))
-        return values[inverse].reshape(vertices.shape)
+        needed = np.zeros(nv, dtype=bool)
+        needed[vertices] = True
+        unique = np.flatnonzero(needed)  # ascending, each once
+        values = np.empty(nv)  # only the needed entries are set, and only they are read
+        values[unique] = np.fromiter(map(field.EvaluateAtVertex, unique.tolist()), float, len(unique))
+        return values[vertices]
 
     return p_PV, pressure, tris
 
 
-def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
-                        yz_markers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray, yz_markers: np.ndarray,
+                        bounds=None) -> tuple[np.ndarray, np.ndarray]:
     """Depth (x in P, m) and pressure (Pa) of the surface under each marker's normal line.
 
     Each triangle is projected onto the pad's y-z plane; a marker inside a projected triangle
     takes the barycentric interpolation of that triangle's vertex depths and pressures. Where
-    several triangles cover a marker the deepest wins (the surface that displaced the gel there);
-    a marker covered by none reads 0. ``pressure`` is either per-vertex values (nv,) or a callable
-    mapping an int array of vertex indices to their pressures.
+    several triangles cover a marker the deepest wins (the surface that displaced the gel there;
+    of equally deep ones the first); a marker covered by none reads 0. ``pressure`` is either
+    per-vertex values (nv,) or a callable mapping an int array of vertex indices to their
+    pressures. ``bounds``: (lo, hi), the markers' (y, z) minima and maxima (m), if the caller has
+    them at hand (a sensor's markers do not move).
     """
     if not callable(pressure):
         values = np.asarray(pressure, dtype=float)
@@ -117,42 +142,53 @@ def depth_under_markers(p_PV: np.ndarray, pressure, tris: np.ndarray,
     press = np.zeros(m)
     if len(tris) == 0:
         return depth, press
-    a, b, c = p_PV[tris[:, 0]], p_PV[tris[:, 1]], p_PV[tris[:, 2]]  # corners, (nt, 3) each
+    lo, hi = (yz_markers.min(axis=0), yz_markers.max(axis=0)) if bounds is None else bounds
+    # Coordinate-major corners, g[i, j] = coordinate i (x, y, z) of every triangle's corner j (a, b,
+    # c): each row a contiguous (nt,) array, so every step below is a plain vector operation.
+    g = p_PV.T.take(tris.T, axis=1)  # (3, 3, nt)
+    ab, ac = g[:, 1] - g[:, 0], g[:, 2] - g[:, 0]  # (3, nt): b − a, c − a
     # Keep faces that face the pad (walls parallel to the normal, seen edge-on, would smear a
-    # depth over a sliver) and whose bounding box meets the marker grid. (Reductions over the
-    # three corners are spelled out: numpy is slow at reducing a length-3 inner axis.)
-    ab, ac = b - a, c - a
-    n_x = ab[:, 1] * ac[:, 2] - ab[:, 2] * ac[:, 1]  # twice the area projected on the y-z plane
-    n_y = ab[:, 2] * ac[:, 0] - ab[:, 0] * ac[:, 2]
-    n_z = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
-    facing = n_x * n_x > (_MIN_FACING**2) * (n_x * n_x + n_y * n_y + n_z * n_z)
-    lo, hi = yz_markers.min(axis=0), yz_markers.max(axis=0)
-    tri_hi = np.maximum(np.maximum(a[:, 1:], b[:, 1:]), c[:, 1:])
-    tri_lo = np.minimum(np.minimum(a[:, 1:], b[:, 1:]), c[:, 1:])
-    keep = (facing & (np.abs(n_x) > 1e-14) & (tri_hi[:, 0] >= lo[0]) & (tri_hi[:, 1] >= lo[1])
-            & (tri_lo[:, 0] <= hi[0]) & (tri_lo[:, 1] <= hi[1]))
-    if not np.any(keep):
+    # depth over a sliver) and whose bounding box meets the marker grid.
+    n_x = ab[1] * ac[2] - ab[2] * ac[1]  # twice the area projected on the y-z plane
+    n_y = ab[2] * ac[0] - ab[0] * ac[2]
+    n_z = ab[0] * ac[1] - ab[1] * ac[0]
+    nx2 = n_x * n_x
+    facing = nx2 > _FACING2 * (nx2 + n_y * n_y + n_z * n_z)
+    tri_hi = np.maximum(np.maximum(g[1:, 0], g[1:, 1]), g[1:, 2])  # (2, nt): the (y, z) bounding box
+    tri_lo = np.minimum(np.minimum(g[1:, 0], g[1:, 1]), g[1:, 2])
+    meets = (tri_hi >= lo[:, None]) & (tri_lo <= hi[:, None])
+    kept = np.flatnonzero(facing & (np.abs(n_x) > 1e-14) & meets[0] & meets[1])
+    nk = len(kept)
+    if not nk:
         return depth, press
-    a, b, c, tk, det = a[keep], b[keep], c[keep], tris[keep], n_x[keep]
-    # Barycentric coordinates of every marker in every face (2-D, closed form).
-    e1, e2 = b[:, 1:] - a[:, 1:], c[:, 1:] - a[:, 1:]
-    dy = yz_markers[:, 0:1] - a[None, :, 1]  # (m, nt)
-    dz = yz_markers[:, 1:2] - a[None, :, 2]
+    g, ab, ac, det = g.take(kept, axis=2), ab.take(kept, axis=1), ac.take(kept, axis=1), n_x.take(kept)
+    # Barycentric coordinates of every marker in every face (2-D, closed form), (m, nk) each.
+    dy = yz_markers[:, 0:1] - g[1, 0]
+    dz = yz_markers[:, 1:2] - g[2, 0]
     inv = 1.0 / det
-    l1 = (dy * e2[:, 1] - dz * e2[:, 0]) * inv
-    l2 = (dz * e1[:, 0] - dy * e1[:, 1]) * inv
+    l1 = (dy * ac[2] - dz * ac[1]) * inv
+    l2 = (dz * ab[1] - dy * ab[2]) * inv
     l0 = 1.0 - l1 - l2
-    inside = (l0 >= -_BARY_TOL) & (l1 >= -_BARY_TOL) & (l2 >= -_BARY_TOL)
-    x = np.where(inside, l0 * a[:, 0] + l1 * b[:, 0] + l2 * c[:, 0], -np.inf)
-    best = np.argmax(x, axis=1)
-    rows = np.arange(m)
-    x_best = x[rows, best]
+    # The depth x under each marker in each face covering it (all three coordinates ≥ −tol; a NaN
+    # is outside), −∞ elsewhere; interpolated only where inside (a few of the m·nk pairs).
+    inside = np.flatnonzero(np.minimum(np.minimum(l0, l1), l2) >= -_BARY_TOL)  # flat (marker, face)
+    if not len(inside):
+        return depth, press
+    face = inside % nk
+    x = np.full(m * nk, -np.inf)
+    x[inside] = (l0.take(inside) * g[0, 0].take(face) + l1.take(inside) * g[0, 1].take(face)
+                 + l2.take(inside) * g[0, 2].take(face))
+    x = x.reshape(m, nk)
+    best = np.argmax(x, axis=1)  # the first of the deepest
+    at = np.arange(0, m * nk, nk) + best  # each marker's (marker, face) in the flattened arrays
+    x_best = x.take(at)
     hit = np.isfinite(x_best)
     if np.any(hit):
-        r, k = rows[hit], best[hit]
-        weights = np.stack([l0[r, k], l1[r, k], l2[r, k]], axis=1)  # (h, 3)
+        at = at[hit]
+        weights = np.stack([l0.take(at), l1.take(at), l2.take(at)], axis=1)  # (h, 3)
         depth[hit] = np.maximum(x_best[hit], 0.0)
-        press[hit] = np.maximum(np.sum(weights * pressure(tk[best[hit]]), axis=1), 0.0)
+        corners = tris.take(kept.take(best[hit]), axis=0)  # (h, 3) vertex indices
+        press[hit] = np.maximum(np.sum(weights * pressure(corners), axis=1), 0.0)
     return depth, press
 
 
@@ -284,6 +320,9 @@ class GelSightSensor(LeafSystem):
             raise ValueError(f"{side}_pad has no collision geometry")
         self._p_PM = gel.marker_positions()
         self._n = len(self._p_PM)
+        # The (y, z) points the rigid readout samples the contact at, and their bounds (m).
+        self._yz = self._p_PM[:, 1:] if self._layer is None else self._layer.grid
+        self._yz_bounds = (self._yz.min(axis=0), self._yz.max(axis=0))
 
         self._contact_port = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
@@ -354,22 +393,24 @@ class GelSightSensor(LeafSystem):
         X_WS = body_poses[self._finger_index] @ self._X_FS
         X_WG = body_poses[self._base_index] @ self._X_BG
         X_SP = X_WS.inverse() @ X_WP
-        X_PW = X_WP.inverse()
-        layer = self._layer
-        yz = self._p_PM[:, 1:] if layer is None else layer.grid
+        X_PW = None  # X_WP.inverse(), once a contact touches the pad
+        layer, pad = self._layer, self._pad_geometries
+        yz, bounds = self._yz, self._yz_bounds
         depth = np.zeros(len(yz))
         press = np.zeros(len(yz))
         mu = None if layer is None else np.full(len(yz), self._gel_mu)
         for k in range(contact_results.num_hydroelastic_contacts()):
             surface = contact_results.hydroelastic_contact_info(k).contact_surface()
-            if surface.id_M() not in self._pad_geometries and surface.id_N() not in self._pad_geometries:
+            if surface.id_M() not in pad and surface.id_N() not in pad:
                 continue
-            d, p = depth_under_markers(*contact_surface_in_pad(surface, X_PW), yz)
+            if X_PW is None:
+                X_PW = X_WP.inverse()
+            d, p = depth_under_markers(*contact_surface_in_pad(surface, X_PW), yz, bounds)
             deeper = d > depth
             depth[deeper] = d[deeper]
             press[deeper] = p[deeper]
             if layer is not None:
-                other = surface.id_N() if surface.id_M() in self._pad_geometries else surface.id_M()
+                other = surface.id_N() if surface.id_M() in pad else surface.id_M()
                 mu[deeper] = self._pair_mu(other)
         if layer is not None:
             self.last_layer_solution = solution = layer.solve(
@@ -459,13 +500,14 @@ class GelSightSensor(LeafSystem):
         f = self._fault
         frozen = f is not None and f.kind == "stale" and t >= f.start_time - 1e-9
         due = np.flatnonzero((slots[:, 0] != _EMPTY) & (slots[:, 0] <= t + 1e-9))
-        for j in due[np.argsort(slots[due, 0], kind="stable")]:  # in order of arrival
+        if len(due) > 1:
+            due = due[np.argsort(slots[due, 0], kind="stable")]  # in order of arrival
+        for j in due:
             if not frozen and not slots[j, 3]:
                 x[:F] = slots[j, 4:]
                 x[F : F + 2] = slots[j, 1:3]
             slots[j, 0] = _EMPTY
-        x[F + 3 :] = slots.ravel()
-        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)  # slots is a view into x
 
     def _initialize(self, context, discrete_state):
         """Frame 0, exposed at initialization and published at once (the tracker has seen nothing
