@@ -200,3 +200,20 @@ def test_the_front_door_refactor_changed_no_record_of_the_smoke_suite():
         a = {f: v for f, v in before[key].items() if f not in ignored}
         b = {f: v for f, v in after[key].items() if f not in ignored}
         assert a == b, key
+
+
+def test_the_cheaper_ticks_and_readout_changed_no_record_of_the_smoke_suite():
+    """Issue 19's overhead cut (the methods' ticks, the arm commander and the GelSight readout made
+    cheaper, bit for bit): the smoke suite's records at 9127dc8 equal those at b36a41c in every
+    field but the commit, wall time and real-time factor, for all four methods — and the scenario
+    hash: the gel gained fields between the two (issue 21's ``marker_field``, ``layer_grid``,
+    ``poissons_ratio``), whose defaults change no record."""
+    before, after = _smoke_records("eval_smoke_b36a41c.jsonl"), _smoke_records("eval_smoke_9127dc8.jsonl")
+    assert set(before) == set(after) and len(before) == 24
+    assert {r["git_commit"][:7] for r in after.values()} == {"9127dc8"}
+    assert all(before[k]["scenario_hash"] != after[k]["scenario_hash"] for k in before)  # see above
+    ignored = {"git_commit", "wall_time_s", "rtf", "scenario_hash"}
+    for key in before:
+        a = {f: v for f, v in before[key].items() if f not in ignored}
+        b = {f: v for f, v in after[key].items() if f not in ignored}
+        assert a == b, key
