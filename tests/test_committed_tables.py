@@ -124,7 +124,8 @@ def test_table_only_names_the_cases_without_a_record(tmp_path, monkeypatch):
         script.main(["--out", "empty", "--table_only"])
 
 
-SHOWN = ("eval_robust_stamped.md", "eval_robust.md", "fem.md", "eval_paper_limit3.md", "eval_paper_servo.md")
+SHOWN = ("eval_robust_stamped.md", "eval_robust.md", "fem.md", "eval_paper_limit3.md", "eval_paper_servo.md",
+         "eval_paper.md")
 """Committed tables the documentation pages show in full, each through a MyST include of its file."""
 
 PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
