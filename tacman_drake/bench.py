@@ -5,7 +5,9 @@
 1. **the episode** (``run_episode(..., stop_on_success=True)``): its real-time factor with the two
    GelSight sensors and the method in the loop, and the method's two commands (X_WG_command,
    grasp_force) recorded after every simulator step (:class:`CommandRecorder`, a
-   ``step_monitor``; its cost, a few µs a step, is inside this RTF);
+   ``step_monitor``). The recorder's own time (≈ 0.15 ms a step, 6 % of the drawer episode's
+   wall time) is measured and taken out: ``rtf`` is the simulated time over the episode's wall
+   time less ``recorder_wall_s`` (``rtf_with_recorder`` keeps the raw figure);
 2. **the same episode, plant only**: a station built without the sensors
    (``MakeTacManStation(..., sensors=False)``) driven open-loop by those commands, replayed
    sample for sample (:class:`CommandReplay`), for the same simulated time. The plant receives
@@ -92,6 +94,7 @@ class CommandRecorder:
     def __init__(self):
         self.times, self.poses, self.forces = [], [], []
         self.final_state = None
+        self.wall_s = 0.0  # wall time spent in this recorder's calls, s
         self._t_prev = None
         self._scratch = None
 
@@ -106,12 +109,15 @@ class CommandRecorder:
         self.forces.append(float(view.controller.GetOutputPort("grasp_force").Eval(context)[0]))
 
     def __call__(self, t, view):
+        t0 = time.perf_counter()
         if self._t_prev is not None and t <= self._t_prev:
+            self.wall_s += time.perf_counter() - t0
             return
         if self._t_prev is not None:
             self._sample(view, self._t_prev)
         self._t_prev = t
         self.final_state = np.array(view.plant.GetPositionsAndVelocities(view.plant_context))
+        self.wall_s += time.perf_counter() - t0
 
 
 def _plant_only_run(scenario: Scenario, recorder: CommandRecorder, t_end: float) -> tuple:
@@ -183,12 +189,14 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
     record = run_episode(scenario, method, simulation_time=simulation_time, stop_on_success=True,
                          step_monitor=recorder)
     t_end = record["sim_time_s"]
-    rtf = record["rtf"]
+    wall = record["wall_time_s"] - recorder.wall_s  # the episode without the recorder's own time
+    rtf = round(t_end / wall, 3) if wall > 0 else None
     rtf_plant, replay_error = _plant_only_run(station_scenario(scenario, method), recorder, t_end)
     return {"bench": "episode", "scenario": scenario.name, "method": method,
             "time_step": scenario.plant_config.time_step, "sim_time_s": t_end,
             "wall_time_s": record["wall_time_s"], "success": record["success"],
-            "rtf": rtf, "rtf_plant_only": round(float(rtf_plant), 3),
+            "rtf": rtf, "rtf_with_recorder": record["rtf"],
+            "recorder_wall_s": round(recorder.wall_s, 4), "rtf_plant_only": round(float(rtf_plant), 3),
             "replay_state_error": replay_error,
             "sensing_overhead": round(float(rtf / rtf_plant), 3) if rtf else None,
             "profile": _profile_split(scenario, method, simulation_time)}

@@ -122,7 +122,8 @@ def _cmd_bench(args) -> int:
         print(f"episode {e['scenario']}/{e['method']} ({e['sim_time_s']} s simulated, "
               f"step {e['time_step']} s, "
               f"success {e['success']}):")
-        print(f"  real-time factor with sensors   {e['rtf']}")
+        print(f"  real-time factor with sensors   {e['rtf']} (the command recorder's "
+              f"{e['recorder_wall_s']} s taken out; {e['rtf_with_recorder']} with it)")
         print(f"  real-time factor, plant only    {e['rtf_plant_only']}")
         print(f"  sensing overhead (ratio)        {e['sensing_overhead']}")
         print(f"  profile (cProfile, {p['profiled_wall_s']} s): plant step {p['plant_ms_per_step']} ms/step "

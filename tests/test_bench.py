@@ -26,6 +26,11 @@ def test_bench_reports_sensor_episode_and_profile(bench_lines):
     assert episode["bench"] == "episode" and episode["method"] == "servo"
     assert episode["sim_time_s"] == pytest.approx(1.0)
     assert episode["rtf"] > 0 and episode["rtf_plant_only"] > 0
+    # The recorder's own time is taken out of the episode's RTF (it is not the method's cost).
+    assert 0 < episode["recorder_wall_s"] < episode["wall_time_s"]
+    assert episode["rtf"] == pytest.approx(
+        episode["sim_time_s"] / (episode["wall_time_s"] - episode["recorder_wall_s"]), rel=2e-3)
+    assert episode["rtf"] > episode["rtf_with_recorder"]
     assert episode["sensing_overhead"] == pytest.approx(episode["rtf"] / episode["rtf_plant_only"], rel=0.01)
     # The plant-only run is given, at every update, what the station read from the servo in the
     # episode: it repeats the episode's physics bit for bit.
