@@ -1,0 +1,181 @@
+"""The numbers the pages quote in prose are the committed records' numbers.
+
+A table under docs/results/ is checked by regenerating it (tests/test_committed_tables.py); a
+sentence that quotes a count, a median or a worst case from the same records is checked here:
+each claim is recomputed from the committed JSONL and its text must stand on the page as it is
+written there. A record changed without its sentence, or a sentence edited without its records,
+fails.
+"""
+
+import json
+import statistics
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
+
+
+def _records(name):
+    path = RESULTS / name
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def _in(category, records, method=None):
+    return [r for r in records if r["category"] == category and (method is None or r["method"] == method)]
+
+
+def _median_time(records):
+    return statistics.median(r["time_to_success_s"] for r in records if r["success"])
+
+
+def _worst_slip(records):
+    r = max(records, key=lambda r: r["max_slip_mm"])
+    return r["scenario"], r["max_slip_mm"]
+
+
+def _paper_suite_claims():
+    """The sentences of docs/results.md's "Every method on the full suite", from its records."""
+    tac = _records("eval_paper_tacman_10a4cfb.jsonl")
+    servo = _records("eval_paper_servo.jsonl")
+    base = _records("eval_paper_baselines_b36a41c.jsonl")
+    pre = [r for r in base if r["method"] == "preplanned"]
+    imp = [r for r in base if r["method"] == "impedance"]
+    assert len(pre) == len(imp) == len(servo) == 150
+
+    def opened(records, category):
+        return sum(r["success"] for r in _in(category, records))
+
+    def srw(records, category):
+        return f"{100 * statistics.mean(r['sr_w'] for r in _in(category, records)):.1f}"
+
+    playboards = [c for c in CATEGORIES if c.startswith("PB")]
+    pb_opened = {name: sum(opened(recs, c) for c in playboards)
+                 for name, recs in (("pre", pre), ("imp", imp))}
+    tac_medians = [_median_time(_in(c, tac)) for c in CATEGORIES]
+    servo_medians = [_median_time(_in(c, servo)) for c in CATEGORIES]
+    ratios = [a / b for a, b in zip(tac_medians, servo_medians)]
+    door, door_slip = _worst_slip(_in("revolute", tac))
+    servo_door, servo_door_slip = _worst_slip(_in("revolute", servo))
+    _, pb_slip = _worst_slip([r for c in playboards for r in _in(c, tac)])
+    door_cycles = statistics.median(r["cycles"] for r in _in("revolute", tac))
+    return [
+        f"pre-planned {opened(pre, 'prismatic')}/25, impedance {opened(imp, 'prismatic')}/25",
+        f"pre-planned opens {opened(pre, 'revolute')} of 25 doors and {pb_opened['pre']} of 100 playboards, "
+        f"impedance {opened(imp, 'revolute') + pb_opened['imp']}",
+        f"pre-planned {srw(pre, 'PB-2')} → {srw(pre, 'PB-5')} %, impedance {srw(imp, 'PB-2')} → "
+        f"{srw(imp, 'PB-5')} % from PB-2 to PB-5",
+        f"Tac-Man opens {sum(r['success'] for r in tac)} of its {len(tac)} episodes",
+        f"at {min(ratios):.1f}–{max(ratios):.1f}× the servo's time",
+        "medians " + " / ".join(f"{m:.2f}" for m in tac_medians) + " s",
+        "against the servo's " + " / ".join(f"{m:.2f}" for m in servo_medians) + " s",
+        f"Its doors take {door_cycles:g} execute–recover cycles (median)",
+        f"`{door}`, slips {door_slip:.2f} mm (the servo's worst, `{servo_door}`, {servo_door_slip:.2f} mm)",
+        f"the playboards slip ≤ {pb_slip:.2f} mm",
+    ]
+
+
+def _camera_claims():
+    """docs/robustness.md's ``gelsight_mini`` bullet, from the robust suite's committed records and
+    the servo's paper suite on the ideal sensor."""
+    servo = [r for r in _records("eval_robust_servo.jsonl") if r["row"] == "gelsight_mini"]
+    tac = [r for r in _records("eval_robust_sensor_tacman.jsonl") if r["row"] == "gelsight_mini"]
+    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_a761869.jsonl")}
+    assert len(servo) == len(tac) == 24
+
+    def srw(records, category):
+        return 100 * statistics.mean(r["sr_w"] for r in _in(category, records))
+
+    failed = [r for r in servo if not r["success"]]
+    tac_worst = min(CATEGORIES, key=lambda c: srw(tac, c))
+    playboards = [r for r in servo if r["category"].startswith("PB")]
+
+    def ratio_range(records):
+        ratios = [r["time_to_success_s"] / ideal[r["scenario"]]["time_to_success_s"]
+                  for r in records if r["success"]]
+        return f"{min(ratios):.1f}–{max(ratios):.1f}×"
+
+    def slip_range(slips):
+        return f"{min(slips):.1f}–{max(slips):.1f} mm"
+
+    successes = [r for r in servo if r["success"]]
+    return [
+        f"The servo: {len(successes)}/24, "
+        f"SR_W ≥ {min(srw(servo, c) for c in CATEGORIES):.1f} % in every category ("
+        + " and ".join(r["scenario"] for r in failed) + " end `contact_lost` at "
+        + " and ".join(f"{100 * r['sr_w']:.0f} %" for r in failed) + ")",
+        f"Tac-Man: {sum(r['success'] for r in tac)}/24, {tac_worst} at {srw(tac, tac_worst):.1f} %",
+        f"{ratio_range(_in('revolute', servo))} on the doors and "
+        f"{ratio_range(playboards)} on the playboards, "
+        f"where the slip grows to {slip_range([r['max_slip_mm'] for r in playboards if r['success']])} "
+        f"({slip_range([ideal[r['scenario']]['max_slip_mm'] for r in playboards])[:-3]} mm ideal)",
+        f"the slip ≤ 1 mm target on {sum(r['max_slip_mm'] <= 1.0 for r in successes)} "
+        f"of the {len(successes)} successes",
+    ]
+
+
+@pytest.mark.parametrize("claim", _camera_claims())
+def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
+    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
+def _readme_claims():
+    """The README's methods table: each method's paper-suite count, the servo's time against Tac-Man's."""
+    tac = {r["scenario"]: r for r in _records("eval_paper_tacman_10a4cfb.jsonl")}
+    servo = {r["scenario"]: r for r in _records("eval_paper_servo.jsonl")}
+    base = _records("eval_paper_baselines_b36a41c.jsonl")
+    assert tac.keys() == servo.keys() and len(tac) == 150
+    ratios = [servo[k]["time_to_success_s"] / tac[k]["time_to_success_s"] for k in tac]
+
+    def counts(method):
+        recs = [r for r in base if r["method"] == method]
+        pb = [r for r in recs if r["category"].startswith("PB")]
+        return (f"paper suite: {sum(r['success'] for r in _in('prismatic', recs))}/25 drawers, "
+                f"{sum(r['success'] for r in _in('revolute', recs))}/25 doors, "
+                f"{sum(r['success'] for r in pb)}/{len(pb)} playboards")
+
+    return [
+        f"{sum(r['success'] for r in tac.values())}/150 on the paper suite |",
+        f"{sum(r['success'] for r in servo.values())}/150 on the paper suite at "
+        f"{min(ratios):.2f}–{max(ratios):.2f}× Tac-Man's time per object "
+        f"(median {statistics.median(ratios):.2f}×)",
+        counts("preplanned"),
+        counts("impedance"),
+    ]
+
+
+@pytest.mark.parametrize("claim", _readme_claims())
+def test_the_readme_methods_table_quotes_the_committed_records(claim):
+    assert claim in " ".join((ROOT / "README.md").read_text(encoding="utf-8").split()), \
+        f"README.md should say: {claim!r}"
+
+
+def _page_text(name):
+    # one line per paragraph: the pages wrap their prose at ~100 columns
+    return " ".join((ROOT / "docs" / name).read_text(encoding="utf-8").split())
+
+
+@pytest.mark.parametrize("claim", _paper_suite_claims())
+def test_the_paper_suite_prose_quotes_its_committed_records(claim):
+    assert claim in _page_text("results.md"), f"docs/results.md should say: {claim!r}"
+
+
+def test_a_quoted_claim_follows_its_records(monkeypatch):
+    """The check is live: with one Tac-Man door's time changed, the quoted door median changes."""
+    original = _records
+
+    def edited(name):
+        records = original(name)
+        if name == "eval_paper_tacman_10a4cfb.jsonl":
+            doors = sorted((r for r in records if r["category"] == "revolute"),
+                           key=lambda r: r["time_to_success_s"])
+            for r in doors[len(doors) // 2:]:
+                r["time_to_success_s"] += 100.0
+        return records
+
+    monkeypatch.setattr(sys.modules[__name__], "_records", edited)
+    text = _page_text("results.md")
+    assert not all(claim in text for claim in _paper_suite_claims())
