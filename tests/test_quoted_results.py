@@ -117,6 +117,43 @@ def _camera_claims():
     ]
 
 
+def _tacman_row_claims():
+    """docs/robustness.md on Tac-Man's complete robust rows, from its committed records."""
+    records = _records("eval_robust_tacman.jsonl") + _records("eval_robust_sensor_tacman.jsonl")
+    rows = {}
+    for r in records:
+        rows.setdefault(r["row"], []).append(r)
+    assert all(len(v) == 24 for v in rows.values()), {k: len(v) for k, v in rows.items()}
+
+    def opened(row):
+        return f"{sum(r['success'] for r in rows[row])}/24"
+
+    def failed(row):
+        (r,) = [r for r in rows[row] if not r["success"]]
+        return r["scenario"], f"{100 * r['sr_w']:.0f} %"
+
+    digit, late = failed("digit"), failed("latency_50ms")
+    assert digit[0] == late[0]
+    smooth = failed("noise_1zeta_smoothed")
+    still = [r for r in rows["noise_2zeta"] if r["category"] in ("prismatic", "revolute")]
+    pb = [100 * r["sr_w"] for r in rows["noise_2zeta"] if r["category"].startswith("PB")]
+    return [
+        f"complete ({len(rows)} of 23, {sum(map(len, rows.values()))} episodes)",
+        f"through `digit` and 50 ms of latency it opens {opened('digit')} "
+        f"({digit[0]} reaches its time cap at {digit[1]} and {late[1]}), "
+        f"through 20 ms {opened('latency_20ms')}, with the shear mean at ζ "
+        f"{opened('noise_1zeta_smoothed')} ({smooth[0]} at {smooth[1]})",
+        f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
+        f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
+        f"{min(pb):.0f}–{max(pb):.0f} %)",
+    ]
+
+
+@pytest.mark.parametrize("claim", _tacman_row_claims())
+def test_the_tacman_robust_rows_prose_quotes_its_committed_records(claim):
+    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
 @pytest.mark.parametrize("claim", _camera_claims())
 def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
     assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
