@@ -123,7 +123,8 @@ def _tacman_row_claims():
     rows = {}
     for r in records:
         rows.setdefault(r["row"], []).append(r)
-    assert all(len(v) == 24 for v in rows.values()), {k: len(v) for k, v in rows.items()}
+    assert all(len(v) <= 24 for v in rows.values()), {k: len(v) for k, v in rows.items()}
+    rows = {k: v for k, v in rows.items() if len(v) == 24}  # the complete rows (a partial one is resumable)
 
     def opened(row):
         return f"{sum(r['success'] for r in rows[row])}/24"
