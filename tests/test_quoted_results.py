@@ -40,7 +40,7 @@ def _worst_slip(records):
 def _paper_suite_claims():
     """The sentences of docs/results.md's "Every method on the full suite", from its records."""
     tac = _records("eval_paper_tacman_10a4cfb.jsonl")
-    servo = _records("eval_paper_servo.jsonl")
+    servo = _records("eval_paper_servo_fb8cbdc.jsonl")
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     pre = [r for r in base if r["method"] == "preplanned"]
     imp = [r for r in base if r["method"] == "impedance"]
@@ -163,7 +163,7 @@ def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
 def _readme_claims():
     """The README's methods table: each method's paper-suite count, the servo's time against Tac-Man's."""
     tac = {r["scenario"]: r for r in _records("eval_paper_tacman_10a4cfb.jsonl")}
-    servo = {r["scenario"]: r for r in _records("eval_paper_servo.jsonl")}
+    servo = {r["scenario"]: r for r in _records("eval_paper_servo_fb8cbdc.jsonl")}
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     assert tac.keys() == servo.keys() and len(tac) == 150
     ratios = [servo[k]["time_to_success_s"] / tac[k]["time_to_success_s"] for k in tac]
