@@ -136,6 +136,9 @@ def _tacman_row_claims():
     digit, late = failed("digit"), failed("latency_50ms")
     assert digit[0] == late[0]
     smooth = failed("noise_1zeta_smoothed")
+    raw = [r for r in rows["noise_1zeta"] if not r["success"]]
+    assert all(r["termination"] == "timeout" for r in raw)
+    raw_at = [100 * r["sr_w"] for r in raw]
     still = [r for r in rows["noise_2zeta"] if r["category"] in ("prismatic", "revolute")]
     pb = [100 * r["sr_w"] for r in rows["noise_2zeta"] if r["category"].startswith("PB")]
     return [
@@ -143,7 +146,10 @@ def _tacman_row_claims():
         f"through `digit` and 50 ms of latency it opens {opened('digit')} "
         f"({digit[0]} reaches its time cap at {digit[1]} and {late[1]}), "
         f"through 20 ms {opened('latency_20ms')}, with the shear mean at ζ "
-        f"{opened('noise_1zeta_smoothed')} ({smooth[0]} at {smooth[1]})",
+        f"{opened('noise_1zeta_smoothed')} ({smooth[0]} at {smooth[1]}), with 10 % of its markers lost "
+        f"{opened('dropout_10pct')}, and raw at ζ {opened('noise_1zeta')} ("
+        + ", ".join(r["scenario"] for r in raw)
+        + f" reach their time caps at {min(raw_at):.0f}–{max(raw_at):.0f} %)",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
