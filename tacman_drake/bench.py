@@ -110,13 +110,11 @@ class CommandRecorder:
 
     def __call__(self, t, view):
         t0 = time.perf_counter()
-        if self._t_prev is not None and t <= self._t_prev:
-            self.wall_s += time.perf_counter() - t0
-            return
-        if self._t_prev is not None:
-            self._sample(view, self._t_prev)
-        self._t_prev = t
-        self.final_state = np.array(view.plant.GetPositionsAndVelocities(view.plant_context))
+        if self._t_prev is None or t > self._t_prev:  # a new instant: the previous one is complete
+            if self._t_prev is not None:
+                self._sample(view, self._t_prev)
+            self._t_prev = t
+            self.final_state = np.array(view.plant.GetPositionsAndVelocities(view.plant_context))
         self.wall_s += time.perf_counter() - t0
 
 

@@ -171,6 +171,14 @@ def _smoke_records(name):
     return {(r["scenario"], r["method"]): r for r in map(json.loads, open(path))}
 
 
+def _assert_equal_but(before: dict, after: dict, ignored: set):
+    """Each record of ``after`` equals its key's in ``before`` in every field not in ``ignored``."""
+    for key in before:
+        a = {f: v for f, v in before[key].items() if f not in ignored}
+        b = {f: v for f, v in after[key].items() if f not in ignored}
+        assert a == b, key
+
+
 def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
     """The committed smoke records before (593701d: the hand-written polling loop) and after
     (b62a609: EpisodeEvaluator and the simulator monitor), all four methods: every outcome is the
@@ -195,11 +203,7 @@ def test_the_front_door_refactor_changed_no_record_of_the_smoke_suite():
     before, after = _smoke_records("eval_smoke_b62a609.jsonl"), _smoke_records("eval_smoke_b36a41c.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in after.values()} == {"b36a41c"}
-    ignored = {"git_commit", "wall_time_s", "rtf"}
-    for key in before:
-        a = {f: v for f, v in before[key].items() if f not in ignored}
-        b = {f: v for f, v in after[key].items() if f not in ignored}
-        assert a == b, key
+    _assert_equal_but(before, after, {"git_commit", "wall_time_s", "rtf"})
 
 
 def test_the_cheaper_ticks_and_readout_changed_no_record_of_the_smoke_suite():
@@ -212,8 +216,4 @@ def test_the_cheaper_ticks_and_readout_changed_no_record_of_the_smoke_suite():
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in after.values()} == {"9127dc8"}
     assert all(before[k]["scenario_hash"] != after[k]["scenario_hash"] for k in before)  # see above
-    ignored = {"git_commit", "wall_time_s", "rtf", "scenario_hash"}
-    for key in before:
-        a = {f: v for f, v in before[key].items() if f not in ignored}
-        b = {f: v for f, v in after[key].items() if f not in ignored}
-        assert a == b, key
+    _assert_equal_but(before, after, {"git_commit", "wall_time_s", "rtf", "scenario_hash"})

@@ -7,12 +7,13 @@ written there. A record changed without its sentence, or a sentence edited witho
 fails.
 """
 
-import json
 import statistics
 import sys
 from pathlib import Path
 
 import pytest
+
+from tacman_drake.batch import store
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -21,11 +22,12 @@ CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
 
 def _records(name):
     path = RESULTS / name
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    assert path.is_file(), f"the quoted records {name} are not committed in docs/results/"
+    return store.read_jsonl(path, who="test")
 
 
-def _in(category, records, method=None):
-    return [r for r in records if r["category"] == category and (method is None or r["method"] == method)]
+def _in(category, records):
+    return [r for r in records if r["category"] == category]
 
 
 def _median_time(records):
