@@ -150,7 +150,7 @@ class ServoParams:
     all six."""
     max_turn_rate: float = 0.6
     """Cap on the rate at which the handle turns, rad/s: on a path of curvature κ (the handle's
-    measured turn rate over its speed) the pull speed is at most max_turn_rate/κ. A turning
+    measured rotation per distance travelled) the pull speed is at most max_turn_rate/κ. A turning
     contact lags the feedback by its rate over K_R and slips a little with it (during development,
     before the other limits here, 0.2 m-radius doors at 1 rad/s slipped 1.0–1.7 mm)."""
     max_acceleration: float = 0.8
@@ -199,7 +199,13 @@ class ServoParams:
     max_angular_speed: float = 1.5
     """Cap on the commanded angular speed of G, rad/s."""
     feedforward_rotation: bool = True
-    """Turn G at the handle's estimated angular velocity (False: feedback only)."""
+    """Turn G with its own pull at the path's measured curvature, ω = κ·v (False: feedback only)."""
+    curvature_distance: float = 5.0e-3
+    """m: κ, the path's rotation per distance travelled (rad/m), is measured over the handle's
+    last this much of travel (X_WG*'s newest frame against the newest one at least this far from
+    it within the last ``VELOCITY_HORIZON``), and held while it has not moved that far: a handle
+    that stops keeps its path's curvature, and over 5 mm a rotation noise of 1 mrad (0.02 mm of
+    marker noise across a 20 mm pad) is 0.2 rad/m of κ, a tenth of a 0.5 m door's."""
     stop_window: float = 1.0
     """``handle_stopped`` when X_WG* moved less than stop_distance over this time, s."""
     stop_distance: float = 2.0e-3
@@ -231,9 +237,9 @@ class ServoParams:
                                         "max_turn_rate", "max_acceleration", "speed_time_constant",
                                         "rotation_gain", "rotation_gain_delay", "translation_gain",
                                         "velocity_window", "direction_time_constant",
-                                        "min_direction_speed", "max_angular_speed", "stop_window",
-                                        "stop_distance", "start_distance", "start_timeout", "reach_error",
-                                        "reach_angle", "reach_time", "articulation_spacing"))
+                                        "min_direction_speed", "max_angular_speed", "curvature_distance",
+                                        "stop_window", "stop_distance", "start_distance", "start_timeout",
+                                        "reach_error", "reach_angle", "reach_time", "articulation_spacing"))
         if not 0 <= self.schedule_start < 1:
             raise ValueError(f"servo.schedule_start must be in [0, 1), got {self.schedule_start}")
         if not 0 <= self.max_calibrated_level < 1:

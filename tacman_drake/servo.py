@@ -9,9 +9,12 @@ loop continuously, at the sensor rate, on the same ports and the same §III cons
   both pads' correspondences in G, with the normal-field roll), giving E = T⁻¹, the gripper motion
   that would restore C_1. X_WG* = X_WG·E is where the grasp frame *should* be: the handle's own
   grasp frame, measured by proprioception and touch alone.
-* **feed-forward.** The handle's local motion is the rate of change of X_WG* over a short
-  window: its direction (in G) steers the pull r, its angular velocity turns the gripper ahead of
-  the contact's twist.
+* **feed-forward.** The handle's local motion is the change of X_WG* over a short window: its
+  direction, taken in the handle's own frame at the middle of the window (on an arc, the
+  tangent there, which a frame turning with the handle sees unchanged), steers the pull r; its
+  curvature, the rotation per distance travelled (κ, rad/m), turns the gripper with its own pull
+  (ω = κ·v), so that a pull that speeds up or stops turns the gripper at once, not a window
+  later.
 * **feedback.** The command's body twist adds K_R·log(R_E) (rotation) and K_t·(t_E)⊥ (the
   translation error across r): the contact is driven back to C_1 in every direction but the
   pull's own, whose shear is the force that moves the handle and is what a load needs
@@ -43,7 +46,7 @@ from typing import Optional
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from tacman_drake import articulation, contact
+from tacman_drake import articulation, contact, path_motion
 from tacman_drake.frames import PoseHistory
 from tacman_drake.params import ServoParams, TacManParams  # noqa: F401 (ServoParams re-exported)
 from tacman_drake.schema import CONSTRAINT_NAMES, Stage, Termination, method_callback
@@ -82,7 +85,8 @@ class _ServoState:
     termination: int = int(Termination.RUNNING)
     X_WG_cmd: np.ndarray = field(default_factory=lambda: np.eye(4))
     poses: Optional[PoseHistory] = None  # the measured X_WG of the last ``pose_horizon`` seconds
-    fit: Optional[tuple] = None  # the newest frame's (fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate)
+    fit: Optional[tuple] = None  # the newest frame's (fd_perp, c, R_E, pull, t_perp, v_W, u_H, c_rate)
+    kappa_W: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rotation per distance, rad/m
     t_fit: float = float("nan")  # capture time of the newest fitted frame
     t_arrival: float = float("nan")  # the tick at which it arrived
     arrival_age: float = 0.0  # running mean of a new frame's age on arrival, s
@@ -124,12 +128,12 @@ def servo_state_codec(n_markers: int, params: ServoParams, *, window: int, stop_
     stop-test samples, ``pose_capacity`` measured poses and ``params.articulation_max_samples``
     articulation samples; ``fault`` kept apart as a string."""
     n, m = int(n_markers), int(params.articulation_max_samples)
-    fit = tuple_record(("fd_perp", "c", "R_E", "pull", "t_perp", "v_W", "w_W", "c_rate"),
+    fit = tuple_record(("fd_perp", "c", "R_E", "pull", "t_perp", "v_W", "u_H", "c_rate"),
                        [Scalar(), Scalar(), Array((3, 3)), Scalar(), Array((3,)), Array((3,)), Array((3,)),
                         Scalar()], optional=True)
     return StateCodec(_ServoState, [
         ("stage", Scalar("int")), ("termination", Scalar("int")), ("X_WG_cmd", Array((4, 4))),
-        ("poses", PoseHistory.state_field(pose_capacity)), ("fit", fit),
+        ("poses", PoseHistory.state_field(pose_capacity)), ("fit", fit), ("kappa_W", Array((3,))),
         ("t_fit", Scalar()), ("t_arrival", Scalar()), ("arrival_age", Scalar()),
         ("arrival_interval", Scalar()),
         ("p_SM0", ArrayList(2, (n, 3), optional=True)), ("p_SM1", ArrayList(2, (n, 3), optional=True)),
@@ -370,17 +374,28 @@ class TacManServo(TactileMethod):
         _push(s.star_t, t_cap)
         _push(s.star_X, X_star.GetAsMatrix4())
         _push(s.star_c, c)
-        # The handle's velocity and c's rate over the velocity window (once per frame: between
+        # The handle's motion and c's rate over the velocity window (once per frame: between
         # frames the ring does not change); a rate over two noisy frames a few ms apart is mostly
         # the tracker's noise.
-        v_W, w_W, c_rate = np.zeros(3), np.zeros(3), 0.0
+        v_W, u_H, c_rate = np.zeros(3), np.zeros(3), 0.0
         j = self._window_start(s)
         if j is not None:
             span = s.star_t[-1] - s.star_t[j]
             v_W = (s.star_X[-1, :3, 3] - s.star_X[j, :3, 3]) / span
-            w_W = contact.matrix_to_rotvec(s.star_X[-1, :3, :3] @ s.star_X[j, :3, :3].T) / span
             c_rate = float((s.star_c[-1] - s.star_c[j]) / span)
-        s.fit = (fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate)
+            # The chord's direction in the handle's frame at the window's middle: on an arc, the
+            # tangent there, with no lag from the turn over the window (the chord in the frame
+            # of now lags by half of it, κ·v·window/2: 2.4° for a 0.5 m door at 0.1 m/s through
+            # a camera's 0.42 s window, which the cross-pull feedback must then take out).
+            u_H = path_motion.chord_direction_mid(s.star_X[j], s.star_X[-1])
+        # The path's curvature over its last ``curvature_distance`` (held while the handle has
+        # not travelled that far within the ring's horizon).
+        d = s.star_X[:, :3, 3] - s.star_X[-1, :3, 3]
+        far = np.flatnonzero(np.isfinite(s.star_t)
+                             & (np.einsum("ij,ij->i", d, d) >= p.curvature_distance ** 2))
+        if far.size:
+            s.kappa_W = path_motion.path_curvature(s.star_X[int(far[-1])], s.star_X[-1])
+        s.fit = (fd_perp, c, R_E, pull, t_perp, v_W, u_H, c_rate)
         self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
         return True
 
@@ -401,13 +416,13 @@ class TacManServo(TactileMethod):
         """One control tick on the newest frame's fit: speed schedule and the command's twist."""
         b, p = self._b, self._p
         dt = p.period
-        fd_perp, c, R_E, pull, t_perp, v_W, w_W, c_rate = s.fit
+        fd_perp, c, R_E, pull, t_perp, v_W, u_H, c_rate = s.fit
         r = s.r_G
         handle_speed = _norm(v_W)
         age = t - dt - s.t_fit  # how much older the frame is than one control period
         R_WC = s.X_WG_cmd[:3, :3]
         if handle_speed > p.min_direction_speed and s.speed > 0:
-            r_obs = R_WC.T @ (v_W / handle_speed)
+            r_obs = u_H  # (in the handle's grasp frame, which G tracks)
             a = min(1.0, dt / p.direction_time_constant)
             r = (1 - a) * r + a * r_obs
             s.r_G = r = r / _norm(r)
@@ -423,10 +438,9 @@ class TacManServo(TactileMethod):
         # arrives as much later again (c extrapolated at its rate over the velocity window).
         c_sched = c + c_rate * 2.0 * max(0.0, age)
         g = _clip((1.0 - max(c_sched, c_arm)) / (1.0 - p.schedule_start), -p.back_off, 1.0)
-        # On a curved path the contact must also be turned: cap the handle's turn rate.
-        turn = _norm(w_W)
-        v_cap = p.max_speed if turn * p.max_speed <= p.max_turn_rate * max(handle_speed, 1e-3) \
-            else p.max_turn_rate * max(handle_speed, 1e-3) / turn
+        # On a curved path the contact must also be turned: cap the handle's turn rate κ·v.
+        kappa = _norm(s.kappa_W)
+        v_cap = p.max_speed if kappa * p.max_speed <= p.max_turn_rate else p.max_turn_rate / kappa
         dv = p.max_acceleration * dt
         change = (g * v_cap - s.speed) * min(1.0, dt / p.speed_time_constant)
         s.speed = float(s.speed + _clip(change, -dv, dv))
@@ -440,11 +454,6 @@ class TacManServo(TactileMethod):
         # The command's body twist: pull + feed-forward turn + feedback across the pull.
         rv_E = contact.matrix_to_rotvec(R_E)
         w = min(p.rotation_gain, p.rotation_gain_delay / max(_loop_delay(s), 1e-9)) * rv_E
-        if p.feedforward_rotation:
-            w = w + R_WC.T @ w_W
-        wn = _norm(w)
-        if wn > p.max_angular_speed:
-            w *= p.max_angular_speed / wn
         # Along r the pull's shear is left alone (it is the force that moves the handle), unless the
         # handle leads the gripper (a load that drives the motion, e.g. a door falling open): then
         # slowing down would only load the contact more, so G follows the handle's own speed (up to
@@ -455,6 +464,11 @@ class TacManServo(TactileMethod):
         elif pull < 0:  # the handle leads: move with it at its own speed and close the lead
             v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + p.translation_gain * -pull
         v = v_along * r + p.translation_gain * t_perp
+        if p.feedforward_rotation:  # turn with the pull as the path does: ω = κ·v
+            w = w + (R_WC.T @ s.kappa_W) * v_along
+        wn = _norm(w)
+        if wn > p.max_angular_speed:
+            w *= p.max_angular_speed / wn
         if c_arm > 1.0:
             # The arm is not following: hold the command where it is; it may yet catch up.
             v, w = np.zeros(3), np.zeros(3)
