@@ -170,6 +170,15 @@ class ServoParams:
     Reversing relieves a pull that overloads the shear, but when the bound is reached by the
     handle's roll (ΔN edge-loading) it pushes the handle back into its closed stop: during
     development 0.25 lost the bottom-hinged door's contact at 1.1 s."""
+    lead_band: float = 0.5e-3
+    """m: when the handle leads G along r (the pull's shear reversed: a door swinging on by its
+    own inertia or weight), G takes on the handle's measured speed in proportion to the lead,
+    all of it from this lead on. A switch to the handle's speed at any lead (until this field
+    existed) made a relay of the loop wherever the lead changes sign from one frame to the
+    next: at 25 Hz on the left door G alternately followed the handle at 70 mm/s and held, the
+    pull's shear swung ±3 mm, and the contact slipped 3.8 mm (12.3 mm at e14c284; 0.67 mm with
+    the band, `tacman-drake run cabinet_left --method servo --set sensor.period=0.04
+    --stop_on_success`)."""
     rotation_gain: float = 10.0
     """K_R, 1/s: rate at which the contact's rotation error is taken out (at most
     ``rotation_gain_delay`` over the loop delay)."""
@@ -236,7 +245,7 @@ class ServoParams:
                                         "period", "delay_window", "velocity_window_delays", "max_speed",
                                         "max_turn_rate", "max_acceleration", "speed_time_constant",
                                         "rotation_gain", "rotation_gain_delay", "translation_gain",
-                                        "velocity_window", "direction_time_constant",
+                                        "lead_band", "velocity_window", "direction_time_constant",
                                         "min_direction_speed", "max_angular_speed", "curvature_distance",
                                         "stop_window", "stop_distance", "start_distance", "start_timeout",
                                         "reach_error", "reach_angle", "reach_time", "articulation_spacing"))

@@ -457,12 +457,15 @@ class TacManServo(TactileMethod):
         # Along r the pull's shear is left alone (it is the force that moves the handle), unless the
         # handle leads the gripper (a load that drives the motion, e.g. a door falling open): then
         # slowing down would only load the contact more, so G follows the handle's own speed (up to
-        # the cap) and takes the lead out at the feedback rate.
+        # the cap; fully once the lead reaches ``lead_band``) and takes the lead out at the
+        # feedback rate.
         v_along = s.speed
         if c > 1.0 and pull > 0:  # over the bound by the pull's own shear: give the excess back
             v_along -= p.translation_gain * pull * min(1.0, c - 1.0)
         elif pull < 0:  # the handle leads: move with it at its own speed and close the lead
-            v_along = max(v_along, min(float(v_W @ (R_WC @ r)), v_cap)) + p.translation_gain * -pull
+            lead = min(1.0, -pull / p.lead_band)  # (a share of the handle's speed, not a switch)
+            v_along += lead * max(0.0, min(float(v_W @ (R_WC @ r)), v_cap) - v_along) \
+                + p.translation_gain * -pull
         v = v_along * r + p.translation_gain * t_perp
         if p.feedforward_rotation:  # turn with the pull as the path does: ω = κ·v
             w = w + (R_WC.T @ s.kappa_W) * v_along

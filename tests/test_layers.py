@@ -30,7 +30,7 @@ PKG = Path(__file__).resolve().parents[1] / "tacman_drake"
 
 LAYERS = [
     ["schema", "io", "validation", "categories", "frames", "marker_filter", "perturb", "contact",
-     "articulation", "episode_log", "state_codec",
+     "articulation", "path_motion", "episode_log", "state_codec",
      "gel_field", "gel_layer", "resources", "lcm_hub", "lcmtypes", "lcmtypes.tacman_lcm",
      "lcmtypes.tacman_lcm.tactile_frame", "lcmtypes.tacman_lcm.gripper_state",
      "lcmtypes.tacman_lcm.gripper_command",
