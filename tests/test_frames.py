@@ -275,11 +275,12 @@ def _run(name, method, **sensor):
 
 
 def test_the_servo_opens_the_door_through_a_gelsight_mini():
-    # README, "A real sensor": 6.75 s and 0.66 mm through gelsight_mini against 4.65 s ideal — within
+    # README, "A real sensor": 4.45 s and 0.87 mm through gelsight_mini against 3.3 s ideal — within
     # 1.5× (issue 18's done-when); deterministic, pinned to one 50 ms evaluation sample.
     r = _run("cabinet_left", "servo", profile="gelsight_mini")
-    assert r["success"] and r["time_to_success_s"] == pytest.approx(6.75, abs=0.05), r
-    assert r["time_to_success_s"] <= 1.5 * 4.65 and r["max_slip_mm"] <= 1.0
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(4.45, abs=0.05), r
+    assert r["max_slip_mm"] == pytest.approx(0.87, abs=0.005), r
+    assert r["time_to_success_s"] <= 1.5 * 3.3 and r["max_slip_mm"] <= 1.0
 
 
 def test_tacman_through_repeated_late_noisy_frames_is_as_fast_as_ideal_on_the_drawer():
