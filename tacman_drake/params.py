@@ -203,22 +203,18 @@ class ServoParams:
     ideal sensor: 15 ms, so 0.06 s < velocity_window), at most 0.5 s."""
     direction_time_constant: float = 0.05
     """Time constant with which r follows the handle's measured direction of motion, s."""
-    min_direction_speed: float = 0.005
-    """The handle's direction steers r only while it moves faster than this, m/s (noise-free, a
-    chord of 0.4 mm over the ideal sensor's 80 ms window; 2 mm over a camera's 0.42 s). At 0.01
-    m/s, once the curvature feed-forward (κ·v) was exact, ``off_axis_door`` (a 108 mm
-    radius) started 24° off its tangent, crept at 7 mm/s with the cross-pull deviation at its bound,
-    and so never steered r: 60° at 8.9 s against 3.55 s at 0.005 m/s."""
+    min_direction_speed: float = 0.01
+    """The handle's direction steers r only while it moves faster than this, m/s."""
     max_angular_speed: float = 1.5
     """Cap on the commanded angular speed of G, rad/s."""
     feedforward_rotation: bool = True
     """Turn G with its own pull at the path's measured curvature, ω = κ·v (False: feedback only)."""
     curvature_distance: float = 5.0e-3
-    """m: κ, the path's rotation per distance travelled (rad/m), is measured over each this much
-    of the handle's travel (X_WG* now against X_WG* where κ was last measured, however long ago),
-    and held in between: a handle that stops keeps its path's curvature, and over 5 mm a
-    rotation noise of 1 mrad (0.02 mm of marker noise across a 20 mm pad) is 0.2 rad/m of κ, a
-    tenth of a 0.5 m door's."""
+    """m: κ, the path's rotation per distance travelled (rad/m), is measured over the handle's
+    last this much of travel (X_WG*'s newest frame against the newest one at least this far from
+    it within the last ``VELOCITY_HORIZON``), and held while it has not moved that far: a handle
+    that stops keeps its path's curvature, and over 5 mm a rotation noise of 1 mrad (0.02 mm of
+    marker noise across a 20 mm pad) is 0.2 rad/m of κ, a tenth of a 0.5 m door's."""
     stop_window: float = 1.0
     """``handle_stopped`` when X_WG* moved less than stop_distance over this time, s."""
     stop_distance: float = 2.0e-3

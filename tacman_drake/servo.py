@@ -87,7 +87,6 @@ class _ServoState:
     poses: Optional[PoseHistory] = None  # the measured X_WG of the last ``pose_horizon`` seconds
     fit: Optional[tuple] = None  # the newest frame's (fd_perp, c, R_E, pull, t_perp, v_W, u_H, c_rate)
     kappa_W: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rotation per distance, rad/m
-    kappa_X: Optional[np.ndarray] = None  # X_WG* where κ was last measured (4×4)
     t_fit: float = float("nan")  # capture time of the newest fitted frame
     t_arrival: float = float("nan")  # the tick at which it arrived
     arrival_age: float = 0.0  # running mean of a new frame's age on arrival, s
@@ -135,7 +134,6 @@ def servo_state_codec(n_markers: int, params: ServoParams, *, window: int, stop_
     return StateCodec(_ServoState, [
         ("stage", Scalar("int")), ("termination", Scalar("int")), ("X_WG_cmd", Array((4, 4))),
         ("poses", PoseHistory.state_field(pose_capacity)), ("fit", fit), ("kappa_W", Array((3,))),
-        ("kappa_X", Array((4, 4), optional=True)),
         ("t_fit", Scalar()), ("t_arrival", Scalar()), ("arrival_age", Scalar()),
         ("arrival_interval", Scalar()),
         ("p_SM0", ArrayList(2, (n, 3), optional=True)), ("p_SM1", ArrayList(2, (n, 3), optional=True)),
@@ -390,14 +388,13 @@ class TacManServo(TactileMethod):
             # of now lags by half of it, κ·v·window/2: 2.4° for a 0.5 m door at 0.1 m/s through
             # a camera's 0.42 s window, which the cross-pull feedback must then take out).
             u_H = path_motion.chord_direction_mid(s.star_X[j], s.star_X[-1])
-        # The path's curvature over each ``curvature_distance`` of travel, however long it took
-        # (held in between: a handle that stops keeps its path's curvature).
-        X_star_m = s.star_X[-1]
-        if s.kappa_X is None:
-            s.kappa_X = X_star_m.copy()
-        elif _norm(X_star_m[:3, 3] - s.kappa_X[:3, 3]) >= p.curvature_distance:
-            s.kappa_W = path_motion.path_curvature(s.kappa_X, X_star_m)
-            s.kappa_X = X_star_m.copy()
+        # The path's curvature over its last ``curvature_distance`` (held while the handle has
+        # not travelled that far within the ring's horizon).
+        d = s.star_X[:, :3, 3] - s.star_X[-1, :3, 3]
+        far = np.flatnonzero(np.isfinite(s.star_t)
+                             & (np.einsum("ij,ij->i", d, d) >= p.curvature_distance ** 2))
+        if far.size:
+            s.kappa_W = path_motion.path_curvature(s.star_X[int(far[-1])], s.star_X[-1])
         s.fit = (fd_perp, c, R_E, pull, t_perp, v_W, u_H, c_rate)
         self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
         return True
