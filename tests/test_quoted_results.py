@@ -42,7 +42,7 @@ def _worst_slip(records):
 def _paper_suite_claims():
     """The sentences of docs/results.md's "Every method on the full suite", from its records."""
     tac = _records("eval_paper_tacman_10a4cfb.jsonl")
-    servo = _records("eval_paper_servo_fb8cbdc.jsonl")
+    servo = _records("eval_paper_servo_b9117a9.jsonl")
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     pre = [r for r in base if r["method"] == "preplanned"]
     imp = [r for r in base if r["method"] == "impedance"]
@@ -83,9 +83,9 @@ def _paper_suite_claims():
 def _camera_claims():
     """docs/robustness.md's ``gelsight_mini`` bullet, from the robust suite's committed records and
     the servo's paper suite on the ideal sensor."""
-    servo = [r for r in _records("eval_robust_servo.jsonl") if r["row"] == "gelsight_mini"]
+    servo = [r for r in _records("eval_robust_servo_b9117a9.jsonl") if r["row"] == "gelsight_mini"]
     tac = [r for r in _records("eval_robust_sensor_tacman.jsonl") if r["row"] == "gelsight_mini"]
-    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_a761869.jsonl")}
+    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
     assert len(servo) == len(tac) == 24
 
     def srw(records, category):
@@ -104,11 +104,12 @@ def _camera_claims():
         return f"{min(slips):.1f}–{max(slips):.1f} mm"
 
     successes = [r for r in servo if r["success"]]
+    failures = ("" if not failed else " (" + " and ".join(r["scenario"] for r in failed)
+                + f" end `{failed[0]['termination']}` at "
+                + " and ".join(f"{100 * r['sr_w']:.0f} %" for r in failed) + ")")
     return [
         f"The servo: {len(successes)}/24, "
-        f"SR_W ≥ {min(srw(servo, c) for c in CATEGORIES):.1f} % in every category ("
-        + " and ".join(r["scenario"] for r in failed) + " end `contact_lost` at "
-        + " and ".join(f"{100 * r['sr_w']:.0f} %" for r in failed) + ")",
+        f"SR_W ≥ {min(srw(servo, c) for c in CATEGORIES):.1f} % in every category{failures}",
         f"Tac-Man: {sum(r['success'] for r in tac)}/24, {tac_worst} at {srw(tac, tac_worst):.1f} %",
         f"{ratio_range(_in('revolute', servo))} on the doors and "
         f"{ratio_range(playboards)} on the playboards, "
@@ -171,7 +172,7 @@ def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
 def _readme_claims():
     """The README's methods table: each method's paper-suite count, the servo's time against Tac-Man's."""
     tac = {r["scenario"]: r for r in _records("eval_paper_tacman_10a4cfb.jsonl")}
-    servo = {r["scenario"]: r for r in _records("eval_paper_servo_fb8cbdc.jsonl")}
+    servo = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     assert tac.keys() == servo.keys() and len(tac) == 150
     ratios = [servo[k]["time_to_success_s"] / tac[k]["time_to_success_s"] for k in tac]
@@ -225,3 +226,42 @@ def test_a_quoted_claim_follows_its_records(monkeypatch):
     monkeypatch.setattr(sys.modules[__name__], "_records", edited)
     text = _page_text("results.md")
     assert not all(claim in text for claim in _paper_suite_claims())
+
+
+def _feedforward_rows():
+    """docs/servo.md's before/after table of the feed-forward change, from the committed records."""
+    def by_scenario(records):
+        return {r["scenario"]: r for r in records}
+
+    before_ideal = by_scenario(_records("eval_paper_servo_fb8cbdc.jsonl"))
+    after_ideal = by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
+    def camera(name):
+        return by_scenario(r for r in _records(name) if r["row"] == "gelsight_mini")
+
+    before_cam, after_cam = camera("eval_robust_servo.jsonl"), camera("eval_robust_servo_b9117a9.jsonl")
+    assert len(before_cam) == len(after_cam) == 24
+
+    def median(records, keys):
+        return statistics.median(records[k]["time_to_success_s"] for k in keys if records[k]["success"])
+
+    rows = []
+    for category in CATEGORIES:
+        keys = [k for k, r in after_cam.items() if r["category"] == category]
+        assert len(keys) == 4 and set(keys) <= set(before_cam)
+
+        def cam(records):
+            return f"{median(records, keys):.2f} s ({sum(records[k]['success'] for k in keys)}/4)"
+
+        def slip(records):
+            return max(records[k]["max_slip_mm"] for k in keys)
+
+        rows.append(f"| {category} | {median(before_ideal, keys):.2f} s | {median(after_ideal, keys):.2f} s "
+                    f"| {cam(before_cam)} | {cam(after_cam)} "
+                    f"| ≤ {slip(before_cam):.2f} → ≤ {slip(after_cam):.2f} mm |")
+    return rows
+
+
+@pytest.mark.parametrize("row", _feedforward_rows())
+def test_the_servo_feedforward_table_quotes_its_committed_records(row):
+    assert row in (ROOT / "docs" / "servo.md").read_text(encoding="utf-8").splitlines(), \
+        f"docs/servo.md should have the row: {row!r}"
