@@ -265,3 +265,41 @@ def _feedforward_rows():
 def test_the_servo_feedforward_table_quotes_its_committed_records(row):
     assert row in (ROOT / "docs" / "servo.md").read_text(encoding="utf-8").splitlines(), \
         f"docs/servo.md should have the row: {row!r}"
+
+
+def _servo_rerun_claims():
+    """docs/robustness.md on the servo's rows re-run at b9117a9, from their committed records."""
+    rows = {}
+    for r in _records("eval_robust_servo_b9117a9.jsonl"):
+        rows.setdefault(r["row"], []).append(r)
+    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
+
+    def ratios(row):
+        values = [r["time_to_success_s"] / ideal[r["scenario"]]["time_to_success_s"]
+                  for r in rows[row] if r["success"]]
+        return f"{min(values):.2f}–{max(values):.2f}×", f"{statistics.median(values):.2f}×"
+
+    opened = {row: f"{sum(r['success'] for r in v)}/{len(v)}" for row, v in rows.items()}
+    (lost,) = [r for r in rows["noise_1zeta"] if not r["success"]]
+    (p0,) = [r for r in rows["noise_2zeta_smoothed"] if r["scenario"] == "prismatic_0"]
+    raw2, smooth1 = ratios("noise_2zeta"), ratios("noise_1zeta_smoothed")
+    smooth2 = ratios("noise_2zeta_smoothed")
+    # "At b9117a9 it opens 24/24 through `gelsight_mini`, `digit`, 20 ms and 50 ms of latency, ...
+    # a 10 mm offset and 10 % of the markers lost"
+    assert all(opened[row] == "24/24" for row in ("gelsight_mini", "digit", "latency_20ms", "latency_50ms",
+                                                   "offset_10mm", "dropout_10pct")), opened
+    t0 = ideal["prismatic_0"]["time_to_success_s"]
+    return [
+        f"{opened['noise_2zeta']} at b9117a9 but at {raw2[0]} its ideal time (median {raw2[1]})",
+        f"at b9117a9 {opened['noise_2zeta_smoothed']} at {smooth2[0]}, median {smooth2[1]}, `prismatic_0` "
+        f"{p0['time_to_success_s']:.2f} s against {t0:.1f} s, and at ζ "
+        f"{opened['noise_1zeta_smoothed']} at {smooth1[0]}",
+        f"and {opened['noise_1zeta']} with noise ζ raw "
+        f"(`{lost['scenario']}` ends `{lost['termination']}` at "
+        f"{100 * lost['sr_w']:.0f} %)",
+    ]
+
+
+@pytest.mark.parametrize("claim", _servo_rerun_claims())
+def test_the_servo_rerun_rows_prose_quotes_its_committed_records(claim):
+    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
