@@ -24,16 +24,20 @@ import numpy as np
 from tacman_drake import contact
 
 
+def _chord(X_WH_a: np.ndarray, X_WH_b: np.ndarray):
+    """(d_W, |d_W| in m, R_WH at a, the rotation a → b as a rotation vector in H at a)."""
+    d_W = X_WH_b[:3, 3] - X_WH_a[:3, 3]
+    R_a = X_WH_a[:3, :3]
+    return d_W, float(np.sqrt(d_W @ d_W)), R_a, contact.matrix_to_rotvec(R_a.T @ X_WH_b[:3, :3])
+
+
 def chord_direction_mid(X_WH_a: np.ndarray, X_WH_b: np.ndarray) -> np.ndarray:
     """The unit direction of the chord p_b − p_a (4×4 poses X_WH at a then b) in the frame H
     midway between the two orientations (the geodesic midpoint R_a·exp(½·log(R_aᵀR_b))); zeros
     if the two positions coincide."""
-    d_W = X_WH_b[:3, 3] - X_WH_a[:3, 3]
-    distance = float(np.sqrt(d_W @ d_W))
+    d_W, distance, R_a, turn_a = _chord(X_WH_a, X_WH_b)
     if distance == 0.0:
         return np.zeros(3)
-    R_a = X_WH_a[:3, :3]
-    turn_a = contact.matrix_to_rotvec(R_a.T @ X_WH_b[:3, :3])  # the rotation a → b, in H at a
     R_mid = R_a @ contact.rotvec_to_matrix(0.5 * turn_a)
     return R_mid.T @ (d_W / distance)
 
@@ -41,9 +45,7 @@ def chord_direction_mid(X_WH_a: np.ndarray, X_WH_b: np.ndarray) -> np.ndarray:
 def path_curvature(X_WH_a: np.ndarray, X_WH_b: np.ndarray) -> np.ndarray:
     """κ_W, the rotation from a to b per distance travelled (rad/m, as a vector along the
     rotation's axis in W); raises ValueError if the two positions coincide."""
-    d_W = X_WH_b[:3, 3] - X_WH_a[:3, 3]
-    distance = float(np.sqrt(d_W @ d_W))
+    d_W, distance, R_a, turn_a = _chord(X_WH_a, X_WH_b)
     if distance == 0.0:
         raise ValueError("path_curvature: the two poses are at the same position")
-    R_a = X_WH_a[:3, :3]
-    return R_a @ contact.matrix_to_rotvec(R_a.T @ X_WH_b[:3, :3]) / distance
+    return R_a @ turn_a / distance

@@ -34,6 +34,23 @@ def _median_time(records):
     return statistics.median(r["time_to_success_s"] for r in records if r["success"])
 
 
+def _by_row(records):
+    rows = {}
+    for r in records:
+        rows.setdefault(r["row"], []).append(r)
+    return rows
+
+
+def _by_scenario(records):
+    return {r["scenario"]: r for r in records}
+
+
+def _time_ratios(records, ideal):
+    """Each success's time to success over its object's time in ``ideal`` (records by scenario)."""
+    return [r["time_to_success_s"] / ideal[r["scenario"]]["time_to_success_s"]
+            for r in records if r["success"]]
+
+
 def _worst_slip(records):
     r = max(records, key=lambda r: r["max_slip_mm"])
     return r["scenario"], r["max_slip_mm"]
@@ -85,7 +102,7 @@ def _camera_claims():
     the servo's paper suite on the ideal sensor."""
     servo = [r for r in _records("eval_robust_servo_b9117a9.jsonl") if r["row"] == "gelsight_mini"]
     tac = [r for r in _records("eval_robust_sensor_tacman.jsonl") if r["row"] == "gelsight_mini"]
-    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
+    ideal = _by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
     assert len(servo) == len(tac) == 24
 
     def srw(records, category):
@@ -96,8 +113,7 @@ def _camera_claims():
     playboards = [r for r in servo if r["category"].startswith("PB")]
 
     def ratio_range(records):
-        ratios = [r["time_to_success_s"] / ideal[r["scenario"]]["time_to_success_s"]
-                  for r in records if r["success"]]
+        ratios = _time_ratios(records, ideal)
         return f"{min(ratios):.1f}–{max(ratios):.1f}×"
 
     def slip_range(slips):
@@ -123,9 +139,7 @@ def _camera_claims():
 def _tacman_row_claims():
     """docs/robustness.md on Tac-Man's complete robust rows, from its committed records."""
     records = _records("eval_robust_tacman.jsonl") + _records("eval_robust_sensor_tacman.jsonl")
-    rows = {}
-    for r in records:
-        rows.setdefault(r["row"], []).append(r)
+    rows = _by_row(records)
     assert all(len(v) <= 24 for v in rows.values()), {k: len(v) for k, v in rows.items()}
     rows = {k: v for k, v in rows.items() if len(v) == 24}  # the complete rows (a partial one is resumable)
 
@@ -230,19 +244,16 @@ def test_a_quoted_claim_follows_its_records(monkeypatch):
 
 def _feedforward_rows():
     """docs/servo.md's before/after table of the feed-forward change, from the committed records."""
-    def by_scenario(records):
-        return {r["scenario"]: r for r in records}
-
-    before_ideal = by_scenario(_records("eval_paper_servo_fb8cbdc.jsonl"))
-    after_ideal = by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
+    before_ideal = _by_scenario(_records("eval_paper_servo_fb8cbdc.jsonl"))
+    after_ideal = _by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
     def camera(name):
-        return by_scenario(r for r in _records(name) if r["row"] == "gelsight_mini")
+        return _by_scenario(r for r in _records(name) if r["row"] == "gelsight_mini")
 
     before_cam, after_cam = camera("eval_robust_servo.jsonl"), camera("eval_robust_servo_b9117a9.jsonl")
     assert len(before_cam) == len(after_cam) == 24
 
     def median(records, keys):
-        return statistics.median(records[k]["time_to_success_s"] for k in keys if records[k]["success"])
+        return _median_time([records[k] for k in keys])
 
     rows = []
     for category in CATEGORIES:
@@ -269,14 +280,11 @@ def test_the_servo_feedforward_table_quotes_its_committed_records(row):
 
 def _servo_rerun_claims():
     """docs/robustness.md on the servo's rows re-run at b9117a9, from their committed records."""
-    rows = {}
-    for r in _records("eval_robust_servo_b9117a9.jsonl"):
-        rows.setdefault(r["row"], []).append(r)
-    ideal = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
+    rows = _by_row(_records("eval_robust_servo_b9117a9.jsonl"))
+    ideal = _by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
 
     def ratios(row):
-        values = [r["time_to_success_s"] / ideal[r["scenario"]]["time_to_success_s"]
-                  for r in rows[row] if r["success"]]
+        values = _time_ratios(rows[row], ideal)
         return f"{min(values):.2f}–{max(values):.2f}×", f"{statistics.median(values):.2f}×"
 
     opened = {row: f"{sum(r['success'] for r in v)}/{len(v)}" for row, v in rows.items()}
