@@ -9,7 +9,9 @@ exactly, slips and errors to half a unit of the last quoted digit.
 """
 
 import copy
+import re
 import math
+from pathlib import Path
 
 import pytest
 
@@ -149,3 +151,52 @@ def test_records_carry_code_versions_and_the_scenario_hash():
     assert a["drake_version"].startswith("1.51") and a["package_version"] != "unknown"
     assert len(a["scenario_hash"]) == 16 and a["scenario_hash"] != b["scenario_hash"]
     assert a["ik_holds"] == 0
+
+
+# -- docs/results.md's single runs of the servo on the §IV objects, as the page quotes them -------
+
+RESULTS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+
+
+def _results_row(label):
+    rows = [line for line in RESULTS_PAGE.read_text(encoding="utf-8").splitlines()
+            if line.startswith(f"| {label} |")]
+    assert len(rows) == 1, f"docs/results.md should have one row {label!r}"
+    return rows[0].split("|")[3]
+
+
+def _section_iv_claims():
+    """(name, time s, slip mm, axis error ° or None, |radius error| mm or None) per object of the
+    row "the §IV objects, servo"."""
+    claims = []
+    for segment in _results_row("the §IV objects, servo").split("; `"):
+        name = re.match(r"\s*`?([a-z_]+)`", segment).group(1)
+        time = float(re.search(r"([0-9.]+) s\b", segment).group(1))
+        slip = float(re.search(r"slip ([0-9.]+) mm", segment).group(1))
+        axis = re.search(r"([0-9.]+)° / (?:radius )?([0-9.]+) mm", segment)
+        claims.append((name, time, slip, *(map(float, axis.groups()) if axis else (None, None))))
+    assert [c[0] for c in claims] == ["microwave", "off_axis_door", "ice_machine", "vise"], claims
+    return claims
+
+
+@pytest.mark.parametrize("claim", _section_iv_claims(), ids=lambda c: c[0])
+def test_the_servo_on_the_section_iv_objects_as_results_md_quotes_it(claim):
+    name, time, slip, axis_deg, radius_mm = claim
+    record = run_episode(load_scenario(name), "servo", stop_on_success=True, simulation_time=30.0)
+    assert record["success"] and record["time_to_success_s"] == _sample(time), record
+    assert record["max_slip_mm"] == pytest.approx(slip, abs=0.005), record
+    if axis_deg is not None:
+        est = record["articulation"]
+        assert est["axis_error_deg"] == pytest.approx(axis_deg, abs=0.005), est
+        assert abs(est["radius_error_mm"]) == pytest.approx(radius_mm, abs=0.005), est
+
+
+def test_the_servo_right_door_reach_limit_as_results_md_quotes_it():
+    cell = _results_row("right door from the default placement, servo")
+    m = re.search(r"`reach_limit` at ([0-9.]+) s, ([0-9.]+)°, after ([0-9]+) differential-IK holds", cell)
+    assert m, cell
+    record = run_episode(load_scenario("cabinet_right"), "servo", stop_on_success=True, simulation_time=30.0)
+    assert record["termination"] == "reach_limit", record
+    assert record["sim_time_s"] == _sample(float(m.group(1))), record
+    assert math.degrees(record["progress"]) == pytest.approx(float(m.group(2)), abs=0.05), record
+    assert record["ik_holds"] == int(m.group(3)), record

@@ -4,6 +4,8 @@ methods' handling of repeated, late, older-stamped and missing frames and of a s
 """
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -281,6 +283,64 @@ def test_the_servo_opens_the_door_through_a_gelsight_mini():
     assert r["success"] and r["time_to_success_s"] == pytest.approx(4.45, abs=0.05), r
     assert r["max_slip_mm"] == pytest.approx(0.87, abs=0.005), r
     assert r["time_to_success_s"] <= 1.5 * 3.3 and r["max_slip_mm"] <= 1.0
+
+
+_ROBUSTNESS = Path(__file__).resolve().parents[1] / "docs" / "robustness.md"
+_SENSOR_ROWS = {  # docs/robustness.md's sensor table: row label → the sensor fields it sets
+    "25 Hz, 40 ms late": dict(period=0.04, latency=0.04),
+    "25 Hz, 40 ms, ζ = 0.05 mm, 20 % repeated": dict(period=0.04, latency=0.04, noise_std=5e-5,
+                                                     frame_repeat=0.2),
+    "`digit`": dict(profile="digit"),
+}
+
+
+def _quoted(text: str):
+    """(time s, slip mm) of a cell or phrase "T s, S mm" / "T s with S mm"."""
+    m = re.search(r"([0-9.]+) s(?:,| with) ([0-9.]+) mm", text)
+    assert m, f"no 'T s, S mm' in {text!r}"
+    return float(m.group(1)), float(m.group(2))
+
+
+def _table_cell(label: str, column: int) -> str:
+    rows = [line for line in _ROBUSTNESS.read_text(encoding="utf-8").splitlines()
+            if line.startswith(f"| {label} |")]
+    assert len(rows) == 1, f"docs/robustness.md should have one sensor-table row {label!r}"
+    return rows[0].split("|")[1 + column].strip()
+
+
+@pytest.mark.parametrize("label", sorted(_SENSOR_ROWS))
+def test_the_servo_door_through_each_sensor_of_the_table(label):
+    # The servo's left-door column of docs/robustness.md's sensor table, run as the page says:
+    # deterministic, so to the evaluator's 50 ms sample and the slip's last quoted digit.
+    time, slip = _quoted(_table_cell(label, 4))
+    r = _run("cabinet_left", "servo", **_SENSOR_ROWS[label])
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(time, abs=0.025), r
+    assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), r
+
+
+def test_the_servo_door_at_25_hz_without_latency():
+    # docs/robustness.md: "At 25 Hz with no latency the left door now opens in 4.2 s with 0.67 mm".
+    text = _ROBUSTNESS.read_text(encoding="utf-8")
+    m = re.search(r"At 25 Hz with no latency the left door now opens in ([0-9.]+ s with [0-9.]+ mm)", text)
+    assert m, "docs/robustness.md should quote the 25 Hz door"
+    time, slip = _quoted(m.group(1))
+    r = _run("cabinet_left", "servo", period=0.04)
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(time, abs=0.025), r
+    assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), r
+
+
+def test_the_servo_bottom_door_and_microwave_through_a_gelsight_mini():
+    # docs/robustness.md: "Through `gelsight_mini` the bottom door takes T s against … (slip S mm)
+    # and the microwave T s against … (S mm)".
+    text = " ".join(_ROBUSTNESS.read_text(encoding="utf-8").split())
+    m = re.search(r"Through `gelsight_mini` the bottom door takes ([0-9.]+) s against [0-9.]+ s "
+                  r"\(slip ([0-9.]+) mm\) and the microwave ([0-9.]+) s against [0-9.]+ s \(([0-9.]+) mm\)",
+                  text)
+    assert m, "docs/robustness.md should quote the bottom door and the microwave through gelsight_mini"
+    for name, (time, slip) in (("cabinet_bottom", m.group(1, 2)), ("microwave", m.group(3, 4))):
+        r = _run(name, "servo", profile="gelsight_mini")
+        assert r["success"] and r["time_to_success_s"] == pytest.approx(float(time), abs=0.025), r
+        assert r["max_slip_mm"] == pytest.approx(float(slip), abs=0.005), r
 
 
 def test_tacman_through_repeated_late_noisy_frames_is_as_fast_as_ideal_on_the_drawer():
