@@ -204,7 +204,14 @@ class ServoParams:
     direction_time_constant: float = 0.05
     """Time constant with which r follows the handle's measured direction of motion, s."""
     min_direction_speed: float = 0.01
-    """The handle's direction steers r only while it moves faster than this, m/s."""
+    """m/s: the handle's measured direction steers r at the full rate (``direction_time_constant``)
+    while it moves faster than this, at a rate falling linearly to zero at half of it, and not
+    below (its direction is the tracker's noise there). Until the ramp (a step at this speed),
+    a pull started off the path crept below it and was never steered: `off_axis_door` (24°
+    off its tangent) took 8.9 s against 3.7 s with the ramp, and on the robust suite's
+    `direction_30deg` row pb2_0, pb3_2, pb3_3 and pb4_0 reached their time caps (now 1.07–1.85×
+    their unperturbed time; `tacman-drake eval --suite robust --methods servo --rows
+    direction_30deg`)."""
     max_angular_speed: float = 1.5
     """Cap on the commanded angular speed of G, rad/s."""
     feedforward_rotation: bool = True

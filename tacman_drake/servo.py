@@ -421,9 +421,12 @@ class TacManServo(TactileMethod):
         handle_speed = _norm(v_W)
         age = t - dt - s.t_fit  # how much older the frame is than one control period
         R_WC = s.X_WG_cmd[:3, :3]
-        if handle_speed > p.min_direction_speed and s.speed > 0:
+        # r follows the handle's direction at the full rate from min_direction_speed on, and in
+        # proportion from half of it (a threshold held a pull started off the path below it).
+        steer = _clip(2.0 * handle_speed / p.min_direction_speed - 1.0, 0.0, 1.0)
+        if steer > 0.0 and s.speed > 0:
             r_obs = u_H  # (in the handle's grasp frame, which G tracks)
-            a = min(1.0, dt / p.direction_time_constant)
+            a = min(1.0, dt / p.direction_time_constant) * steer
             r = (1 - a) * r + a * r_obs
             s.r_G = r = r / _norm(r)
 
