@@ -92,8 +92,8 @@ SERVO_TARGETS = {  # issue 10's targets: time to success, s (simulated, from the
 # README, Experiments: time to success (s), max pad slip (mm), axis error (°), radius error (mm)
 SERVO_README = {
     "drawer": (2.8, 0.10, 0.009, None),
-    "cabinet_left": (3.3, 0.83, 0.0, 203.04 - 203.96),
-    "cabinet_bottom": (3.3, 1.04, 0.04, -0.65),  # the bottom door's pull holds its weight
+    "cabinet_left": (3.3, 0.82, 0.0, 203.54 - 203.96),
+    "cabinet_bottom": (3.3, 1.05, 0.03, -0.65),  # the bottom door's pull holds its weight
 }
 AXIS_TOLERANCE_DEG = {"drawer": 5e-4, "cabinet_left": 5e-4, "cabinet_bottom": 5e-3}  # half the last digit
 

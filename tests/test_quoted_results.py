@@ -18,6 +18,7 @@ from tacman_drake.batch import store
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
+SERVO_PAPER = "eval_paper_servo_f12917c.jsonl"  # the servo's paper suite, as results.md and README quote it
 
 
 def _records(name):
@@ -59,7 +60,7 @@ def _worst_slip(records):
 def _paper_suite_claims():
     """The sentences of docs/results.md's "Every method on the full suite", from its records."""
     tac = _records("eval_paper_tacman_10a4cfb.jsonl")
-    servo = _records("eval_paper_servo_b9117a9.jsonl")
+    servo = _records(SERVO_PAPER)
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     pre = [r for r in base if r["method"] == "preplanned"]
     imp = [r for r in base if r["method"] == "impedance"]
@@ -167,6 +168,8 @@ def _tacman_row_claims():
         f"{opened('dropout_10pct')}, and raw at ζ {opened('noise_1zeta')} ("
         + ", ".join(r["scenario"] for r in raw)
         + f" reach their time caps at {min(raw_at):.0f}–{max(raw_at):.0f} %)",
+        f"with 20 % of its markers lost {opened('dropout_20pct')}, "
+        f"with r turned 20° {opened('direction_20deg')}",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
@@ -185,8 +188,8 @@ def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
 
 def _readme_claims():
     """The README's methods table: each method's paper-suite count, the servo's time against Tac-Man's."""
-    tac = {r["scenario"]: r for r in _records("eval_paper_tacman_10a4cfb.jsonl")}
-    servo = {r["scenario"]: r for r in _records("eval_paper_servo_b9117a9.jsonl")}
+    tac = _by_scenario(_records("eval_paper_tacman_10a4cfb.jsonl"))
+    servo = _by_scenario(_records(SERVO_PAPER))
     base = _records("eval_paper_baselines_b36a41c.jsonl")
     assert tac.keys() == servo.keys() and len(tac) == 150
     ratios = [servo[k]["time_to_success_s"] / tac[k]["time_to_success_s"] for k in tac]
