@@ -209,9 +209,9 @@ class ServoParams:
     below (its direction is the tracker's noise there). Until the ramp (a step at this speed),
     a pull started off the path crept below it and was never steered: `off_axis_door` (24°
     off its tangent) took 8.9 s against 3.7 s with the ramp, and on the robust suite's
-    `direction_30deg` row pb2_0, pb3_2, pb3_3 and pb4_0 reached their time caps (now 1.07–1.85×
-    their unperturbed time; `tacman-drake eval --suite robust --methods servo --rows
-    direction_30deg`)."""
+    `direction_30deg` row pb2_0, pb3_2, pb3_3 and pb4_0 reached their time caps at 593701d
+    (at f12917c they succeed at 1.07–1.85× their unperturbed time: `tacman-drake eval --suite
+    robust --methods servo --rows direction_30deg`)."""
     max_angular_speed: float = 1.5
     """Cap on the commanded angular speed of G, rad/s."""
     feedforward_rotation: bool = True
