@@ -14,11 +14,13 @@ from pathlib import Path
 import pytest
 
 from tacman_drake.batch import store
+from tacman_drake.batch.suite import ROBUST_ROWS
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
 SERVO_PAPER = "eval_paper_servo_f12917c.jsonl"  # the servo's paper suite, as results.md and README quote it
+SERVO_ROBUST = "eval_robust_servo_f12917c.jsonl"  # its whole robust suite, as robustness.md quotes it
 
 
 def _records(name):
@@ -101,9 +103,9 @@ def _paper_suite_claims():
 def _camera_claims():
     """docs/robustness.md's ``gelsight_mini`` bullet, from the robust suite's committed records and
     the servo's paper suite on the ideal sensor."""
-    servo = [r for r in _records("eval_robust_servo_b9117a9.jsonl") if r["row"] == "gelsight_mini"]
+    servo = [r for r in _records(SERVO_ROBUST) if r["row"] == "gelsight_mini"]
     tac = [r for r in _records("eval_robust_sensor_tacman.jsonl") if r["row"] == "gelsight_mini"]
-    ideal = _by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
+    ideal = _by_scenario(_records(SERVO_PAPER))
     assert len(servo) == len(tac) == 24
 
     def srw(records, category):
@@ -169,7 +171,8 @@ def _tacman_row_claims():
         + ", ".join(r["scenario"] for r in raw)
         + f" reach their time caps at {min(raw_at):.0f}–{max(raw_at):.0f} %)",
         f"with 20 % of its markers lost {opened('dropout_20pct')}, "
-        f"with r turned 20° {opened('direction_20deg')}, with a 5 N push {opened('push_5N')}",
+        f"with r turned 20° {opened('direction_20deg')}, with a 5 N push {opened('push_5N')}, "
+        f"with μ ×1.5 {opened('mu_x1.5')}",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
@@ -281,36 +284,43 @@ def test_the_servo_feedforward_table_quotes_its_committed_records(row):
         f"docs/servo.md should have the row: {row!r}"
 
 
-def _servo_rerun_claims():
-    """docs/robustness.md on the servo's rows re-run at b9117a9, from their committed records."""
-    rows = _by_row(_records("eval_robust_servo_b9117a9.jsonl"))
-    ideal = _by_scenario(_records("eval_paper_servo_b9117a9.jsonl"))
+def _servo_suite_claims():
+    """docs/robustness.md on the servo's whole robust suite at f12917c, from its committed records."""
+    rows = _by_row(_records(SERVO_ROBUST))
+    order = [name for name, _ in ROBUST_ROWS]
+    assert sorted(rows) == sorted(order) and all(len(v) == 24 for v in rows.values()), \
+        {k: len(v) for k, v in rows.items()}
+    ideal = _by_scenario(_records(SERVO_PAPER))
 
     def ratios(row):
         values = _time_ratios(rows[row], ideal)
         return f"{min(values):.2f}–{max(values):.2f}×", f"{statistics.median(values):.2f}×"
 
-    opened = {row: f"{sum(r['success'] for r in v)}/{len(v)}" for row, v in rows.items()}
-    (lost,) = [r for r in rows["noise_1zeta"] if not r["success"]]
+    def opened(row):
+        return f"{sum(r['success'] for r in rows[row])}/24"
+
+    def failures(row):
+        return ", ".join(f"`{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %"
+                         for r in rows[row] if not r["success"])
+
+    whole = [row for row in order if all(r["success"] for r in rows[row])]
+    rest = [row for row in order if row not in whole]
     (p0,) = [r for r in rows["noise_2zeta_smoothed"] if r["scenario"] == "prismatic_0"]
     raw2, smooth1 = ratios("noise_2zeta"), ratios("noise_1zeta_smoothed")
     smooth2 = ratios("noise_2zeta_smoothed")
-    # "At b9117a9 it opens 24/24 through `gelsight_mini`, `digit`, 20 ms and 50 ms of latency, ...
-    # a 10 mm offset and 10 % of the markers lost"
-    assert all(opened[row] == "24/24" for row in ("gelsight_mini", "digit", "latency_20ms", "latency_50ms",
-                                                   "offset_10mm", "dropout_10pct")), opened
-    t0 = ideal["prismatic_0"]["time_to_success_s"]
     return [
-        f"{opened['noise_2zeta']} at b9117a9 but at {raw2[0]} its ideal time (median {raw2[1]})",
-        f"at b9117a9 {opened['noise_2zeta_smoothed']} at {smooth2[0]}, median {smooth2[1]}, `prismatic_0` "
-        f"{p0['time_to_success_s']:.2f} s against {t0:.1f} s, and at ζ "
-        f"{opened['noise_1zeta_smoothed']} at {smooth1[0]}",
-        f"and {opened['noise_1zeta']} with noise ζ raw "
-        f"(`{lost['scenario']}` ends `{lost['termination']}` at "
-        f"{100 * lost['sr_w']:.0f} %)",
+        f"complete at f12917c ({sum(map(len, rows.values()))} episodes, "
+        f"{sum(r['success'] for v in rows.values() for r in v)} successes)",
+        f"it opens 24/24 on {len(whole)} of the 23 rows (" + ", ".join(f"`{row}`" for row in whole) + ")",
+        "; ".join(f"`{row}` {opened(row)} ({failures(row)})" for row in rest),
+        f"raw 2ζ {opened('noise_2zeta')} at {raw2[0]} its ideal time (median {raw2[1]})",
+        f"smoothed 2ζ {opened('noise_2zeta_smoothed')} at {smooth2[0]}, median {smooth2[1]}, "
+        f"`prismatic_0` {p0['time_to_success_s']:.2f} s against "
+        f"{ideal['prismatic_0']['time_to_success_s']:.1f} s, and at ζ "
+        f"{opened('noise_1zeta_smoothed')} at {smooth1[0]}",
     ]
 
 
-@pytest.mark.parametrize("claim", _servo_rerun_claims())
-def test_the_servo_rerun_rows_prose_quotes_its_committed_records(claim):
+@pytest.mark.parametrize("claim", _servo_suite_claims())
+def test_the_servo_robust_suite_prose_quotes_its_committed_records(claim):
     assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
