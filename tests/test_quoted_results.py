@@ -173,7 +173,7 @@ def _tacman_row_claims():
         f"with 20 % of its markers lost {opened('dropout_20pct')}, "
         f"with r turned 20° {opened('direction_20deg')}, with a 5 N push {opened('push_5N')}, "
         f"with μ ×1.5 {opened('mu_x1.5')}, with the mass ×3 {opened('mass_x3')}, "
-        f"with the damping ×3 {opened('damping_x3')}",
+        f"with the damping ×3 {opened('damping_x3')}, with r turned 30° {opened('direction_30deg')}",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
