@@ -9,15 +9,15 @@ exactly, slips and errors to half a unit of the last quoted digit.
 """
 
 import copy
-import re
 import math
-from pathlib import Path
+import re
 
 import pytest
 
 from tacman_drake.controller import TacManParams
 from tacman_drake.evaluation import run_episode
 from tacman_drake.catalog import load_scenario
+from doc_pages import table_cells
 
 PARAMS = TacManParams()
 PARAMS_BEFORE = copy.deepcopy(PARAMS)
@@ -155,14 +155,9 @@ def test_records_carry_code_versions_and_the_scenario_hash():
 
 # -- docs/results.md's single runs of the servo on the §IV objects, as the page quotes them -------
 
-RESULTS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "results.md"
-
-
 def _results_row(label):
-    rows = [line for line in RESULTS_PAGE.read_text(encoding="utf-8").splitlines()
-            if line.startswith(f"| {label} |")]
-    assert len(rows) == 1, f"docs/results.md should have one row {label!r}"
-    return rows[0].split("|")[3]
+    """The result cell of docs/results.md's row ``label`` (label | command | result)."""
+    return table_cells("results.md", label)[2]
 
 
 def _section_iv_claims():

@@ -5,7 +5,6 @@ methods' handling of repeated, late, older-stamped and missing frames and of a s
 
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +16,7 @@ from tacman_drake.frames import (SENSOR_PROFILES, FrameClock, PoseHistory, frame
                                  update_ticks)
 from tacman_drake.perturb import apply_perturbations
 
+from doc_pages import page_text, table_cells
 from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, open_loop_station, pressed
 
 
@@ -285,7 +285,6 @@ def test_the_servo_opens_the_door_through_a_gelsight_mini():
     assert r["time_to_success_s"] <= 1.5 * 3.3 and r["max_slip_mm"] <= 1.0
 
 
-_ROBUSTNESS = Path(__file__).resolve().parents[1] / "docs" / "robustness.md"
 _SENSOR_ROWS = {  # docs/robustness.md's sensor table: row label → the sensor fields it sets
     "25 Hz, 40 ms late": dict(period=0.04, latency=0.04),
     "25 Hz, 40 ms, ζ = 0.05 mm, 20 % repeated": dict(period=0.04, latency=0.04, noise_std=5e-5,
@@ -301,18 +300,11 @@ def _quoted(text: str):
     return float(m.group(1)), float(m.group(2))
 
 
-def _table_cell(label: str, column: int) -> str:
-    rows = [line for line in _ROBUSTNESS.read_text(encoding="utf-8").splitlines()
-            if line.startswith(f"| {label} |")]
-    assert len(rows) == 1, f"docs/robustness.md should have one sensor-table row {label!r}"
-    return rows[0].split("|")[1 + column].strip()
-
-
 @pytest.mark.parametrize("label", sorted(_SENSOR_ROWS))
 def test_the_servo_door_through_each_sensor_of_the_table(label):
     # The servo's left-door column of docs/robustness.md's sensor table, run as the page says:
     # deterministic, so to the evaluator's 50 ms sample and the slip's last quoted digit.
-    time, slip = _quoted(_table_cell(label, 4))
+    time, slip = _quoted(table_cells("robustness.md", label)[4])
     r = _run("cabinet_left", "servo", **_SENSOR_ROWS[label])
     assert r["success"] and r["time_to_success_s"] == pytest.approx(time, abs=0.025), r
     assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), r
@@ -320,7 +312,7 @@ def test_the_servo_door_through_each_sensor_of_the_table(label):
 
 def test_the_servo_door_at_25_hz_without_latency():
     # docs/robustness.md: "At 25 Hz with no latency the left door now opens in 4.2 s with 0.67 mm".
-    text = _ROBUSTNESS.read_text(encoding="utf-8")
+    text = page_text("robustness.md")
     m = re.search(r"At 25 Hz with no latency the left door now opens in ([0-9.]+ s with [0-9.]+ mm)", text)
     assert m, "docs/robustness.md should quote the 25 Hz door"
     time, slip = _quoted(m.group(1))
@@ -332,7 +324,7 @@ def test_the_servo_door_at_25_hz_without_latency():
 def test_the_servo_bottom_door_and_microwave_through_a_gelsight_mini():
     # docs/robustness.md: "Through `gelsight_mini` the bottom door takes T s against … (slip S mm)
     # and the microwave T s against … (S mm)".
-    text = " ".join(_ROBUSTNESS.read_text(encoding="utf-8").split())
+    text = page_text("robustness.md")
     m = re.search(r"Through `gelsight_mini` the bottom door takes ([0-9.]+) s against [0-9.]+ s "
                   r"\(slip ([0-9.]+) mm\) and the microwave ([0-9.]+) s against [0-9.]+ s \(([0-9.]+) mm\)",
                   text)

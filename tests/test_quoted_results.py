@@ -15,6 +15,7 @@ import pytest
 
 from tacman_drake.batch import store
 from tacman_drake.batch.suite import ROBUST_ROWS
+from doc_pages import page_text
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -182,12 +183,12 @@ def _tacman_row_claims():
 
 @pytest.mark.parametrize("claim", _tacman_row_claims())
 def test_the_tacman_robust_rows_prose_quotes_its_committed_records(claim):
-    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
 
 
 @pytest.mark.parametrize("claim", _camera_claims())
 def test_the_camera_sensor_prose_quotes_its_committed_records(claim):
-    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
 
 
 def _readme_claims():
@@ -221,14 +222,9 @@ def test_the_readme_methods_table_quotes_the_committed_records(claim):
         f"README.md should say: {claim!r}"
 
 
-def _page_text(name):
-    # one line per paragraph: the pages wrap their prose at ~100 columns
-    return " ".join((ROOT / "docs" / name).read_text(encoding="utf-8").split())
-
-
 @pytest.mark.parametrize("claim", _paper_suite_claims())
 def test_the_paper_suite_prose_quotes_its_committed_records(claim):
-    assert claim in _page_text("results.md"), f"docs/results.md should say: {claim!r}"
+    assert claim in page_text("results.md"), f"docs/results.md should say: {claim!r}"
 
 
 def test_a_quoted_claim_follows_its_records(monkeypatch):
@@ -245,7 +241,7 @@ def test_a_quoted_claim_follows_its_records(monkeypatch):
         return records
 
     monkeypatch.setattr(sys.modules[__name__], "_records", edited)
-    text = _page_text("results.md")
+    text = page_text("results.md")
     assert not all(claim in text for claim in _paper_suite_claims())
 
 
@@ -324,4 +320,4 @@ def _servo_suite_claims():
 
 @pytest.mark.parametrize("claim", _servo_suite_claims())
 def test_the_servo_robust_suite_prose_quotes_its_committed_records(claim):
-    assert claim in _page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
