@@ -201,7 +201,10 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 
 
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
-    """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``."""
+    """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``
+    (≥ 1; ValueError otherwise)."""
+    if isinstance(calls, bool) or not isinstance(calls, int) or calls < 1:
+        raise ValueError(f"sensor_read_cost: calls per block must be an integer >= 1, got {calls!r}")
     station = MakeTacManStation(scenario)
     info = station_info(station)
     context = station.CreateDefaultContext()

@@ -15,6 +15,7 @@ language (:mod:`tacman_drake.overlay`: dotted paths, ``--set`` values) and the l
 """
 
 import copy
+import functools
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -87,10 +88,11 @@ def load_scenario(filename=None, data: Optional[str] = None, overlays=(), defaul
     where = " + ".join(sources)
     prefix = f"{where}: " if where else ""
     base = scenario
-    cells = []
+    cells, flags = [], []  # each overlay's {path: value}, and the --set text of a string overlay
     try:
         for item in ([overlays] if isinstance(overlays, (str, Mapping)) else overlays):
             cells.append(_overlay_cell(item))
+            flags.append(f"--set {item}" if isinstance(item, str) else None)
             scenario = overlay_mod.lay(scenario, cells[-1])
     except OverlayError as e:
         raise OverlayError(f"{prefix}{e}") from None
@@ -99,8 +101,13 @@ def load_scenario(filename=None, data: Optional[str] = None, overlays=(), defaul
             scenario.validate()
         except ValueError as e:
             if cells and _valid(base):  # the overlays made it invalid: name them
-                merged = {path: value for cell in cells for path, value in cell.items()}
-                raise OverlayError(f"{prefix}cell {overlay_mod.format_cell(merged)}: {e}") from None
+                if any(flags):  # as the command line gave them
+                    named = " ".join(flag or f"cell {overlay_mod.format_cell(cell)}"
+                                     for flag, cell in zip(flags, cells))
+                else:
+                    merged = {path: value for cell in cells for path, value in cell.items()}
+                    named = f"cell {overlay_mod.format_cell(merged)}"
+                raise OverlayError(f"{prefix}{named}: {e}") from None
             raise ScenarioError(f"{prefix}{e}") from None
     return scenario
 
@@ -118,6 +125,8 @@ def _yaml_path(name: str) -> Path:
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.exists():
             raise ScenarioError(f"scenario file not found: {path}")
+        if path.is_dir():
+            raise ScenarioError(f"{path}: a directory, not a scenario file")
         return path
     builtin = SCENARIO_DIR / f"{name}.yaml"
     if not builtin.exists():
@@ -137,9 +146,17 @@ def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
     from pydrake.common.yaml import yaml_load_typed
 
     try:
-        raw = yaml.safe_load(data if filename is None else Path(filename).read_text())
+        text = data if filename is None else Path(filename).read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{source}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise ScenarioError(f"{source}: cannot read it ({e.strerror or e})") from None
+    try:
+        raw = yaml.load(text, Loader=_unique_key_loader())
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: malformed YAML: {e}") from None
+    except _DuplicateKey as e:
+        raise ScenarioError(f"{source}: {e}") from None
     try:
         check_tree({} if raw is None else raw, Scenario, "")
     except ScenarioError as e:
@@ -152,6 +169,33 @@ def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
         return yaml_load_typed(schema=Scenario, filename=filename, defaults=base)
     except (RuntimeError, TypeError, ValueError) as e:
         raise ScenarioError(f"{source}: {e}") from None
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+@functools.lru_cache(maxsize=1)
+def _unique_key_loader():
+    """PyYAML's SafeLoader, except that a mapping naming a key twice is an error (YAML says keys
+    are unique; PyYAML and Drake's loader would silently keep the last)."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise _DuplicateKey(f"field {key!r} given twice in one mapping (lines "
+                                    f"{seen[key] + 1} and {key_node.start_mark.line + 1})")
+            seen[key] = key_node.start_mark.line
+        return loader.construct_mapping(node, deep=deep)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    return Loader
 
 
 def _overlay_cell(item) -> dict:

@@ -1,7 +1,8 @@
 """Command line: ``tacman-drake run|scenarios|bench|diagram|sweep|eval|station|control|lcm-hub``
-(see README, "Command line")."""
+(docs/cli.md)."""
 
 import argparse
+import math
 import sys
 
 from tacman_drake.batch.runner import BACKENDS  # standard library only at import
@@ -13,6 +14,27 @@ METHODS = method_names()
 METHOD_HELP = {  # one phrase per registered method (tests/test_cli_conventions.py checks the keys)
     m: get_method(m).summary + (" (default)" if m == DEFAULT_METHOD else "") for m in METHODS}
 
+
+def _number(kind, test, what):
+    """An argparse type: ``kind(text)`` if it is finite and ``test`` holds, else an error saying
+    ``what`` it must be."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not (math.isfinite(value) and test(value)):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+    parse.__name__ = what  # (argparse names the type in its own messages)
+    return parse
+
+
+POSITIVE = _number(float, lambda v: v > 0, "a finite number > 0")
+NON_NEGATIVE = _number(float, lambda v: v >= 0, "a finite number >= 0")
+COUNT = _number(int, lambda v: v >= 1, "an integer >= 1")
+DEPTH = _number(int, lambda v: v >= 0, "an integer >= 0")
+PORT = _number(int, lambda v: 0 <= v <= 65535, "a port number 0-65535")
 
 def _cmd_scenarios(args) -> int:
     from tacman_drake import library
@@ -75,7 +97,9 @@ def _load(args):
     (one ``load_scenario`` call, validated after the last)."""
     from tacman_drake.catalog import load_scenario
 
-    overlays = [_single_values(args)] if getattr(args, "set", None) else []
+    sets = getattr(args, "set", None) or []
+    _single_values(args)  # one value per field, none given twice
+    overlays = list(sets)  # as strings: an error names the --set that caused it
     if getattr(args, "perturb", None):
         from tacman_drake.perturb import parse_perturb
 
@@ -153,7 +177,10 @@ def _cmd_diagram(args) -> int:
         exe = shutil.which("dot") or shutil.which("graphviz-pure") or (str(here) if here.exists() else None)
         if exe is None:
             raise ValueError("no Graphviz 'dot' found (pip install graphviz-pure, or the graphviz package)")
-        subprocess.run([exe, "-Tsvg", "-o", args.svg], input=dot.encode(), check=True)
+        done = subprocess.run([exe, "-Tsvg", "-o", args.svg], input=dot.encode(), capture_output=True)
+        if done.returncode != 0:
+            raise ValueError(f"Graphviz could not write {args.svg}: "
+                             + (done.stderr.decode(errors="replace").strip() or f"exit {done.returncode}"))
         print(args.svg)
     if not (args.dot or args.svg):
         print(dot)
@@ -285,7 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--perturb", default=None, metavar="K=V[,K=V...]",
                        help="perturbations drawn from the episode seed (scenario field perturb.K): "
                             "direction_deg, grasp_offset_mm, noise_mm, dropout, latency_ms, frame_drop, "
-                            "mu_scale, mass_scale, damping_scale, push_n (see README, Robustness)")
+                            "mu_scale, mass_scale, damping_scale, push_n, sensor_profile (a profile's "
+                            "name); docs/robustness.md")
 
     def backend_flags(p, workers_help):
         p.add_argument("--workers", type=int, default=None, help=workers_help)
@@ -309,9 +337,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("scenario", nargs="?", default="drawer", metavar="SCENARIO",
                        help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path "
                             "(default: drawer)")
-        p.add_argument("--time_step", type=float, default=None, help="override plant time step, s")
+        p.add_argument("--time_step", type=POSITIVE, default=None, help="override plant time step, s")
         p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed")
-        p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
+        p.add_argument("--simulation_time", type=POSITIVE, default=None, help="cap on simulated time, s")
         p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                        help="set a scenario field (a YAML overlay, e.g. sensor.profile=gelsight_mini); "
                             "repeatable")
@@ -336,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS))
     p.add_argument("--svg", metavar="FILE.svg", default=None, help="write an SVG (Graphviz dot)")
     p.add_argument("--dot", metavar="FILE.dot", default=None, help="write the Graphviz source")
-    p.add_argument("--depth", type=int, default=2, help="how many diagram levels to expand")
+    p.add_argument("--depth", type=DEPTH, default=2, help="how many diagram levels to expand")
     p.set_defaults(func=_cmd_diagram)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
@@ -351,7 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="measure the sensor's cost per call, the episode's real-time factor "
                                      "with and without the sensors, and a profile split")
     common(p)
-    p.add_argument("--calls", type=int, default=500, help="sensor reads to time")
+    p.add_argument("--calls", type=COUNT, default=500,
+                   help="sensor reads per timed block (five blocks; the median block is reported)")
     p.add_argument("--sensor_only", action="store_true", help="skip the episode run")
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
                    help="method of the timed episode (run until success)")
@@ -370,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch_flags(p, "SWEEP", "cell", "results/sweep_<scenario>.jsonl", "markdown table")
     p.add_argument("--table_only", "--table-only", dest="table_only", metavar="SWEEP.jsonl", default=None,
                    help="only write the table of an existing sweep file (--table-only: the old spelling)")
-    p.add_argument("--simulation_time", type=float, default=None, help="cap on simulated time, s")
+    p.add_argument("--simulation_time", type=POSITIVE, default=None, help="cap on simulated time, s")
     p.add_argument("--stop_on_success", action="store_true",
                    help="end each episode as soon as ground truth passes the success threshold")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -381,8 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "SR_W per category")
     p.add_argument("--suite", required=True, metavar="paper|smoke|robust",
                    help="paper: 25 objects of each category (prismatic, revolute, PB-2..PB-5); "
-                        "smoke: one of each; robust: 4 of each × every perturbation row (README, "
-                        "Robustness)")
+                        "smoke: one of each; robust: 4 of each × every perturbation row "
+                        "(docs/robustness.md)")
     p.add_argument("--rows", default=None, metavar="ROW,...",
                    help="--suite robust: only these perturbation rows (e.g. direction_20deg,push_5N)")
     perturb_flag(p)
@@ -394,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch_flags(p, "EVAL", "episode", "results/eval_<suite>.jsonl", "markdown SR_W table")
     p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed of every episode "
                                                           "(default: each scenario's own)")
-    p.add_argument("--simulation_time", type=float, default=None,
+    p.add_argument("--simulation_time", type=POSITIVE, default=None,
                    help="cap on simulated time per episode, s (default: each scenario's own)")
     subset = p.add_mutually_exclusive_group()
     subset.add_argument("--limit", type=int, default=None, metavar="K",
@@ -407,13 +436,14 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--lcm", required=True, metavar="URL",
                        help="LCM URL on the loopback: tcpq://127.0.0.1:PORT (with `tacman-drake lcm-hub`) "
                             "or memq://; never the default multicast udpm://239.255.76.67")
-        p.add_argument("--wait", type=float, default=60.0, help="how long to wait for the other side, s")
+        p.add_argument("--wait", type=NON_NEGATIVE, default=60.0,
+                       help="how long to wait for the other side, s")
         if realtime:
-            p.add_argument("--realtime_rate", type=float, default=1.0,
-                           help="target real-time rate of the simulated station")
+            p.add_argument("--realtime_rate", type=NON_NEGATIVE, default=1.0,
+                           help="target real-time rate of the simulated station (0: as fast as it runs)")
 
     p = sub.add_parser("station", help="run the simulated station on LCM: sensors published, commands "
-                                       "obeyed (README, Hardware boundary)")
+                                       "obeyed (docs/lcm.md)")
     common(p)
     lcm_flags(p)
     p.add_argument("--stop_on_success", action="store_true")
@@ -430,7 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_control)
 
     p = sub.add_parser("lcm-hub", help="a loopback hub for LCM's tcpq:// provider")
-    p.add_argument("--port", type=int, default=7700)
+    p.add_argument("--port", type=PORT, default=7700,
+                   help="TCP port on 127.0.0.1 (0: any free port)")
     p.set_defaults(func=_cmd_lcm_hub)
     return parser
 
@@ -439,9 +470,21 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as e:  # bad scenario/parameters/paths: one clear line
+    except TimeoutError as e:  # the other side of an LCM link never spoke: a failure, not bad input
         print(f"tacman-drake: error: {e}", file=sys.stderr)
+        return 1
+    except (ValueError, OSError) as e:  # bad scenario/parameters/paths (a directory, no permission,
+        # a port in use): one clear line
+        print(f"tacman-drake: error: {_os_message(e)}", file=sys.stderr)
         return 2
+
+
+def _os_message(e: Exception) -> str:
+    """An OSError as one line naming its file (``str`` of e.g. IsADirectoryError is
+    ``[Errno 21] Is a directory: 'x'``); anything else as it is."""
+    if isinstance(e, OSError) and e.strerror:
+        return f"{e.filename}: {e.strerror}" if e.filename is not None else e.strerror
+    return str(e)
 
 
 if __name__ == "__main__":

@@ -77,9 +77,15 @@ class LcmHub:
     runs it in a daemon thread until the block ends."""
 
     def __init__(self, port: int = 0):
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"LCM hub port must be an integer in 0-65535, got {port!r}")
         self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self._server.bind((HOST, port))
+        try:
+            self._server.bind((HOST, port))
+        except OSError as e:
+            self._server.close()
+            raise OSError(e.errno, f"LCM hub cannot listen on {HOST}:{port}: {e.strerror}") from None
         self._server.listen()
         self.port = self._server.getsockname()[1]
         self._clients: list = []

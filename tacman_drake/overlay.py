@@ -165,7 +165,8 @@ def parse_set(arg: str) -> tuple:
     value that does not parse for the field's type, no values, or a repeated value.
     """
     if "=" not in arg:
-        raise OverlayError(f"--set {arg!r}: expected PATH=v1,v2,... (e.g. grasp.force=12,16)")
+        raise OverlayError(f"--set {arg!r}: expected PATH=VALUE, or PATH=v1,v2,... for a sweep "
+                           "(e.g. grasp.force=12)")
     raw_path, _, raw_values = arg.partition("=")
     raw_path = raw_path.strip()
     try:

@@ -307,7 +307,7 @@ def resolve_scenario(scenario):
 def parse_perturb(text: str) -> dict:
     """``"direction_deg=20,noise_mm=0.05"`` → ``{"direction_deg": 20.0, "noise_mm": 0.05}``
     (``sensor_profile`` takes a profile's name);
-    ValueError naming a bad item (unknown key, not a number, given twice)."""
+    ValueError naming a bad item (unknown key, not a number, given twice, out of its range)."""
     out: dict = {}
     for item in str(text).split(","):
         item = item.strip()
@@ -331,6 +331,10 @@ def parse_perturb(text: str) -> dict:
             out[key] = float(value)
         except ValueError:
             raise ValueError(f"--perturb {key}: expected a number, got {value!r}") from None
+    try:  # each value in its range, as the scenario's perturb block will check it
+        PerturbParams(**out).validate()
+    except ValueError as e:
+        raise ValueError(f"--perturb {text}: {e}") from None
     return out
 
 

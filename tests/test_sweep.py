@@ -74,7 +74,7 @@ def test_unknown_path_names_it_and_the_known_fields():
     ("grasp.force={a", ["grasp.force", "not a YAML value"]),
     ("controller.direction_G=0,0,-1", ["controller.direction_G", "list in brackets"]),
     ("grasp.force=", ["grasp.force", "no values"]),
-    ("grasp.force", ["expected PATH=v1,v2"]),
+    ("grasp.force", ["expected PATH=VALUE, or PATH=v1,v2"]),
     ("grasp.force=12,12.0", ["given twice"]),
 ])
 def test_bad_value_names_path_and_value(arg, words):

@@ -45,10 +45,11 @@ def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], Non
                who: str = "tacman-drake") -> list:
     """The records (dicts with a ``key``) in a JSONL result file, in file order.
 
-    A last line that is not valid JSON is the trace of an interrupted write: it is ignored with a
-    warning and, with ``repair``, cut off the file (a complete last line that only lacks its
-    newline gets one). Other unparsable lines, or lines without a ``key``, are ignored with a
-    warning. A missing file has no records.
+    A last line that is not valid JSON and has no newline is the trace of an interrupted write
+    (each record is one write ending in its newline): it is ignored with a warning and, with
+    ``repair``, cut off the file (a complete last line that only lacks its newline gets one).
+    Other unparsable lines, or lines without a ``key``, are ignored with a warning. A missing
+    file has no records.
     """
     warn = warn or (lambda msg: print(f"{who}: warning: {msg}", file=sys.stderr))
     path = Path(path)
@@ -63,7 +64,7 @@ def read_jsonl(path, *, repair: bool = False, warn: Optional[Callable[[str], Non
         start, offset = offset, offset + len(line) + 1
         if not line.strip():
             continue
-        last = number == len(lines)
+        last = number == len(lines) and not data.endswith(b"\n")  # (a write ends with its newline)
         try:
             record = json.loads(line)
             if not isinstance(record, dict):

@@ -206,11 +206,16 @@ def episode_key(scenario: str, method: str, seed: Optional[int] = None,
     return json.dumps(key, sort_keys=True, separators=(",", ":"))
 
 
+_LIST_EXAMPLES = {"--methods": "tacman,preplanned", "--rows": "direction_20deg,push_5N",
+                  "--only": "prismatic_0,revolute_0"}
+
+
 def parse_list(text: str, option: str) -> list:
     """``"a,b"`` → ``["a", "b"]``; SuiteError naming ``option`` for an empty or repeated item."""
     items = [x.strip() for x in str(text).split(",")]
     if not text or any(not x for x in items):
-        raise SuiteError(f"{option} {text!r}: expected comma-separated names, e.g. tacman,preplanned")
+        example = _LIST_EXAMPLES.get(option, "a,b")
+        raise SuiteError(f"{option} {text!r}: expected comma-separated names, e.g. {example}")
     for x in items:
         if items.count(x) > 1:
             raise SuiteError(f"{option} {text!r}: {x!r} given twice")
