@@ -55,7 +55,8 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
 @functools.lru_cache(maxsize=1)
 def _code_versions() -> dict:
     """The package's and Drake's versions and the git commit of the package's source tree
-    ("unknown" outside a git checkout, e.g. an installed wheel; "+dirty" with uncommitted changes)."""
+    ("unknown" outside a git checkout, e.g. an installed wheel; "+dirty" with uncommitted changes
+    to tracked files outside ``docs/``)."""
     def version(dist):
         try:
             return importlib.metadata.version(dist)
@@ -71,7 +72,10 @@ def _code_versions() -> dict:
             raise subprocess.SubprocessError
         out = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no"],
+        # docs/ (pages, figures, the committed records a suite run appends to) runs no episode:
+        # a run writing its records there is still at the commit.
+        dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no",
+                                "--", ".", ":(exclude)docs"],
                                capture_output=True, text=True, timeout=10, check=True).stdout.strip()
         if out:
             commit = out + ("+dirty" if dirty else "")
