@@ -141,9 +141,11 @@ class ArmPoseCommander(LeafSystem):
         - desired_state
         - status
 
-    ``status`` (state): [code of the last solve (0 solution found, 1 no solution, 2 stuck), number
-    of periods it has held so far]. A hold keeps the joints where they are: the station reports it
-    on ``diff_ik_status`` so a method can tell an arm at its limits from a handle that stopped.
+    ``status`` (state): [code of the last solve (0 solution found, 1 no solution, 2 stuck, 3 a
+    non-finite X_WG_desired, refused), number of periods it has held so far]. A hold keeps the
+    joints where they are: the station reports it on ``diff_ik_status`` so a method can tell an
+    arm at its limits from a handle that stopped. A command with a NaN or an infinity in it (a
+    method that faulted before it had a pose to hold) is never handed to the QP.
     """
 
     def __init__(self, control_plant: MultibodyPlant, scenario: Scenario, q0: np.ndarray):
@@ -180,9 +182,15 @@ class ArmPoseCommander(LeafSystem):
         n = self._n
         x = context.get_discrete_state(self._state).value()  # [q, v]
         self._plant.SetPositionsAndVelocities(self._plant_context, x)
-        result = DoDifferentialInverseKinematics(
-            self._plant, self._plant_context, self._desired.Eval(context), self._frame_G, self._params)
-        if result.status == _SOLUTION_FOUND:
+        X_WG_desired = self._desired.Eval(context)
+        if not np.all(np.isfinite(X_WG_desired.GetAsMatrix34())):
+            result, code = None, 3.0  # refused: hold (Drake's QP aborts the process on a NaN)
+        else:
+            result = DoDifferentialInverseKinematics(
+                self._plant, self._plant_context, X_WG_desired, self._frame_G, self._params)
+        if result is None:
+            v_next = np.zeros(n)
+        elif result.status == _SOLUTION_FOUND:
             v_next = np.asarray(result.joint_velocities).ravel()
             code = 0.0
         else:

@@ -236,6 +236,7 @@ class GripperParams:
     backing_thickness: float = 0.006
     """Rigid backing (acrylic + finger) behind the gel, m."""
     gel: GelParams = field(default_factory=GelParams)
+    """Both gel pads' physical parameters (:class:`GelParams`)."""
 
     def total_mass(self) -> float:
         """Everything the arm carries, kg: body, fingers, shear-chain links and pads (a

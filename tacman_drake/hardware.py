@@ -333,8 +333,9 @@ def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 
     """A tactile method (``TacManController`` or ``TacManServo``) alone on LCM: its inputs from
     the tactile and gripper-state channels (markers, X_GS and ``frame_stamp_*`` from each pad's
     ``tactile_frame``), its command published at 100 Hz. ``wait_timeout``
-    (s): at initialization, wait this long for each channel's first message. Returns the
-    diagram."""
+    (s): at initialization, wait this long for each channel's first message (0, Drake's default:
+    not at all — a method initialized before the robot's first state and frames faults at once,
+    with no pose to hold). Returns the diagram."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 

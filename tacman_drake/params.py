@@ -74,7 +74,9 @@ class TacManParams:
     stall_cycles: int = 8
     """Stop when the measured gripper moved less than stall_distance over this many cycles."""
     stall_distance: float = 3.0e-3
+    """How far the measured gripper must move over ``stall_cycles`` cycles not to count as stalled, m."""
     max_cycles: int = 1000
+    """Execute–recover cycles before the episode stops (termination ``max_cycles``), a safety cap."""
     epsilon_floor: float = contact.SIM_EPSILON
     """Lowest contact threshold, m (the paper's simulated ε)."""
     epsilon_fraction: float = 0.5
@@ -246,6 +248,8 @@ class ServoParams:
     articulation_spacing: float = 2.0e-3
     """A new X_WG* sample for the articulation fit every this much travel, m."""
     articulation_max_samples: int = 600
+    """Most X_WG* samples the articulation fit keeps; when full, every other one is dropped
+    (the spacing doubles)."""
 
     def validate(self) -> None:
         check_positive_fields(self, "servo.", (

@@ -129,8 +129,11 @@ class HandlePushParams:
     """
 
     force_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """The push, N, world frame, at the handle frame's origin."""
     start_fraction: float = 0.5
+    """Progress (share of the success target) at which it starts, in [0, 1]."""
     duration: float = 0.2
+    """How long it lasts, s."""
 
     @property
     def active(self) -> bool:

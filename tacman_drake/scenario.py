@@ -119,8 +119,11 @@ class SensorFaultParams:
     or reports corrupt values (``nan`` / ``inf`` in every marker coordinate). ``kind: ""``: none."""
 
     kind: str = ""
+    """``stale``, ``lost``, ``nan``, ``inf``, or ``""`` for none."""
     side: str = "left"
+    """The failing pad: ``left`` or ``right``."""
     start_time: float = 1.0
+    """When the fault begins, s."""
 
     def validate(self) -> None:
         if self.kind not in SENSOR_FAULTS:
@@ -165,6 +168,8 @@ class SensorParams:
     """How finely arrival times between captures are resolved, s (the sensor's update period is
     the frame period divided into whole parts no longer than this)."""
     seed: int = 0
+    """Seed of the sensor's own random draws (noise, dropout, dropped and repeated frames, arrival
+    jitter), ≥ 0; ``--seed`` sets it with the episode's."""
     fault: SensorFaultParams = field(default_factory=SensorFaultParams)
     """An injected sensor fault (none by default), for fault tests and studies."""
 
@@ -175,6 +180,7 @@ class PreprocessParams:
     between the sensors and the tactile methods: off by default."""
 
     enabled: bool = False
+    """Insert the pre-processing step between the sensors and the method."""
     period: float = 0.005
     """Update period, s: a filtered frame appears up to this long after the raw one (its stamp
     keeps the capture time)."""
@@ -223,6 +229,7 @@ class RunParams:
     """Speed of the baselines, m/s: the pre-planned handle along its path (at the start), the
     impedance equilibrium along the preliminary direction."""
     seed: int = 0
+    """Episode seed (the perturbations' draws), ≥ 0."""
     prior_xi_std: float = 0.0
     """Standard deviation σ of the noise ξ ~ N(0, σ²) on the pre-planned baseline's model, in
     the model's units (revolute radius m, prismatic direction rad, Bézier control points m;
@@ -240,13 +247,22 @@ class Scenario:
     """One episode's world: plant settings, robot, gel, object, sensor and run parameters."""
 
     name: str = "drawer"
+    """The scenario's name, as records and logs show it."""
     plant_config: MultibodyPlantConfig = field(default_factory=_default_plant_config)
+    """Drake's MultibodyPlantConfig: discrete SAP at ``time_step`` (3 ms), hydroelastic contact
+    with fallback, polygon contact surfaces."""
     arm: ArmParams = field(default_factory=ArmParams)
+    """The 7-DoF arm: where it stands, its start and nominal joints, its PD and differential IK."""
     gripper: GripperParams = field(default_factory=GripperParams)
+    """The parallel gripper and its two gel pads (``gripper.gel``)."""
     object: ObjectParams = field(default_factory=ObjectParams)
+    """The articulated object: its kind, joint, handle and where it stands."""
     sensor: SensorParams = field(default_factory=SensorParams)
+    """The tactile sensors' frames: rate, latency, noise, dropped and repeated frames, a fault."""
     grasp: GraspParams = field(default_factory=GraspParams)
+    """The grasp: squeeze force per pad, its ramp and the settling time."""
     run: RunParams = field(default_factory=RunParams)
+    """The episode: time cap, the baselines' speed and prior, the seed."""
     controller: TacManParams = field(default_factory=TacManParams)
     """The paper's method (``tacman``), and the §III bounds every tactile method answers to."""
     servo: ServoParams = field(default_factory=ServoParams)
@@ -256,9 +272,9 @@ class Scenario:
     frame drops, friction, mass, damping, a push), drawn from the episode seed; see
     :mod:`tacman_drake.perturb`. Resolved into the fields above by ``apply_perturbations``."""
     handle_push: HandlePushParams = field(default_factory=HandlePushParams)
+    """A push on the handle body (the environment's), by default none; ``perturb.push_n`` sets it."""
     preprocess: PreprocessParams = field(default_factory=PreprocessParams)
     """The tactile pre-processing step between the sensors' ports and the methods (off)."""
-    """A push on the handle body (the environment's), by default none; ``perturb.push_n`` sets it."""
 
     @property
     def gel(self) -> GelParams:

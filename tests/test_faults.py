@@ -145,3 +145,52 @@ def test_eval_carries_on_after_a_failed_episode(tmp_path):
     assert records[0]["termination"] == "simulator_error" and "error" in records[0]
     assert "error" not in records[1] and records[1]["sim_time_s"] == pytest.approx(0.8)
     assert result.errors == 1
+
+
+@pytest.mark.parametrize("method", ["tacman", "servo"])
+def test_a_non_finite_pose_at_initialization_faults_with_no_pose_to_hold(method):
+    """No finite X_WG_measured at initialization (an LCM controller started before the robot's
+    first state message): FAULT naming the port, and the command non-finite — there is no pose to
+    hold — rather than a made-up pose; the station refuses such a command (next test)."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.systems.analysis import Simulator
+
+    from tactile_inputs import REST, X_GS
+    from tacman_drake.controller import TacManController
+    from tacman_drake.schema import Stage, Termination
+
+    scenario = load_scenario("drawer")
+    system = TacManController(scenario.controller) if method == "tacman" else TacManServo(scenario.controller)
+    ctx = system.CreateDefaultContext()
+    for side in ("left", "right"):
+        system.GetInputPort(f"markers_{side}").FixValue(ctx, REST.ravel())
+        system.GetInputPort(f"X_GS_{side}").FixValue(ctx, X_GS[side])
+    system.GetInputPort("X_WG_measured").FixValue(ctx, RigidTransform(RollPitchYaw(np.pi, 0, 0),
+                                                                      [np.nan, 0.0, 0.4]))
+    sim = Simulator(system, ctx)
+    sim.AdvanceTo(0.5)
+    assert system.GetOutputPort("stage").Eval(ctx)[0] == Stage.FAULT
+    assert system.GetOutputPort("termination").Eval(ctx)[0] == Termination.FAULT_MARKERS
+    assert "X_WG_measured is not finite at initialization" in system.fault_message(ctx)
+    assert not np.all(np.isfinite(system.GetOutputPort("X_WG_command").Eval(ctx).GetAsMatrix4()))
+
+
+def test_the_station_holds_the_arm_on_a_non_finite_command():
+    """A NaN in X_WG_command is refused by the station's differential IK (status code 3, a hold
+    counted) instead of reaching Drake's QP, which aborts the process on it."""
+    from pydrake.math import RigidTransform
+
+    from tactile_inputs import open_loop_station
+
+    station, ctx, sim = open_loop_station(load_scenario("drawer"))
+    plant = station.GetSubsystemByName("plant")
+    q0 = plant.GetPositions(plant.GetMyContextFromRoot(ctx)).copy()
+    X = station.GetInputPort("X_WG_command").Eval(ctx).GetAsMatrix4()
+    X[0, 3] = np.nan
+    station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X))
+    sim.AdvanceTo(0.3)
+    code, holds = station.GetOutputPort("diff_ik_status").Eval(ctx)
+    assert code == 3 and holds >= 25  # every 10 ms period of the 0.3 s held
+    arm = slice(0, 7)
+    q = plant.GetPositions(plant.GetMyContextFromRoot(ctx))
+    assert np.all(np.isfinite(q)) and np.max(np.abs(q[arm] - q0[arm])) < 2e-3  # rad: held where it was

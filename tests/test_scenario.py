@@ -351,3 +351,37 @@ def test_the_schema_layer_imports_no_station_and_no_library():
 
     assert not hasattr(schema, "load_scenario_yaml")  # one way in: catalog.load_scenario
     assert load_scenario("prismatic_7").name == "prismatic_7"
+
+
+def test_every_scenario_field_has_its_docstring():
+    """Every field of every dataclass a Scenario holds carries an attribute docstring (what Sphinx
+    shows on the API page, with its unit), read from the source."""
+    import ast
+    import dataclasses
+    import inspect
+    import textwrap
+    import typing
+
+    from tacman_drake.scenario import Scenario
+
+    seen, missing = set(), []
+
+    def walk(cls):
+        if cls in seen or not dataclasses.is_dataclass(cls):
+            return
+        seen.add(cls)
+        body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+        documented = {st.target.id for st, nxt in zip(body, body[1:] + [None])
+                      if isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name)
+                      and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                      and isinstance(nxt.value.value, str)}
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if f.name not in documented:
+                missing.append(f"{cls.__name__}.{f.name}")
+            for t in (hints[f.name], *typing.get_args(hints[f.name])):
+                for u in (t, *typing.get_args(t)):
+                    walk(u)
+
+    walk(Scenario)
+    assert len(seen) >= 15 and not missing

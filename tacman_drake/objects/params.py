@@ -97,10 +97,15 @@ class BasePushParams:
     """
 
     force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """[fx, fy, fz] in world, N."""
     point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Application point in the carcass frame, m (see the class docstring)."""
     start_time: float = 8.0
+    """When the push begins, s."""
     duration: float = 0.0
+    """How long it lasts, s; 0 = no push."""
     ramp_time: float = 0.05
+    """Rise and fall time, ≤ duration / 2, s."""
 
     def validate(self, prefix: str = "base_push.") -> None:
         for name in ("force", "point"):
