@@ -184,15 +184,21 @@ class ServoParams:
     rotation_gain: float = 10.0
     """K_R, 1/s: rate at which the contact's rotation error is taken out (at most
     ``rotation_gain_delay`` over the loop delay)."""
-    rotation_gain_delay: float = 0.5
+    rotation_gain_delay: float = 1.0
     """Cap on K_R·D, rad (D the loop delay the frames' stamps show: their mean age on arrival plus
     half the interval between new frames). The rotation loop is an integrator behind a delay,
-    K_R·e^(−sD)/s, with phase margin π/2 − K_R·D: 0.5 leaves 61°. Ideal sensor (D = 15 ms): no
-    cap (K_R ≤ 33/s); digit (D ≈ 46 ms): 10.9/s, no cap; gelsight_mini (D ≈ 106 ms, the two pads'
-    cameras unsynchronised): 4.7/s. Measured on the robust suite's gelsight_mini playboards: at
-    K_R = 10 (K_R·D ≈ 1.06) the contact's rotation error rings and six of 16 lose the contact at
-    path bends; K_R = 5 opens all six. The translation gain is not capped: K_t = 5 lost four of the
-    seven (a bend's cross error grows faster than the slower loop takes it out)."""
+    K_R·e^(−sD)/s, with phase margin π/2 − K_R·D: 1.0 leaves 33°. Ideal sensor (D = 15 ms): no
+    cap; digit (D ≈ 46 ms): no cap; gelsight_mini (D ≈ 106 ms, the two pads' cameras
+    unsynchronised): 9.4/s. History: before e14c284 and f12917c, at K_R = 10 on the
+    gelsight_mini playboards the contact's rotation error rang and six of 16 lost the contact at
+    path bends, and the cap was set to 0.5 (4.7/s). At f12917c that cap left the servo over 1.5×
+    its ideal time on six of the 24 gelsight_mini objects (1.51–1.65×): ΔN, from a 1–2.5°
+    rotation error at the path's bends, held the pull back. At 1.0 those six take 1.30–1.44×
+    (``tacman-drake run pb3_1 --method servo --perturb sensor_profile=gelsight_mini --set
+    servo.rotation_gain_delay=V --stop_on_success``, V = 0.5, 0.8, 1.0: 14.85, 13.15, 12.9 s against
+    9.0 s ideal); the whole robust suite's delayed rows were rerun with it (robustness.md). The
+    translation gain is not capped: K_t = 5 lost four of the seven (a bend's cross error grows
+    faster than the slower loop takes it out)."""
     translation_gain: float = 10.0
     """K_t, 1/s: rate at which the translation error across the pull is taken out."""
     delay_window: float = 0.2
