@@ -21,13 +21,24 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
 SERVO_PAPER = "eval_paper_servo_f12917c.jsonl"  # the servo's paper suite, as results.md and README quote it
-SERVO_ROBUST = "eval_robust_servo_f12917c.jsonl"  # its whole robust suite, as robustness.md quotes it
+# Its whole robust suite, as robustness.md quotes it: f12917c's 23 rows, and the rows eaf0fa8 (the
+# delay cap on K_R) reran in the later file, whose records replace the earlier ones (as in the table).
+SERVO_ROBUST = ("eval_robust_servo_f12917c.jsonl", "eval_robust_servo_eaf0fa8.jsonl")
 
 
 def _records(name):
     path = RESULTS / name
     assert path.is_file(), f"the quoted records {name} are not committed in docs/results/"
     return store.read_jsonl(path, who="test")
+
+
+def _latest(names):
+    """The records of ``names`` merged by episode key, a later file's record winning (as
+    analysis/plot_suite.py merges them)."""
+    merged = {}
+    for name in names:
+        merged.update((r["key"], r) for r in _records(name))
+    return list(merged.values())
 
 
 def _in(category, records):
@@ -104,7 +115,7 @@ def _paper_suite_claims():
 def _camera_claims():
     """docs/robustness.md's ``gelsight_mini`` bullet, from the robust suite's committed records and
     the servo's paper suite on the ideal sensor."""
-    servo = [r for r in _records(SERVO_ROBUST) if r["row"] == "gelsight_mini"]
+    servo = [r for r in _latest(SERVO_ROBUST) if r["row"] == "gelsight_mini"]
     tac = [r for r in _records("eval_robust_sensor_tacman.jsonl") if r["row"] == "gelsight_mini"]
     ideal = _by_scenario(_records(SERVO_PAPER))
     assert len(servo) == len(tac) == 24
@@ -117,8 +128,8 @@ def _camera_claims():
     playboards = [r for r in servo if r["category"].startswith("PB")]
 
     def ratio_range(records):
-        ratios = _time_ratios(records, ideal)
-        return f"{min(ratios):.1f}–{max(ratios):.1f}×"
+        lo, hi = (f"{x:.1f}" for x in (min(_time_ratios(records, ideal)), max(_time_ratios(records, ideal))))
+        return f"{lo}×" if lo == hi else f"{lo}–{hi}×"
 
     def slip_range(slips):
         return f"{min(slips):.1f}–{max(slips):.1f} mm"
@@ -135,8 +146,11 @@ def _camera_claims():
         f"{ratio_range(playboards)} on the playboards, "
         f"where the slip grows to {slip_range([r['max_slip_mm'] for r in playboards if r['success']])} "
         f"({slip_range([ideal[r['scenario']]['max_slip_mm'] for r in playboards])[:-3]} mm ideal)",
-        f"the slip ≤ 1 mm target on {sum(r['max_slip_mm'] <= 1.0 for r in successes)} "
-        f"of the {len(successes)} successes",
+        f"the 1.5× target is met on {sum(x <= 1.5 for x in _time_ratios(servo, ideal))} of the 24 "
+        f"(at most {max(_time_ratios(servo, ideal)):.2f}×), the slip ≤ 1 mm target on "
+        f"{sum(r['max_slip_mm'] <= 1.0 for r in successes)} of the {len(successes)} successes ("
+        + ", ".join(f"`{r['scenario']}` {r['max_slip_mm']:.2f} mm, {ideal[r['scenario']]['max_slip_mm']:.2f} mm "
+                    "ideal" for r in successes if r["max_slip_mm"] > 1.0) + ")",
     ]
 
 
@@ -155,6 +169,8 @@ def _tacman_row_claims():
         return r["scenario"], f"{100 * r['sr_w']:.0f} %"
 
     digit, late = failed("digit"), failed("latency_50ms")
+    ((kalman,), (slippery,)) = ([r for r in rows[row] if not r["success"]]
+                                for row in ("noise_1zeta_filtered", "mu_x0.5"))
     assert digit[0] == late[0]
     smooth = failed("noise_1zeta_smoothed")
     raw = [r for r in rows["noise_1zeta"] if not r["success"]]
@@ -175,6 +191,10 @@ def _tacman_row_claims():
         f"with r turned 20° {opened('direction_20deg')}, with a 5 N push {opened('push_5N')}, "
         f"with μ ×1.5 {opened('mu_x1.5')}, with the mass ×3 {opened('mass_x3')}, "
         f"with the damping ×3 {opened('damping_x3')}, with r turned 30° {opened('direction_30deg')}",
+        f"with the Kalman filter at ζ {opened('noise_1zeta_filtered')} ({kalman['scenario']} reaches its "
+        f"{kalman['sim_time_s']:.0f} s cap at {100 * kalman['sr_w']:.0f} %), with μ ×0.5 "
+        f"{opened('mu_x0.5')} ({slippery['scenario']} `{slippery['termination']}` at "
+        f"{100 * slippery['sr_w']:.0f} %, {slippery['cycles']} cycles) and with a 15 N push {opened('push_15N')}",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
@@ -283,7 +303,7 @@ def test_the_servo_feedforward_table_quotes_its_committed_records(row):
 
 def _servo_suite_claims():
     """docs/robustness.md on the servo's whole robust suite at f12917c, from its committed records."""
-    rows = _by_row(_records(SERVO_ROBUST))
+    rows = _by_row(_latest(SERVO_ROBUST))
     order = [name for name, _ in ROBUST_ROWS]
     assert sorted(rows) == sorted(order) and all(len(v) == 24 for v in rows.values()), \
         {k: len(v) for k, v in rows.items()}
@@ -306,7 +326,7 @@ def _servo_suite_claims():
     raw2, smooth1 = ratios("noise_2zeta"), ratios("noise_1zeta_smoothed")
     smooth2 = ratios("noise_2zeta_smoothed")
     return [
-        f"complete at f12917c ({sum(map(len, rows.values()))} episodes, "
+        f"complete at f12917c and eaf0fa8 ({sum(map(len, rows.values()))} episodes, "
         f"{sum(r['success'] for v in rows.values() for r in v)} successes)",
         f"it opens 24/24 on {len(whole)} of the 23 rows (" + ", ".join(f"`{row}`" for row in whole) + ")",
         "; ".join(f"`{row}` {opened(row)} ({failures(row)})" for row in rest),
