@@ -54,6 +54,8 @@ class Termination(enum.IntEnum):
     STALLED = 2
     CONTACT_LOST = 3
     FAULT_MARKERS = 4
+    """A bad input on the robot's side: a pad with no marker left, a wrong-length reading, or a
+    non-finite X_GS or X_WG_measured (the fault message names the port)."""
     FAULT_CALIBRATION = 5
     MAX_CYCLES = 6
     REACH_LIMIT = 7
