@@ -149,8 +149,9 @@ def _camera_claims():
         f"the 1.5× target is met on {sum(x <= 1.5 for x in _time_ratios(servo, ideal))} of the 24 "
         f"(at most {max(_time_ratios(servo, ideal)):.2f}×), the slip ≤ 1 mm target on "
         f"{sum(r['max_slip_mm'] <= 1.0 for r in successes)} of the {len(successes)} successes ("
-        + ", ".join(f"`{r['scenario']}` {r['max_slip_mm']:.2f} mm, {ideal[r['scenario']]['max_slip_mm']:.2f} mm "
-                    "ideal" for r in successes if r["max_slip_mm"] > 1.0) + ")",
+        + ", ".join(f"`{r['scenario']}` {r['max_slip_mm']:.2f} mm, "
+                    f"{ideal[r['scenario']]['max_slip_mm']:.2f} mm ideal"
+                    for r in successes if r["max_slip_mm"] > 1.0) + ")",
     ]
 
 
@@ -194,7 +195,8 @@ def _tacman_row_claims():
         f"with the Kalman filter at ζ {opened('noise_1zeta_filtered')} ({kalman['scenario']} reaches its "
         f"{kalman['sim_time_s']:.0f} s cap at {100 * kalman['sr_w']:.0f} %), with μ ×0.5 "
         f"{opened('mu_x0.5')} ({slippery['scenario']} `{slippery['termination']}` at "
-        f"{100 * slippery['sr_w']:.0f} %, {slippery['cycles']} cycles) and with a 15 N push {opened('push_15N')}",
+        f"{100 * slippery['sr_w']:.0f} %, {slippery['cycles']} cycles) and with a 15 N push "
+        f"{opened('push_15N')}",
         f"Tac-Man {opened('noise_2zeta')} (the drawers and doors stall at the start, SR_W ≤ "
         f"{max(100 * r['sr_w'] for r in still):.0f} %; the playboards stall or reach their time caps at "
         f"{min(pb):.0f}–{max(pb):.0f} %)",
