@@ -343,3 +343,38 @@ def _servo_suite_claims():
 @pytest.mark.parametrize("claim", _servo_suite_claims())
 def test_the_servo_robust_suite_prose_quotes_its_committed_records(claim):
     assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
+def _layer_loop_claims():
+    """docs/gel.md on the layer marker field in the loop (ε floor scaled), from its smoke records
+    against the rigid field's paper-suite records of the same objects."""
+    layer = _records("eval_smoke_layer.jsonl")
+    rigid = {"servo": _by_scenario(_records(SERVO_PAPER)),
+             "tacman": _by_scenario(_records("eval_paper_tacman_10a4cfb.jsonl"))}
+    servo = [r for r in layer if r["method"] == "servo"]
+    tac = [r for r in layer if r["method"] == "tacman"]
+    assert len(servo) == len(tac) == 6
+
+    def ratio(r):
+        return r["time_to_success_s"] / rigid[r["method"]][r["scenario"]]["time_to_success_s"]
+
+    (p0,) = [r for r in servo if r["scenario"] == "prismatic_0"]
+    others = [ratio(r) for r in servo if r is not p0]
+    (t0,) = [r for r in tac if r["scenario"] == "prismatic_0"]
+    pb = [ratio(r) for r in tac if r["success"] and r["category"].startswith("PB")]
+    failed = [r for r in tac if not r["success"]]
+    opened = ("none", "one", "two", "three", "four", "five", "all six")
+    return [
+        f"the servo opens {opened[sum(r['success'] for r in servo)]} (`prismatic_0` "
+        f"{p0['time_to_success_s']} s against {rigid['servo']['prismatic_0']['time_to_success_s']} s with "
+        f"the rigid field, the others {min(others):.1f}–{max(others):.2f}× their rigid-field time)",
+        f"Tac-Man {opened[sum(r['success'] for r in tac)]} ("
+        + ", ".join(f"`{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %" for r in failed)
+        + f"; the drawer {rigid['tacman']['prismatic_0']['time_to_success_s']} s → "
+        f"{t0['time_to_success_s']} s, the playboards {min(pb):.2f}–{max(pb):.2f}× their rigid-field time)",
+    ]
+
+
+@pytest.mark.parametrize("claim", _layer_loop_claims())
+def test_the_layer_field_loop_prose_quotes_its_committed_records(claim):
+    assert claim in page_text("gel.md"), f"docs/gel.md should say: {claim!r}"
