@@ -378,3 +378,69 @@ def _layer_loop_claims():
 @pytest.mark.parametrize("claim", _layer_loop_claims())
 def test_the_layer_field_loop_prose_quotes_its_committed_records(claim):
     assert claim in page_text("gel.md"), f"docs/gel.md should say: {claim!r}"
+
+
+BASELINE_ROBUST = "eval_robust_baselines.jsonl"
+MARKER_FIELDS = ("max_dN_mm", "max_dS_mm", "initial_contact")
+"""The record fields the evaluator reads from the marker fields (what sensor noise changes)."""
+RUN_FIELDS = ("wall_time_s", "rtf", "git_commit", "scenario_hash", "suite", "key", "package_version",
+              "drake_version", "row", "perturb", "perturbation")
+"""The fields that name the run rather than the episode's outcome."""
+
+
+def _baseline_rows():
+    rows = {}
+    for r in _records(BASELINE_ROBUST):
+        rows.setdefault((r["row"], r["method"]), []).append(r)
+    return rows
+
+
+def _baseline_row_claims():
+    """docs/robustness.md on the baselines' robust rows, from their committed records and the
+    paper suite's records of the same objects."""
+    rows = _baseline_rows()
+    from tacman_drake.batch.suite import ROBUST_BASELINE_ROWS
+
+    assert sorted({row for row, _ in rows}) == sorted(ROBUST_BASELINE_ROWS)
+    assert all(len(v) == 24 for v in rows.values()) and len(rows) == 2 * len(ROBUST_BASELINE_ROWS)
+    objects = {r["scenario"] for v in rows.values() for r in v}
+    paper = [r for r in _records("eval_paper_baselines_b36a41c.jsonl") if r["scenario"] in objects]
+
+    def opened(row, method):
+        recs = [r for r in paper if r["method"] == method] if row is None else rows[(row, method)]
+        return f"{sum(r['success'] for r in recs)}/24"
+
+    def three(row_names, method):
+        a = [opened(row, method) for row in row_names]
+        return ", ".join(a[:-1]) + " and " + a[-1]
+
+    turned = ("direction_10deg", "direction_20deg", "direction_30deg")
+    pushed = ("push_5N", "push_15N")
+    return [
+        f"The baselines' {len(ROBUST_BASELINE_ROWS)} rows are complete "
+        f"({sum(map(len, rows.values()))} episodes",
+        f"Unperturbed, on these 24 objects, the pre-planned pull opens {opened(None, 'preplanned')} and "
+        f"the impedance pull {opened(None, 'impedance')}",
+        f"With r turned 10°, 20° and 30° the pre-planned pull opens {three(turned, 'preplanned')}, the "
+        f"impedance pull {three(turned, 'impedance')}; with a 5 N and a 15 N push the pre-planned pull "
+        f"{three(pushed, 'preplanned')}, the impedance pull {three(pushed, 'impedance')}",
+    ]
+
+
+@pytest.mark.parametrize("claim", _baseline_row_claims())
+def test_the_baseline_robust_rows_prose_quotes_its_committed_records(claim):
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
+def test_the_baselines_noise_rows_are_the_paper_suites_records_but_for_the_markers():
+    """robustness.md: the baselines read no markers, so a noise row is their paper-suite record of
+    the same object in every outcome field; only the marker statistics differ."""
+    paper = {(r["method"], r["scenario"]): r for r in _records("eval_paper_baselines_b36a41c.jsonl")}
+    rows = _baseline_rows()
+    for row in ("noise_1zeta", "noise_2zeta"):
+        for method in ("preplanned", "impedance"):
+            for r in rows[(row, method)]:
+                a = paper[(method, r["scenario"])]
+                differ = {k for k in set(a) | set(r) if a.get(k) != r.get(k)} - set(RUN_FIELDS)
+                assert differ <= set(MARKER_FIELDS), (row, method, r["scenario"], differ)
+    assert "The noise rows are a control" in page_text("robustness.md")
