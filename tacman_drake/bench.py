@@ -26,6 +26,7 @@ Wall times are single runs on a shared machine: quote medians of several bench r
 """
 
 import cProfile
+import operator
 import pstats
 import time
 
@@ -203,8 +204,12 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``
     (≥ 1; ValueError otherwise)."""
-    if isinstance(calls, bool) or not isinstance(calls, int) or calls < 1:
-        raise ValueError(f"sensor_read_cost: calls per block must be an integer >= 1, got {calls!r}")
+    try:  # an int or a numpy integer; not a float, and not a bool
+        calls = None if isinstance(calls, bool) else operator.index(calls)
+    except TypeError:
+        calls = None
+    if calls is None or calls < 1:
+        raise ValueError("sensor_read_cost: calls per block must be an integer >= 1")
     station = MakeTacManStation(scenario)
     info = station_info(station)
     context = station.CreateDefaultContext()

@@ -87,27 +87,25 @@ def load_scenario(filename=None, data: Optional[str] = None, overlays=(), defaul
         scenario = _lay_yaml(scenario, TEXT_SOURCE, data=data)
     where = " + ".join(sources)
     prefix = f"{where}: " if where else ""
-    base = scenario
-    cells, flags = [], []  # each overlay's {path: value}, and the --set text of a string overlay
+    layers = [scenario]  # the scenario before and after each overlay
+    labels = []  # each overlay as an error names it: the --set text of a string, else its cell
     try:
         for item in ([overlays] if isinstance(overlays, (str, Mapping)) else overlays):
-            cells.append(_overlay_cell(item))
-            flags.append(f"--set {item}" if isinstance(item, str) else None)
-            scenario = overlay_mod.lay(scenario, cells[-1])
+            cell = _overlay_cell(item)
+            labels.append(f"--set {item}" if isinstance(item, str)
+                          else f"cell {overlay_mod.format_cell(cell)}")
+            layers.append(overlay_mod.lay(layers[-1], cell))
     except OverlayError as e:
         raise OverlayError(f"{prefix}{e}") from None
+    scenario = layers[-1]
     if validate:
         try:
             scenario.validate()
         except ValueError as e:
-            if cells and _valid(base):  # the overlays made it invalid: name them
-                if any(flags):  # as the command line gave them
-                    named = " ".join(flag or f"cell {overlay_mod.format_cell(cell)}"
-                                     for flag, cell in zip(flags, cells))
-                else:
-                    merged = {path: value for cell in cells for path, value in cell.items()}
-                    named = f"cell {overlay_mod.format_cell(merged)}"
-                raise OverlayError(f"{prefix}{named}: {e}") from None
+            valid = [_valid(s) for s in layers[:-1]] + [False]
+            if labels and valid[0]:  # an overlay made it invalid: name the last that did
+                k = max(i for i in range(len(labels)) if valid[i] and not valid[i + 1])
+                raise OverlayError(f"{prefix}{labels[k]}: {e}") from None
             raise ScenarioError(f"{prefix}{e}") from None
     return scenario
 
@@ -187,7 +185,13 @@ def _unique_key_loader():
     def mapping(loader, node, deep=False):
         seen = {}
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # `<<: *anchor`: its keys may be overridden (PyYAML merges them below)
             key = loader.construct_object(key_node, deep=deep)
+            try:
+                hash(key)
+            except TypeError:
+                break  # an unhashable key: construct_mapping raises its own YAML error for it
             if key in seen:
                 raise _DuplicateKey(f"field {key!r} given twice in one mapping (lines "
                                     f"{seen[key] + 1} and {key_node.start_mark.line + 1})")

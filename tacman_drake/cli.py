@@ -23,7 +23,7 @@ def _number(kind, test, what):
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not (math.isfinite(value) and test(value)):
+        if not ((kind is int or math.isfinite(value)) and test(value)):
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
         return value
     parse.__name__ = what  # (argparse names the type in its own messages)
@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--lcm", required=True, metavar="URL",
                        help="LCM URL on the loopback: tcpq://127.0.0.1:PORT (with `tacman-drake lcm-hub`) "
                             "or memq://; never the default multicast udpm://239.255.76.67")
-        p.add_argument("--wait", type=NON_NEGATIVE, default=60.0,
+        p.add_argument("--wait", type=POSITIVE, default=60.0,
                        help="how long to wait for the other side, s")
         if realtime:
             p.add_argument("--realtime_rate", type=NON_NEGATIVE, default=1.0,

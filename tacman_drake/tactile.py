@@ -261,11 +261,13 @@ def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, 
     except ValueError as e:
         s.stage, s.termination, s.fault = int(Stage.FAULT), int(Termination.FAULT_MARKERS), str(e)
     if not np.all(np.isfinite(s.X_WG_cmd)):
-        # No pose to hold: the command stays non-finite, which the station's ArmPoseCommander
-        # refuses (it holds the arm), rather than a made-up pose the arm would drive to.
+        # No pose to hold: the command stays non-finite rather than a made-up pose the arm would
+        # drive to. The position-controlled station's ArmPoseCommander and the LCM station refuse
+        # it and hold the arm.
         s.stage, s.termination = int(Stage.FAULT), int(Termination.FAULT_MARKERS)
-        s.fault = ("X_WG_measured is not finite at initialization: no pose to hold, so X_WG_command "
-                   "is not finite either")
+        pose = ("X_WG_measured is not finite at initialization: no pose to hold, so X_WG_command "
+                "is not finite either")
+        s.fault = pose if not s.fault or s.fault.startswith("X_WG_measured") else f"{s.fault}; {pose}"
     return s
 
 

@@ -39,7 +39,9 @@ def _fails(argv, capsys, rc=2) -> str:
     (["run", "--simulation_time", "0"], "--simulation_time: expected a finite number > 0"),
     (["run", "--time_step", "nan"], "--time_step: expected a finite number > 0"),
     (["diagram", "--depth", "-1"], "--depth: expected an integer >= 0"),
-    (["station", "--lcm", "memq://", "--wait", "-1"], "--wait: expected a finite number >= 0"),
+    (["station", "--lcm", "memq://", "--wait", "-1"], "--wait: expected a finite number > 0"),
+    (["control", "--lcm", "memq://", "--wait", "0"], "--wait: expected a finite number > 0"),
+    (["lcm-hub", "--port", "1" + "0" * 400], "--port: expected a port number 0-65535"),  # (no OverflowError)
     (["station", "--lcm", "memq://", "--realtime_rate", "-1"],
      "--realtime_rate: expected a finite number >= 0"),
     (["lcm-hub", "--port", "99999"], "--port: expected a port number 0-65535"),
@@ -100,12 +102,19 @@ def test_a_field_given_twice_is_an_error_not_the_last_value(tmp_path):
     with pytest.raises(ScenarioError, match=r"field 'force' given twice"):
         load_scenario(data="grasp: {force: 12, force: 14}")
     assert load_scenario(data="grasp: {force: 12}\nrun: {seed: 3}").grasp.force == 12.0  # (one each: fine)
+    merged = load_scenario(data="grasp:\n  <<: {force: 12.0, ramp_time: 0.3}\n  force: 14.0\n").grasp
+    assert (merged.force, merged.ramp_time) == (14.0, 0.3)  # a YAML merge key's value may be overridden
+    with pytest.raises(ScenarioError, match="malformed YAML"):
+        load_scenario(data="grasp: {? [1, 2] : 3}")  # an unhashable key: YAML's own error
 
 
 def test_a_set_that_makes_the_scenario_invalid_is_named_as_given(capsys):
     err = _fails(["run", "--set", "gel.mu=-1"], capsys)
     assert err.endswith("drawer.yaml: --set gel.mu=-1: gripper.gel.mu must be a positive number, got -1.0")
     assert "cell" not in err  # (sweep's word; run has no cells)
+    err = _fails(["run", "--set", "grasp.force=-12", "--set", "gel.mu=0.5", "--seed", "3"], capsys)
+    assert err.endswith("drawer.yaml: --set grasp.force=-12: grasp.force must be in (0, "
+                        "gripper.max_force=40.0] N")  # the one that did it, not every overlay
     err = _fails(["run", "--set", "grasp.force"], capsys)
     assert "expected PATH=VALUE" in err
 

@@ -104,7 +104,7 @@ def test_a_bad_overlay_value_names_the_overlay():
         load_scenario("drawer", overlays=["grasp.force=strong"])
     with pytest.raises(OverlayError, match="--set grasp.force=12,16: one value per overlay, got 2"):
         load_scenario("drawer", overlays=["grasp.force=12,16"])
-    with pytest.raises(OverlayError, match=r"drawer.yaml: cell grasp.force=12 --set gel.mu=-1: gripper"):
+    with pytest.raises(OverlayError, match=r"drawer.yaml: --set gel.mu=-1: gripper"):
         load_scenario("drawer", overlays=[{"grasp.force": 12.0}, "gel.mu=-1"])
     with pytest.raises(OverlayError, match=r"^cell perturb.direction_deg=95: perturb.direction_deg must be"):
         load_scenario(defaults=Scenario(), overlays=[("perturb.direction_deg", 95.0)])

@@ -148,10 +148,10 @@ def _camera_claims():
         f"({slip_range([ideal[r['scenario']]['max_slip_mm'] for r in playboards])[:-3]} mm ideal)",
         f"the 1.5× target is met on {sum(x <= 1.5 for x in _time_ratios(servo, ideal))} of the 24 "
         f"(at most {max(_time_ratios(servo, ideal)):.2f}×), the slip ≤ 1 mm target on "
-        f"{sum(r['max_slip_mm'] <= 1.0 for r in successes)} of the {len(successes)} successes ("
-        + ", ".join(f"`{r['scenario']}` {r['max_slip_mm']:.2f} mm, "
-                    f"{ideal[r['scenario']]['max_slip_mm']:.2f} mm ideal"
-                    for r in successes if r["max_slip_mm"] > 1.0) + ")",
+        f"{sum(r['max_slip_mm'] <= 1.0 for r in successes)} of the {len(successes)} successes"
+        + "".join(f" ({', '.join(over)})" for over in [[
+            f"`{r['scenario']}` {r['max_slip_mm']:.2f} mm, {ideal[r['scenario']]['max_slip_mm']:.2f} mm ideal"
+            for r in successes if r["max_slip_mm"] > 1.0]] if over),
     ]
 
 
@@ -304,7 +304,8 @@ def test_the_servo_feedforward_table_quotes_its_committed_records(row):
 
 
 def _servo_suite_claims():
-    """docs/robustness.md on the servo's whole robust suite at f12917c, from its committed records."""
+    """docs/robustness.md on the servo's whole robust suite (f12917c's records, eaf0fa8's in place of
+    those it reran), from its committed records."""
     rows = _by_row(_latest(SERVO_ROBUST))
     order = [name for name, _ in ROBUST_ROWS]
     assert sorted(rows) == sorted(order) and all(len(v) == 24 for v in rows.values()), \
