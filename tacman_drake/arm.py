@@ -184,18 +184,16 @@ class ArmPoseCommander(LeafSystem):
         self._plant.SetPositionsAndVelocities(self._plant_context, x)
         X_WG_desired = self._desired.Eval(context)
         if not np.all(np.isfinite(X_WG_desired.GetAsMatrix34())):
-            result, code = None, 3.0  # refused: hold (Drake's QP aborts the process on a NaN)
+            v_next, code = np.zeros(n), 3.0  # refused: hold (Drake's QP aborts the process on a NaN)
         else:
             result = DoDifferentialInverseKinematics(
                 self._plant, self._plant_context, X_WG_desired, self._frame_G, self._params)
-        if result is None:
-            v_next = np.zeros(n)
-        elif result.status == _SOLUTION_FOUND:
-            v_next = np.asarray(result.joint_velocities).ravel()
-            code = 0.0
-        else:
-            v_next = np.zeros(n)  # hold: no feasible motion towards the command
-            code = 1.0 if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound else 2.0
+            if result.status == _SOLUTION_FOUND:
+                v_next = np.asarray(result.joint_velocities).ravel()
+                code = 0.0
+            else:
+                v_next = np.zeros(n)  # hold: no feasible motion towards the command
+                code = 1.0 if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound else 2.0
         x_next = discrete_state.get_mutable_vector(self._state).get_mutable_value()
         x_next[:n] = x[:n] + self._dt * v_next
         x_next[n:] = v_next

@@ -26,7 +26,6 @@ Wall times are single runs on a shared machine: quote medians of several bench r
 """
 
 import cProfile
-import operator
 import pstats
 import time
 
@@ -39,6 +38,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from tacman_drake.evaluation import run_episode, station_scenario
 from tacman_drake.scenario import Scenario
 from tacman_drake.station import MakeTacManStation, station_info
+from tacman_drake.validation import check_int
 
 
 class CommandReplay(LeafSystem):
@@ -204,12 +204,7 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``
     (≥ 1; ValueError otherwise)."""
-    try:  # an int or a numpy integer; not a float, and not a bool
-        calls = None if isinstance(calls, bool) else operator.index(calls)
-    except TypeError:
-        calls = None
-    if calls is None or calls < 1:
-        raise ValueError("sensor_read_cost: calls per block must be an integer >= 1")
+    calls = check_int("sensor_read_cost: calls per block", calls, 1)
     station = MakeTacManStation(scenario)
     info = station_info(station)
     context = station.CreateDefaultContext()

@@ -10,11 +10,12 @@ to 127.0.0.1 only. Run it in a process of its own: a DrakeLcm connecting from th
 thread runs the hub waits, in C++, on the GIL the hub needs to accept it.
 """
 
-import operator
 import re
 import socket
 import struct
 import threading
+
+from tacman_drake.validation import check_int
 
 MAGIC_SERVER, MAGIC_CLIENT, VERSION = 0x287617FA, 0x287617FB, 0x0100
 PUBLISH, SUBSCRIBE, UNSUBSCRIBE = 1, 2, 3
@@ -78,12 +79,7 @@ class LcmHub:
     runs it in a daemon thread until the block ends."""
 
     def __init__(self, port: int = 0):
-        try:
-            port = None if isinstance(port, bool) else operator.index(port)  # int or numpy integer
-        except TypeError:
-            port = None
-        if port is None or not 0 <= port <= 65535:
-            raise ValueError("LCM hub port must be an integer in 0-65535")
+        port = check_int("LCM hub port", port, 0, 65535)
         self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:

@@ -242,8 +242,11 @@ def read_tactile_inputs(ports: dict, context, n_markers: int, *, allow_missing: 
         X_GS.append(X)
     X_WG = ports["X_WG_measured"].Eval(context)
     if not np.isfinite(X_WG.GetAsMatrix4()).all():
-        raise ValueError("X_WG_measured is not finite")
+        raise ValueError(_POSE_NOT_FINITE)
     return p_SM, X_GS, X_WG
+
+
+_POSE_NOT_FINITE = "X_WG_measured is not finite"
 
 
 def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, allow_missing: bool = False):
@@ -267,7 +270,7 @@ def initial_tactile_state(s, ports: dict, context, n_markers: int, who: str, *, 
         s.stage, s.termination = int(Stage.FAULT), int(Termination.FAULT_MARKERS)
         pose = ("X_WG_measured is not finite at initialization: no pose to hold, so X_WG_command "
                 "is not finite either")
-        s.fault = pose if not s.fault or s.fault.startswith("X_WG_measured") else f"{s.fault}; {pose}"
+        s.fault = pose if s.fault in ("", _POSE_NOT_FINITE) else f"{s.fault}; {pose}"
     return s
 
 

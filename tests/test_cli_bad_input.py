@@ -132,7 +132,7 @@ def test_a_port_in_use_is_an_error_line(capsys):
         with pytest.raises(OSError, match=rf"LCM hub cannot listen on 127.0.0.1:{port}"):
             LcmHub(port)
         assert "LCM hub cannot listen on 127.0.0.1" in _fails(["lcm-hub", "--port", str(port)], capsys)
-    with pytest.raises(ValueError, match="0-65535"):
+    with pytest.raises(ValueError, match=r"LCM hub port must be in \[0, 65535\], got 70000"):
         LcmHub(70000)
 
 
