@@ -267,7 +267,7 @@ def make_impedance_controller(control_plant: MultibodyPlant, scenario: Scenario,
         controller = CartesianImpedanceController(
             control_plant, K_t=a.impedance_translational_stiffness, K_r=a.impedance_rotational_stiffness,
             damping_ratio=a.impedance_damping_ratio, K_null=a.impedance_nullspace_stiffness,
-            D_null=D_null, q_posture=q_arm0)
+            D_null=D_null, q_posture=q_arm0, period=h)
         rho = controller.spectral_radius_at(q_arm0, h, damping)
         if rho < 1.0:
             return controller, D_null

@@ -192,6 +192,7 @@ class CartesianImpedanceController(LeafSystem):
         output_ports:
         - actuation
         - F_G_W
+        - status
 
     ``arm_state`` = [q, v] (7 + 7) of the arm; ``X_WG_desired`` the equilibrium pose (abstract
     RigidTransform). ``actuation`` = τ (N·m, 7) for the plant's arm actuation port (the plant
@@ -199,12 +200,22 @@ class CartesianImpedanceController(LeafSystem):
     [torque; force] (N·m, N) at G in W, a diagnostic. Both are direct feedthrough: the plant
     samples τ(x_n) at each of its steps. Kinematics, M, g come from ``control_plant`` (the
     robot's own arm-only model with the gripper lumped, ``arm.make_arm_control_plant``).
+
+    A ``X_WG_desired`` with a NaN or an infinity in it is refused: the law holds the last finite
+    equilibrium (the pose at ``q_posture`` before any), so the arm stays where it was told last
+    instead of being driven by a non-finite torque. ``status`` (state, updated every
+    ``period`` s, the plant's step) = [3 while the command is refused, else 0; number of periods
+    refused so far], the codes of :class:`~tacman_drake.arm.ArmPoseCommander`'s ``status``; the
+    station exports it as ``diff_ik_status``. A finite command is used as it comes, so the
+    torque is the same function of the inputs as without the guard.
     """
 
     def __init__(self, control_plant: MultibodyPlant, *, K_t: float, K_r: float, damping_ratio: float,
                  K_null: float, D_null: float, q_posture: Sequence[float],
-                 frame_name: str = "grasp_frame"):
+                 frame_name: str = "grasp_frame", period: float = 0.003):
         super().__init__()
+        if not (math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a finite time > 0 s, got {period}")
         self._plant = control_plant
         self._ctx = control_plant.CreateDefaultContext()
         self._G = control_plant.GetFrameByName(frame_name)
@@ -217,8 +228,14 @@ class CartesianImpedanceController(LeafSystem):
         self._q_posture = np.array(q_posture, dtype=float)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * self._n)
         self._pose_port = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
+        control_plant.SetPositions(self._ctx, self._q_posture)
+        X0 = control_plant.CalcRelativeTransform(self._ctx, self._W, self._G)
+        self._hold = self.DeclareDiscreteState(X0.GetAsMatrix34().ravel())  # last finite X_WG_desired
+        self._status = self.DeclareDiscreteState(np.zeros(2))
         self.DeclareVectorOutputPort("actuation", self._n, self._calc_actuation)
         self.DeclareVectorOutputPort("F_G_W", 6, self._calc_wrench)
+        self.DeclareStateOutputPort("status", self._status)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     @property
     def nullspace_damping(self) -> float:
@@ -234,10 +251,27 @@ class CartesianImpedanceController(LeafSystem):
         J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._G, np.zeros(3),
                                               self._W, self._W)
         Minv, Lambda, D = inertia_and_damping(J, plant.CalcMassMatrix(ctx), self._K, self._zeta)
-        X_WGd = self._pose_port.Eval(context)
+        X_WGd = self._desired(context)
         F = impedance_wrench(X_WGd.rotation().matrix(), X_WGd.translation(), X_WG.rotation().matrix(),
                              X_WG.translation(), J @ v, self._K_r, self._K_t, D)
         return q, v, J, Minv, Lambda, F
+
+    def _desired(self, context) -> RigidTransform:
+        """X_WG_desired, or the last finite one while it is not finite."""
+        X = self._pose_port.Eval(context)
+        if np.all(np.isfinite(X.GetAsMatrix34())):
+            return X
+        return RigidTransform(np.reshape(context.get_discrete_state(self._hold).value(), (3, 4)))
+
+    def _update(self, context, discrete_state):
+        X = self._pose_port.Eval(context).GetAsMatrix34()
+        code, refused = context.get_discrete_state(self._status).value()
+        if np.all(np.isfinite(X)):
+            discrete_state.get_mutable_vector(self._hold).SetFromVector(X.ravel())
+            if code:
+                discrete_state.get_mutable_vector(self._status).SetFromVector([0.0, refused])
+        else:
+            discrete_state.get_mutable_vector(self._status).SetFromVector([3.0, refused + 1])
 
     def _calc_actuation(self, context, output):
         q, v, J, Minv, Lambda, F = self._terms(context)

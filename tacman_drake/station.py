@@ -288,8 +288,8 @@ def MakeTacManStation(scenario: Scenario, meshcat: Meshcat | None = None, *, sen
         builder.Connect(plant.get_state_output_port(arm), impedance.GetInputPort("arm_state"))
         builder.Connect(impedance.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
         builder.ExportInput(impedance.GetInputPort("X_WG_desired"), "X_WG_command")
-        no_ik = builder.AddNamedSystem("no_diff_ik", ConstantVectorSource(np.zeros(2)))
-        builder.ExportOutput(no_ik.get_output_port(), "diff_ik_status")  # torque control: never holds
+        # torque control: no IK to hold, but a non-finite command is refused (code 3)
+        builder.ExportOutput(impedance.GetOutputPort("status"), "diff_ik_status")
 
     # Gripper: grasp force → finger actuators (closing is −q); pads get a zero PD target.
     n_u = plant.num_actuated_dofs(gripper)

@@ -194,3 +194,35 @@ def test_the_station_holds_the_arm_on_a_non_finite_command():
     arm = slice(0, 7)
     q = plant.GetPositions(plant.GetMyContextFromRoot(ctx))
     assert np.all(np.isfinite(q)) and np.max(np.abs(q[arm] - q0[arm])) < 2e-3  # rad: held where it was
+
+
+def test_the_impedance_station_holds_its_last_finite_equilibrium_on_a_non_finite_command():
+    """With the torque-controlled arm (the impedance baseline's station) a NaN in X_WG_command
+    used to become a NaN torque; the impedance law now refuses it, keeps the last finite
+    equilibrium (status code 3, every plant step counted) and takes a finite command again."""
+    from pydrake.math import RigidTransform
+
+    from tactile_inputs import open_loop_station
+
+    scenario = load_scenario("drawer", overlays=["arm.control=impedance"])
+    station, ctx, sim = open_loop_station(scenario, grasp_force=0.0)  # open: the arm moves freely
+    plant = station.GetSubsystemByName("plant")
+    X_G = station.GetOutputPort("X_WG_measured")
+    sim.AdvanceTo(0.1)
+    X_WG0 = RigidTransform(X_G.Eval(ctx))  # a copy: Eval returns the cache entry itself
+    X = station.GetInputPort("X_WG_command").Eval(ctx).GetAsMatrix4()
+    X[2, 3] = np.inf
+    station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X))
+    sim.AdvanceTo(0.4)
+    code, refused = station.GetOutputPort("diff_ik_status").Eval(ctx)
+    assert code == 3 and refused == pytest.approx(0.3 / scenario.plant_config.time_step, abs=1)
+    q = plant.GetPositions(plant.GetMyContextFromRoot(ctx))
+    assert np.all(np.isfinite(q))
+    drift = np.linalg.norm(X_G.Eval(ctx).translation() - X_WG0.translation())
+    assert drift < 1e-3  # m: held at the equilibrium it had
+    X[2, 3] = X_WG0.translation()[2] + 0.01  # a finite command again: 1 cm up
+    station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X))
+    sim.AdvanceTo(1.4)
+    code, after = station.GetOutputPort("diff_ik_status").Eval(ctx)
+    assert code == 0 and after == refused
+    assert X_G.Eval(ctx).translation()[2] - X_WG0.translation()[2] > 0.005  # it follows again
