@@ -1,0 +1,61 @@
+"""The servo's slip on a door, run as docs/limits.md quotes it: what it does not depend on
+(friction, the pad's mass) and what it does (the pull's speed, the plant step). Deterministic
+episodes, so each figure to the page's last digit."""
+
+import re
+
+import pytest
+
+from doc_pages import page_text
+from tacman_drake.catalog import load_scenario
+from tacman_drake.evaluation import run_episode
+
+_SENTENCE = re.compile(r"On `revolute_1` \(`tacman-drake run revolute_1 --method servo --json "
+                       r"--stop_on_success` with the flag given; ([0-9.]+) mm as it is\):(.*?)\. So it")
+_FLAG = re.compile(r"`(--set [^`=]+=[^`]+|--time_step [0-9.]+)`[^`]*? ([0-9.]+) mm")
+
+
+def _claims():
+    m = _SENTENCE.search(page_text("limits.md"))
+    assert m, "docs/limits.md should quote revolute_1's slip with its flags"
+    claims = [("", float(m.group(1)))] + [(f, float(v)) for f, v in _FLAG.findall(m.group(2))]
+    assert len(claims) == 6, claims
+    return claims
+
+
+def test_the_page_quotes_the_flags_it_says():
+    flags = [f for f, _ in _claims()]
+    assert "--set gripper.gel.mu=1.6" in flags and "--time_step 0.0015" in flags
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_revolute_1_slips_as_the_page_says(index):
+    flag, slip = _claims()[index]
+    overlays = []
+    if flag.startswith("--set "):
+        overlays = [flag[len("--set "):]]
+    elif flag.startswith("--time_step "):
+        overlays = [{"plant_config.time_step": float(flag.split()[1])}]
+    r = run_episode(load_scenario("revolute_1", overlays=overlays), "servo", stop_on_success=True)
+    assert r["success"], r
+    assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), (flag, r["max_slip_mm"])
+    if flag == "--set servo.max_speed=0.05":
+        assert r["time_to_success_s"] == pytest.approx(6.55, abs=0.025)
+
+
+def test_the_doors_are_the_servo_paper_suites_largest_slip():
+    import json
+    import statistics
+    from pathlib import Path
+
+    text = page_text("limits.md")
+    m = re.search(r"`docs/results/(eval_paper_servo_\w+\.jsonl)`: the doors ([0-9.]+) mm median, every "
+                  r"other category ([0-9.]+) mm at most", text)
+    assert m, "docs/limits.md should quote the paper suite's door slip"
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / m.group(1)
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    doors = [r["max_slip_mm"] for r in records if r["category"] == "revolute"]
+    others = [r["max_slip_mm"] for r in records if r["category"] != "revolute"]
+    assert len(doors) == 25 and len(others) == 125
+    assert round(statistics.median(doors), 2) == float(m.group(2))
+    assert round(max(others), 2) == float(m.group(3))
