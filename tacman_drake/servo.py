@@ -447,6 +447,10 @@ class TacManServo(TactileMethod):
         dv = p.max_acceleration * dt
         change = (g * v_cap - s.speed) * min(1.0, dt / p.speed_time_constant)
         s.speed = float(s.speed + _clip(change, -dv, dv))
+        # The first pull from rest: no faster than to the cap over one velocity window, while the
+        # window (the loop's rate estimates, the look-ahead) is still filling.
+        window = max(p.velocity_window, p.velocity_window_delays * _loop_delay(s))
+        s.speed = min(s.speed, p.max_speed * max(0.0, t - s.t_start) / window)
         # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
         # that, at its rate over the last frames, is there by now: the frame is ``age`` old, one
         # control period of which the loop was tuned with (the ideal sensor's frame).
