@@ -25,7 +25,10 @@ loop continuously, at the sensor rate, on the same ports and the same §III cons
   speed while c ≤ ``schedule_start``, falling linearly to 0 at the α-bound. The speed follows the
   schedule through a first-order lag and changes by at most ``max_acceleration``, except that a
   constraint at its bound (c ≥ 1) stops the pull within the tick, as it ends an execution step of
-  the paper's method (a drawer reaching its end stop at speed).
+  the paper's method (a drawer reaching its end stop at speed). The first pull from rest reaches
+  ``max_speed`` no sooner than one velocity window after the calibration (the window — four loop
+  delays through a camera — is what its rate estimates and look-ahead need; on the ideal sensor
+  the acceleration cap is the slower, so this binds only through a camera).
 * **stops by itself**: ``handle_stopped`` when X_WG* moved less than ``stop_distance`` over
   ``stop_window`` after it had started moving (end of travel: the shear rises, the speed falls, the
   handle stays), or never started within ``start_timeout``; ``reach_limit`` when the measured

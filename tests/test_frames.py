@@ -277,11 +277,14 @@ def _run(name, method, **sensor):
 
 
 def test_the_servo_opens_the_door_through_a_gelsight_mini():
-    # docs/robustness.md: 3.6 s and 0.90 mm through gelsight_mini against 3.3 s ideal — within
-    # 1.5× (issue 18's done-when); deterministic, pinned to one 50 ms evaluation sample.
+    # docs/robustness.md's sensor table: 3.85 s and 0.85 mm through gelsight_mini against 3.3 s
+    # ideal — within 1.5× (issue 18's done-when); deterministic, pinned to one 50 ms evaluation
+    # sample.
+    time, slip = _quoted(table_cells("robustness.md", "`gelsight_mini`")[4])
+    assert (time, slip) == (3.85, 0.85)
     r = _run("cabinet_left", "servo", profile="gelsight_mini")
-    assert r["success"] and r["time_to_success_s"] == pytest.approx(3.6, abs=0.025), r
-    assert r["max_slip_mm"] == pytest.approx(0.90, abs=0.005), r
+    assert r["success"] and r["time_to_success_s"] == pytest.approx(time, abs=0.025), r
+    assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), r
     assert r["time_to_success_s"] <= 1.5 * 3.3 and r["max_slip_mm"] <= 1.0
 
 

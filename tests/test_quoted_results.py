@@ -22,8 +22,10 @@ RESULTS = ROOT / "docs" / "results"
 CATEGORIES = ("prismatic", "revolute", "PB-2", "PB-3", "PB-4", "PB-5")
 SERVO_PAPER = "eval_paper_servo_f12917c.jsonl"  # the servo's paper suite, as results.md and README quote it
 # Its whole robust suite, as robustness.md quotes it: f12917c's 23 rows, and the rows eaf0fa8 (the
-# delay cap on K_R) reran in the later file, whose records replace the earlier ones (as in the table).
-SERVO_ROBUST = ("eval_robust_servo_f12917c.jsonl", "eval_robust_servo_eaf0fa8.jsonl")
+# delay cap on K_R) and 9f42000 (the first pull's ramp) reran in the later files, whose records
+# replace the earlier ones (as in the table).
+SERVO_ROBUST = ("eval_robust_servo_f12917c.jsonl", "eval_robust_servo_eaf0fa8.jsonl",
+                "eval_robust_servo_9f42000.jsonl")
 
 
 def _records(name):
@@ -304,8 +306,8 @@ def test_the_servo_feedforward_table_quotes_its_committed_records(row):
 
 
 def _servo_suite_claims():
-    """docs/robustness.md on the servo's whole robust suite (f12917c's records, eaf0fa8's in place of
-    those it reran), from its committed records."""
+    """docs/robustness.md on the servo's whole robust suite (f12917c's records, eaf0fa8's and
+    9f42000's in place of those they reran), from its committed records."""
     rows = _by_row(_latest(SERVO_ROBUST))
     order = [name for name, _ in ROBUST_ROWS]
     assert sorted(rows) == sorted(order) and all(len(v) == 24 for v in rows.values()), \
@@ -329,7 +331,7 @@ def _servo_suite_claims():
     raw2, smooth1 = ratios("noise_2zeta"), ratios("noise_1zeta_smoothed")
     smooth2 = ratios("noise_2zeta_smoothed")
     return [
-        f"complete at f12917c and eaf0fa8 ({sum(map(len, rows.values()))} episodes, "
+        f"complete at f12917c, eaf0fa8 and 9f42000 ({sum(map(len, rows.values()))} episodes, "
         f"{sum(r['success'] for v in rows.values() for r in v)} successes)",
         f"it opens 24/24 on {len(whole)} of the 23 rows (" + ", ".join(f"`{row}`" for row in whole) + ")",
         "; ".join(f"`{row}` {opened(row)} ({failures(row)})" for row in rest),
