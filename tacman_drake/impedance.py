@@ -204,9 +204,11 @@ class CartesianImpedanceController(LeafSystem):
     A ``X_WG_desired`` with a NaN or an infinity in it is refused: the law holds the last finite
     equilibrium (the pose at ``q_posture`` before any), so the arm stays where it was told last
     instead of being driven by a non-finite torque. ``status`` (state, updated every
-    ``period`` s, the plant's step) = [3 while the command is refused, else 0; number of periods
-    refused so far], the codes of :class:`~tacman_drake.arm.ArmPoseCommander`'s ``status``; the
-    station exports it as ``diff_ik_status``. A finite command is used as it comes, so the
+    ``period`` s, the plant's step, so it shows a refusal from the next period on) = [3 while the
+    command is refused, else 0; number of periods refused so far, counted in plant steps where
+    the position arm's commander counts its 10 ms periods], the codes of
+    :class:`~tacman_drake.arm.ArmPoseCommander`'s ``status``; the station exports it as
+    ``diff_ik_status``. A finite command is used as it comes, so the
     torque is the same function of the inputs as without the guard.
     """
 

@@ -139,10 +139,10 @@ class ServoParams:
     """Control period, s: the sensor's rate (100 Hz)."""
     max_speed: float = 0.12
     """Cap on the pull speed along r, m/s. Measured (`tacman-drake sweep NAME --method servo --set
-    servo.max_speed=0.12,0.2 --stop_on_success`): at 0.2 the drawer opens in 2.0 s instead of 2.8,
-    but the vertical-bar door revolute_1 slips 1.24 mm (0.97 at 0.12), and the playboards pb3_1 /
-    pb4_0 gain 0.65 / 1.05 s for twice the slip (0.42 / 0.44 mm) and ΔN up to 1.38 / 1.63 mm, past
-    α·e_n = 1.2 mm."""
+    servo.max_speed=0.12,0.2 --stop_on_success`; docs/limits.md, checked by
+    tests/test_door_slip.py): at 0.2 the drawer opens in 2.0 s instead of 2.8, but the
+    vertical-bar door revolute_1 slips 1.42 mm (1.27 at 0.12), and the playboards pb3_1 / pb4_0
+    gain 0.6 / 1.3 s with ΔN up to 1.30 / 1.22 mm (1.21 / 1.19 at 0.12; α·e_n = 1.2 mm)."""
     latency_ticks: int = 0
     """Look-ahead of the stop, ticks: a constraint rising fast enough to reach its bound within
     this many ticks stops the pull now (0: only one at its bound). Measured during development: 2

@@ -39,8 +39,12 @@ def test_revolute_1_slips_as_the_page_says(index):
     r = run_episode(load_scenario("revolute_1", overlays=overlays), "servo", stop_on_success=True)
     assert r["success"], r
     assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), (flag, r["max_slip_mm"])
-    if flag == "--set servo.max_speed=0.05":
-        assert r["time_to_success_s"] == pytest.approx(6.55, abs=0.025)
+    if flag == "--set servo.max_speed=0.05":  # "(6.55 s against 3.45 s)", the page says
+        m = re.search(r"`--set servo.max_speed=0.05` [0-9.]+ mm \(([0-9.]+) s against ([0-9.]+) s\)",
+                      page_text("limits.md"))
+        assert m and r["time_to_success_s"] == pytest.approx(float(m.group(1)), abs=0.025)
+        default = run_episode(load_scenario("revolute_1"), "servo", stop_on_success=True)
+        assert default["time_to_success_s"] == pytest.approx(float(m.group(2)), abs=0.025)
 
 
 def test_the_doors_are_the_servo_paper_suites_largest_slip():
@@ -59,3 +63,36 @@ def test_the_doors_are_the_servo_paper_suites_largest_slip():
     assert len(doors) == 25 and len(others) == 125
     assert round(statistics.median(doors), 2) == float(m.group(2))
     assert round(max(others), 2) == float(m.group(3))
+
+
+def _servo(name, overlays=()):
+    return run_episode(load_scenario(name, overlays=list(overlays)), "servo", stop_on_success=True)
+
+
+def test_revolute_14_slips_less_at_a_finer_step_as_the_page_says():
+    m = re.search(r"slips ([0-9.]+) mm at the default 3 ms step, ([0-9.]+) mm at 2 ms and ([0-9.]+) mm "
+                  r"at 1\.5 ms", page_text("limits.md"))
+    assert m, "docs/limits.md should quote revolute_14's step sweep"
+    for step, slip in zip((0.003, 0.002, 0.0015), map(float, m.groups())):
+        r = _servo("revolute_14", [{"plant_config.time_step": step}])
+        assert r["success"] and r["max_slip_mm"] == pytest.approx(slip, abs=0.005), (step, r["max_slip_mm"])
+
+
+def test_the_servo_speed_cap_sweep_is_as_the_page_says():
+    text = page_text("limits.md")
+    m = re.search(r"at 0\.2 m/s the drawer opens in ([0-9.]+) s instead of ([0-9.]+), but `revolute_1` slips "
+                  r"([0-9.]+) mm \(([0-9.]+)\), and `pb3_1` / `pb4_0` gain ([0-9.]+) / ([0-9.]+) s "
+                  r"with ΔN up to ([0-9.]+) / ([0-9.]+) mm \(([0-9.]+) / ([0-9.]+) at 0\.12 m/s", text)
+    assert m, "docs/limits.md should quote the servo.max_speed sweep"
+    q = list(map(float, m.groups()))
+    fast = {n: _servo(n, ["servo.max_speed=0.2"]) for n in ("drawer", "revolute_1", "pb3_1", "pb4_0")}
+    slow = {n: _servo(n) for n in ("drawer", "pb3_1", "pb4_0")}  # revolute_1's is the first test's
+    assert fast["drawer"]["time_to_success_s"] == pytest.approx(q[0], abs=0.025)
+    assert slow["drawer"]["time_to_success_s"] == pytest.approx(q[1], abs=0.025)
+    assert fast["revolute_1"]["max_slip_mm"] == pytest.approx(q[2], abs=0.005)
+    assert q[3] == _claims()[0][1]  # revolute_1 at 0.12 m/s: "1.27 mm as it is"
+    for k, name in enumerate(("pb3_1", "pb4_0")):
+        gain = slow[name]["time_to_success_s"] - fast[name]["time_to_success_s"]
+        assert gain == pytest.approx(q[4 + k], abs=0.05), (name, gain)
+        assert fast[name]["max_dN_mm"] == pytest.approx(q[6 + k], abs=0.005)
+        assert slow[name]["max_dN_mm"] == pytest.approx(q[8 + k], abs=0.005)

@@ -199,30 +199,37 @@ def test_the_station_holds_the_arm_on_a_non_finite_command():
 def test_the_impedance_station_holds_its_last_finite_equilibrium_on_a_non_finite_command():
     """With the torque-controlled arm (the impedance baseline's station) a NaN in X_WG_command
     used to become a NaN torque; the impedance law now refuses it, keeps the last finite
-    equilibrium (status code 3, every plant step counted) and takes a finite command again."""
+    equilibrium — here 1 cm above the start, not the start pose it began with — (status code 3,
+    every plant step counted) and takes a finite command again."""
     from pydrake.math import RigidTransform
 
     from tactile_inputs import open_loop_station
 
     scenario = load_scenario("drawer", overlays=["arm.control=impedance"])
     station, ctx, sim = open_loop_station(scenario, grasp_force=0.0)  # open: the arm moves freely
-    plant = station.GetSubsystemByName("plant")
     X_G = station.GetOutputPort("X_WG_measured")
-    sim.AdvanceTo(0.1)
-    X_WG0 = RigidTransform(X_G.Eval(ctx))  # a copy: Eval returns the cache entry itself
+    z0 = X_G.Eval(ctx).translation()[2]
     X = station.GetInputPort("X_WG_command").Eval(ctx).GetAsMatrix4()
-    X[2, 3] = np.inf
+    X[2, 3] += 0.01  # a finite equilibrium 1 cm up
     station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X))
-    sim.AdvanceTo(0.4)
+    sim.AdvanceTo(1.0)
+    up = RigidTransform(X_G.Eval(ctx))  # a copy: Eval returns the cache entry itself
+    assert up.translation()[2] - z0 > 0.008  # m: it went up
+    code, refused = station.GetOutputPort("diff_ik_status").Eval(ctx)
+    assert code == 0 and refused == 0
+    X_bad = X.copy()
+    X_bad[2, 3] = np.inf
+    station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X_bad))
+    sim.AdvanceTo(1.3)
     code, refused = station.GetOutputPort("diff_ik_status").Eval(ctx)
     assert code == 3 and refused == pytest.approx(0.3 / scenario.plant_config.time_step, abs=1)
-    q = plant.GetPositions(plant.GetMyContextFromRoot(ctx))
-    assert np.all(np.isfinite(q))
-    drift = np.linalg.norm(X_G.Eval(ctx).translation() - X_WG0.translation())
-    assert drift < 1e-3  # m: held at the equilibrium it had
-    X[2, 3] = X_WG0.translation()[2] + 0.01  # a finite command again: 1 cm up
+    plant = station.GetSubsystemByName("plant")
+    assert np.all(np.isfinite(plant.GetPositions(plant.GetMyContextFromRoot(ctx))))
+    drift = np.linalg.norm(X_G.Eval(ctx).translation() - up.translation())
+    assert drift < 1e-3  # m: held 1 cm up, where the last finite command put it
+    X[2, 3] -= 0.01  # a finite command again: back down
     station.GetInputPort("X_WG_command").FixValue(ctx, RigidTransform(X))
-    sim.AdvanceTo(1.4)
+    sim.AdvanceTo(2.3)
     code, after = station.GetOutputPort("diff_ik_status").Eval(ctx)
     assert code == 0 and after == refused
-    assert X_G.Eval(ctx).translation()[2] - X_WG0.translation()[2] > 0.005  # it follows again
+    assert up.translation()[2] - X_G.Eval(ctx).translation()[2] > 0.008  # it follows again
