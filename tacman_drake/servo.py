@@ -402,6 +402,12 @@ class TacManServo(TactileMethod):
         self._record_motion(s, X_star, t)  # may end the episode (handle stopped): this tick's step still runs
         return True
 
+    def _velocity_window(self, s: _ServoState) -> float:
+        """The velocity window, s: ``velocity_window``, or ``velocity_window_delays`` loop delays
+        (as the stamps show them) when that is longer."""
+        p = self._p
+        return max(p.velocity_window, p.velocity_window_delays * _loop_delay(s))
+
     def _window_start(self, s: _ServoState):
         """Index of the oldest frame in the velocity window, or None while the frames do not
         span it yet. The window is ``velocity_window``, or ``velocity_window_delays`` times the
@@ -409,8 +415,7 @@ class TacManServo(TactileMethod):
         frames) when that is longer: a rate estimated over a window shorter than a few loop
         delays feeds the loop's own delayed motion back as feed-forward (measured: 40 ms late
         frames at 100 Hz swing the door to and fro until the contact is lost)."""
-        p = self._p
-        window = max(p.velocity_window, p.velocity_window_delays * _loop_delay(s))
+        window = self._velocity_window(s)
         ts = s.star_t
         old = np.flatnonzero(np.isfinite(ts) & (ts <= ts[-1] - window + 1e-9))
         return int(old[-1]) if old.size else None  # the newest frame at least a window old
@@ -452,8 +457,7 @@ class TacManServo(TactileMethod):
         s.speed = float(s.speed + _clip(change, -dv, dv))
         # The first pull from rest: no faster than to the cap over one velocity window, while the
         # window (the loop's rate estimates, the look-ahead) is still filling.
-        window = max(p.velocity_window, p.velocity_window_delays * _loop_delay(s))
-        s.speed = min(s.speed, p.max_speed * max(0.0, t - s.t_start) / window)
+        s.speed = min(s.speed, p.max_speed * max(0.0, t - s.t_start) / self._velocity_window(s))
         # A constraint at its α-bound stops the pull at once, as it ends an execution step; so does one
         # that, at its rate over the last frames, is there by now: the frame is ``age`` old, one
         # control period of which the loop was tuned with (the ideal sensor's frame).

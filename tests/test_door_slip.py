@@ -2,7 +2,10 @@
 (friction, the pad's mass) and what it does (the pull's speed, the plant step). Deterministic
 episodes, so each figure to the page's last digit."""
 
+import json
 import re
+import statistics
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +16,11 @@ from tacman_drake.evaluation import run_episode
 _SENTENCE = re.compile(r"On `revolute_1` \(`tacman-drake run revolute_1 --method servo --json "
                        r"--stop_on_success` with the flag given; ([0-9.]+) mm as it is\):(.*?)\. So it")
 _FLAG = re.compile(r"`(--set [^`=]+=[^`]+|--time_step [0-9.]+)`[^`]*? ([0-9.]+) mm")
+_SLOW = re.compile(r"`--set servo.max_speed=0.05` [0-9.]+ mm \(([0-9.]+) s against ([0-9.]+) s\)")
+
+
+def _servo(name, overlays=()):
+    return run_episode(load_scenario(name, overlays=list(overlays)), "servo", stop_on_success=True)
 
 
 def _claims():
@@ -36,22 +44,16 @@ def test_revolute_1_slips_as_the_page_says(index):
         overlays = [flag[len("--set "):]]
     elif flag.startswith("--time_step "):
         overlays = [{"plant_config.time_step": float(flag.split()[1])}]
-    r = run_episode(load_scenario("revolute_1", overlays=overlays), "servo", stop_on_success=True)
+    r = _servo("revolute_1", overlays)
     assert r["success"], r
     assert r["max_slip_mm"] == pytest.approx(slip, abs=0.005), (flag, r["max_slip_mm"])
-    if flag == "--set servo.max_speed=0.05":  # "(6.55 s against 3.45 s)", the page says
-        m = re.search(r"`--set servo.max_speed=0.05` [0-9.]+ mm \(([0-9.]+) s against ([0-9.]+) s\)",
-                      page_text("limits.md"))
-        assert m and r["time_to_success_s"] == pytest.approx(float(m.group(1)), abs=0.025)
-        default = run_episode(load_scenario("revolute_1"), "servo", stop_on_success=True)
-        assert default["time_to_success_s"] == pytest.approx(float(m.group(2)), abs=0.025)
+    times = {"--set servo.max_speed=0.05": 1, "": 2}  # "(6.55 s against 3.45 s)", the page says
+    if flag in times:
+        m = _SLOW.search(page_text("limits.md"))
+        assert m and r["time_to_success_s"] == pytest.approx(float(m.group(times[flag])), abs=0.025)
 
 
 def test_the_doors_are_the_servo_paper_suites_largest_slip():
-    import json
-    import statistics
-    from pathlib import Path
-
     text = page_text("limits.md")
     m = re.search(r"`docs/results/(eval_paper_servo_\w+\.jsonl)`: the doors ([0-9.]+) mm median, every "
                   r"other category ([0-9.]+) mm at most", text)
@@ -63,10 +65,6 @@ def test_the_doors_are_the_servo_paper_suites_largest_slip():
     assert len(doors) == 25 and len(others) == 125
     assert round(statistics.median(doors), 2) == float(m.group(2))
     assert round(max(others), 2) == float(m.group(3))
-
-
-def _servo(name, overlays=()):
-    return run_episode(load_scenario(name, overlays=list(overlays)), "servo", stop_on_success=True)
 
 
 def test_revolute_14_slips_less_at_a_finer_step_as_the_page_says():
