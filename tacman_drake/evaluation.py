@@ -146,7 +146,8 @@ def build_episode_diagram(scenario: Scenario, method: str = DEFAULT_METHOD, mesh
                 period=scenario.preprocess.period, rest=scenario.gel.marker_positions(),
                 grid=(scenario.gel.marker_rows, scenario.gel.marker_cols),
                 shear_smoothing=scenario.preprocess.shear_smoothing,
-                temporal_filter=scenario.preprocess.temporal_filter))
+                temporal_filter=scenario.preprocess.temporal_filter,
+                static_average=scenario.preprocess.static_average))
             for side in ("left", "right"):
                 for kind in ("markers", "frame_stamp"):
                     name = f"{kind}_{side}"

@@ -333,3 +333,168 @@ def smooth_shear(p_SM: np.ndarray, rest: np.ndarray, grid: tuple[int, int], radi
     keep = finite.ravel()
     out[keep, 1:] = r0[keep, 1:] + mean.reshape(-1, 2)[keep]
     return out
+
+
+@dataclass
+class StaticAverageParams:
+    """The scenario's ``preprocess.static_average`` block (:class:`StaticAverager`): averaging of
+    the frames a pad shows while its contact stands still; ``window`` 0 (default) turns it off."""
+
+    window: int = 0
+    """Most frames averaged (the memory once the window is full: older frames are forgotten
+    geometrically, weight (1 − 1/window) per frame); 0: off, 1: the frame itself."""
+    false_alarm: float = 1e-3
+    """Probability per frame that a contact standing still is taken for one that moved, for each
+    of the two change tests (the frame's rigid-motion modes, and its markers one by one)."""
+    calibration_frames: int = 10
+    """Frames at rest at the start (returned unchanged) from which σ̂ is estimated, >= 2 (ten
+    frames estimate σ̂ to ≈ 3 %: the tests' false-alarm rate assumes σ̂ is right)."""
+    noise_floor: float = 1e-6
+    """m: an estimated noise below this is taken as none, and the averager is then the identity
+    (output == input, bit for bit)."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the field (``preprocess.static_average.<name>``)."""
+        prefix = "preprocess.static_average."
+        for name, low in (("window", 0), ("calibration_frames", 2)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"{prefix}{name} must be an integer >= {low}, got {value!r}")
+        value = self.false_alarm
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+            raise ValueError(f"{prefix}false_alarm must be a probability in (0, 1), got {value!r}")
+        value = self.noise_floor
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ValueError(f"{prefix}noise_floor must be a number >= 0 (m), got {value!r}")
+
+
+class StaticAverager:
+    """The mean of a pad's frames since its contact last moved: the noise of a contact that stands
+    still falls as 1/√(frames), and a contact that moves is passed through at once.
+
+    Each frame z (n, 3), m, is compared with the running mean m̄ of the current window. If nothing
+    moved, the innovation z − m̄ of each finite marker is N(0, σ̂²·(1 + 1/c)·I₃), c that marker's
+    weight in the window and σ̂ the tracker noise estimated at rest from the first
+    ``calibration_frames`` frames (:func:`estimate_noise_std`). Two χ² tests, each at
+    ``false_alarm``, decide that the contact moved:
+
+    - *modes*: the innovation's least-squares fit, per coordinate, by a + b·y₀ + c·z₀ over the
+      markers' rest positions (y₀, z₀) — a pad translation, twist, tilt or a press gradient —
+      whose nine coefficients are χ²₉ under "nothing moved";
+    - *markers*: one marker's χ²₃ above the Bonferroni level for n markers (a local slip, a
+      re-seated marker).
+
+    When either fires the window ends: the frame starts a new one and is output as it is, with
+    no lag. Otherwise it joins the window and the output is the window's mean (memory at most
+    ``window`` frames, older ones forgotten geometrically).
+
+    What it costs: a contact drifting too slowly for one frame to show it is reported late, by at
+    most what the modes test passes unnoticed — a common shift of ≈ σ̂·√(χ²₉ level / n) (≈ 0.75 σ̂
+    for 49 markers at 10⁻³) — while its noise is averaged down by up to √window. A marker missing
+    in a frame is reported missing (NaN) in that frame and keeps its window; one missing since the
+    window began joins it at its next measurement. Identity, bit for bit, when σ̂ < noise_floor (a
+    noise-free sensor) or ``window`` ≤ 1. The output frame keeps the newest frame's stamp:
+    within a window nothing moved, to the tests' resolution.
+    """
+
+    def __init__(self, n_markers: int, params: StaticAverageParams, rest: np.ndarray):
+        if isinstance(n_markers, bool) or not isinstance(n_markers, (int, np.integer)) or n_markers < 1:
+            raise ValueError(f"n_markers must be a positive integer, got {n_markers!r}")
+        params.validate()
+        rest = np.asarray(rest, dtype=float)
+        if rest.shape != (n_markers, 3):
+            raise ValueError(f"rest must have shape ({n_markers}, 3), got {rest.shape}")
+        from scipy.stats import chi2
+
+        self._params = dataclasses.replace(params)
+        self._n = int(n_markers)
+        self._design = np.column_stack([np.ones(self._n), rest[:, 1] - rest[:, 1].mean(),
+                                        rest[:, 2] - rest[:, 2].mean()])  # (n, 3): 1, y₀, z₀
+        self._modes_level = float(chi2.isf(params.false_alarm, 9))
+        self._marker_level = float(chi2.isf(params.false_alarm / self._n, 3))
+        self._calibration: list[np.ndarray] | None = []  # None once calibrated
+        self._sigma = math.nan
+        self._identity = params.window <= 1
+        self._sum = np.zeros((self._n, 3))  # weighted sum of the window's frames, m
+        self._count = np.zeros(self._n)  # each marker's weight in the window (frames)
+        self.windows = 0  # windows started since calibration (a change detected, or the first)
+
+    @property
+    def measurement_std(self) -> float:
+        """σ̂ (m) per coordinate; nan before calibration ends."""
+        return self._sigma
+
+    @property
+    def identity(self) -> bool:
+        """True when the output is the input (window ≤ 1, or σ̂ below noise_floor)."""
+        return self._identity
+
+    @property
+    def frames_averaged(self) -> np.ndarray:
+        """Each marker's weight (frames) in the current window, (n,)."""
+        return self._count.copy()
+
+    def copy(self) -> "StaticAverager":
+        """An independent copy."""
+        new = object.__new__(StaticAverager)
+        new.__dict__.update(self.__dict__)
+        new._sum, new._count = self._sum.copy(), self._count.copy()
+        if self._calibration is not None:
+            new._calibration = [f.copy() for f in self._calibration]
+        return new
+
+    def moved(self, z: np.ndarray) -> bool:
+        """Whether the frame ``z`` (n, 3) fails either test against the current window (True
+        with no window, or no marker finite in both)."""
+        finite = np.isfinite(z).all(axis=1)
+        seen = finite & (self._count > 0)
+        if seen.sum() < 3:
+            return True
+        c = self._count[seen]
+        w = 1.0 / (self._sigma ** 2 * (1.0 + 1.0 / c))  # each marker's innovation precision, 1/m²
+        y = z[seen] - self._sum[seen] / c[:, None]
+        if np.max(np.sum(y * y, axis=1) * w) > self._marker_level:
+            return True
+        A = self._design[seen]
+        AtW = A.T * w
+        N = AtW @ A
+        rhs = AtW @ y  # (3 modes, 3 coordinates)
+        try:
+            coef = np.linalg.solve(N, rhs)
+        except np.linalg.LinAlgError:  # markers on one line: test the translation alone
+            return float(np.sum(np.sum(y * w[:, None], axis=0) ** 2) / w.sum()) > self._modes_level
+        return float(np.sum(coef * rhs)) > self._modes_level
+
+    def update(self, z: np.ndarray) -> np.ndarray:
+        """Feeds one new frame ``z`` (n, 3), m (NaN rows: markers lost) and returns the output
+        frame, a new (n, 3) array."""
+        z = np.asarray(z, dtype=float)
+        if z.shape != (self._n, 3):
+            raise ValueError(f"marker frame must have shape ({self._n}, 3), got {z.shape}")
+        if self._identity:
+            return z.copy()
+        if self._calibration is not None:
+            self._calibration.append(z.copy())
+            if len(self._calibration) >= self._params.calibration_frames:
+                sigma = estimate_noise_std(self._calibration)
+                self._calibration = None
+                self._sigma = sigma
+                self._identity = not (sigma >= self._params.noise_floor and sigma > 0)
+            return z.copy()
+        finite = np.isfinite(z).all(axis=1)
+        if self.moved(z):
+            self.windows += 1
+            self._sum = np.where(finite[:, None], z, 0.0)
+            self._count = finite.astype(float)
+            return z.copy()
+        window = self._params.window
+        full = self._count >= window
+        if full.any():  # forget geometrically: the window's weight stays at `window` frames
+            keep = np.where(full, (window - 1.0) / np.maximum(self._count, 1.0), 1.0)
+            self._sum *= keep[:, None]
+            self._count *= keep
+        self._sum[finite] += z[finite]
+        self._count[finite] += 1.0
+        out = np.full((self._n, 3), np.nan)
+        out[finite] = self._sum[finite] / self._count[finite, None]
+        return out

@@ -21,7 +21,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from tacman_drake.frames import STAMP_SIZE
-from tacman_drake.marker_filter import MarkerFilter, MarkerFilterParams, smooth_shear
+from tacman_drake.marker_filter import (MarkerFilter, MarkerFilterParams, StaticAverager, StaticAverageParams,
+                                         smooth_shear)
 
 SIDES = ("left", "right")
 
@@ -48,7 +49,10 @@ class TactilePreprocessor(LeafSystem):
     - ``frame_stamp_*``: [t_capture (s), sequence number], passed with the frame it belongs to.
 
     ``rest``: the markers' undeformed p_SM (n, 3), what the outputs read before the first update.
-    ``temporal_filter`` false skips the Kalman filter. ``shear_smoothing`` (grid radius; 0 off)
+    ``temporal_filter`` false skips the Kalman filter. ``static_average`` (a
+    :class:`~tacman_drake.marker_filter.StaticAverageParams`; its ``window`` 0, the default, is off)
+    then averages the frames while the pad's contact stands still
+    (:class:`~tacman_drake.marker_filter.StaticAverager`). ``shear_smoothing`` (grid radius; 0 off)
     replaces each (filtered) marker's tangential
     displacement by its grid neighbourhood's mean (:func:`~tacman_drake.marker_filter.smooth_shear`;
     needs ``rest`` and ``grid`` = (rows, cols)).
@@ -58,7 +62,7 @@ class TactilePreprocessor(LeafSystem):
 
     def __init__(self, n_markers: int, params: MarkerFilterParams | None = None, *, period: float = 0.005,
                  rest=None, grid: tuple[int, int] | None = None, shear_smoothing: int = 0,
-                 temporal_filter: bool = True):
+                 temporal_filter: bool = True, static_average: StaticAverageParams | None = None):
         super().__init__()
         if not period > 0:
             raise ValueError(f"preprocess.period must be > 0 s, got {period}")
@@ -70,6 +74,9 @@ class TactilePreprocessor(LeafSystem):
         self._temporal = bool(temporal_filter)
         self._params = params or MarkerFilterParams()
         self._params.validate()
+        self._static = static_average if static_average is not None and static_average.window > 1 else None
+        if self._static is not None:
+            self._static.validate()
         self._n = int(n_markers)
         n3 = 3 * self._n
         self._in = {}
@@ -89,6 +96,10 @@ class TactilePreprocessor(LeafSystem):
         self._xd = self.DeclareDiscreteState(x0)
         self._filters = self.DeclareAbstractState(AbstractValue.Make(
             [MarkerFilter(self._n, self._params), MarkerFilter(self._n, self._params)]))
+        self._averagers = None
+        if self._static is not None:
+            self._averagers = self.DeclareAbstractState(AbstractValue.Make(
+                [StaticAverager(self._n, self._static, self._rest) for _ in SIDES]))
         for k, side in enumerate(SIDES):
             lo = k * self._size
             self.DeclareVectorOutputPort(
@@ -109,9 +120,14 @@ class TactilePreprocessor(LeafSystem):
         """The two pads' MarkerFilter (left, right), for inspection."""
         return context.get_abstract_state(self._filters).get_value()
 
+    def averagers(self, context) -> list | None:
+        """The two pads' StaticAverager (left, right), for inspection; None when off."""
+        return None if self._averagers is None else context.get_abstract_state(self._averagers).get_value()
+
     def _update(self, context, state):
         x = np.array(context.get_discrete_state(self._xd).value(), copy=True)
         filters = list(self.filters(context))  # each copied before it is updated (below)
+        averagers = None if self._averagers is None else list(self.averagers(context))
         n3 = 3 * self._n
         changed = False
         for k, side in enumerate(SIDES):
@@ -131,6 +147,12 @@ class TactilePreprocessor(LeafSystem):
                     out = filters[k].update(z, float(stamp[0]))
                 except ValueError:  # e.g. no marker seen during calibration: pass the raw frame on
                     out = z
+            if averagers is not None:
+                averagers[k] = averagers[k].copy()
+                try:
+                    out = averagers[k].update(out)
+                except ValueError:  # no marker finite during calibration: pass the frame on
+                    pass
             if self._smoothing:
                 out = smooth_shear(out, self._rest, self._grid, self._smoothing)
             x[lo : lo + n3] = out.ravel()
@@ -139,3 +161,5 @@ class TactilePreprocessor(LeafSystem):
         if changed:
             state.get_mutable_discrete_state(self._xd).SetFromVector(x)
             state.get_mutable_abstract_state(self._filters).set_value(filters)
+            if averagers is not None:
+                state.get_mutable_abstract_state(self._averagers).set_value(averagers)

@@ -24,7 +24,7 @@ from pathlib import Path
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from tacman_drake.gripper import GelParams, GripperParams
-from tacman_drake.marker_filter import MarkerFilterParams
+from tacman_drake.marker_filter import MarkerFilterParams, StaticAverageParams
 from tacman_drake.objects import ObjectParams
 from tacman_drake.params import ServoParams, TacManParams
 from tacman_drake.perturb import HandlePushParams, PerturbParams
@@ -189,6 +189,9 @@ class PreprocessParams:
     to the spatial step unchanged."""
     filter: MarkerFilterParams = field(default_factory=MarkerFilterParams)
     """The per-marker Kalman filter (units and trade-offs in :mod:`tacman_drake.marker_filter`)."""
+    static_average: StaticAverageParams = field(default_factory=StaticAverageParams)
+    """Averaging of each pad's frames while its contact stands still, after the temporal filter
+    (:class:`tacman_drake.marker_filter.StaticAverager`); ``static_average.window`` 0: off."""
     shear_smoothing: int = 0
     """Grid radius, in marker spacings, of the spatial mean applied to each marker's tangential
     displacement ΔS after the temporal filter (:func:`tacman_drake.marker_filter.smooth_shear`:
@@ -201,6 +204,7 @@ class PreprocessParams:
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             raise ValueError(f"preprocess.shear_smoothing must be an integer >= 0, got {v!r}")
         self.filter.validate()
+        self.static_average.validate()
 
 
 @dataclass

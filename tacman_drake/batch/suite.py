@@ -65,6 +65,8 @@ ROBUST_ROWS = (
     ("noise_2zeta_filtered", {"noise_mm": 2 * ZETA_MM}),
     ("noise_1zeta_smoothed", {"noise_mm": ZETA_MM}),
     ("noise_2zeta_smoothed", {"noise_mm": 2 * ZETA_MM}),
+    ("noise_1zeta_averaged", {"noise_mm": ZETA_MM}),
+    ("noise_2zeta_averaged", {"noise_mm": 2 * ZETA_MM}),
     ("dropout_10pct", {"dropout": 0.1}),
     ("dropout_20pct", {"dropout": 0.2}),
     ("latency_20ms", {"latency_ms": 20.0}),
@@ -82,17 +84,23 @@ ROBUST_ROWS = (
 SMOOTHED = {"preprocess.enabled": True, "preprocess.temporal_filter": False, "preprocess.shear_smoothing": 1}
 """The pre-processing of the ``_smoothed`` rows: no temporal filter, each marker's ΔS the mean of
 its 3 × 3 grid neighbourhood (:func:`tacman_drake.marker_filter.smooth_shear`)."""
+AVERAGED = {**SMOOTHED, "preprocess.static_average.window": 20}
+"""The pre-processing of the ``_averaged`` rows: ``SMOOTHED``, and before the spatial mean each
+pad's frames averaged while its contact stands still, over at most 20 frames
+(:class:`tacman_drake.marker_filter.StaticAverager`)."""
 ROBUST_ROW_OVERLAYS = {
     "noise_1zeta_filtered": {"preprocess.enabled": True},
     "noise_2zeta_filtered": {"preprocess.enabled": True},
     "noise_1zeta_smoothed": SMOOTHED,
     "noise_2zeta_smoothed": SMOOTHED,
+    "noise_1zeta_averaged": AVERAGED,
+    "noise_2zeta_averaged": AVERAGED,
 }
 """Scenario fields a row sets besides its perturbation (laid over the episode like ``--set``): the
 ``_filtered`` rows are the noise rows with the pre-processing step
 (:class:`tacman_drake.preprocess.TactilePreprocessor`) between the sensors and the method, its
 per-marker Kalman filter on; the ``_smoothed`` rows the same step with the spatial shear mean
-instead (``SMOOTHED``)."""
+instead (``SMOOTHED``); the ``_averaged`` rows that and the static average (``AVERAGED``)."""
 
 ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg", "noise_1zeta",
                         "noise_2zeta", "push_5N", "push_15N")
