@@ -72,6 +72,7 @@ ROBUST_ROWS = (
     ("latency_20ms", {"latency_ms": 20.0}),
     ("latency_50ms", {"latency_ms": 50.0}),
     ("gelsight_mini", {"sensor_profile": "gelsight_mini"}),
+    ("gelsight_mini_averaged", {"sensor_profile": "gelsight_mini"}),
     ("digit", {"sensor_profile": "digit"}),
     ("mu_x0.5", {"mu_scale": 0.5}),
     ("mu_x1.5", {"mu_scale": 1.5}),
@@ -95,12 +96,14 @@ ROBUST_ROW_OVERLAYS = {
     "noise_2zeta_smoothed": SMOOTHED,
     "noise_1zeta_averaged": AVERAGED,
     "noise_2zeta_averaged": AVERAGED,
+    "gelsight_mini_averaged": AVERAGED,
 }
 """Scenario fields a row sets besides its perturbation (laid over the episode like ``--set``): the
 ``_filtered`` rows are the noise rows with the pre-processing step
 (:class:`tacman_drake.preprocess.TactilePreprocessor`) between the sensors and the method, its
 per-marker Kalman filter on; the ``_smoothed`` rows the same step with the spatial shear mean
-instead (``SMOOTHED``); the ``_averaged`` rows that and the static average (``AVERAGED``)."""
+instead (``SMOOTHED``); the ``_averaged`` rows that and the static average (``AVERAGED``),
+``gelsight_mini_averaged`` through the camera profile."""
 
 ROBUST_BASELINE_ROWS = ("direction_10deg", "direction_20deg", "direction_30deg", "noise_1zeta",
                         "noise_2zeta", "push_5N", "push_15N")
