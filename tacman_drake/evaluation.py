@@ -32,7 +32,7 @@ from tacman_drake.io import atomic_output, write_text_atomic
 from tacman_drake.methods import DEFAULT_METHOD, get_method
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import resolve_scenario
-from tacman_drake.preprocess import TactilePreprocessor
+from tacman_drake.preprocess import make_preprocessor
 from tacman_drake.replay import add_replay_visualizers, replay_html
 from tacman_drake.scenario import Scenario, scenario_hash
 from tacman_drake.schema import LOG_KEYS, MethodError, Stage, Termination
@@ -141,13 +141,7 @@ def build_episode_diagram(scenario: Scenario, method: str = DEFAULT_METHOD, mesh
     if entry.tactile:
         source = {name: station.GetOutputPort(name) for name in TACTILE_INPUTS}
         if scenario.preprocess.enabled:  # the pre-processing step between the sensors and the method
-            pre = builder.AddNamedSystem("tactile_preprocessor", TactilePreprocessor(
-                scenario.gel.marker_rows * scenario.gel.marker_cols, scenario.preprocess.filter,
-                period=scenario.preprocess.period, rest=scenario.gel.marker_positions(),
-                grid=(scenario.gel.marker_rows, scenario.gel.marker_cols),
-                shear_smoothing=scenario.preprocess.shear_smoothing,
-                temporal_filter=scenario.preprocess.temporal_filter,
-                static_average=scenario.preprocess.static_average))
+            pre = builder.AddNamedSystem("tactile_preprocessor", make_preprocessor(scenario))
             for side in ("left", "right"):
                 for kind in ("markers", "frame_stamp"):
                     name = f"{kind}_{side}"

@@ -329,10 +329,13 @@ def MakeLcmStation(scenario, lcm):
     return diagram, station, info
 
 
-def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 0.0):
+def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 0.0, preprocessor=None):
     """A tactile method (``TacManController`` or ``TacManServo``) alone on LCM: its inputs from
     the tactile and gripper-state channels (markers, X_GS and ``frame_stamp_*`` from each pad's
-    ``tactile_frame``), its command published at 100 Hz. ``wait_timeout``
+    ``tactile_frame``), its command published at 100 Hz. ``preprocessor`` (a
+    :class:`~tacman_drake.preprocess.TactilePreprocessor`, e.g.
+    :func:`~tacman_drake.preprocess.make_preprocessor` of the scenario): the pre-processing step,
+    on the robot's side, between the decoded markers and stamps and the method. ``wait_timeout``
     (s): at initialization, wait this long for each channel's first message (0, Drake's default:
     not at all — a method initialized before the robot's first state and frames faults at once,
     with no pose to hold). Returns the diagram."""
@@ -342,15 +345,21 @@ def MakeLcmController(controller, n_markers: int, lcm, *, wait_timeout: float = 
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     builder.AddNamedSystem("controller", controller)
+    if preprocessor is not None:
+        builder.AddNamedSystem("tactile_preprocessor", preprocessor)
     for side in ("left", "right"):
         sub = builder.AddNamedSystem(f"tactile_{side}_subscriber", LcmSubscriberSystem.Make(
             CHANNEL_TACTILE[side], tactile_frame, lcm,
             wait_for_message_on_initialization_timeout=wait_timeout))
         dec = builder.AddNamedSystem(f"tactile_{side}_decoder", TactileFrameDecoder(n_markers))
         builder.Connect(sub.get_output_port(), dec.get_input_port())
-        builder.Connect(dec.GetOutputPort("markers"), controller.GetInputPort(f"markers_{side}"))
         builder.Connect(dec.GetOutputPort("X_GS"), controller.GetInputPort(f"X_GS_{side}"))
-        builder.Connect(dec.GetOutputPort("frame_stamp"), controller.GetInputPort(f"frame_stamp_{side}"))
+        for kind in ("markers", "frame_stamp"):
+            source = dec.GetOutputPort(kind)
+            if preprocessor is not None:
+                builder.Connect(source, preprocessor.GetInputPort(f"{kind}_{side}"))
+                source = preprocessor.GetOutputPort(f"{kind}_{side}")
+            builder.Connect(source, controller.GetInputPort(f"{kind}_{side}"))
     sub = builder.AddNamedSystem("gripper_state_subscriber", LcmSubscriberSystem.Make(
         CHANNEL_STATE, gripper_state, lcm, wait_for_message_on_initialization_timeout=wait_timeout))
     dec = builder.AddNamedSystem("gripper_state_decoder", GripperStateDecoder())
@@ -473,7 +482,12 @@ def run_lcm_control(scenario, method: str, url: str, *, duration: float, wait: f
     lcm = DrakeLcm(check_url(url))
     controller = get_method(method).build(scenario, RigidTransform())  # X_WG0 is read from its ports
     n = scenario.gel.marker_rows * scenario.gel.marker_cols
-    diagram = MakeLcmController(controller, n, lcm)
+    preprocessor = None
+    if scenario.preprocess.enabled:  # the pre-processing step runs on the robot's side
+        from tacman_drake.preprocess import make_preprocessor
+
+        preprocessor = make_preprocessor(scenario)
+    diagram = MakeLcmController(controller, n, lcm, preprocessor=preprocessor)
     robot_time = [0.0]
     lcm.Subscribe(CHANNEL_STATE, lambda data: robot_time.__setitem__(
         0, max(robot_time[0], 1e-6 * gripper_state.decode(data).utime)))

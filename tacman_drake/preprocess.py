@@ -163,3 +163,14 @@ class TactilePreprocessor(LeafSystem):
             state.get_mutable_abstract_state(self._filters).set_value(filters)
             if averagers is not None:
                 state.get_mutable_abstract_state(self._averagers).set_value(averagers)
+
+
+def make_preprocessor(scenario) -> TactilePreprocessor:
+    """The pre-processing step a scenario's ``preprocess`` block describes, for its gel's marker
+    grid (the same system in an episode diagram and on the robot's side of the LCM boundary)."""
+    gel, pre = scenario.gel, scenario.preprocess
+    return TactilePreprocessor(gel.marker_rows * gel.marker_cols, pre.filter, period=pre.period,
+                               rest=gel.marker_positions(), grid=(gel.marker_rows, gel.marker_cols),
+                               shear_smoothing=pre.shear_smoothing, temporal_filter=pre.temporal_filter,
+                               static_average=pre.static_average)
+

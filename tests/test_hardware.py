@@ -141,6 +141,41 @@ def test_the_lcm_diagrams_wire_the_stamps():
                                           station.GetMyContextFromRoot(ctx)))
 
 
+def test_the_lcm_controller_runs_the_preprocessing_step_on_the_robots_side():
+    """With a preprocessor, the decoded markers and stamps reach the method through it: a frame
+    published on the tactile channels comes out of the preprocessor with its stamp (memq://)."""
+    from pydrake.systems.analysis import Simulator
+
+    from tacman_drake.catalog import load_scenario
+    from tacman_drake.evaluation import make_method
+    from tacman_drake.hardware import CHANNEL_TACTILE, MakeLcmController
+    from tacman_drake.preprocess import make_preprocessor
+
+    lcm = DrakeLcm("memq://")
+    scenario = load_scenario("drawer", overlays={"preprocess.enabled": True, "preprocess.shear_smoothing": 1,
+                                                 "preprocess.static_average.window": 20})
+    n = scenario.gel.marker_rows * scenario.gel.marker_cols
+    tac = make_method(scenario, "tacman", RigidTransform())
+    pre = make_preprocessor(scenario)
+    diagram = MakeLcmController(tac, n, lcm, preprocessor=pre)
+    assert diagram.GetSubsystemByName("tactile_preprocessor") is pre
+    sim = Simulator(diagram)
+    sim.Initialize()
+    tctx = tac.GetMyContextFromRoot(sim.get_context())
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(tac.GetInputPort(f"frame_stamp_{side}").Eval(tctx), NO_FRAME_STAMP)
+    p = scenario.gel.marker_positions() + np.array([0.0, 1e-4, 0.0])  # a uniform shear: smoothing keeps it
+    for side in ("left", "right"):
+        lcm.Publish(CHANNEL_TACTILE[side], encode_tactile(0.25, p, RigidTransform(), [0.25, 7]).encode())
+    sim.AdvanceTo(0.05)
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(tac.GetInputPort(f"frame_stamp_{side}").Eval(tctx), [0.25, 7])
+        markers = tac.GetInputPort(f"markers_{side}").Eval(tctx).reshape(n, 3)
+        np.testing.assert_allclose(markers, p, atol=1e-15)
+        pctx = pre.GetMyContextFromRoot(sim.get_context())
+        assert pre.GetOutputPort(f"frame_stamp_{side}").Eval(pctx)[1] == 7
+
+
 def test_command_decoder_holds_before_the_first_command_and_on_garbage():
     X_hold = RigidTransform([0.5, 0.0, 0.3])
     dec = GripperCommandDecoder(X_hold)

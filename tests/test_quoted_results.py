@@ -25,7 +25,12 @@ SERVO_PAPER = "eval_paper_servo_f12917c.jsonl"  # the servo's paper suite, as re
 # delay cap on K_R) and 9f42000 (the first pull's ramp) reran in the later files, whose records
 # replace the earlier ones (as in the table).
 SERVO_ROBUST = ("eval_robust_servo_f12917c.jsonl", "eval_robust_servo_eaf0fa8.jsonl",
-                "eval_robust_servo_9f42000.jsonl")
+                "eval_robust_servo_9f42000.jsonl", "eval_robust_servo_averaged.jsonl")
+# Tac-Man's: the rows before the static average, and the three rows with it (becb6c0, 29a6686).
+TACMAN_ROBUST = ("eval_robust_tacman.jsonl", "eval_robust_sensor_tacman.jsonl",
+                 "eval_robust_tacman_averaged.jsonl")
+TACMAN_PAPER = "eval_paper_tacman_10a4cfb.jsonl"
+AVERAGED_ROWS = ("noise_2zeta_averaged", "noise_1zeta_averaged", "gelsight_mini_averaged")
 
 
 def _records(name):
@@ -159,7 +164,7 @@ def _camera_claims():
 
 def _tacman_row_claims():
     """docs/robustness.md on Tac-Man's complete robust rows, from its committed records."""
-    records = _records("eval_robust_tacman.jsonl") + _records("eval_robust_sensor_tacman.jsonl")
+    records = [r for name in TACMAN_ROBUST for r in _records(name)]
     rows = _by_row(records)
     assert all(len(v) <= 24 for v in rows.values()), {k: len(v) for k, v in rows.items()}
     rows = {k: v for k, v in rows.items() if len(v) == 24}  # the complete rows (a partial one is resumable)
@@ -182,7 +187,7 @@ def _tacman_row_claims():
     still = [r for r in rows["noise_2zeta"] if r["category"] in ("prismatic", "revolute")]
     pb = [100 * r["sr_w"] for r in rows["noise_2zeta"] if r["category"].startswith("PB")]
     return [
-        f"complete ({len(rows)} of 23, {sum(map(len, rows.values()))} episodes)",
+        f"complete ({len(rows)} of {len(ROBUST_ROWS)}, {sum(map(len, rows.values()))} episodes)",
         f"through `digit` and 50 ms of latency it opens {opened('digit')} "
         f"({digit[0]} reaches its time cap at {digit[1]} and {late[1]}), "
         f"through 20 ms {opened('latency_20ms')}, with the shear mean at ζ "
@@ -331,9 +336,10 @@ def _servo_suite_claims():
     raw2, smooth1 = ratios("noise_2zeta"), ratios("noise_1zeta_smoothed")
     smooth2 = ratios("noise_2zeta_smoothed")
     return [
-        f"complete at f12917c, eaf0fa8 and 9f42000 ({sum(map(len, rows.values()))} episodes, "
+        f"complete at f12917c, eaf0fa8, 9f42000 and 29a6686 ({sum(map(len, rows.values()))} episodes, "
         f"{sum(r['success'] for v in rows.values() for r in v)} successes)",
-        f"it opens 24/24 on {len(whole)} of the 23 rows (" + ", ".join(f"`{row}`" for row in whole) + ")",
+        f"it opens 24/24 on {len(whole)} of the {len(order)} rows ("
+        + ", ".join(f"`{row}`" for row in whole) + ")",
         "; ".join(f"`{row}` {opened(row)} ({failures(row)})" for row in rest),
         f"raw 2ζ {opened('noise_2zeta')} at {raw2[0]} its ideal time (median {raw2[1]})",
         f"smoothed 2ζ {opened('noise_2zeta_smoothed')} at {smooth2[0]}, median {smooth2[1]}, "
@@ -345,6 +351,45 @@ def _servo_suite_claims():
 
 @pytest.mark.parametrize("claim", _servo_suite_claims())
 def test_the_servo_robust_suite_prose_quotes_its_committed_records(claim):
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
+def _averaged_claims():
+    """docs/robustness.md on the ``_averaged`` rows (the static average), from their committed
+    records against each method's paper-suite records on the ideal sensor."""
+    tac = _by_row(_records("eval_robust_tacman_averaged.jsonl"))
+    servo = _by_row(_records("eval_robust_servo_averaged.jsonl"))
+    assert sorted(tac) == sorted(servo) == sorted(AVERAGED_ROWS)
+    assert all(len(v) == 24 for v in (*tac.values(), *servo.values()))
+    ideal = {"tacman": _by_scenario(_records(TACMAN_PAPER)), "servo": _by_scenario(_records(SERVO_PAPER))}
+    names = {"noise_2zeta_averaged": "2ζ", "noise_1zeta_averaged": "ζ",
+             "gelsight_mini_averaged": "`gelsight_mini`"}
+
+    def row_claim(records):
+        method = records[0]["method"]
+        ratios = _time_ratios(records, ideal[method])
+        srw = min(100 * statistics.mean(r["sr_w"] for r in _in(c, records)) for c in CATEGORIES)
+        failed = [r for r in records if not r["success"]]
+        return (f"{sum(r['success'] for r in records)}/24 (SR_W ≥ {srw:.1f} % in every category"
+                + "".join(f"; `{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %"
+                          for r in failed)
+                + f"), at {min(ratios):.2f}–{max(ratios):.2f}× its ideal time, median "
+                f"{statistics.median(ratios):.2f}×")
+
+    gel_ratios = _time_ratios(servo["gelsight_mini_averaged"], ideal["servo"])
+    plain = _time_ratios([r for r in _latest(SERVO_ROBUST) if r["row"] == "gelsight_mini"], ideal["servo"])
+    return [
+        "Tac-Man through the static average: "
+        + "; ".join(f"{names[row]} {row_claim(tac[row])}" for row in AVERAGED_ROWS),
+        "The servo through it: "
+        + "; ".join(f"{names[row]} {row_claim(servo[row])}" for row in AVERAGED_ROWS),
+        f"the 1.5× target met on {sum(x <= 1.5 for x in gel_ratios)} of the 24 through `gelsight_mini` "
+        f"({sum(x <= 1.5 for x in plain)} without it)",
+    ]
+
+
+@pytest.mark.parametrize("claim", _averaged_claims())
+def test_the_averaged_rows_prose_quotes_its_committed_records(claim):
     assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
 
 

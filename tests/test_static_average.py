@@ -123,7 +123,8 @@ def test_preprocessor_averages_a_still_contact_and_keeps_the_stamps():
 
     def feed(k):
         for side in ("left", "right"):
-            pre.GetInputPort(f"markers_{side}").FixValue(ctx, (REST + rng.normal(0, SIGMA, REST.shape)).ravel())
+            z = REST + rng.normal(0, SIGMA, REST.shape)
+            pre.GetInputPort(f"markers_{side}").FixValue(ctx, z.ravel())
             pre.GetInputPort(f"frame_stamp_{side}").FixValue(ctx, np.array([0.01 * k, k], float))
 
     feed(0)
