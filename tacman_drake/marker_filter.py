@@ -341,8 +341,8 @@ class StaticAverageParams:
     the frames a pad shows while its contact stands still; ``window`` 0 (default) turns it off."""
 
     window: int = 0
-    """Most frames averaged (the memory once the window is full: older frames are forgotten
-    geometrically, weight (1 − 1/window) per frame); 0: off, 1: the frame itself."""
+    """Memory of the average, frames: the mean of the window's frames until it holds this many,
+    then an exponential average (weight (1 − 1/window) per frame); 0: off, 1: the frame itself."""
     false_alarm: float = 1e-3
     """Probability per frame that a contact standing still is taken for one that moved, for each
     of the two change tests (the frame's rigid-motion modes, and its markers one by one)."""
@@ -373,10 +373,11 @@ class StaticAverager:
     still falls as 1/√(frames), and a contact that moves is passed through at once.
 
     Each frame z (n, 3), m, is compared with the running mean m̄ of the current window. If nothing
-    moved, the innovation z − m̄ of each finite marker is N(0, σ̂²·(1 + 1/c)·I₃), c that marker's
-    weight in the window and σ̂ the tracker noise estimated at rest from the first
-    ``calibration_frames`` frames (:func:`estimate_noise_std`). Two χ² tests, each at
-    ``false_alarm``, decide that the contact moved:
+    moved, the innovation z − m̄ of each finite marker is taken as N(0, σ̂²·(1 + 1/c)·I₃), c that
+    marker's weight in the window and σ̂ the tracker noise estimated at rest from the first
+    ``calibration_frames`` frames (:func:`estimate_noise_std`); exact while the window fills,
+    conservative once it is full (the mean's variance is then σ̂²/(2·window − 1), less than σ̂²/c).
+    Two χ² tests, each at ``false_alarm``, decide that the contact moved:
 
     - *modes*: the innovation's least-squares fit, per coordinate, by a + b·y₀ + c·z₀ over the
       markers' rest positions (y₀, z₀) — a pad translation, twist, tilt or a press gradient —
@@ -385,12 +386,14 @@ class StaticAverager:
       re-seated marker).
 
     When either fires the window ends: the frame starts a new one and is output as it is, with
-    no lag. Otherwise it joins the window and the output is the window's mean (memory at most
-    ``window`` frames, older ones forgotten geometrically).
+    no lag. Otherwise it joins the window and the output is the window's mean (an exponential
+    average of memory ``window`` frames once that many are in: weight (1 − 1/window) per frame).
 
-    What it costs: a contact drifting too slowly for one frame to show it is reported late, by at
-    most what the modes test passes unnoticed — a common shift of ≈ σ̂·√(χ²₉ level / n) (≈ 0.75 σ̂
-    for 49 markers at 10⁻³) — while its noise is averaged down by up to √window. A marker missing
+    What it costs: a contact drifting too slowly for one frame to show it is reported late, by
+    what the tests pass unnoticed — typically, for a common shift of the pad, ≈ σ̂·√(χ²₉ level /
+    n) (≈ 0.75 σ̂ for 49 markers at 10⁻³; the test fires on about half the frames from ≈ 0.64 σ̂),
+    but for a slow slip of one marker or a few, seen only by the marker test, up to its level,
+    ≈ √24.4 σ̂ ≈ 4.9 σ̂ — while the noise of a still contact falls to σ̂/√(2·window − 1). A marker missing
     in a frame is reported missing (NaN) in that frame and keeps its window; one missing since the
     window began joins it at its next measurement. Identity, bit for bit, when σ̂ < noise_floor (a
     noise-free sensor) or ``window`` ≤ 1. The output frame keeps the newest frame's stamp:
@@ -410,7 +413,9 @@ class StaticAverager:
         self._n = int(n_markers)
         self._design = np.column_stack([np.ones(self._n), rest[:, 1] - rest[:, 1].mean(),
                                         rest[:, 2] - rest[:, 2].mean()])  # (n, 3): 1, y₀, z₀
-        self._modes_level = float(chi2.isf(params.false_alarm, 9))
+        # χ² levels of the modes test by the rank of the fit (3: the markers seen span the plane;
+        # fewer when they lie on a line or are one marker), and of one marker's χ²₃ (Bonferroni).
+        self._modes_levels = {r: float(chi2.isf(params.false_alarm, 3 * r)) for r in (1, 2, 3)}
         self._marker_level = float(chi2.isf(params.false_alarm / self._n, 3))
         self._calibration: list[np.ndarray] | None = []  # None once calibrated
         self._sigma = math.nan
@@ -459,11 +464,12 @@ class StaticAverager:
         AtW = A.T * w
         N = AtW @ A
         rhs = AtW @ y  # (3 modes, 3 coordinates)
-        try:
+        rank = int(np.linalg.matrix_rank(A))
+        if rank == 3:
             coef = np.linalg.solve(N, rhs)
-        except np.linalg.LinAlgError:  # markers on one line: test the translation alone
-            return float(np.sum(np.sum(y * w[:, None], axis=0) ** 2) / w.sum()) > self._modes_level
-        return float(np.sum(coef * rhs)) > self._modes_level
+        else:  # the markers seen lie on a line: the modes they can show, χ² with 3·rank dof
+            coef = np.linalg.pinv(N, hermitian=True) @ rhs
+        return float(np.sum(coef * rhs)) > self._modes_levels[rank]
 
     def update(self, z: np.ndarray) -> np.ndarray:
         """Feeds one new frame ``z`` (n, 3), m (NaN rows: markers lost) and returns the output

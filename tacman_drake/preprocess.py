@@ -74,9 +74,11 @@ class TactilePreprocessor(LeafSystem):
         self._temporal = bool(temporal_filter)
         self._params = params or MarkerFilterParams()
         self._params.validate()
+        if static_average is not None:
+            static_average.validate()
         self._static = static_average if static_average is not None and static_average.window > 1 else None
-        if self._static is not None:
-            self._static.validate()
+        if self._static is not None and rest is None:
+            raise ValueError("preprocess.static_average needs the markers' rest positions (rest=)")
         self._n = int(n_markers)
         n3 = 3 * self._n
         self._in = {}

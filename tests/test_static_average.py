@@ -40,15 +40,17 @@ def test_noise_of_a_contact_standing_still_falls_as_the_ema_of_its_window():
         rms = float(np.sqrt(np.mean(np.square(err))))
         assert len(err) > 1000
         assert rms == pytest.approx(SIGMA / np.sqrt(2 * window - 1), rel=0.08)
-        assert a.measurement_std == pytest.approx(SIGMA, rel=0.06)  # ten frames at rest
+        assert a.measurement_std == pytest.approx(SIGMA, rel=0.1)  # ten frames at rest: ≈ 3.4 % s.e.
 
 
 def test_false_alarms_at_their_stated_rate():
-    a = _averager(20)
-    _run(a, [REST] * 5000, seed=3)
-    # two tests at 1e-3 each: about 10 windows in 5000 frames (a miscalibrated test ends
-    # the window nearly every frame)
-    assert 1 <= a.windows <= 25
+    for seed in (3, 5, 8):
+        a = _averager(20)
+        _run(a, [REST] * 5000, seed=seed)
+        # two tests at 1e-3 each: about 10 false alarms in 5000 frames, more or fewer as σ̂ comes
+        # out low or high (3–27 over twelve seeds); a miscalibrated test ends the window nearly
+        # every frame, a blind one never (the first window is not an alarm)
+        assert 2 <= a.windows - 1 <= 40, (seed, a.windows)
 
 
 def test_a_step_and_a_one_marker_jump_pass_through_at_once():
@@ -66,14 +68,16 @@ def test_a_step_and_a_one_marker_jump_pass_through_at_once():
     assert np.array_equal(a.update(z), z)
 
 
-def test_a_slow_drift_lags_within_the_documented_bound():
+@pytest.mark.parametrize("seed", [0, 2, 4, 6])
+def test_a_slow_drift_of_the_pad_lags_within_the_documented_figure(seed):
     a = _averager(20)
     drift = 0.05 * SIGMA  # per frame: too slow for one frame to show
     truths = [REST + np.array([0.0, drift * k, 0.0]) for k in range(2000)]
-    out = _run(a, truths, seed=2)
-    lag = (out[:, :, 1] - np.stack(truths)[:, :, 1]).mean(axis=1)[100:]
-    assert np.abs(lag).max() < 0.75 * SIGMA  # the modes test's common-shift resolution
-    assert a.windows > 10  # the drift does end windows
+    out = _run(a, truths, seed=seed)
+    lag = (out[:, :, 1] - np.stack(truths)[:, :, 1]).mean(axis=1)[100:] / a.measurement_std
+    assert np.abs(lag).max() < 0.75  # the modes test's common-shift resolution, in σ̂ (0.63–0.70)
+    assert np.abs(lag).mean() < 0.3  # half a window's drift on average (0.23–0.25)
+    assert a.windows > 50  # the drift does end windows (≈ 100 in 2000 frames)
 
 
 def test_missing_markers_read_missing_and_rejoin():
@@ -107,12 +111,32 @@ def test_params_validate_names_the_field(name, value):
         StaticAverageParams(**{name: value}).validate()
 
 
+def test_markers_on_one_line_use_the_modes_they_can_show():
+    a = _averager(20)
+    rng = np.random.default_rng(6)
+    line = np.full((N, 3), np.nan)
+    row = np.arange(7)  # the first grid row alone: the fit has rank 2
+    for _ in range(40):  # calibrated on these seven markers too
+        z = line.copy()
+        z[row] = REST[row] + rng.normal(0, SIGMA, (7, 3))
+        a.update(z)
+    assert a.frames_averaged[row].min() >= 20
+    windows = a.windows
+    z = line.copy()
+    z[row] = REST[row] + rng.normal(0, SIGMA, (7, 3)) + np.array([0.0, 3 * SIGMA, 0.0])
+    assert np.array_equal(a.update(z), z, equal_nan=True) and a.windows == windows + 1
+
+
 def test_bad_frames():
     a = _averager(20)
     with pytest.raises(ValueError, match="shape"):
         a.update(np.zeros((N - 1, 3)))
     with pytest.raises(ValueError, match="rest"):
         StaticAverager(N, StaticAverageParams(window=20), REST[:-1])
+    with pytest.raises(ValueError, match="rest"):
+        TactilePreprocessor(N, static_average=StaticAverageParams(window=20))
+    with pytest.raises(ValueError, match="preprocess.static_average.false_alarm"):
+        TactilePreprocessor(N, rest=REST, static_average=StaticAverageParams(false_alarm=2.0))
 
 
 def test_preprocessor_averages_a_still_contact_and_keeps_the_stamps():
