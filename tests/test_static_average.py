@@ -163,3 +163,23 @@ def test_preprocessor_averages_a_still_contact_and_keeps_the_stamps():
         assert pre.GetOutputPort("frame_stamp_left").Eval(ctx)[1] == k
     assert float(np.sqrt(np.mean(np.square(errors)))) < 0.25 * SIGMA  # 1/√39 = 0.16 in steady state
     assert [a.windows >= 1 for a in pre.averagers(ctx)] == [True, True]
+
+
+def test_a_committed_averaged_row_record_reproduces():
+    """Tac-Man's `noise_2zeta_averaged` record of prismatic_1 (docs/results, becb6c0), rerun:
+    the same outcome in every field that is not the run's (the noise row raw ends it at 0.6 %)."""
+    import json
+    from pathlib import Path
+
+    from tacman_drake.batch.suite import episodes, run_suite_episode
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval_robust_tacman_averaged.jsonl"
+    (ref,) = [r for r in map(json.loads, path.read_text().splitlines())
+              if r["row"] == "noise_2zeta_averaged" and r["scenario"] == "prismatic_1"]
+    (spec,) = episodes("robust", ["tacman"], rows="noise_2zeta_averaged", only=["prismatic_1"])
+    assert spec["key"] == ref["key"]
+    got = run_suite_episode(spec)
+    for field in ("success", "termination", "time_to_success_s", "cycles", "sr_w", "max_slip_mm",
+                  "max_dN_mm", "max_dS_mm", "initial_contact"):
+        assert got[field] == ref[field], field
+    assert (ref["success"], ref["time_to_success_s"], ref["cycles"]) == (True, 13.95, 3)
