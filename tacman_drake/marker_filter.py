@@ -140,7 +140,51 @@ def estimate_noise_std(frames: list[np.ndarray]) -> float:
     return float(np.median(d) / (_MAD_TO_STD * math.sqrt(2.0)))
 
 
-class MarkerFilter:
+class _CalibratedAtRest:
+    """What the filter and the static average share: the first ``calibration_frames`` frames,
+    taken at rest, are collected (and passed on unchanged) and σ̂ = :func:`estimate_noise_std` of
+    them; σ̂ below ``noise_floor`` makes the step the identity for ever."""
+
+    def _start_calibration(self, frames: int, noise_floor: float, identity: bool = False) -> None:
+        self._calibration: list[np.ndarray] | None = []  # None once calibrated
+        self._calibration_frames, self._noise_floor = int(frames), float(noise_floor)
+        self._sigma = math.nan
+        self._identity = identity
+
+    @property
+    def measurement_std(self) -> float:
+        """The estimated tracker noise σ̂ (m) per coordinate; nan before calibration ends."""
+        return self._sigma
+
+    @property
+    def identity(self) -> bool:
+        """True when the output is the input, bit for bit (σ̂ found below noise_floor, or the
+        step turned off)."""
+        return self._identity
+
+    @property
+    def calibrating(self) -> bool:
+        """True while the first calibration_frames frames are being collected."""
+        return self._calibration is not None
+
+    def _copy_calibration(self, new) -> None:
+        if self._calibration is not None:
+            new._calibration = [f.copy() for f in self._calibration]
+
+    def _calibrate(self, z: np.ndarray) -> bool:
+        """Collects ``z`` if still calibrating (True: pass it on unchanged); σ̂ once enough are in."""
+        if self._calibration is None:
+            return False
+        self._calibration.append(z.copy())
+        if len(self._calibration) >= self._calibration_frames:
+            sigma = estimate_noise_std(self._calibration)
+            self._calibration = None
+            self._sigma = sigma
+            self._identity = not (sigma >= self._noise_floor and sigma > 0)
+        return True
+
+
+class MarkerFilter(_CalibratedAtRest):
     """The filter of the module docstring for ``n_markers`` markers; feed it with :meth:`update`."""
 
     def __init__(self, n_markers: int, params: MarkerFilterParams):
@@ -150,9 +194,7 @@ class MarkerFilter:
         self._params = dataclasses.replace(params)
         self._n = int(n_markers)
         self._t = None  # stamp of the last frame, s
-        self._calibration: list[np.ndarray] | None = []  # None once calibrated
-        self._sigma = math.nan
-        self._identity = False
+        self._start_calibration(params.calibration_frames, params.noise_floor)
         self._R = math.nan
         shape = (self._n, 3)
         self._x = np.zeros(shape)  # position estimate, m (valid where _live)
@@ -163,21 +205,6 @@ class MarkerFilter:
         self._live = np.zeros(self._n, dtype=bool)  # initialised and not coasted out
         self._coast = np.zeros(self._n, dtype=np.int64)  # consecutive missing frames
         self._rejections = np.zeros(self._n, dtype=np.int64)  # consecutive rejected frames
-
-    @property
-    def measurement_std(self) -> float:
-        """The estimated tracker noise σ̂ (m) per coordinate; nan before calibration ends."""
-        return self._sigma
-
-    @property
-    def identity(self) -> bool:
-        """True once calibration found σ̂ below noise_floor: the output is then the input."""
-        return self._identity
-
-    @property
-    def calibrating(self) -> bool:
-        """True while the first calibration_frames frames are being collected."""
-        return self._calibration is not None
 
     @property
     def velocity(self) -> np.ndarray:
@@ -198,8 +225,7 @@ class MarkerFilter:
         new._params = dataclasses.replace(self._params)
         for name in _ARRAYS:
             setattr(new, name, getattr(self, name).copy())
-        if self._calibration is not None:
-            new._calibration = [f.copy() for f in self._calibration]
+        self._copy_calibration(new)
         return new
 
     def update(self, z: np.ndarray, t: float) -> np.ndarray:
@@ -222,21 +248,12 @@ class MarkerFilter:
             raise ValueError(f"frame times must increase strictly: got t = {t!r} after {self._t!r}")
         dt = None if self._t is None else t - self._t
         self._t = t
-        if self._calibration is not None:
-            self._calibration.append(z.copy())
-            if len(self._calibration) >= self._params.calibration_frames:
-                self._finish_calibration()
+        if self._calibrate(z):
+            self._R = self._sigma * self._sigma
             return z.copy()
         if self._identity:
             return z.copy()
         return self._step(z, dt)
-
-    def _finish_calibration(self) -> None:
-        sigma = estimate_noise_std(self._calibration)
-        self._calibration = None
-        self._sigma = sigma
-        self._identity = not (sigma >= self._params.noise_floor and sigma > 0)
-        self._R = sigma * sigma
 
     def _step(self, z: np.ndarray, dt: float) -> np.ndarray:
         p = self._params
@@ -368,7 +385,7 @@ class StaticAverageParams:
             raise ValueError(f"{prefix}noise_floor must be a number >= 0 (m), got {value!r}")
 
 
-class StaticAverager:
+class StaticAverager(_CalibratedAtRest):
     """The mean of a pad's frames since its contact last moved: the noise of a contact that stands
     still falls as 1/√(frames), and a contact that moves is passed through at once.
 
@@ -417,22 +434,10 @@ class StaticAverager:
         # fewer when they lie on a line or are one marker), and of one marker's χ²₃ (Bonferroni).
         self._modes_levels = {r: float(chi2.isf(params.false_alarm, 3 * r)) for r in (1, 2, 3)}
         self._marker_level = float(chi2.isf(params.false_alarm / self._n, 3))
-        self._calibration: list[np.ndarray] | None = []  # None once calibrated
-        self._sigma = math.nan
-        self._identity = params.window <= 1
+        self._start_calibration(params.calibration_frames, params.noise_floor, identity=params.window <= 1)
         self._sum = np.zeros((self._n, 3))  # weighted sum of the window's frames, m
         self._count = np.zeros(self._n)  # each marker's weight in the window (frames)
         self.windows = 0  # windows started since calibration (a change detected, or the first)
-
-    @property
-    def measurement_std(self) -> float:
-        """σ̂ (m) per coordinate; nan before calibration ends."""
-        return self._sigma
-
-    @property
-    def identity(self) -> bool:
-        """True when the output is the input (window ≤ 1, or σ̂ below noise_floor)."""
-        return self._identity
 
     @property
     def frames_averaged(self) -> np.ndarray:
@@ -444,8 +449,7 @@ class StaticAverager:
         new = object.__new__(StaticAverager)
         new.__dict__.update(self.__dict__)
         new._sum, new._count = self._sum.copy(), self._count.copy()
-        if self._calibration is not None:
-            new._calibration = [f.copy() for f in self._calibration]
+        self._copy_calibration(new)
         return new
 
     def moved(self, z: np.ndarray) -> bool:
@@ -479,13 +483,7 @@ class StaticAverager:
             raise ValueError(f"marker frame must have shape ({self._n}, 3), got {z.shape}")
         if self._identity:
             return z.copy()
-        if self._calibration is not None:
-            self._calibration.append(z.copy())
-            if len(self._calibration) >= self._params.calibration_frames:
-                sigma = estimate_noise_std(self._calibration)
-                self._calibration = None
-                self._sigma = sigma
-                self._identity = not (sigma >= self._params.noise_floor and sigma > 0)
+        if self._calibrate(z):
             return z.copy()
         finite = np.isfinite(z).all(axis=1)
         if self.moved(z):
