@@ -393,6 +393,38 @@ def test_the_averaged_rows_prose_quotes_its_committed_records(claim):
     assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
 
 
+def _recovery_claims():
+    """docs/robustness.md on Tac-Man's recoveries under noise, from the committed output of
+    diagrams/recovery_under_noise.py."""
+    import json
+
+    out = json.loads((RESULTS / "recovery_under_noise.json").read_text(encoding="utf-8"))
+    cases = out["cases"]
+    assert list(cases) == ["ideal", "2ζ, shear mean", "2ζ, shear mean + static average"]
+    ideal, smooth, avg = cases.values()
+
+    def fd(c):
+        return f"{c['fd_check_min']:.3f}–{c['fd_check_max']:.3f}"
+
+    return [
+        f"ideal, {ideal['cycles']} cycles, progress {ideal['progress']}, {ideal['one_iteration']} of "
+        f"{ideal['recoveries']} recoveries of one iteration, f_d at the checks after a recovery motion "
+        f"{fd(ideal)} of α·d (median {ideal['fd_check_median']:.3f})",
+        f"with the shear mean alone, {smooth['cycles']} cycles, progress {smooth['progress']}, "
+        f"{smooth['at_max_iterations']} of {smooth['recoveries']} recoveries at "
+        f"`max_recovery_iterations`, f_d {fd(smooth)} (median {smooth['fd_check_median']:.3f}) "
+        f"against the resume level {smooth['resume_level']}",
+        f"with the static average, {avg['cycles']} cycles, progress {avg['progress']}, "
+        f"{avg['one_iteration']} of {avg['recoveries']} of one iteration, f_d {fd(avg)} "
+        f"(median {avg['fd_check_median']:.3f})",
+    ]
+
+
+@pytest.mark.parametrize("claim", _recovery_claims())
+def test_the_recovery_prose_quotes_its_committed_output(claim):
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
+
+
 def _layer_loop_claims():
     """docs/gel.md on the layer marker field in the loop (ε floor scaled), from its smoke records
     against the rigid field's paper-suite records of the same objects."""

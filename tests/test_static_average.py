@@ -183,3 +183,21 @@ def test_a_committed_averaged_row_record_reproduces():
                   "max_dN_mm", "max_dS_mm", "initial_contact"):
         assert got[field] == ref[field], field
     assert (ref["success"], ref["time_to_success_s"], ref["cycles"]) == (True, 13.95, 3)
+
+
+def test_the_recovery_script_summarises_and_refuses_bad_input(capsys):
+    """diagrams/recovery_under_noise.py: the summary of a run's recoveries (the numbers
+    robustness.md quotes from its output), and --time ≤ 0 refused before anything runs."""
+    from pathlib import Path
+
+    from scripts import load_script
+
+    script = load_script(Path(__file__).resolve().parents[1] / "diagrams" / "recovery_under_noise.py",
+                         "recovery_under_noise_script")
+    result = {"record": {"cycles": 3, "progress": 0.1}, "iterations": [1, 6, 2],
+              "checks": [0.2, 0.7, 0.6, 0.3], "max_iterations": 6, "resume_level": 0.5}
+    s = script.summary(result)
+    assert (s["recoveries"], s["one_iteration"], s["at_max_iterations"], s["fd_checks"]) == (3, 1, 1, 4)
+    assert (s["fd_check_min"], s["fd_check_median"], s["fd_check_max"]) == (0.2, 0.45, 0.7)
+    assert script.main(["--time", "0"]) == 2
+    assert "--time must be > 0" in capsys.readouterr().err
