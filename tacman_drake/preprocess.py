@@ -175,4 +175,3 @@ def make_preprocessor(scenario) -> TactilePreprocessor:
                                rest=gel.marker_positions(), grid=(gel.marker_rows, gel.marker_cols),
                                shear_smoothing=pre.shear_smoothing, temporal_filter=pre.temporal_filter,
                                static_average=pre.static_average)
-

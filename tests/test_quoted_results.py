@@ -73,6 +73,16 @@ def _time_ratios(records, ideal):
             for r in records if r["success"]]
 
 
+def _srw(records, category):
+    """SR_W of ``category`` (%): the mean over its objects' records."""
+    return 100 * statistics.mean(r["sr_w"] for r in _in(category, records))
+
+
+def _ended(r):
+    """How a failed episode is quoted: `scenario` `termination` at SR_W %."""
+    return f"`{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %"
+
+
 def _worst_slip(records):
     r = max(records, key=lambda r: r["max_slip_mm"])
     return r["scenario"], r["max_slip_mm"]
@@ -91,7 +101,7 @@ def _paper_suite_claims():
         return sum(r["success"] for r in _in(category, records))
 
     def srw(records, category):
-        return f"{100 * statistics.mean(r['sr_w'] for r in _in(category, records)):.1f}"
+        return f"{_srw(records, category):.1f}"
 
     playboards = [c for c in CATEGORIES if c.startswith("PB")]
     pb_opened = {name: sum(opened(recs, c) for c in playboards)
@@ -127,11 +137,8 @@ def _camera_claims():
     ideal = _by_scenario(_records(SERVO_PAPER))
     assert len(servo) == len(tac) == 24
 
-    def srw(records, category):
-        return 100 * statistics.mean(r["sr_w"] for r in _in(category, records))
-
     failed = [r for r in servo if not r["success"]]
-    tac_worst = min(CATEGORIES, key=lambda c: srw(tac, c))
+    tac_worst = min(CATEGORIES, key=lambda c: _srw(tac, c))
     playboards = [r for r in servo if r["category"].startswith("PB")]
 
     def ratio_range(records):
@@ -147,8 +154,8 @@ def _camera_claims():
                 + " and ".join(f"{100 * r['sr_w']:.0f} %" for r in failed) + ")")
     return [
         f"The servo: {len(successes)}/24, "
-        f"SR_W ≥ {min(srw(servo, c) for c in CATEGORIES):.1f} % in every category{failures}",
-        f"Tac-Man: {sum(r['success'] for r in tac)}/24, {tac_worst} at {srw(tac, tac_worst):.1f} %",
+        f"SR_W ≥ {min(_srw(servo, c) for c in CATEGORIES):.1f} % in every category{failures}",
+        f"Tac-Man: {sum(r['success'] for r in tac)}/24, {tac_worst} at {_srw(tac, tac_worst):.1f} %",
         f"{ratio_range(_in('revolute', servo))} on the doors and "
         f"{ratio_range(playboards)} on the playboards, "
         f"where the slip grows to {slip_range([r['max_slip_mm'] for r in playboards if r['success']])} "
@@ -327,8 +334,7 @@ def _servo_suite_claims():
         return f"{sum(r['success'] for r in rows[row])}/24"
 
     def failures(row):
-        return ", ".join(f"`{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %"
-                         for r in rows[row] if not r["success"])
+        return ", ".join(_ended(r) for r in rows[row] if not r["success"])
 
     whole = [row for row in order if all(r["success"] for r in rows[row])]
     rest = [row for row in order if row not in whole]
@@ -368,11 +374,10 @@ def _averaged_claims():
     def row_claim(records):
         method = records[0]["method"]
         ratios = _time_ratios(records, ideal[method])
-        srw = min(100 * statistics.mean(r["sr_w"] for r in _in(c, records)) for c in CATEGORIES)
+        srw = min(_srw(records, c) for c in CATEGORIES)
         failed = [r for r in records if not r["success"]]
         return (f"{sum(r['success'] for r in records)}/24 (SR_W ≥ {srw:.1f} % in every category"
-                + "".join(f"; `{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %"
-                          for r in failed)
+                + "".join(f"; {_ended(r)}" for r in failed)
                 + f"), at {min(ratios):.2f}–{max(ratios):.2f}× its ideal time, median "
                 f"{statistics.median(ratios):.2f}×")
 
@@ -449,7 +454,7 @@ def _layer_loop_claims():
         f"{p0['time_to_success_s']} s against {rigid['servo']['prismatic_0']['time_to_success_s']} s with "
         f"the rigid field, the others {min(others):.1f}–{max(others):.2f}× their rigid-field time)",
         f"Tac-Man {opened[sum(r['success'] for r in tac)]} ("
-        + ", ".join(f"`{r['scenario']}` `{r['termination']}` at {100 * r['sr_w']:.0f} %" for r in failed)
+        + ", ".join(_ended(r) for r in failed)
         + f"; the drawer {rigid['tacman']['prismatic_0']['time_to_success_s']} s → "
         f"{t0['time_to_success_s']} s, the playboards {min(pb):.2f}–{max(pb):.2f}× their rigid-field time)",
     ]
