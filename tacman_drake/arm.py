@@ -132,6 +132,12 @@ class ArmPoseCommander(LeafSystem):
     ``DifferentialInverseKinematicsIntegrator``, its default state is the station's start
     configuration, so a fresh context needs no manual ``SetPositions``.
 
+    ``desired_state`` is the state [q_k+1, v] itself with ``arm.command_interpolation: hold``
+    (held over the period: q_d steps by v·period at each update); with ``linear`` it is the
+    first-order hold q_d(t) = q_k+1 − v·(t_k + period − t) between the update at t_k and the
+    next (continuous in t, reaching q_k+1 as the next update starts), v_d = v, computed from the
+    state and the time, so still no direct feedthrough.
+
     .. pydrake_system::
 
         name: ArmPoseCommander
@@ -170,9 +176,23 @@ class ArmPoseCommander(LeafSystem):
         self._desired = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(X0))
         self._state = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(n)]))
         self._status = self.DeclareDiscreteState(np.zeros(2))
-        self.DeclareStateOutputPort("desired_state", self._state)
+        if scenario.arm.command_interpolation == "linear":
+            self._t_update = self.DeclareDiscreteState(np.zeros(1))  # t_k, s: the last update's time
+            self.DeclareVectorOutputPort("desired_state", 2 * n, self._calc_interpolated,
+                                         {self.time_ticket(), self.xd_ticket()})
+        else:
+            self._t_update = None
+            self.DeclareStateOutputPort("desired_state", self._state)
         self.DeclareStateOutputPort("status", self._status)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+
+    def _calc_interpolated(self, context, output):
+        """``command_interpolation: linear``: q_d(t) = q_k+1 − v·(t_k + period − t), v_d = v."""
+        n = self._n
+        x = context.get_discrete_state(self._state).value()  # [q_k+1, v]
+        t_k = context.get_discrete_state(self._t_update).value()[0]
+        left = self._dt - min(max(context.get_time() - t_k, 0.0), self._dt)  # of the period, s
+        output.SetFromVector(np.concatenate([x[:n] - left * x[n:], x[n:]]))
 
     def _context_at(self, q):
         self._plant.SetPositions(self._plant_context, q)
@@ -197,6 +217,8 @@ class ArmPoseCommander(LeafSystem):
         x_next = discrete_state.get_mutable_vector(self._state).get_mutable_value()
         x_next[:n] = x[:n] + self._dt * v_next
         x_next[n:] = v_next
+        if self._t_update is not None:
+            discrete_state.get_mutable_vector(self._t_update).SetFromVector([context.get_time()])
         status = context.get_discrete_state(self._status).value()  # [code, holds]
         if code or status[0]:  # (``discrete_state`` comes in as the context's: [0, holds] stays as it is)
             discrete_state.get_mutable_vector(self._status).SetFromVector(

@@ -57,6 +57,14 @@ class ArmParams:
     diff_ik_period: float = 0.01
     """Differential IK integration period, s (100 Hz Cartesian command, as on the Gen3's
     high-level API; the joint PD loop itself is the plant's implicit PD at every step)."""
+    command_interpolation: str = "hold"
+    """How the joints' PD reference [q_d, v_d] spans a ``diff_ik_period``. ``hold`` (default, what
+    every committed record used): each update's integrated positions q_k+1 = q_k + v·period are held
+    for the period, so the stiff PD sees q_d jump ahead by v·period every update and v_d = v
+    between — a staircase reference the arm follows with a jerk each period (at 0.12 m/s the pads'
+    shear joints ring by ≈ ±0.1 mm, docs/limits.md). ``linear``: a first-order hold, q_d(t) = q_k +
+    v·(t − t_k) from the period's start t_k, reaching q_k+1 at the next update, v_d = v — the
+    reference a joint controller interpolating its setpoints between high-level commands follows."""
     joint_velocity_limit: float = 0.87
     """Joint speed limit used by differential IK, rad/s (Gen3 actuator spec)."""
     joint_centering_gain: float = 0.05
@@ -98,6 +106,9 @@ class ArmParams:
         """Raises ValueError naming the offending ``arm.`` field."""
         if self.control not in ("position", "impedance"):
             raise ValueError(f"arm.control must be position or impedance, got {self.control!r}")
+        if self.command_interpolation not in ("hold", "linear"):
+            raise ValueError("arm.command_interpolation must be hold or linear, got "
+                             f"{self.command_interpolation!r}")
         for name in ("impedance_translational_stiffness", "impedance_rotational_stiffness",
                      "impedance_damping_ratio"):
             value = getattr(self, name)
