@@ -10,8 +10,9 @@ show as shear) and the handle's in P (along the pad normal: the contact's penetr
 pad plane: slip). Over the pull (from the grasp's settling + 0.1 s to the end) each signal's
 jitter is the RMS of its residual about a 0.1 s moving mean (a trend moves it, ringing does not),
 in µm, with the residual's dominant frequency. Slip at the end is split into its component
-along world z (for the vertical-bar doors: along the bar) and across. Prints one line per run and
-one line of strict JSON, writes the JSON to --out and a figure to --figure.
+along world z (for the vertical-bar doors: along the bar) and across, with the shear joint's
+deflection along world z then (what the contact carries along the bar, over k_s). Prints one line
+per run and one line of strict JSON, writes the JSON to --out and a figure to --figure.
 
 Usage:
   python diagrams/arm_command_jitter.py [--cases drawer:servo,revolute_1:servo,revolute_1:tacman]
@@ -118,12 +119,15 @@ def summary(res: dict) -> dict:
         d = p_PH[-1] - p_PH[settled]  # the handle's displacement in P since the grasp settled
         d[0] = 0.0  # (along the normal it is penetration, not slip)
         vertical = float(z_P[-1] @ d)
+        sheared = p_PF[-1] - p_PF[settled]  # the shear joint's deflection since the grasp settled
+        sheared[0] = 0.0
         out["pads"][side] = {
             "shear_joint_jitter_um": round(shear * 1e6, 2), "shear_joint_jitter_hz": round(f_shear, 1),
             "normal_jitter_um": round(normal * 1e6, 2), "normal_jitter_hz": round(f_normal, 1),
             "slip_end_mm": round(float(np.linalg.norm(d)) * 1e3, 3),
             "slip_end_vertical_mm": round(abs(vertical) * 1e3, 3),
-            "slip_end_across_mm": round(float(np.sqrt(max(d @ d - vertical ** 2, 0.0))) * 1e3, 3)}
+            "slip_end_across_mm": round(float(np.sqrt(max(d @ d - vertical ** 2, 0.0))) * 1e3, 3),
+            "shear_joint_end_vertical_um": round(abs(float(z_P[-1] @ sheared)) * 1e6, 1)}
     return out
 
 
@@ -150,7 +154,7 @@ def figure(results: dict, path: Path) -> None:
     slip = [results[k]["summary"]["max_slip_mm"] * 1e3 for k in labels]
     b.bar(x - 0.2, shear, 0.4, label="shear-joint jitter, left pad (µm RMS)")
     b.bar(x + 0.2, slip, 0.4, label="max slip (µm)")
-    b.set_xticks(x, [k.replace(", ", ",\n") for k in labels], fontsize=8)
+    b.set_xticks(x, [k.replace(", ", " ").replace(" ", "\n") for k in labels], fontsize=8)
     b.set_yscale("log")
     b.legend(fontsize=8)
     fig.tight_layout()
@@ -183,7 +187,8 @@ def main(argv=None) -> int:
             print(f"{label}: {s['time_to_success_s']} s, slip {s['max_slip_mm']} mm; left pad: shear joint "
                   f"{left['shear_joint_jitter_um']} µm at {left['shear_joint_jitter_hz']} Hz, normal "
                   f"{left['normal_jitter_um']} µm; slip at the end {left['slip_end_vertical_mm']} mm "
-                  f"vertical, {left['slip_end_across_mm']} mm across", flush=True)
+                  f"vertical, {left['slip_end_across_mm']} mm across, shear joint "
+                  f"{left['shear_joint_end_vertical_um']} µm vertical", flush=True)
     out["git_commit"] = next(iter(results.values()))["record"]["git_commit"]
     io.write_text_atomic(args.out, io.json_line(out) + "\n")
     figure(results, args.figure)

@@ -7,11 +7,18 @@ import re
 import statistics
 from pathlib import Path
 
+import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from doc_pages import page_text
 from tacman_drake.catalog import load_scenario
 from tacman_drake.evaluation import run_episode
+from tacman_drake.gripper import reference_pad_body_name
+from tacman_drake.station import MakeTacManStation, station_info
 
 _SENTENCE = re.compile(r"On `revolute_1` \(`tacman-drake run revolute_1 --method servo --json "
                        r"--stop_on_success` with the flag given; ([0-9.]+) mm as it is\):(.*?)\. So it")
@@ -27,7 +34,7 @@ def _claims():
     m = _SENTENCE.search(page_text("limits.md"))
     assert m, "docs/limits.md should quote revolute_1's slip with its flags"
     claims = [("", float(m.group(1)))] + [(f, float(v)) for f, v in _FLAG.findall(m.group(2))]
-    assert len(claims) == 6, claims
+    assert len(claims) == 7, claims
     return claims
 
 
@@ -36,7 +43,7 @@ def test_the_page_quotes_the_flags_it_says():
     assert "--set gripper.gel.mu=1.6" in flags and "--time_step 0.0015" in flags
 
 
-@pytest.mark.parametrize("index", range(6))
+@pytest.mark.parametrize("index", range(7))
 def test_revolute_1_slips_as_the_page_says(index):
     flag, slip = _claims()[index]
     overlays = []
@@ -94,3 +101,58 @@ def test_the_servo_speed_cap_sweep_is_as_the_page_says():
         assert gain == pytest.approx(q[4 + k], abs=0.05), (name, gain)
         assert fast[name]["max_dN_mm"] == pytest.approx(q[6 + k], abs=0.005)
         assert slow[name]["max_dN_mm"] == pytest.approx(q[8 + k], abs=0.005)
+
+
+class _SinkingGrasp(LeafSystem):
+    """The grasp pose held, then lowered along world z at ``rate`` (m/s) from ``t0`` (s); the
+    grasp force F (N per pad) ramped in over T (s)."""
+
+    def __init__(self, X_WG0, force, ramp_time, t0, rate):
+        super().__init__()
+        self._X, self._F, self._T, self._t0, self._rate = X_WG0, force, ramp_time, t0, rate
+        self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
+                                       self._pose)
+        self.DeclareVectorOutputPort("grasp_force", 1, self._force)
+
+    def _pose(self, context, output):
+        dz = self._rate * max(0.0, context.get_time() - self._t0)
+        output.set_value(RigidTransform([0.0, 0.0, -dz]) @ self._X)
+
+    def _force(self, context, output):
+        output.SetFromVector([self._F * min(1.0, context.get_time() / self._T)])
+
+
+def test_a_resting_grasp_holds_the_bar_against_its_command_sinking():
+    """The contrast limits.md draws: at rest the door's grasp holds along the bar. The grasp
+    frame lowered 1 mm in 2 s, the pad's shear joint takes it (k_s·0.5 mm = 2.5 N at least)
+    and the handle moves less than a tenth of it along the pad."""
+    scenario = load_scenario("revolute_1")
+    station = MakeTacManStation(scenario, sensors=False)
+    info = station_info(station)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("station", station)
+    t0 = scenario.grasp.ramp_time + scenario.grasp.settle_time
+    source = builder.AddNamedSystem("source", _SinkingGrasp(info.X_WG0, scenario.grasp.force,
+                                                            scenario.grasp.ramp_time, t0, 0.5e-3))
+    builder.Connect(source.GetOutputPort("X_WG_command"), station.GetInputPort("X_WG_command"))
+    builder.Connect(source.GetOutputPort("grasp_force"), station.GetInputPort("grasp_force"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    pad = plant.GetBodyByName(reference_pad_body_name(scenario.gel, "left"), info.gripper)
+    finger = plant.GetBodyByName("left_finger", info.gripper)
+    handle = plant.GetBodyByName("handle", info.object_instance)
+
+    def in_pad(body):
+        return plant.EvalBodyPoseInWorld(plant_context, pad).inverse() @ \
+            plant.EvalBodyPoseInWorld(plant_context, body).translation()
+
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(t0)
+    handle0, finger0 = in_pad(handle), in_pad(finger)
+    simulator.AdvanceTo(t0 + 2.0)
+    slid = np.linalg.norm((in_pad(handle) - handle0)[1:])
+    sheared = np.linalg.norm((in_pad(finger) - finger0)[1:])
+    assert sheared > 0.5e-3, sheared
+    assert slid < 0.1e-3, slid
