@@ -12,6 +12,7 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
+from doc_pages import page_text
 from scripts import load_script
 from tacman_drake.catalog import load_scenario
 from tacman_drake.scenario import ScenarioError
@@ -86,3 +87,38 @@ def test_the_committed_drawer_record_reruns_exactly(interpolation):
     scenario = load_scenario("drawer", overlays={"arm.command_interpolation": interpolation})
     res = SCRIPT.trace(scenario, "servo")
     assert SCRIPT.summary(res) == committed["cases"][label]
+
+
+def test_limits_quotes_the_committed_study():
+    """docs/limits.md's figures for the held and the interpolated reference are the committed
+    record's (diagrams/arm_command_jitter.py), at the commit it names."""
+    path = ROOT / "docs" / "results" / "arm_command_jitter.json"
+    out = json.loads(path.read_text(encoding="utf-8"))
+    c = out["cases"]
+
+    def left(label, key):
+        return c[label]["pads"]["left"][key]
+
+    dh, dl = "drawer servo, hold", "drawer servo, linear"
+    rh, rl = "revolute_1 servo, hold", "revolute_1 servo, linear"
+    th, tl = "revolute_1 tacman, hold", "revolute_1 tacman, linear"
+    expected = [
+        f"(at {out['git_commit'][:7]}; `docs/results/arm_command_jitter.json`",
+        f"servo's shear joint rings by {left(dh, 'shear_joint_jitter_um')} µm RMS at "
+        f"{left(dh, 'shear_joint_jitter_hz')} Hz",
+        f"and the penetration by {left(dh, 'normal_jitter_um')} µm; with `linear`, the first-order "
+        f"hold of the same reference, by {left(dl, 'shear_joint_jitter_um')} µm and "
+        f"{left(dl, 'normal_jitter_um')} µm",
+        f"({c[dh]['time_to_success_s']} s and {c[dl]['time_to_success_s']} s, slip "
+        f"{c[dh]['max_slip_mm']} and {c[dl]['max_slip_mm']} mm)",
+        f"penetration rings by {left(rh, 'normal_jitter_um')} µm, {left(rl, 'normal_jitter_um')} µm with "
+        f"`linear`, and its slip falls from {c[rh]['max_slip_mm']} to {c[rl]['max_slip_mm']} mm; Tac-Man's "
+        f"from {c[th]['max_slip_mm']} to {c[tl]['max_slip_mm']} mm, in {c[tl]['time_to_success_s']} s "
+        f"instead of {c[th]['time_to_success_s']} s",
+        f"along the bar is {left(rh, 'slip_end_vertical_mm')} and {left(rl, 'slip_end_vertical_mm')} mm",
+        f"the shear joint along the bar ends at {left(rh, 'shear_joint_end_vertical_um')} µm "
+        f"({left(rl, 'shear_joint_end_vertical_um')} µm with `linear`)",
+    ]
+    text = page_text("limits.md")
+    for fragment in expected:
+        assert fragment in text, fragment
