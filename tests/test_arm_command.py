@@ -5,6 +5,7 @@ diagrams/arm_command_jitter.py: its jitter measure against a known signal, its b
 rerun of its committed drawer record, exactly (a deterministic simulation)."""
 
 import json
+import statistics
 from pathlib import Path
 
 import numpy as np
@@ -120,5 +121,92 @@ def test_limits_quotes_the_committed_study():
         f"({left(rl, 'shear_joint_end_vertical_um')} µm with `linear`)",
     ]
     text = page_text("limits.md")
+    for fragment in expected:
+        assert fragment in text, fragment
+
+
+def _records(name):
+    path = ROOT / "docs" / "results" / name
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def _by_scenario(name, row=None):
+    """One method's records of a file by scenario (of one robust row, if given)."""
+    return {r["scenario"]: r for r in _records(name) if row is None or r.get("row") == row}
+
+
+def test_robustness_quotes_the_servo_with_the_interpolated_reference():
+    """robustness.md's figures for the servo with ``linear`` come from its records at 0f8b5e3,
+    against the held reference's (the paper suite at f12917c, the camera row at 9f42000)."""
+    ideal = {"linear": _by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
+             "hold": _by_scenario("eval_paper_servo_f12917c.jsonl")}
+    camera = {"linear": _by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini"),
+              "hold": _by_scenario("eval_robust_servo_9f42000.jsonl", "gelsight_mini")}
+    names = sorted(camera["linear"])
+    linear = [*camera["linear"].values(), *(ideal["linear"][k] for k in names)]
+    assert len(names) == 24 and all(r["overlay"] == {"arm.command_interpolation": "linear"} for r in linear)
+    stats = {}
+    for kind in ("linear", "hold"):
+        i, g = ideal[kind], camera[kind]
+        ratios = {k: g[k]["time_to_success_s"] / i[k]["time_to_success_s"] for k in names}
+        over = [k for k in names if ratios[k] > 1.5]
+        slips = [g[k]["max_slip_mm"] for k in names]
+        stats[kind] = dict(
+            ideal_ok=sum(i[k]["success"] for k in names), camera_ok=sum(g[k]["success"] for k in names),
+            within=24 - len(over), over=", ".join(f"{k} {ratios[k]:.2f}×" for k in over),
+            slip_ok=sum(x <= 1.0 for x in slips), door=g["revolute_1"]["max_slip_mm"],
+            pb_median=round(statistics.median(g[k]["max_slip_mm"] for k in names if k.startswith("pb")), 3))
+    scale = [ideal["linear"][k]["time_to_success_s"] / ideal["hold"][k]["time_to_success_s"] for k in names]
+    lin, hold = stats["linear"], stats["hold"]
+    door = {kind: ideal[kind]["revolute_1"]["max_slip_mm"] for kind in ideal}
+    expected = [
+        f"The servo: {lin['ideal_ok']}/24 on the ideal sensor, at {min(scale):.2f}–{max(scale):.2f}× "
+        f"its times with the held reference, `revolute_1` slipping {door['linear']} mm instead of "
+        f"{door['hold']} mm",
+        f"through `gelsight_mini` {lin['camera_ok']}/24, within 1.5× of its ideal time on {lin['within']} of "
+        f"24 ({lin['over']}; held: {hold['within']} of 24, {hold['over'].replace(', ', ' and ')})",
+        f"slip ≤ 1 mm on {lin['slip_ok']} of 24 (`revolute_1` {lin['door']} mm; held {hold['door']} mm)",
+        f"the playboards' median slip through the camera rises to {lin['pb_median']} mm from "
+        f"{hold['pb_median']} mm",
+    ]
+    text = page_text("robustness.md")
+    for fragment in expected:
+        assert fragment in text, fragment
+
+
+def test_robustness_quotes_tacman_and_the_smoke_suite_with_the_interpolated_reference():
+    """The smoke suite with ``linear`` against the held reference's committed records (which the
+    same commit reproduces), and Tac-Man's gelsight_mini_averaged row with it against the held
+    row (29a6686), as robustness.md quotes them."""
+    smoke = _records("eval_smoke_linear_0f8b5e3.jsonl")
+    held = {(r["method"], r["scenario"]): r for name, method in (("eval_smoke_b62a609.jsonl", "tacman"),
+                                                                  ("eval_smoke_servo_b9117a9.jsonl", "servo"))
+            for r in _records(name) if r["method"] == method}
+    ratio = {m: [r["time_to_success_s"] / held[(m, r["scenario"])]["time_to_success_s"]
+                 for r in smoke if r["method"] == m and r["success"]] for m in ("tacman", "servo")}
+    assert len(ratio["tacman"]) == 6 and len(ratio["servo"]) == 6
+    door = {r["method"]: r for r in smoke if r["scenario"] == "revolute_0"}["tacman"]
+    row = _by_scenario("eval_robust_tacman_linear_0f8b5e3.jsonl", "gelsight_mini_averaged")
+    old = _by_scenario("eval_robust_tacman_averaged.jsonl", "gelsight_mini_averaged")
+    assert len(row) == 24
+    assert all(r["overlay"]["arm.command_interpolation"] == "linear" for r in row.values())
+
+    def pb5(records):
+        return round(100 * statistics.mean(r["sr_w"] for r in records.values() if r["category"] == "PB-5"), 1)
+
+    others = [row[k]["time_to_success_s"] / old[k]["time_to_success_s"] for k in row
+              if row[k]["success"] and old[k]["success"]]
+    expected = [
+        f"Tac-Man opens {len(ratio['tacman'])}/6 at {min(ratio['tacman']):.2f}–{max(ratio['tacman']):.1f}× "
+        f"its held times (`revolute_0` {door['time_to_success_s']} s against "
+        f"{held[('tacman', 'revolute_0')]['time_to_success_s']} s), the servo {len(ratio['servo'])}/6 at "
+        f"{min(ratio['servo']):.1f}–{max(ratio['servo']):.2f}×",
+        f"Tac-Man is {sum(r['success'] for r in row.values())}/24 with PB-5 at {pb5(row)} % "
+        f"({pb5(old)} % held)",
+        f"`pb5_3` reaches {100 * row['pb5_3']['sr_w']:.1f} % at its 130 s cap "
+        f"({100 * old['pb5_3']['sr_w']:.2f} %)",
+        f"the others succeed at {min(others):.2f}–{max(others):.2f}× their held times",
+    ]
+    text = page_text("robustness.md")
     for fragment in expected:
         assert fragment in text, fragment
