@@ -210,3 +210,19 @@ def test_robustness_quotes_tacman_and_the_smoke_suite_with_the_interpolated_refe
     text = page_text("robustness.md")
     for fragment in expected:
         assert fragment in text, fragment
+
+
+def test_the_held_reference_reproduces_the_committed_smoke_records():
+    """With ``hold`` (the default) the commit that added ``linear`` reproduces the tactile
+    methods' committed smoke records in every field but the run's own (commit, wall time, RTF,
+    the scenario hash, which counts the new field)."""
+    volatile = {"git_commit", "wall_time_s", "rtf", "scenario_hash", "key", "overlay"}
+    rerun = _records("eval_smoke_hold_0f8b5e3.jsonl")
+    held = {(r["method"], r["scenario"]): r for name, method in (("eval_smoke_b62a609.jsonl", "tacman"),
+                                                                  ("eval_smoke_servo_b9117a9.jsonl", "servo"))
+            for r in _records(name) if r["method"] == method}
+    assert len(rerun) == 12 and {r["git_commit"][:7] for r in rerun} == {"0f8b5e3"}
+    for r in rerun:
+        old = held[(r["method"], r["scenario"])]
+        assert {k: v for k, v in r.items() if k not in volatile} == \
+            {k: v for k, v in old.items() if k not in volatile}, (r["method"], r["scenario"])
