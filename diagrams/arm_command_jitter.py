@@ -9,9 +9,12 @@ position in its pad's frame P (the pad's shear-joint deflection: what the rigid 
 show as shear) and the handle's in P (along the pad normal: the contact's penetration; in the
 pad plane: slip). Over the pull (from the grasp's settling + 0.1 s to the end) each signal's
 jitter is the RMS of its residual about a 0.1 s moving mean (a trend moves it, ringing does not),
-in µm, with the residual's dominant frequency. Slip at the end is split into its component
+in µm, with the residual's dominant frequency: a band-pass, which passes 33 Hz ringing whole
+(+8 %) and slower motion only in part (a third of it at 5 Hz; the start and stop of Tac-Man's
+cycles read as jitter either way). Slip at the end is split into its component
 along world z (for the vertical-bar doors: along the bar) and across, with the shear joint's
-deflection along world z then (what the contact carries along the bar, over k_s). Prints one line
+deflection along world z then (what the contact carries along the bar, over k_s), and how far
+the method's commanded grasp frame sank from the grasp to the end (``command_sink_mm``). Prints one line
 per run and one line of strict JSON, writes the JSON to --out and a figure to --figure.
 
 Usage:
@@ -92,11 +95,12 @@ def trace(scenario, method: str) -> dict:
             p_PF = X_PW @ plant.EvalBodyPoseInWorld(context, finger).translation()  # the finger's
             R_WP = X_PW.rotation().inverse().matrix()
             row += [*p_PH, *p_PF, *R_WP[2]]  # (R_WP's last row maps a vector in P to its world z)
-        rows.append(row)
+        X_WG_command = view.controller.GetOutputPort("X_WG_command").Eval(view.controller_context)
+        rows.append(row + [X_WG_command.translation()[2]])  # the commanded grasp frame's height
 
     record = run_episode(scenario, method, stop_on_success=True, step_monitor=step)
     a = np.asarray(rows, dtype=float)
-    a = a[np.r_[np.diff(a[:, 0]) > 1e-9, True]]  # one row per instant: the last (after all updates)
+    a = a[np.r_[np.diff(a[:, 0]) > 1e-9, True]]  # one row per instant (the monitor's last view of it)
     h = scenario.plant_config.time_step  # the plant's state changes only at its steps: keep those
     a = a[np.abs(a[:, 0] / h - np.round(a[:, 0] / h)) < 1e-6]
     return {"a": a, "record": record,
@@ -110,7 +114,8 @@ def summary(res: dict) -> dict:
     pull = t >= res["t_pull"]
     settled = int(np.searchsorted(t, res["t_pull"] - 0.1))
     out = {"success": r["success"], "time_to_success_s": r["time_to_success_s"],
-           "sim_time_s": r["sim_time_s"], "max_slip_mm": r["max_slip_mm"], "pads": {}}
+           "sim_time_s": r["sim_time_s"], "max_slip_mm": r["max_slip_mm"],
+           "command_sink_mm": round(float(a[settled, -1] - a[-1, -1]) * 1e3, 3), "pads": {}}
     for k, side in enumerate(("left", "right")):
         c = 1 + 9 * k
         p_PH, p_PF, z_P = a[:, c:c + 3], a[:, c + 3:c + 6], a[:, c + 6:c + 9]
@@ -188,7 +193,8 @@ def main(argv=None) -> int:
                   f"{left['shear_joint_jitter_um']} µm at {left['shear_joint_jitter_hz']} Hz, normal "
                   f"{left['normal_jitter_um']} µm; slip at the end {left['slip_end_vertical_mm']} mm "
                   f"vertical, {left['slip_end_across_mm']} mm across, shear joint "
-                  f"{left['shear_joint_end_vertical_um']} µm vertical", flush=True)
+                  f"{left['shear_joint_end_vertical_um']} µm vertical; command sank {s['command_sink_mm']} mm",
+                  flush=True)
     out["git_commit"] = next(iter(results.values()))["record"]["git_commit"]
     io.write_text_atomic(args.out, io.json_line(out) + "\n")
     figure(results, args.figure)
