@@ -193,8 +193,8 @@ def main(argv=None) -> int:
                   f"{left['shear_joint_jitter_um']} µm at {left['shear_joint_jitter_hz']} Hz, normal "
                   f"{left['normal_jitter_um']} µm; slip at the end {left['slip_end_vertical_mm']} mm "
                   f"vertical, {left['slip_end_across_mm']} mm across, shear joint "
-                  f"{left['shear_joint_end_vertical_um']} µm vertical; command sank {s['command_sink_mm']} mm",
-                  flush=True)
+                  f"{left['shear_joint_end_vertical_um']} µm vertical; command sank "
+                  f"{s['command_sink_mm']} mm", flush=True)
     out["git_commit"] = next(iter(results.values()))["record"]["git_commit"]
     io.write_text_atomic(args.out, io.json_line(out) + "\n")
     figure(results, args.figure)

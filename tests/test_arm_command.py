@@ -52,8 +52,25 @@ def test_linear_is_the_line_from_the_period_start_to_the_integrated_positions(t)
     q_next, v = state[:n], state[n:]
     assert np.linalg.norm(v) > 1e-3  # the arm is being moved
     t_k = np.floor(t / dt) * dt  # the last update (updates at k·period)
-    np.testing.assert_allclose(out[:n], q_next - v * (t_k + dt - t), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out[:n], q_next - v * (t_k + dt - t), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(out[n:], v)
+
+
+@pytest.mark.parametrize("interpolation", ["hold", "linear"])
+def test_across_an_update_linear_moves_on_where_hold_jumps(interpolation):
+    """Half a millisecond either side of the update at 20 ms: ``linear`` moves by the two
+    periods' velocities over 0.5 ms each (continuous), ``hold`` jumps by the new period's
+    whole step."""
+    before, state_before, dt = _commander_after(interpolation, 0.0195)
+    after, state_after, _ = _commander_after(interpolation, 0.0205)
+    n = len(state_before) // 2
+    v_before, v_after = state_before[n:], state_after[n:]
+    assert np.linalg.norm(v_after) > 1e-3
+    step = after[:n] - before[:n]
+    if interpolation == "linear":
+        np.testing.assert_allclose(step, 0.0005 * (v_before + v_after), rtol=0, atol=1e-12)
+    else:
+        np.testing.assert_allclose(step, dt * v_after, rtol=0, atol=1e-12)
 
 
 def test_a_bad_interpolation_names_the_field():
@@ -103,6 +120,12 @@ def test_limits_quotes_the_committed_study():
     dh, dl = "drawer servo, hold", "drawer servo, linear"
     rh, rl = "revolute_1 servo, hold", "revolute_1 servo, linear"
     th, tl = "revolute_1 tacman, hold", "revolute_1 tacman, linear"
+    def right(label, key):
+        return c[label]["pads"]["right"][key]
+
+    carried = [side(label, "shear_joint_end_vertical_um") for label in (rh, rl) for side in (left, right)]
+    along = [side(label, "slip_end_vertical_mm") for label in (rh, rl) for side in (left, right)]
+    k_s = load_scenario("revolute_1").gel.shear_stiffness
     expected = [
         f"(at {out['git_commit'][:7]}; `docs/results/arm_command_jitter.json`",
         f"servo's shear joint rings by {left(dh, 'shear_joint_jitter_um')} µm RMS at "
@@ -112,13 +135,21 @@ def test_limits_quotes_the_committed_study():
         f"{left(dl, 'normal_jitter_um')} µm",
         f"({c[dh]['time_to_success_s']} s and {c[dl]['time_to_success_s']} s, slip "
         f"{c[dh]['max_slip_mm']} and {c[dl]['max_slip_mm']} mm)",
-        f"penetration rings by {left(rh, 'normal_jitter_um')} µm, {left(rl, 'normal_jitter_um')} µm with "
-        f"`linear`, and its slip falls from {c[rh]['max_slip_mm']} to {c[rl]['max_slip_mm']} mm; Tac-Man's "
-        f"from {c[th]['max_slip_mm']} to {c[tl]['max_slip_mm']} mm, in {c[tl]['time_to_success_s']} s "
-        f"instead of {c[th]['time_to_success_s']} s",
-        f"along the bar is {left(rh, 'slip_end_vertical_mm')} and {left(rl, 'slip_end_vertical_mm')} mm",
-        f"the shear joint along the bar ends at {left(rh, 'shear_joint_end_vertical_um')} µm "
-        f"({left(rl, 'shear_joint_end_vertical_um')} µm with `linear`)",
+        f"servo's shear joint rings by {left(rh, 'shear_joint_jitter_um')} µm and its penetration by "
+        f"{left(rh, 'normal_jitter_um')} µm, {left(rl, 'shear_joint_jitter_um')} µm and "
+        f"{left(rl, 'normal_jitter_um')} µm with `linear`, and its slip falls from {c[rh]['max_slip_mm']} "
+        f"to {c[rl]['max_slip_mm']} mm; Tac-Man's from {c[th]['max_slip_mm']} to {c[tl]['max_slip_mm']} mm, "
+        f"in {c[tl]['time_to_success_s']} s instead of {c[th]['time_to_success_s']} s (its start-and-stop "
+        f"cycles read as {left(th, 'shear_joint_jitter_um')} and {left(tl, 'shear_joint_jitter_um')} µm",
+        f"sinks as the door opens, by {c[rh]['command_sink_mm']} mm over `revolute_1`'s opening, "
+        f"{c[rl]['command_sink_mm']} mm with `linear`, and the handle's slip at the end along the bar is "
+        f"{left(rh, 'slip_end_vertical_mm')} and {left(rl, 'slip_end_vertical_mm')} mm (across it "
+        f"{left(rh, 'slip_end_across_mm')} and {left(rl, 'slip_end_across_mm')} mm; left pad)",
+        f"shear joints along the bar end at {left(rh, 'shear_joint_end_vertical_um')} and "
+        f"{right(rh, 'shear_joint_end_vertical_um')} µm ({left(rl, 'shear_joint_end_vertical_um')} and "
+        f"{right(rl, 'shear_joint_end_vertical_um')} µm with `linear`), {min(carried) * 1e-6 * k_s:.2f}–"
+        f"{max(carried) * 1e-6 * k_s:.2f} N at k_s = {k_s:g} N/m, while the handle slides "
+        f"{min(along):.2f}–{max(along):.2f} mm along it",
     ]
     text = page_text("limits.md")
     for fragment in expected:

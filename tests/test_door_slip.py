@@ -154,5 +154,20 @@ def test_a_resting_grasp_holds_the_bar_against_its_command_sinking():
     simulator.AdvanceTo(t0 + 2.0)
     slid = np.linalg.norm((in_pad(handle) - handle0)[1:])
     sheared = np.linalg.norm((in_pad(finger) - finger0)[1:])
-    assert sheared > 0.5e-3, sheared
-    assert slid < 0.1e-3, slid
+    m = re.search(r"the pad's shear joint takes ([0-9.]+) mm of it \(([0-9.]+) N\) and the handle moves "
+                  r"([0-9.]+) mm along the pad", page_text("limits.md"))
+    assert m, "docs/limits.md should quote the resting grasp"
+    assert round(sheared * 1e3, 2) == float(m.group(1)) and sheared > 0.5e-3, sheared
+    assert round(sheared * scenario.gel.shear_stiffness, 1) == float(m.group(2))
+    assert round(slid * 1e3, 2) == float(m.group(3)) and slid < 0.1e-3, slid
+
+
+def test_the_true_model_followed_slips_as_the_page_says():
+    """limits.md: following the kinematic model exactly (the pre-planned baseline with no prior
+    error), revolute_1's slip is what the page says: less than half the servo's."""
+    m = re.search(r"`tacman-drake run revolute_1 --method preplanned --set run.prior_xi_std=0 --json "
+                  r"--stop_on_success`\) the slip is ([0-9.]+) mm", page_text("limits.md"))
+    assert m, "docs/limits.md should quote the pre-planned baseline's slip on revolute_1"
+    r = run_episode(load_scenario("revolute_1", overlays=["run.prior_xi_std=0"]), "preplanned",
+                    stop_on_success=True)
+    assert r["success"] and r["max_slip_mm"] == pytest.approx(float(m.group(1)), abs=0.005), r["max_slip_mm"]
