@@ -38,6 +38,8 @@ INTERPOLATIONS = ("hold", "linear")
 DEFAULT_CASES = "drawer:servo,revolute_1:servo,revolute_1:tacman"
 WINDOW_S = 0.1
 """The moving mean the jitter is taken about, s (ten differential-IK periods)."""
+PULL_AFTER_S = 0.1
+"""The pull's signals are read from this long after the grasp settled, s."""
 
 
 def parse_cases(text: str) -> list[tuple[str, str]]:
@@ -104,15 +106,15 @@ def trace(scenario, method: str) -> dict:
     h = scenario.plant_config.time_step  # the plant's state changes only at its steps: keep those
     a = a[np.abs(a[:, 0] / h - np.round(a[:, 0] / h)) < 1e-6]
     return {"a": a, "record": record,
-            "t_pull": scenario.grasp.ramp_time + scenario.grasp.settle_time + 0.1}
+            "t_settled": scenario.grasp.ramp_time + scenario.grasp.settle_time}
 
 
 def summary(res: dict) -> dict:
     """Jitter (µm) and slip of one run (:func:`trace`)."""
     a, r = res["a"], res["record"]
     t = a[:, 0]
-    pull = t >= res["t_pull"]
-    settled = int(np.searchsorted(t, res["t_pull"] - 0.1))
+    pull = t >= res["t_settled"] + PULL_AFTER_S
+    settled = int(np.searchsorted(t, res["t_settled"]))
     out = {"success": r["success"], "time_to_success_s": r["time_to_success_s"],
            "sim_time_s": r["sim_time_s"], "max_slip_mm": r["max_slip_mm"],
            "command_sink_mm": round(float(a[settled, -1] - a[-1, -1]) * 1e3, 3), "pads": {}}
@@ -147,7 +149,7 @@ def figure(results: dict, path: Path) -> None:
     first = labels[0].rsplit(", ", 1)[0]
     for interp, color in zip(INTERPOLATIONS, ("C3", "C0")):
         res = results[f"{first}, {interp}"]
-        arr, t0 = res["a"], res["t_pull"] + 0.5
+        arr, t0 = res["a"], res["t_settled"] + PULL_AFTER_S + 0.5
         m = (arr[:, 0] >= t0) & (arr[:, 0] <= t0 + 0.1)
         y = (arr[m, 6] - arr[m, 6].mean()) * 1e6  # the left finger's offset in P along P z
         a.plot((arr[m, 0] - t0) * 1e3, y, ".-", color=color, label=interp)

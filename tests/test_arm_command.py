@@ -15,6 +15,7 @@ from pydrake.systems.analysis import Simulator
 
 from doc_pages import page_text
 from scripts import load_script
+from tacman_drake.batch import store
 from tacman_drake.catalog import load_scenario
 from tacman_drake.scenario import ScenarioError
 from tacman_drake.station import MakeTacManStation, station_info
@@ -157,8 +158,7 @@ def test_limits_quotes_the_committed_study():
 
 
 def _records(name):
-    path = ROOT / "docs" / "results" / name
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    return store.read_jsonl(ROOT / "docs" / "results" / name, who="test")
 
 
 def _by_scenario(name, row=None):
