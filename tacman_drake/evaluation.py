@@ -210,6 +210,8 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     ``MONITOR_PERIOD`` s of simulated time), with an :class:`EpisodeView`.
     ``step_monitor(t, view)``: called after ``Simulator.Initialize`` and after every simulator
     step (every event time: the plant's steps and every system's updates), for reading only.
+    An exception raised by ``monitor``, ``step_monitor`` or ``progress`` reaches the caller as it
+    is: it is the caller's, not the episode's, so it is never turned into an error record.
     """
     if seed is not None:  # one seed drives the episode and the sensor noise
         scenario = dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, seed=seed),
@@ -238,6 +240,8 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     try:
         simulator.AdvanceTo(watch.t_end)
     except Exception as e:  # noqa: BLE001 — a failed step ends the episode in an error record
+        if watch.user_error is not None:
+            raise watch.user_error from None  # the caller's monitor raised: theirs to see, not a record
         watch.fail(failure_kind(e), e, float(view.context.get_time()))
     wall = time.perf_counter() - wall0
     if meshcat is not None:
@@ -294,11 +298,21 @@ class EpisodeMonitor:
         self.summary = EvaluatorSummary.from_vector(initial_accumulators(0))
         self.failure = None
         self.stopped_at_success = False
+        self.user_error = None  # an exception raised by the caller's own monitor or progress callback
+
+    def _user(self, callback, *args) -> None:
+        """Calls the caller's callback; its exception is kept so that run_episode re-raises it
+        as it is (the caller's bug, not the episode's record)."""
+        try:
+            callback(*args)
+        except Exception as e:
+            self.user_error = e
+            raise
 
     def __call__(self, context) -> EventStatus:
         t = float(context.get_time())
         if self.step_monitor is not None:
-            self.step_monitor(t, self.view)
+            self._user(self.step_monitor, t, self.view)
         if t < min(self.k * self.period, self.t_end) - 1e-9:
             return EventStatus.Succeeded()
         while self.k * self.period <= t + 1e-9:
@@ -315,9 +329,9 @@ class EpisodeMonitor:
         if self.log is not None:
             self.log.append(**_sample(v, self.entry.tactile, t, summary.progress))
         if self.monitor is not None:
-            self.monitor(t, v)
+            self._user(self.monitor, t, v)
         if self.progress is not None:
-            self.progress(t, self.t_end, summary.progress)
+            self._user(self.progress, t, self.t_end, summary.progress)
         if self.stop_on_success and summary.t_above is not None:
             self.stopped_at_success = True
             return EventStatus.ReachedTermination(v.diagram, "success")
