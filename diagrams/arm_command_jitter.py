@@ -32,7 +32,7 @@ from tacman_drake import io
 from tacman_drake.catalog import load_scenario
 from tacman_drake.evaluation import run_episode
 from tacman_drake.gripper import reference_pad_body_name
-from tacman_drake.methods import method_names
+from tacman_drake.methods import parse_cases
 
 INTERPOLATIONS = ("hold", "linear")
 DEFAULT_CASES = "drawer:servo,revolute_1:servo,revolute_1:tacman"
@@ -40,20 +40,6 @@ WINDOW_S = 0.1
 """The moving mean the jitter is taken about, s (ten differential-IK periods)."""
 PULL_AFTER_S = 0.1
 """The pull's signals are read from this long after the grasp settled, s."""
-
-
-def parse_cases(text: str) -> list[tuple[str, str]]:
-    """``NAME:METHOD,...`` → [(scenario, method)]; ValueError names a malformed entry."""
-    cases = []
-    for item in (part.strip() for part in text.split(",")):
-        name, sep, method = item.partition(":")
-        if not sep or not name or method not in method_names():
-            raise ValueError(f"--cases entry {item!r}: expected NAME:METHOD with METHOD one of "
-                             f"{', '.join(method_names())}")
-        cases.append((name, method))
-    if not cases:
-        raise ValueError("--cases is empty")
-    return cases
 
 
 def jitter(t: np.ndarray, x: np.ndarray, window: float = WINDOW_S) -> tuple[float, float]:

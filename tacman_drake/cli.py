@@ -77,18 +77,9 @@ def _cmd_scenarios(args) -> int:
 
 def _single_values(args) -> dict:
     """``--set PATH=VALUE ...`` of a command that takes one value per field: ``{path: value}``."""
-    from tacman_drake.overlay import parse_set
+    from tacman_drake.overlay import single_values
 
-    cell = {}
-    for arg in args.set:
-        path, values = parse_set(arg)
-        if len(values) != 1:
-            raise ValueError(f"--set {arg}: {args.command} takes one value per field "
-                             "(a grid is tacman-drake sweep's)")
-        if path in cell:
-            raise ValueError(f"--set: {path} given twice")
-        cell[path] = values[0]
-    return cell
+    return single_values(args.set, args.command)
 
 
 def _load(args):

@@ -94,6 +94,21 @@ def method_names(*, tactile: Optional[bool] = None) -> tuple:
 
 # -- the built-in methods ----------------------------------------------------------------------
 
+def parse_cases(text: str) -> list:
+    """``NAME:METHOD,...`` (a study's ``--cases``) → [(scenario name, method name)]; ValueError
+    names the malformed entry (no colon, an empty name, a method not registered)."""
+    cases = []
+    for item in (part.strip() for part in text.split(",")):
+        name, sep, method = item.partition(":")
+        if not sep or not name or method not in method_names():
+            raise ValueError(f"--cases entry {item!r}: expected NAME:METHOD with METHOD one of "
+                             f"{', '.join(method_names())}")
+        cases.append((name, method))
+    if not cases:
+        raise ValueError("--cases is empty")
+    return cases
+
+
 def _build_tacman(scenario, X_WG0):
     from tacman_drake.controller import TacManController
 

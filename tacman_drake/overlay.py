@@ -186,6 +186,22 @@ def parse_set(arg: str) -> tuple:
     return path, values
 
 
+def single_values(args: list, command: str) -> dict:
+    """``--set PATH=VALUE ...`` of a command that takes one value per field (``command`` names it
+    in the error) → ``{canonical path: value}``; OverlayError as :func:`parse_set`, ValueError for
+    a grid of values or a field given twice."""
+    cell = {}
+    for arg in args:
+        path, values = parse_set(arg)
+        if len(values) != 1:
+            raise ValueError(f"--set {arg}: {command} takes one value per field "
+                             "(a grid is tacman-drake sweep's)")
+        if path in cell:
+            raise ValueError(f"--set: {path} given twice")
+        cell[path] = values[0]
+    return cell
+
+
 def lay(base: Scenario, cell: dict) -> Scenario:
     """``base`` with the cell ``{path: value, ...}`` laid over it as one YAML overlay
     (:func:`load_overlay`): a new scenario, not validated; ``base`` is not modified. OverlayError
