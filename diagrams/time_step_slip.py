@@ -84,7 +84,8 @@ class ContactRates:
         X_WP = plant.EvalBodyPoseInWorld(context, pad)
         v = []
         for body in (handle, pad):
-            X, V = plant.EvalBodyPoseInWorld(context, body), plant.EvalBodySpatialVelocityInWorld(context, body)
+            X = plant.EvalBodyPoseInWorld(context, body)
+            V = plant.EvalBodySpatialVelocityInWorld(context, body)
             v.append(V.translational() + np.cross(V.rotational(), p_W - X.translation()))
         return (X_WP.rotation().inverse() @ (v[0] - v[1]))[1:]  # P's y, z: the pad's plane
 
@@ -190,12 +191,12 @@ def main(argv=None) -> int:
         runs = []
         for h in steps:
             runs.append(r := run_case(name, method, h, overlays))
-            print(f"{name} {method}, h = {h * 1e3:g} ms: {r['time_to_success_s']} s, slip {r['max_slip_mm']} mm; "
-                  f"slip rate at q_n {r['solved_slip_rate_mm_s']} mm/s, at q_n+1 "
+            print(f"{name} {method}, h = {h * 1e3:g} ms: {r['time_to_success_s']} s, "
+                  f"slip {r['max_slip_mm']} mm; slip rate at q_n {r['solved_slip_rate_mm_s']} mm/s, at q_n+1 "
                   f"{r['updated_slip_rate_mm_s']} mm/s ({r['wall_time_s']} s wall)", flush=True)
-        ok = all(r["success"] for r in runs)
-        out["cases"][f"{name} {method}"] = {
-            "runs": runs, "slip_h0_mm": round(richardson(steps, [r["max_slip_mm"] for r in runs]), 4) if ok else None}
+        slips = [r["max_slip_mm"] for r in runs]
+        h0 = round(richardson(steps, slips), 4) if all(r["success"] for r in runs) else None
+        out["cases"][f"{name} {method}"] = {"runs": runs, "slip_h0_mm": h0}
     out["git_commit"] = runs[0]["git_commit"]
     io.write_text_atomic(args.out, io.json_line(out) + "\n")
     figure(out, args.figure)
