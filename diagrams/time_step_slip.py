@@ -23,9 +23,11 @@ Usage:
   python diagrams/time_step_slip.py [--cases revolute_1:servo,revolute_1:tacman,pb5_3:servo,drawer:servo]
       [--time_steps 0.003,0.0015,0.00075] [--set PATH=VALUE ...]
       [--out docs/results/time_step_slip.json] [--figure docs/figures/time_step_slip.png]
+  python diagrams/time_step_slip.py --replot docs/results/time_step_slip.json [--figure PNG]
 """
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -148,10 +150,18 @@ def figure(out: dict, path: Path) -> None:
         c = out["cases"][label]
         h = [r["time_step_s"] * 1e3 for r in c["runs"]]
         s = [r["max_slip_mm"] for r in c["runs"]]
-        a.plot([0.0, *h[::-1]], [c["slip_h0_mm"], *s[::-1]], "--", color=f"C{k}", alpha=0.5)
-        a.plot(h, s, "o-", color=f"C{k}", label=label)
+        ok = [r["success"] for r in c["runs"]]
+        if c["slip_h0_mm"] is not None:
+            a.plot([0.0, *h[::-1]], [c["slip_h0_mm"], *s[::-1]], "--", color=f"C{k}", alpha=0.5)
+        a.plot(h, s, "-", color=f"C{k}", alpha=0.5)
+        a.plot([x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y], "o", color=f"C{k}",
+               label=label)
+        if not all(ok):
+            a.plot([x for x, y in zip(h, ok) if not y], [v for v, y in zip(s, ok) if not y], "x",
+                   color=f"C{k}", ms=9, label=f"{label}: failed (slip when it ended)")
+    overlays = ", ".join(f"{k}={v}" for k, v in out["overlays"].items()) or "the default scenario"
     a.set(xlabel="plant time step h (ms)", ylabel="max slip (mm)", xlim=(0, None), ylim=(0, None),
-          title="slip against h (dashed: to Richardson's h → 0)")
+          title=f"slip against h, {overlays} (dashed: Richardson's h → 0)")
     a.legend(fontsize=8)
     x = np.arange(len(labels))
     first = [out["cases"][k]["runs"][0] for k in labels]
@@ -177,9 +187,14 @@ def main(argv=None) -> int:
                         help="plant time steps, s (default: %(default)s)")
     parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                         help="a scenario field for every case (a YAML overlay); repeatable")
+    parser.add_argument("--replot", type=Path, metavar="JSON",
+                        help="draw --figure from a study's JSON and run nothing")
     parser.add_argument("--out", type=Path, default=Path("docs/results/time_step_slip.json"))
     parser.add_argument("--figure", type=Path, default=Path("docs/figures/time_step_slip.png"))
     args = parser.parse_args(argv)
+    if args.replot is not None:
+        figure(json.loads(args.replot.read_text()), args.figure)
+        return 0
     try:
         cases, steps = parse_cases(args.cases), parse_time_steps(args.time_steps)
         overlays = single_values(args.set, "time_step_slip.py")

@@ -142,8 +142,9 @@ def test_limits_quotes_the_committed_study():
         f"to {c[rl]['max_slip_mm']} mm; Tac-Man's from {c[th]['max_slip_mm']} to {c[tl]['max_slip_mm']} mm, "
         f"in {c[tl]['time_to_success_s']} s instead of {c[th]['time_to_success_s']} s (its start-and-stop "
         f"cycles read as {left(th, 'shear_joint_jitter_um')} and {left(tl, 'shear_joint_jitter_um')} µm",
-        f"sinks as the door opens, by {c[rh]['command_sink_mm']} mm over `revolute_1`'s opening, "
-        f"{c[rl]['command_sink_mm']} mm with `linear`, and the handle's slip at the end along the bar is "
+        f"goes down the bar with it, by {c[rh]['command_sink_mm']} mm over `revolute_1`'s opening "
+        f"({c[rl]['command_sink_mm']} mm with `linear`;",
+        f"At the end the handle's slip along the bar is "
         f"{left(rh, 'slip_end_vertical_mm')} and {left(rl, 'slip_end_vertical_mm')} mm (across it "
         f"{left(rh, 'slip_end_across_mm')} and {left(rl, 'slip_end_across_mm')} mm; left pad)",
         f"shear joints along the bar end at {left(rh, 'shear_joint_end_vertical_um')} and "

@@ -1,0 +1,111 @@
+"""diagrams/time_step_slip.py: its input checks, its extrapolation against an analytic line, the
+committed study rerun for one case, and docs/limits.md's quotes rebuilt from the committed
+records (the servo's door and drawer slip is the plant's position update; a playboard's is not)."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from doc_pages import page_text
+from scripts import load_script
+from tacman_drake.catalog import load_scenario
+from tacman_drake.evaluation import run_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = load_script(ROOT / "diagrams" / "time_step_slip.py", "time_step_slip_script")
+RESULTS = ROOT / "docs" / "results"
+
+
+def _study(name):
+    return json.loads((RESULTS / name).read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("text", ["0.003,abc", "0.003,-0.001", "0.003", "0.003,0.003", "nan,0.001"])
+def test_bad_time_steps_are_refused_by_name(text, capsys):
+    assert SCRIPT.main(["--time_steps", text]) == 2
+    err = capsys.readouterr().err
+    assert "--time_steps" in err, err
+
+
+def test_time_steps_are_taken_largest_first():
+    assert SCRIPT.parse_time_steps("0.00075, 0.003,0.0015") == [0.003, 0.0015, 0.00075]
+
+
+@pytest.mark.parametrize("steps", [(0.003, 0.0015, 0.00075), (0.004, 0.001), (0.002, 0.003)])
+def test_richardson_recovers_the_intercept_of_an_error_linear_in_h(steps):
+    s0, c = 0.3, 170.0  # mm, mm/s: s(h) = s0 + c·h
+    assert SCRIPT.richardson(list(steps), [s0 + c * h for h in steps]) == pytest.approx(s0, abs=1e-12)
+
+
+def test_the_committed_drawer_case_reruns_exactly():
+    out = _study("time_step_slip.json")
+    committed = out["cases"]["drawer servo"]["runs"][0]
+    assert committed["time_step_s"] == 0.003
+    r = SCRIPT.run_case("drawer", "servo", 0.003, out["overlays"])
+    for key in ("success", "time_to_success_s", "max_slip_mm", "steps", "solved_slip_rate_mm_s",
+                "updated_slip_rate_mm_s"):
+        assert r[key] == committed[key], (key, r[key], committed[key])
+
+
+def _runs(out, label):
+    runs = out["cases"][label]["runs"]
+    return [r["max_slip_mm"] for r in runs], runs[0], out["cases"][label]["slip_h0_mm"]
+
+
+def test_limits_quotes_the_committed_study():
+    held, linear = _study("time_step_slip.json"), _study("time_step_slip_linear.json")
+    assert held["overlays"] == {} and linear["overlays"] == {"arm.command_interpolation": "linear"}
+    assert held["git_commit"] == linear["git_commit"] and "+dirty" not in held["git_commit"]
+    assert held["time_steps_s"] == linear["time_steps_s"] == [0.003, 0.0015, 0.00075]
+
+    def three(slips):
+        return f"{slips[0]}, {slips[1]} and {slips[2]} mm"
+
+    rs, rs3, rs0 = _runs(linear, "revolute_1 servo")
+    dr, _, dr0 = _runs(held, "drawer servo")
+    pb, pb3, _ = _runs(held, "pb5_3 servo")
+    tm, tm3, tm0 = _runs(linear, "revolute_1 tacman")
+    hs, hs3, hs0 = _runs(held, "revolute_1 servo")
+    tacman_rates = [r["solved_slip_rate_mm_s"] for r in linear["cases"]["revolute_1 tacman"]["runs"]]
+    expected = [
+        f"(at {held['git_commit'][:7]}; `docs/results/time_step_slip.json`",
+        f"the servo on `revolute_1` slips {three(rs)} ({rs0} mm at h → 0",
+        f"3 ms is {rs3['solved_slip_rate_mm_s']} mm/s (median); at the updated configuration it is "
+        f"{rs3['updated_slip_rate_mm_s']} mm/s",
+        f"drawer slip is the same kind: {three(dr)} ({dr0} mm at h → 0)",
+        f"`pb5_3` slips {three(pb)}, and its two rates at 3 ms are {pb3['solved_slip_rate_mm_s']} and "
+        f"{pb3['updated_slip_rate_mm_s']} mm/s",
+        f"Tac-Man on `revolute_1` with `linear` slips {three(tm)} ({tm0} mm at h → 0)",
+        f"({tacman_rates[0]}, {tacman_rates[1]} and {tacman_rates[2]} mm/s)",
+        f"`revolute_1` slip is {hs[0]}, {hs[1]} and {hs[2]} mm at h = 3, 1.5 and 0.75 ms, {hs0} mm at "
+        f"h → 0 (`docs/results/time_step_slip.json`), and its contact's own slip rate is "
+        f"{hs3['solved_slip_rate_mm_s']} mm/s at 3 ms",
+    ]
+    text = page_text("limits.md")
+    for fragment in expected:
+        assert fragment in text, fragment
+    # What the page concludes from them: the servo's door and drawer slip halves with h and goes to
+    # ~0 (the plant's), the playboard's does not, and the held reference keeps the ringing's part.
+    assert abs(rs0) < 0.01 and abs(dr0) < 0.01 and rs[0] / rs[1] == pytest.approx(2.0, abs=0.05)
+    assert abs(pb[0] - pb[2]) < 0.05 and hs0 > 0.5
+    assert rs3["updated_slip_rate_mm_s"] > 100 * rs3["solved_slip_rate_mm_s"]
+
+
+def test_tacman_with_the_held_reference_stalls_at_the_finer_steps_as_the_page_says():
+    held = _study("time_step_slip.json")
+    runs = held["cases"]["revolute_1 tacman"]["runs"]
+    assert [r["success"] for r in runs] == [True, False, False]
+    assert "Tac-Man stalls on `revolute_1` at 1.5 and 0.75 ms" in page_text("limits.md")
+
+
+def test_tacman_with_the_held_reference_stalls_at_1_5_ms_where_the_page_says():
+    m = re.search(r"`stalled` at ([0-9]+) % with ΔN at ([0-9.]+) mm, past α·e_n = ([0-9.]+) mm",
+                  page_text("limits.md"))
+    assert m, "docs/limits.md should say where Tac-Man stalls at 1.5 ms"
+    scenario = load_scenario("revolute_1", overlays=[{"plant_config.time_step": 0.0015}])
+    r = run_episode(scenario, "tacman", stop_on_success=True)
+    assert r["termination"] == "stalled" and round(100 * r["progress"]) == int(m.group(1)), r["progress"]
+    assert round(r["max_dN_mm"], 2) == float(m.group(2))
+    assert scenario.controller.alpha * scenario.controller.e_n * 1e3 == pytest.approx(float(m.group(3)))
