@@ -10,6 +10,7 @@ import pytest
 
 from doc_pages import page_text
 from scripts import load_script
+from tacman_drake.batch import store
 from tacman_drake.catalog import load_scenario
 from tacman_drake.evaluation import run_episode
 
@@ -109,3 +110,50 @@ def test_tacman_with_the_held_reference_stalls_at_1_5_ms_where_the_page_says():
     assert r["termination"] == "stalled" and round(100 * r["progress"]) == int(m.group(1)), r["progress"]
     assert round(r["max_dN_mm"], 2) == float(m.group(2))
     assert scenario.controller.alpha * scenario.controller.e_n * 1e3 == pytest.approx(float(m.group(3)))
+
+
+def _by_scenario(name, row=None):
+    return {r["scenario"]: r for r in store.read_jsonl(RESULTS / name, who="test")
+            if row is None or r.get("row") == row}
+
+
+def test_robustness_quotes_the_servo_at_the_finer_step():
+    """robustness.md's servo rows at a 1.5 ms plant step (with ``linear``), against the same
+    rows at 3 ms (records at 0f8b5e3): what the slip and 1.5× targets read with the drift halved."""
+    fine = {"ideal": _by_scenario("eval_paper_servo_linear_h1.5ms_c1a7212.jsonl"),
+            "camera": _by_scenario("eval_robust_servo_linear_h1.5ms_c1a7212.jsonl", "gelsight_mini")}
+    coarse = {"ideal": _by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
+              "camera": _by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini")}
+    names = sorted(fine["camera"])
+    overlay = {"arm.command_interpolation": "linear", "plant_config.time_step": 0.0015}
+    assert len(names) == 24 and sorted(fine["ideal"]) == names
+    assert all(r["overlay"] == overlay and r["git_commit"].startswith("c1a7212")
+               for kind in fine for r in fine[kind].values())
+
+    def ratios(rows):
+        return {k: rows["camera"][k]["time_to_success_s"] / rows["ideal"][k]["time_to_success_s"]
+                for k in names}
+
+    r_fine, r_coarse = ratios(fine), ratios(coarse)
+    over = [k for k in names if r_fine[k] > 1.5]
+    rigid = [k for k in names if not k.startswith("pb")]  # the drawers and the doors
+    halved = [fine["ideal"][k]["max_slip_mm"] / coarse["ideal"][k]["max_slip_mm"] for k in rigid]
+    slips = {k: fine["camera"][k]["max_slip_mm"] for k in names}
+    worst = max(slips, key=slips.get)
+    moved = max(abs(r_fine[k] - r_coarse[k]) for k in names if k.startswith("pb"))
+    expected = [
+        f"the servo {sum(r['success'] for r in fine['ideal'].values())}/24 on the ideal sensor and "
+        f"{sum(r['success'] for r in fine['camera'].values())}/24 through `gelsight_mini`",
+        f"drawer's and door's slip on the ideal sensor is {min(halved):.3f}–{max(halved):.3f} of its "
+        f"3 ms figure (`revolute_1` {coarse['ideal']['revolute_1']['max_slip_mm']} → "
+        f"{fine['ideal']['revolute_1']['max_slip_mm']} mm",
+        f"slip ≤ 1 mm on {sum(x <= 1.0 for x in slips.values())} of 24 (at most {slips[worst]} mm, "
+        f"`{worst}`; `revolute_1` {slips['revolute_1']} mm, 3 ms "
+        f"{coarse['camera']['revolute_1']['max_slip_mm']} mm)",
+        f"within 1.5× of its ideal time on {24 - len(over)} of 24 ("
+        + ", ".join(f"`{k}` {r_fine[k]:.2f}×" for k in over) + ")",
+        f"the playboards' camera cost moves by up to {moved:.2f}× between the two steps",
+    ]
+    text = page_text("robustness.md")
+    for fragment in expected:
+        assert fragment in text, fragment
