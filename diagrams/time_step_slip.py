@@ -15,7 +15,11 @@ grasp's settling + 0.1 s) it also evaluates, with the step's velocities v_n+1, t
 velocity relative to the left pad at the contact surface's centroid in the pad's plane twice: at
 the configuration the step was solved at (q_n, the centroid there) and at the updated one
 (q_n+1, same point). The first is the contact's own slip rate, what SAP's friction sees; the second
-differs from it by the position update's drift. The slip extrapolated to h → 0 is Richardson's
+differs from it by the position update's drift. That drift is predicted from the two trees'
+bias accelerations (J̇·v, with the step's velocities at q_n: what each tree's point does when its
+joints keep their speeds): the pad's point and the handle's part by ½·h²·Δa each step, a creep of
+½·h·|Δa| in the pad's plane (``bias_drift_rate_mm_s``); the arm joint turning fastest is recorded
+with its median speed. The slip extrapolated to h → 0 is Richardson's
 2·s(h/2) − s(h) from the two smallest steps. Prints one line per run and one line of strict JSON,
 writes the JSON to --out and a figure to --figure.
 
@@ -39,6 +43,7 @@ from tacman_drake.evaluation import run_episode
 from tacman_drake.gripper import reference_pad_body_name
 from tacman_drake.methods import parse_cases
 from tacman_drake.overlay import single_values
+from pydrake.multibody.tree import JacobianWrtVariable
 
 DEFAULT_CASES = "revolute_1:servo,revolute_1:tacman,pb5_3:servo,drawer:servo"
 DEFAULT_TIME_STEPS = "0.003,0.0015,0.00075"
@@ -77,7 +82,7 @@ class ContactRates:
     def __init__(self, scenario):
         self.scenario, self.h = scenario, scenario.plant_config.time_step
         self.t_pull = scenario.grasp.ramp_time + scenario.grasp.settle_time + PULL_AFTER_S
-        self.solved, self.updated = [], []
+        self.solved, self.updated, self.bias, self.joint_speeds = [], [], [], []
         self.previous = None  # (t, q, centroid) at the last plant step
         self.bodies = None
 
@@ -90,6 +95,18 @@ class ContactRates:
             V = plant.EvalBodySpatialVelocityInWorld(context, body)
             v.append(V.translational() + np.cross(V.rotational(), p_W - X.translation()))
         return (X_WP.rotation().inverse() @ (v[0] - v[1]))[1:]  # P's y, z: the pad's plane
+
+    def _bias(self, plant, context, p_W) -> np.ndarray:
+        """The handle's bias acceleration J̇·v at p_W less the pad's, in the pad's plane (m/s²)."""
+        W = plant.world_frame()
+        pad, handle = self.bodies
+        a = []
+        for body in (handle, pad):
+            p_B = plant.EvalBodyPoseInWorld(context, body).inverse() @ p_W
+            a.append(plant.CalcBiasTranslationalAcceleration(
+                context, JacobianWrtVariable.kV, body.body_frame(), p_B, W, W).ravel())
+        R_PW = plant.EvalBodyPoseInWorld(context, pad).rotation().inverse()
+        return (R_PW @ (a[0] - a[1]))[1:]
 
     def _centroid(self, plant, context):
         results = plant.get_contact_results_output_port().Eval(context)
@@ -109,6 +126,7 @@ class ContactRates:
                            plant.GetBodyByName("handle", o))
             self.pad_geometries = set(plant.GetCollisionGeometriesForBody(self.bodies[0]))
             self.scratch = plant.CreateDefaultContext()
+            self.arm_joints = [plant.GetJointByName(f"joint_{i}") for i in range(1, 8)]
         if self.previous is not None and self.previous[0] == t:
             return  # the same instant seen again after another system's update
         q, p_W = plant.GetPositions(context), self._centroid(plant, context)
@@ -118,13 +136,21 @@ class ContactRates:
             plant.SetVelocities(self.scratch, plant.GetVelocities(context))
             self.solved.append(self._relative(plant, self.scratch, prev[2]))
             self.updated.append(self._relative(plant, context, prev[2]))
+            self.bias.append(self._bias(plant, self.scratch, prev[2]))
+            self.joint_speeds.append([j.GetOneVelocity(context) for j in self.arm_joints])
         self.previous = (t, q.copy(), p_W)
 
     def summary(self) -> dict:
         solved, updated = np.asarray(self.solved), np.asarray(self.updated)
         if len(solved) == 0:
             raise ValueError("no plant step of the pull was seen in contact")
+        drift = 0.5 * self.h * np.linalg.norm(np.asarray(self.bias), axis=1)
+        speeds = np.median(np.abs(np.asarray(self.joint_speeds)), axis=0)
+        fastest = int(np.argmax(speeds))
         return {"steps": len(solved),
+                "bias_drift_rate_mm_s": round(float(np.median(drift)) * 1e3, 4),
+                "fastest_arm_joint": self.arm_joints[fastest].name(),
+                "fastest_arm_joint_speed_rad_s": round(float(speeds[fastest]), 3),
                 "solved_slip_rate_mm_s": round(float(np.median(np.linalg.norm(solved, axis=1))) * 1e3, 4),
                 "updated_slip_rate_mm_s": round(float(np.median(np.linalg.norm(updated, axis=1))) * 1e3, 4)}
 
@@ -165,12 +191,15 @@ def figure(out: dict, path: Path) -> None:
     a.legend(fontsize=8)
     x = np.arange(len(labels))
     first = [out["cases"][k]["runs"][0] for k in labels]
-    b.bar(x - 0.2, [r["solved_slip_rate_mm_s"] for r in first], 0.4,
-          label="at the solved configuration q_n (the contact's own)")
-    b.bar(x + 0.2, [r["updated_slip_rate_mm_s"] for r in first], 0.4,
-          label="at the updated configuration q_n+1")
+    b.bar(x - 0.27, [r["solved_slip_rate_mm_s"] for r in first], 0.27,
+          label="slip rate at the solved configuration q_n (the contact's own)")
+    b.bar(x, [r["updated_slip_rate_mm_s"] for r in first], 0.27,
+          label="slip rate at the updated configuration q_n+1")
+    if all("bias_drift_rate_mm_s" in r for r in first):
+        b.bar(x + 0.27, [r["bias_drift_rate_mm_s"] for r in first], 0.27,
+              label="drift predicted from the bias accelerations, ½·h·|Δa|")
     b.set_xticks(x, [k.replace(" ", "\n") for k in labels], fontsize=8)
-    b.set(ylabel="median slip rate in the pad's plane (mm/s)", yscale="log", ylim=(1e-3, 10.0),
+    b.set(ylabel="median rate in the pad's plane (mm/s)", yscale="log", ylim=(1e-4, 10.0),
           title=f"left pad, h = {first[0]['time_step_s'] * 1e3:g} ms, same velocities v_n+1")
     b.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
@@ -208,7 +237,9 @@ def main(argv=None) -> int:
             runs.append(r := run_case(name, method, h, overlays))
             print(f"{name} {method}, h = {h * 1e3:g} ms: {r['time_to_success_s']} s, "
                   f"slip {r['max_slip_mm']} mm; slip rate at q_n {r['solved_slip_rate_mm_s']} mm/s, at q_n+1 "
-                  f"{r['updated_slip_rate_mm_s']} mm/s ({r['wall_time_s']} s wall)", flush=True)
+                  f"{r['updated_slip_rate_mm_s']} mm/s, predicted drift {r['bias_drift_rate_mm_s']} mm/s; "
+                  f"{r['fastest_arm_joint']} at {r['fastest_arm_joint_speed_rad_s']} rad/s "
+                  f"({r['wall_time_s']} s wall)", flush=True)
         slips = [r["max_slip_mm"] for r in runs]
         h0 = round(richardson(steps, slips), 4) if all(r["success"] for r in runs) else None
         out["cases"][f"{name} {method}"] = {"runs": runs, "slip_h0_mm": h0}
