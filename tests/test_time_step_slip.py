@@ -72,6 +72,10 @@ def test_limits_quotes_the_committed_study():
     tacman_rates = [r["solved_slip_rate_mm_s"] for r in linear["cases"]["revolute_1 tacman"]["runs"]]
     expected = [
         f"(at {held['git_commit'][:7]}; `docs/results/time_step_slip.json`",
+        f"a creep of ½·h·|Δa| in the pad's plane) is {rs3['bias_drift_rate_mm_s']} mm/s. The arm's "
+        f"fastest joint is `{rs3['fastest_arm_joint']}`, at {rs3['fastest_arm_joint_speed_rad_s']} rad/s "
+        f"median",
+        f"its predicted drift is {tm3['bias_drift_rate_mm_s']} mm/s at 3 ms",
         f"the servo on `revolute_1` slips {three(rs)} ({rs0} mm at h → 0",
         f"3 ms is {rs3['solved_slip_rate_mm_s']} mm/s (median); at the updated configuration it is "
         f"{rs3['updated_slip_rate_mm_s']} mm/s",
@@ -92,6 +96,25 @@ def test_limits_quotes_the_committed_study():
     assert abs(rs0) < 0.01 and abs(dr0) < 0.01 and rs[0] / rs[1] == pytest.approx(2.0, abs=0.05)
     assert abs(pb[0] - pb[2]) < 0.05 and hs0 > 0.5
     assert rs3["updated_slip_rate_mm_s"] > 100 * rs3["solved_slip_rate_mm_s"]
+    # The bias accelerations predict the drift: on the door, where the contact's own rate is nil,
+    # half the updated configuration's rate (h·|Δa|) within 2 %; nothing for Tac-Man's slow pulls.
+    assert rs3["bias_drift_rate_mm_s"] == pytest.approx(0.5 * rs3["updated_slip_rate_mm_s"], rel=0.02)
+    assert tm3["bias_drift_rate_mm_s"] < 0.01 * rs3["bias_drift_rate_mm_s"]
+
+
+def test_the_drift_follows_the_arms_posture_as_the_page_says():
+    m = re.search(r'--set "arm\.base_xyz=(\[[^]]+\])" --set\s+arm\.command_interpolation=linear --json '
+                  r"--stop_on_success`; the default is `\[-0\.2, 0\.15,\s+0\.0\]`\) `revolute_1` slips "
+                  r"([0-9.]+) mm \(([0-9.]+) mm from the default base\)", page_text("limits.md"))
+    assert m, "docs/limits.md should quote revolute_1 with the arm's base moved"
+    assert load_scenario("revolute_1").arm.base_xyz == [-0.2, 0.15, 0.0]
+    default = _runs(_study("time_step_slip_linear.json"), "revolute_1 servo")[1]["max_slip_mm"]
+    assert float(m.group(3)) == default
+    near = run_episode(load_scenario("revolute_1", overlays=[f"arm.base_xyz={m.group(1)}",
+                                                                "arm.command_interpolation=linear"]),
+                       "servo", stop_on_success=True)
+    assert near["success"] and near["max_slip_mm"] == pytest.approx(float(m.group(2)), abs=0.005)
+    assert near["max_slip_mm"] < 0.7 * default
 
 
 def test_tacman_with_the_held_reference_stalls_at_the_finer_steps_as_the_page_says():
