@@ -7,18 +7,21 @@ is held at zero relative velocity *at q_n*; the pad's tree (the arm's seven join
 handle's (the door's hinge) then follow their own joint-space steps, which agree to first order
 in h and not to second, and nothing pulls the pad back afterwards (friction in SAP acts on
 velocities, not on positions). So the pad creeps over the handle at a rate proportional to h
-without any force along the creep: slip that no sensor could see and no contact would make.
+without any force along the creep: slip that the simulated markers cannot see (the gel does not
+shear) and that no real contact would make.
 
 For each case (object, method) and each plant time step h this runs the episode to success and
 keeps its record's ``max_slip_mm`` and time to success. At every plant step of the pull (from the
 grasp's settling + 0.1 s) it also evaluates, with the step's velocities v_n+1, the handle's
 velocity relative to the left pad at the contact surface's centroid in the pad's plane twice: at
-the configuration the step was solved at (q_n, the centroid there) and at the updated one
+the configuration the step was solved at (q_n, and the centroid of the contact surface that step
+solved: the plant's output ports are sampled) and at the updated one
 (q_n+1, same point). The first is the contact's own slip rate, what SAP's friction sees; the second
 differs from it by the position update's drift. That drift is predicted from the two trees'
 bias accelerations (J̇·v, with the step's velocities at q_n: what each tree's point does when its
 joints keep their speeds): the pad's point and the handle's part by ½·h²·Δa each step, a creep of
-½·h·|Δa| in the pad's plane (``bias_drift_rate_mm_s``); the arm joint turning fastest is recorded
+½·h·|Δa| in the pad's plane (``bias_drift_rate_mm_s``, the median; ``predicted_drift_mm``, summed
+over the pull's steps: what the drift alone would slip); the arm joint turning fastest is recorded
 with its median speed. The slip extrapolated to h → 0 is Richardson's
 2·s(h/2) − s(h) from the two smallest steps. Prints one line per run and one line of strict JSON,
 writes the JSON to --out and a figure to --figure.
@@ -83,7 +86,7 @@ class ContactRates:
         self.scenario, self.h = scenario, scenario.plant_config.time_step
         self.t_pull = scenario.grasp.ramp_time + scenario.grasp.settle_time + PULL_AFTER_S
         self.solved, self.updated, self.bias, self.joint_speeds = [], [], [], []
-        self.previous = None  # (t, q, centroid) at the last plant step
+        self.previous = None  # (t, q) at the last plant step
         self.bodies = None
 
     def _relative(self, plant, context, p_W) -> np.ndarray:
@@ -112,7 +115,8 @@ class ContactRates:
         results = plant.get_contact_results_output_port().Eval(context)
         for i in range(results.num_hydroelastic_contacts()):
             surface = results.hydroelastic_contact_info(i).contact_surface()
-            if {surface.id_M(), surface.id_N()} & self.pad_geometries:
+            ids = {surface.id_M(), surface.id_N()}
+            if ids & self.pad_geometries and ids & self.handle_geometries:
                 return surface.centroid()
         return None
 
@@ -125,30 +129,34 @@ class ContactRates:
             self.bodies = (plant.GetBodyByName(reference_pad_body_name(self.scenario.gel, "left"), g),
                            plant.GetBodyByName("handle", o))
             self.pad_geometries = set(plant.GetCollisionGeometriesForBody(self.bodies[0]))
+            self.handle_geometries = set(plant.GetCollisionGeometriesForBody(self.bodies[1]))
             self.scratch = plant.CreateDefaultContext()
             self.arm_joints = [plant.GetJointByName(f"joint_{i}") for i in range(1, 8)]
-        if self.previous is not None and self.previous[0] == t:
-            return  # the same instant seen again after another system's update
+        # The contact results after a step are the ones that step solved, at q_n (the plant's
+        # output ports are sampled): their centroid is the contact point at the solved configuration.
         q, p_W = plant.GetPositions(context), self._centroid(plant, context)
         prev = self.previous
-        if prev is not None and t >= self.t_pull and prev[2] is not None and abs(t - prev[0] - self.h) < 1e-9:
+        if prev is not None and t >= self.t_pull and p_W is not None and abs(t - prev[0] - self.h) < 1e-9:
             plant.SetPositions(self.scratch, prev[1])
             plant.SetVelocities(self.scratch, plant.GetVelocities(context))
-            self.solved.append(self._relative(plant, self.scratch, prev[2]))
-            self.updated.append(self._relative(plant, context, prev[2]))
-            self.bias.append(self._bias(plant, self.scratch, prev[2]))
+            self.solved.append(self._relative(plant, self.scratch, p_W))
+            self.updated.append(self._relative(plant, context, p_W))
+            self.bias.append(self._bias(plant, self.scratch, p_W))
             self.joint_speeds.append([j.GetOneVelocity(context) for j in self.arm_joints])
-        self.previous = (t, q.copy(), p_W)
+        self.previous = (t, q.copy())
 
     def summary(self) -> dict:
         solved, updated = np.asarray(self.solved), np.asarray(self.updated)
-        if len(solved) == 0:
-            raise ValueError("no plant step of the pull was seen in contact")
+        if len(solved) == 0:  # e.g. a pad without a hydroelastic surface (the distributed pad's cells)
+            return {"steps": 0, "bias_drift_rate_mm_s": None, "predicted_drift_mm": None,
+                    "fastest_arm_joint": None, "fastest_arm_joint_speed_rad_s": None,
+                    "solved_slip_rate_mm_s": None, "updated_slip_rate_mm_s": None}
         drift = 0.5 * self.h * np.linalg.norm(np.asarray(self.bias), axis=1)
         speeds = np.median(np.abs(np.asarray(self.joint_speeds)), axis=0)
         fastest = int(np.argmax(speeds))
         return {"steps": len(solved),
                 "bias_drift_rate_mm_s": round(float(np.median(drift)) * 1e3, 4),
+                "predicted_drift_mm": round(float(np.sum(drift)) * self.h * 1e3, 4),
                 "fastest_arm_joint": self.arm_joints[fastest].name(),
                 "fastest_arm_joint_speed_rad_s": round(float(speeds[fastest]), 3),
                 "solved_slip_rate_mm_s": round(float(np.median(np.linalg.norm(solved, axis=1))) * 1e3, 4),
@@ -179,7 +187,8 @@ def figure(out: dict, path: Path) -> None:
         ok = [r["success"] for r in c["runs"]]
         if c["slip_h0_mm"] is not None:
             a.plot([0.0, *h[::-1]], [c["slip_h0_mm"], *s[::-1]], "--", color=f"C{k}", alpha=0.5)
-        a.plot(h, s, "-", color=f"C{k}", alpha=0.5)
+        a.plot([x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y], "-", color=f"C{k}",
+               alpha=0.5)
         a.plot([x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y], "o", color=f"C{k}",
                label=label)
         if not all(ok):
@@ -191,13 +200,18 @@ def figure(out: dict, path: Path) -> None:
     a.legend(fontsize=8)
     x = np.arange(len(labels))
     first = [out["cases"][k]["runs"][0] for k in labels]
-    b.bar(x - 0.27, [r["solved_slip_rate_mm_s"] for r in first], 0.27,
-          label="slip rate at the solved configuration q_n (the contact's own)")
-    b.bar(x, [r["updated_slip_rate_mm_s"] for r in first], 0.27,
-          label="slip rate at the updated configuration q_n+1")
-    if all("bias_drift_rate_mm_s" in r for r in first):
-        b.bar(x + 0.27, [r["bias_drift_rate_mm_s"] for r in first], 0.27,
-              label="drift predicted from the bias accelerations, ½·h·|Δa|")
+    bars = [("solved_slip_rate_mm_s", "slip rate at the solved configuration q_n (the contact's own)"),
+            ("updated_slip_rate_mm_s", "slip rate at the updated configuration q_n+1"),
+            ("bias_drift_rate_mm_s", "drift predicted from the bias accelerations, ½·h·|Δa|")]
+    for j, (key, label) in enumerate(bars):
+        values = [r.get(key) for r in first]
+        if all(v is None for v in values):
+            continue  # (a record from before the field)
+        b.bar(x + (j - 1) * 0.27, [np.nan if v is None else v for v in values], 0.27, label=label,
+              color=f"C{j}")
+    for k, r in enumerate(first):
+        if not r["success"]:
+            b.text(k, 1.5e-4, "failed", ha="center", fontsize=8)
     b.set_xticks(x, [k.replace(" ", "\n") for k in labels], fontsize=8)
     b.set(ylabel="median rate in the pad's plane (mm/s)", yscale="log", ylim=(1e-4, 10.0),
           title=f"left pad, h = {first[0]['time_step_s'] * 1e3:g} ms, same velocities v_n+1")
