@@ -240,9 +240,10 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     try:
         simulator.AdvanceTo(watch.t_end)
     except Exception as e:  # noqa: BLE001 — a failed step ends the episode in an error record
-        if watch.user_error is not None:
-            raise watch.user_error from None  # the caller's monitor raised: theirs to see, not a record
-        watch.fail(failure_kind(e), e, float(view.context.get_time()))
+        if watch.user_error is None:
+            watch.fail(failure_kind(e), e, float(view.context.get_time()))
+    if watch.user_error is not None:  # the caller's callback raised: theirs to see, not a record
+        raise watch.user_error  # (outside the handler: its own cause and traceback, as it was)
     wall = time.perf_counter() - wall0
     if meshcat is not None:
         meshcat.StopRecording()

@@ -93,16 +93,20 @@ def test_plant_failure_mid_episode_is_an_error_record(method):
     assert record["command_finite"]
 
 
-@pytest.mark.parametrize("hook", ["monitor", "step_monitor"])
+@pytest.mark.parametrize("hook", ["monitor", "step_monitor", "progress"])
 def test_a_callers_monitor_exception_reaches_the_caller_not_a_record(hook):
     """A bug in the caller's own monitor is theirs to see: run_episode re-raises it as it is
-    instead of ending the episode in a simulator_error record."""
-    def broken(t, view):
+    (with its own cause) instead of ending the episode in a simulator_error record."""
+    def broken(t, *args):
         if t > 0.3:
-            raise KeyError("the caller's typo")
+            try:
+                {}["typo"]
+            except KeyError as e:
+                raise ValueError("the caller's bug") from e
 
-    with pytest.raises(KeyError, match="the caller's typo"):
+    with pytest.raises(ValueError, match="the caller's bug") as info:
         run_episode(load_scenario("drawer"), "preplanned", simulation_time=1.0, **{hook: broken})
+    assert isinstance(info.value.__cause__, KeyError)
 
 
 def test_controller_exception_is_an_error_record(monkeypatch):
