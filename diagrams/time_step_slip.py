@@ -20,8 +20,9 @@ solved: the plant's output ports are sampled) and at the updated one
 differs from it by the position update's drift. That drift is predicted from the two trees'
 bias accelerations (J̇·v, with the step's velocities at q_n: what each tree's point does when its
 joints keep their speeds): the pad's point and the handle's part by ½·h²·Δa each step, a creep of
-½·h·|Δa| in the pad's plane (``bias_drift_rate_mm_s``, the median; ``predicted_drift_mm``, summed
-over the pull's steps: what the drift alone would slip); the arm joint turning fastest is recorded
+½·h·|Δa| in the pad's plane (``bias_drift_rate_mm_s``, the median; ``predicted_drift_mm``, the
+steps' ½·h²·Δa summed as vectors in the pad's plane over the pull: what the drift alone would
+slip); the arm joint turning fastest is recorded
 with its median speed. The slip extrapolated to h → 0 is Richardson's
 2·s(h/2) − s(h) from the two smallest steps. Prints one line per run and one line of strict JSON,
 writes the JSON to --out and a figure to --figure.
@@ -156,7 +157,10 @@ class ContactRates:
         fastest = int(np.argmax(speeds))
         return {"steps": len(solved),
                 "bias_drift_rate_mm_s": round(float(np.median(drift)) * 1e3, 4),
-                "predicted_drift_mm": round(float(np.sum(drift)) * self.h * 1e3, 4),
+                # the drift's own displacement: its steps ½·h²·Δa summed as vectors in the pad's
+                # plane (ringing's back-and-forth cancels there, as it does in the slip)
+                "predicted_drift_mm": round(float(np.linalg.norm(
+                    0.5 * self.h ** 2 * np.sum(np.asarray(self.bias), axis=0))) * 1e3, 4),
                 "fastest_arm_joint": self.arm_joints[fastest].name(),
                 "fastest_arm_joint_speed_rad_s": round(float(speeds[fastest]), 3),
                 "solved_slip_rate_mm_s": round(float(np.median(np.linalg.norm(solved, axis=1))) * 1e3, 4),
