@@ -45,9 +45,9 @@ def test_the_committed_drawer_case_reruns_exactly():
     committed = out["cases"]["drawer servo"]["runs"][0]
     assert committed["time_step_s"] == 0.003
     r = SCRIPT.run_case("drawer", "servo", 0.003, out["overlays"])
-    for key in ("success", "time_to_success_s", "max_slip_mm", "steps", "solved_slip_rate_mm_s",
-                "updated_slip_rate_mm_s"):
-        assert r[key] == committed[key], (key, r[key], committed[key])
+    for key in committed:
+        if key not in ("wall_time_s", "git_commit"):  # (the run's own)
+            assert r[key] == committed[key], (key, r[key], committed[key])
 
 
 def _runs(out, label):
@@ -67,45 +67,57 @@ def test_limits_quotes_the_committed_study():
     rs, rs3, rs0 = _runs(linear, "revolute_1 servo")
     dr, _, dr0 = _runs(held, "drawer servo")
     pb, pb3, _ = _runs(held, "pb5_3 servo")
-    tm, tm3, tm0 = _runs(linear, "revolute_1 tacman")
-    hs, hs3, hs0 = _runs(held, "revolute_1 servo")
-    tacman_rates = [r["solved_slip_rate_mm_s"] for r in linear["cases"]["revolute_1 tacman"]["runs"]]
+    tm, tm3, _ = _runs(linear, "revolute_1 tacman")
+    hs, hs3, _ = _runs(held, "revolute_1 servo")
+
+    def drift(out, label):
+        return [r["predicted_drift_mm"] for r in out["cases"][label]["runs"]]
+
+    rsd, drd, pbd = drift(linear, "revolute_1 servo"), drift(held, "drawer servo"), drift(held, "pb5_3 servo")
+    tmd, hsd = drift(linear, "revolute_1 tacman"), drift(held, "revolute_1 servo")
+    tm_rest = [a - b for a, b in zip(tm, tmd)]
+    hs_rest = [a - b for a, b in zip(hs, hsd)]
     expected = [
         f"(at {held['git_commit'][:7]}; `docs/results/time_step_slip.json`",
-        f"a creep of ½·h·|Δa| in the pad's plane) is {rs3['bias_drift_rate_mm_s']} mm/s. The arm's "
-        f"fastest joint is `{rs3['fastest_arm_joint']}`, at {rs3['fastest_arm_joint_speed_rad_s']} rad/s "
-        f"median",
-        f"its predicted drift is {tm3['bias_drift_rate_mm_s']} mm/s at 3 ms",
         f"the servo on `revolute_1` slips {three(rs)} ({rs0} mm at h → 0",
         f"3 ms is {rs3['solved_slip_rate_mm_s']} mm/s (median); at the updated configuration it is "
         f"{rs3['updated_slip_rate_mm_s']} mm/s",
-        f"drawer slip is the same kind: {three(dr)} ({dr0} mm at h → 0)",
-        f"`pb5_3` slips {three(pb)}, and its two rates at 3 ms are {pb3['solved_slip_rate_mm_s']} and "
-        f"{pb3['updated_slip_rate_mm_s']} mm/s",
-        f"Tac-Man on `revolute_1` with `linear` slips {three(tm)} ({tm0} mm at h → 0)",
-        f"({tacman_rates[0]}, {tacman_rates[1]} and {tacman_rates[2]} mm/s)",
-        f"`revolute_1` slip is {hs[0]}, {hs[1]} and {hs[2]} mm at h = 3, 1.5 and 0.75 ms, {hs0} mm at "
-        f"h → 0 (`docs/results/time_step_slip.json`), and its contact's own slip rate is "
-        f"{hs3['solved_slip_rate_mm_s']} mm/s at 3 ms",
+        f"a creep of ½·h·|Δa| in the pad's plane) is {rs3['bias_drift_rate_mm_s']} mm/s. Summed over the "
+        f"pull as vectors in the pad's plane, it predicts {three(rsd)} of slip, 97 % of what the evaluator "
+        f"measures. The arm's fastest joint is `{rs3['fastest_arm_joint']}`, at "
+        f"{rs3['fastest_arm_joint_speed_rad_s']} rad/s median",
+        f"drawer slip is mostly the same: {three(dr)} ({dr0} mm at h → 0), of which the drift predicts "
+        f"{three(drd)}",
+        f"`pb5_3` slips {three(pb)}, the drift predicts {three(pbd)} of it, and its two rates at 3 ms are "
+        f"{pb3['solved_slip_rate_mm_s']} and {pb3['updated_slip_rate_mm_s']} mm/s",
+        f"Tac-Man on `revolute_1` with `linear` slips {three(tm)}. Its median drift rate is small "
+        f"({tm3['bias_drift_rate_mm_s']} mm/s",
+        f"summed over its moves the drift predicts {three(tmd)}. What is left, {min(tm_rest):.2f}–"
+        f"{max(tm_rest):.2f} mm at every step",
+        f"`revolute_1` slip is {three(hs)} at h = 3, 1.5 and 0.75 ms, not linear in h; "
+        f"the drift predicted below accounts for {three(hsd)} of it (`docs/results/time_step_slip.json`), "
+        f"and the contact's own slip rate is {hs3['solved_slip_rate_mm_s']} mm/s at 3 ms. What is left "
+        f"grows at the finer steps ({hs_rest[0]:.2f}, {hs_rest[1]:.2f} and {hs_rest[2]:.2f} mm)",
     ]
     text = page_text("limits.md")
     for fragment in expected:
         assert fragment in text, fragment
-    # What the page concludes from them: the servo's door and drawer slip halves with h and goes to
-    # ~0 (the plant's), the playboard's does not, and the held reference keeps the ringing's part.
+    # What the page concludes from them. With linear the door's slip halves with h, goes to ~0 and is
+    # the drift the bias accelerations predict (97 % at each step); the contact itself sticks. The
+    # drawer's goes to ~0 too, the playboard's does not move with h. Tac-Man's remainder after the
+    # drift is the same at every step (the contact's own); the held reference's is not.
     assert abs(rs0) < 0.01 and abs(dr0) < 0.01 and rs[0] / rs[1] == pytest.approx(2.0, abs=0.05)
-    assert abs(pb[0] - pb[2]) < 0.05 and hs0 > 0.5
+    assert all(round(d / s, 2) == 0.97 for d, s in zip(rsd, rs))
     assert rs3["updated_slip_rate_mm_s"] > 100 * rs3["solved_slip_rate_mm_s"]
-    # The bias accelerations predict the drift: on the door, where the contact's own rate is nil,
-    # half the updated configuration's rate (h·|Δa|) within 2 %; nothing for Tac-Man's slow pulls.
-    assert rs3["bias_drift_rate_mm_s"] == pytest.approx(0.5 * rs3["updated_slip_rate_mm_s"], rel=0.02)
-    assert tm3["bias_drift_rate_mm_s"] < 0.01 * rs3["bias_drift_rate_mm_s"]
+    assert abs(pb[0] - pb[2]) < 0.05 and max(pbd) < 0.2 * min(pb)
+    assert max(tm_rest) - min(tm_rest) < 0.02 and hs_rest[2] > 2 * hs_rest[0]
 
 
 def test_the_drift_follows_the_arms_posture_as_the_page_says():
-    m = re.search(r'--set "arm\.base_xyz=(\[[^]]+\])" --set\s+arm\.command_interpolation=linear --json '
-                  r"--stop_on_success`; the default is `\[-0\.2, 0\.15,\s+0\.0\]`\) `revolute_1` slips "
-                  r"([0-9.]+) mm \(([0-9.]+) mm from the default base\)", page_text("limits.md"))
+    m = re.search(r'--set\s+"arm\.base_xyz=(\[[^]]+\])"\s+--set\s+arm\.command_interpolation=linear'
+                  r"\s+--json\s+--stop_on_success`; the default is `\[-0\.2, 0\.15,\s+0\.0\]`\) "
+                  r"`revolute_1` slips "
+                  r"([0-9.]+) mm\s+\(([0-9.]+) mm from the default base\)", page_text("limits.md"))
     assert m, "docs/limits.md should quote revolute_1 with the arm's base moved"
     assert load_scenario("revolute_1").arm.base_xyz == [-0.2, 0.15, 0.0]
     default = _runs(_study("time_step_slip_linear.json"), "revolute_1 servo")[1]["max_slip_mm"]
