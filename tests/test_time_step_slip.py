@@ -94,6 +94,8 @@ def test_limits_quotes_the_committed_study():
         f"({tm3['bias_drift_rate_mm_s']} mm/s",
         f"summed over its moves the drift predicts {three(tmd)}. What is left, {min(tm_rest):.2f}–"
         f"{max(tm_rest):.2f} mm at every step",
+        f"the rates at 3 ms are {tm3['solved_slip_rate_mm_s']} mm/s against the servo's "
+        f"{rs3['solved_slip_rate_mm_s']} mm/s",
         f"`revolute_1` slip is {three(hs)} at h = 3, 1.5 and 0.75 ms, not linear in h; "
         f"the drift predicted below accounts for {three(hsd)} of it (`docs/results/time_step_slip.json`), "
         f"and the contact's own slip rate is {hs3['solved_slip_rate_mm_s']} mm/s at 3 ms. What is left "
