@@ -135,16 +135,18 @@ class ContactRates:
             self.arm_joints = [plant.GetJointByName(f"joint_{i}") for i in range(1, 8)]
         # The contact results after a step are the ones that step solved, at q_n (the plant's
         # output ports are sampled): their centroid is the contact point at the solved configuration.
-        q, p_W = plant.GetPositions(context), self._centroid(plant, context)
         prev = self.previous
-        if prev is not None and t >= self.t_pull and p_W is not None and abs(t - prev[0] - self.h) < 1e-9:
+        p_W = None
+        if prev is not None and t >= self.t_pull and abs(t - prev[0] - self.h) < 1e-9:
+            p_W = self._centroid(plant, context)
+        if p_W is not None:
             plant.SetPositions(self.scratch, prev[1])
             plant.SetVelocities(self.scratch, plant.GetVelocities(context))
             self.solved.append(self._relative(plant, self.scratch, p_W))
             self.updated.append(self._relative(plant, context, p_W))
             self.bias.append(self._bias(plant, self.scratch, p_W))
             self.joint_speeds.append([j.GetOneVelocity(context) for j in self.arm_joints])
-        self.previous = (t, q.copy())
+        self.previous = (t, plant.GetPositions(context).copy())
 
     def summary(self) -> dict:
         solved, updated = np.asarray(self.solved), np.asarray(self.updated)
@@ -152,7 +154,8 @@ class ContactRates:
             return {"steps": 0, "bias_drift_rate_mm_s": None, "predicted_drift_mm": None,
                     "fastest_arm_joint": None, "fastest_arm_joint_speed_rad_s": None,
                     "solved_slip_rate_mm_s": None, "updated_slip_rate_mm_s": None}
-        drift = 0.5 * self.h * np.linalg.norm(np.asarray(self.bias), axis=1)
+        bias = np.asarray(self.bias)
+        drift = 0.5 * self.h * np.linalg.norm(bias, axis=1)
         speeds = np.median(np.abs(np.asarray(self.joint_speeds)), axis=0)
         fastest = int(np.argmax(speeds))
         return {"steps": len(solved),
@@ -160,7 +163,7 @@ class ContactRates:
                 # the drift's own displacement: its steps ½·h²·Δa summed as vectors in the pad's
                 # plane (ringing's back-and-forth cancels there, as it does in the slip)
                 "predicted_drift_mm": round(float(np.linalg.norm(
-                    0.5 * self.h ** 2 * np.sum(np.asarray(self.bias), axis=0))) * 1e3, 4),
+                    0.5 * self.h ** 2 * np.sum(bias, axis=0))) * 1e3, 4),
                 "fastest_arm_joint": self.arm_joints[fastest].name(),
                 "fastest_arm_joint_speed_rad_s": round(float(speeds[fastest]), 3),
                 "solved_slip_rate_mm_s": round(float(np.median(np.linalg.norm(solved, axis=1))) * 1e3, 4),
@@ -191,10 +194,9 @@ def figure(out: dict, path: Path) -> None:
         ok = [r["success"] for r in c["runs"]]
         if c["slip_h0_mm"] is not None:
             a.plot([0.0, *h[::-1]], [c["slip_h0_mm"], *s[::-1]], "--", color=f"C{k}", alpha=0.5)
-        a.plot([x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y], "-", color=f"C{k}",
-               alpha=0.5)
-        a.plot([x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y], "o", color=f"C{k}",
-               label=label)
+        h_ok, s_ok = [x for x, y in zip(h, ok) if y], [v for v, y in zip(s, ok) if y]
+        a.plot(h_ok, s_ok, "-", color=f"C{k}", alpha=0.5)
+        a.plot(h_ok, s_ok, "o", color=f"C{k}", label=label)
         if not all(ok):
             a.plot([x for x, y in zip(h, ok) if not y], [v for v, y in zip(s, ok) if not y], "x",
                    color=f"C{k}", ms=9, label=f"{label}: failed (slip when it ended)")

@@ -92,8 +92,6 @@ def method_names(*, tactile: Optional[bool] = None) -> tuple:
     return tuple(n for n, m in _REGISTRY.items() if tactile is None or m.tactile == tactile)
 
 
-# -- the built-in methods ----------------------------------------------------------------------
-
 def parse_cases(text: str) -> list:
     """``NAME:METHOD,...`` (a study's ``--cases``) → [(scenario name, method name)]; ValueError
     names the malformed entry (no colon, an empty name, a method not registered)."""
@@ -108,6 +106,9 @@ def parse_cases(text: str) -> list:
         raise ValueError("--cases is empty")
     return cases
 
+
+
+# -- the built-in methods ----------------------------------------------------------------------
 
 def _build_tacman(scenario, X_WG0):
     from tacman_drake.controller import TacManController

@@ -13,9 +13,8 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from doc_pages import page_text
+from doc_pages import committed_records, missing_quotes, records_by_scenario
 from scripts import load_script
-from tacman_drake.batch import store
 from tacman_drake.catalog import load_scenario
 from tacman_drake.scenario import ScenarioError
 from tacman_drake.station import MakeTacManStation, station_info
@@ -153,27 +152,17 @@ def test_limits_quotes_the_committed_study():
         f"{max(carried) * 1e-6 * k_s:.2f} N at k_s = {k_s:g} N/m, while the handle slides "
         f"{min(along):.2f}–{max(along):.2f} mm along it",
     ]
-    text = page_text("limits.md")
-    for fragment in expected:
-        assert fragment in text, fragment
-
-
-def _records(name):
-    return store.read_jsonl(ROOT / "docs" / "results" / name, who="test")
-
-
-def _by_scenario(name, row=None):
-    """One method's records of a file by scenario (of one robust row, if given)."""
-    return {r["scenario"]: r for r in _records(name) if row is None or r.get("row") == row}
+    missing = missing_quotes("limits.md", expected)
+    assert not missing, missing
 
 
 def test_robustness_quotes_the_servo_with_the_interpolated_reference():
     """robustness.md's figures for the servo with ``linear`` come from its records at 0f8b5e3,
     against the held reference's (the paper suite at f12917c, the camera row at 9f42000)."""
-    ideal = {"linear": _by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
-             "hold": _by_scenario("eval_paper_servo_f12917c.jsonl")}
-    camera = {"linear": _by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini"),
-              "hold": _by_scenario("eval_robust_servo_9f42000.jsonl", "gelsight_mini")}
+    ideal = {"linear": records_by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
+             "hold": records_by_scenario("eval_paper_servo_f12917c.jsonl")}
+    camera = {"linear": records_by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini"),
+              "hold": records_by_scenario("eval_robust_servo_9f42000.jsonl", "gelsight_mini")}
     names = sorted(camera["linear"])
     linear = [*camera["linear"].values(), *(ideal["linear"][k] for k in names)]
     assert len(names) == 24 and all(r["overlay"] == {"arm.command_interpolation": "linear"} for r in linear)
@@ -201,25 +190,24 @@ def test_robustness_quotes_the_servo_with_the_interpolated_reference():
         f"the playboards' median slip through the camera rises to {lin['pb_median']} mm from "
         f"{hold['pb_median']} mm",
     ]
-    text = page_text("robustness.md")
-    for fragment in expected:
-        assert fragment in text, fragment
+    missing = missing_quotes("robustness.md", expected)
+    assert not missing, missing
 
 
 def test_robustness_quotes_tacman_and_the_smoke_suite_with_the_interpolated_reference():
     """The smoke suite with ``linear`` against the held reference's committed records (which the
     same commit reproduces), and Tac-Man's gelsight_mini_averaged row with it against the held
     row (29a6686), as robustness.md quotes them."""
-    smoke = _records("eval_smoke_linear_0f8b5e3.jsonl")
+    smoke = committed_records("eval_smoke_linear_0f8b5e3.jsonl")
     held = {(r["method"], r["scenario"]): r for name, method in (("eval_smoke_b62a609.jsonl", "tacman"),
                                                                   ("eval_smoke_servo_b9117a9.jsonl", "servo"))
-            for r in _records(name) if r["method"] == method}
+            for r in committed_records(name) if r["method"] == method}
     ratio = {m: [r["time_to_success_s"] / held[(m, r["scenario"])]["time_to_success_s"]
                  for r in smoke if r["method"] == m and r["success"]] for m in ("tacman", "servo")}
     assert len(ratio["tacman"]) == 6 and len(ratio["servo"]) == 6
     door = {r["method"]: r for r in smoke if r["scenario"] == "revolute_0"}["tacman"]
-    row = _by_scenario("eval_robust_tacman_linear_0f8b5e3.jsonl", "gelsight_mini_averaged")
-    old = _by_scenario("eval_robust_tacman_averaged.jsonl", "gelsight_mini_averaged")
+    row = records_by_scenario("eval_robust_tacman_linear_0f8b5e3.jsonl", "gelsight_mini_averaged")
+    old = records_by_scenario("eval_robust_tacman_averaged.jsonl", "gelsight_mini_averaged")
     assert len(row) == 24
     assert all(r["overlay"]["arm.command_interpolation"] == "linear" for r in row.values())
 
@@ -239,20 +227,19 @@ def test_robustness_quotes_tacman_and_the_smoke_suite_with_the_interpolated_refe
         f"({100 * old['pb5_3']['sr_w']:.2f} %)",
         f"the others succeed at {min(others):.2f}–{max(others):.2f}× their held times",
     ]
-    text = page_text("robustness.md")
-    for fragment in expected:
-        assert fragment in text, fragment
+    missing = missing_quotes("robustness.md", expected)
+    assert not missing, missing
 
 
-def test_the_held_reference_reproduces_the_committed_smoke_records():
+def test_the_held_reference_reproduces_the_committed_smokecommitted_records():
     """With ``hold`` (the default) the commit that added ``linear`` reproduces the tactile
     methods' committed smoke records in every field but the run's own (commit, wall time, RTF,
     the scenario hash, which counts the new field)."""
     volatile = {"git_commit", "wall_time_s", "rtf", "scenario_hash", "key", "overlay"}
-    rerun = _records("eval_smoke_hold_0f8b5e3.jsonl")
+    rerun = committed_records("eval_smoke_hold_0f8b5e3.jsonl")
     held = {(r["method"], r["scenario"]): r for name, method in (("eval_smoke_b62a609.jsonl", "tacman"),
                                                                   ("eval_smoke_servo_b9117a9.jsonl", "servo"))
-            for r in _records(name) if r["method"] == method}
+            for r in committed_records(name) if r["method"] == method}
     assert len(rerun) == 12 and {r["git_commit"][:7] for r in rerun} == {"0f8b5e3"}
     for r in rerun:
         old = held[(r["method"], r["scenario"])]

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from tacman_drake.batch import store
 from tacman_drake.batch.suite import ROBUST_ROWS
-from doc_pages import page_text
+from doc_pages import committed_records as _records, page_text
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -31,12 +30,6 @@ TACMAN_ROBUST = ("eval_robust_tacman.jsonl", "eval_robust_sensor_tacman.jsonl",
                  "eval_robust_tacman_averaged.jsonl")
 TACMAN_PAPER = "eval_paper_tacman_10a4cfb.jsonl"
 AVERAGED_ROWS = ("noise_2zeta_averaged", "noise_1zeta_averaged", "gelsight_mini_averaged")
-
-
-def _records(name):
-    path = RESULTS / name
-    assert path.is_file(), f"the quoted records {name} are not committed in docs/results/"
-    return store.read_jsonl(path, who="test")
 
 
 def _latest(names):

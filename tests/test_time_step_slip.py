@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from doc_pages import page_text
+from doc_pages import missing_quotes, page_text, records_by_scenario
 from scripts import load_script
-from tacman_drake.batch import store
 from tacman_drake.catalog import load_scenario
 from tacman_drake.evaluation import run_episode
 
@@ -101,9 +100,8 @@ def test_limits_quotes_the_committed_study():
         f"and the contact's own slip rate is {hs3['solved_slip_rate_mm_s']} mm/s at 3 ms. What is left "
         f"grows at the finer steps ({hs_rest[0]:.2f}, {hs_rest[1]:.2f} and {hs_rest[2]:.2f} mm)",
     ]
-    text = page_text("limits.md")
-    for fragment in expected:
-        assert fragment in text, fragment
+    missing = missing_quotes("limits.md", expected)
+    assert not missing, missing
     # What the page concludes from them. With linear the door's slip halves with h, goes to ~0 and is
     # the drift the bias accelerations predict (97 % at each step); the contact itself sticks. The
     # drawer's goes to ~0 too, the playboard's does not move with h. Tac-Man's remainder after the
@@ -149,18 +147,13 @@ def test_tacman_with_the_held_reference_stalls_at_1_5_ms_where_the_page_says():
     assert scenario.controller.alpha * scenario.controller.e_n * 1e3 == pytest.approx(float(m.group(3)))
 
 
-def _by_scenario(name, row=None):
-    return {r["scenario"]: r for r in store.read_jsonl(RESULTS / name, who="test")
-            if row is None or r.get("row") == row}
-
-
 def test_robustness_quotes_the_servo_at_the_finer_step():
     """robustness.md's servo rows at a 1.5 ms plant step (with ``linear``), against the same
     rows at 3 ms (records at 0f8b5e3): what the slip and 1.5× targets read with the drift halved."""
-    fine = {"ideal": _by_scenario("eval_paper_servo_linear_h1.5ms_c1a7212.jsonl"),
-            "camera": _by_scenario("eval_robust_servo_linear_h1.5ms_c1a7212.jsonl", "gelsight_mini")}
-    coarse = {"ideal": _by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
-              "camera": _by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini")}
+    fine = {"ideal": records_by_scenario("eval_paper_servo_linear_h1.5ms_c1a7212.jsonl"),
+            "camera": records_by_scenario("eval_robust_servo_linear_h1.5ms_c1a7212.jsonl", "gelsight_mini")}
+    coarse = {"ideal": records_by_scenario("eval_paper_servo_linear_0f8b5e3.jsonl"),
+              "camera": records_by_scenario("eval_robust_servo_linear_0f8b5e3.jsonl", "gelsight_mini")}
     names = sorted(fine["camera"])
     overlay = {"arm.command_interpolation": "linear", "plant_config.time_step": 0.0015}
     assert len(names) == 24 and sorted(fine["ideal"]) == names
@@ -191,6 +184,11 @@ def test_robustness_quotes_the_servo_at_the_finer_step():
         + ", ".join(f"`{k}` {r_fine[k]:.2f}×" for k in over) + ")",
         f"the playboards' camera cost moves by up to {moved:.2f}× between the two steps",
     ]
-    text = page_text("robustness.md")
-    for fragment in expected:
-        assert fragment in text, fragment
+    missing = missing_quotes("robustness.md", expected)
+    assert not missing, missing
+
+
+def test_replot_draws_the_figure_from_a_committed_study_and_runs_nothing(tmp_path):
+    out = tmp_path / "replot.png"
+    assert SCRIPT.main(["--replot", str(RESULTS / "time_step_slip.json"), "--figure", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
