@@ -42,6 +42,7 @@ from tacman_drake.tactile import (
     markers_in_G,
     read_new_frames,
     regulate_squeeze,
+    scenario_method_arguments,
 )
 
 # Stage, Termination and CONSTRAINT_NAMES live in tacman_drake.schema (pydrake-free, one definition);
@@ -133,6 +134,15 @@ class TacManController(TactileMethod):
         self._r = r / np.linalg.norm(r)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "TacManController":
+        """The controller a scenario describes: its ``controller`` bounds and gains, its grasp
+        (force, ramp, settle) and its gel's marker count, with the scenario's perturbations
+        resolved as the station built from it resolves them (what ``build_episode_diagram``
+        plugs in)."""
+        scenario, kwargs = scenario_method_arguments(scenario)
+        return cls(scenario.controller, **kwargs)
 
     @property
     def params(self) -> TacManParams:

@@ -113,17 +113,13 @@ def parse_cases(text: str) -> list:
 def _build_tacman(scenario, X_WG0):
     from tacman_drake.controller import TacManController
 
-    return TacManController(scenario.controller, grasp_force=scenario.grasp.force,
-                            ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
-                            n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
+    return TacManController.from_scenario(scenario)
 
 
 def _build_servo(scenario, X_WG0):
     from tacman_drake.servo import TacManServo
 
-    return TacManServo(scenario.controller, scenario.servo, grasp_force=scenario.grasp.force,
-                       ramp_time=scenario.grasp.ramp_time, settle_time=scenario.grasp.settle_time,
-                       n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
+    return TacManServo.from_scenario(scenario)
 
 
 def _servo_station(scenario):

@@ -66,6 +66,7 @@ from tacman_drake.tactile import (
     markers_in_G,
     read_new_frames,
     regulate_squeeze,
+    scenario_method_arguments,
 )
 
 POSE_HORIZON = 0.5
@@ -232,6 +233,16 @@ class TacManServo(TactileMethod):
         self.declare_field_output("servo_state", "servo")
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
+
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "TacManServo":
+        """The servo a scenario describes: its ``controller`` bounds, its ``servo`` gains, its
+        grasp (force, ramp, settle) and its gel's marker count, with the scenario's perturbations
+        resolved as the station built from it resolves them (what ``build_episode_diagram``
+        plugs in; the station for the servo is built from :func:`servo_scenario`)."""
+        scenario, kwargs = scenario_method_arguments(scenario)
+        return cls(scenario.controller, scenario.servo, **kwargs)
 
     @property
     def params(self) -> ServoParams:

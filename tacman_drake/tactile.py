@@ -135,6 +135,20 @@ class FramesField(Field):
                 and all(X is None or type(X) is RigidTransform for X in value.X_GS))
 
 
+def scenario_method_arguments(scenario) -> tuple:
+    """(resolved scenario, the keyword arguments every tactile method takes from it): the grasp
+    (``grasp.force`` N per pad, ``grasp.ramp_time`` s, ``grasp.settle_time`` s) and the gel's
+    marker count, from ``scenario`` with its ``perturb`` block and sensor profile resolved
+    (:func:`~tacman_drake.perturb.resolve_scenario`; a resolved scenario as it is), as the
+    station built from the same scenario resolves it."""
+    from tacman_drake.perturb import resolve_scenario
+
+    scenario, _ = resolve_scenario(scenario)
+    return scenario, dict(grasp_force=scenario.grasp.force, ramp_time=scenario.grasp.ramp_time,
+                          settle_time=scenario.grasp.settle_time,
+                          n_markers=scenario.gel.marker_rows * scenario.gel.marker_cols)
+
+
 TACTILE_INPUTS = ("markers_left", "markers_right", "X_GS_left", "X_GS_right", "X_WG_measured",
                   "frame_stamp_left", "frame_stamp_right")
 """The tactile methods' input ports, in declaration order."""

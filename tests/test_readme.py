@@ -168,3 +168,50 @@ def test_the_scenario_example_loads_and_its_errors_are_as_shown(tmp_path):
             assert shown in str(e)
         else:
             raise AssertionError(f"{body!r} loaded")
+
+
+def test_the_quick_start_wiring_is_build_episode_diagrams():
+    """The README's diagram, with a scenario whose grasp, perturbation and sensor differ from the
+    defaults, drives the controller exactly as ``build_episode_diagram`` does: the same state
+    vector after 1 s (grasp ramp, squeeze and the first pull), bit for bit."""
+    import numpy as np
+
+    from tacman_drake.catalog import load_scenario
+    from tacman_drake.evaluation import build_episode_diagram
+    from pydrake.systems.analysis import Simulator
+
+    overlays = ["grasp.force=12", "grasp.ramp_time=0.5", "perturb.direction_deg=30",
+                "sensor.profile=gelsight_mini"]
+    m = re.search(r"^```python\n(.*?)^```", _section("Quick start: your own diagram"), re.S | re.M)
+    code = m.group(1)
+    assert 'load_scenario("drawer")' in code and "simulator.AdvanceTo(15.0)" in code
+    code = code.replace('load_scenario("drawer")', f'load_scenario("drawer", overlays={overlays!r})')
+    code = code.split("simulator.AdvanceTo(15.0)")[0] + "simulator.AdvanceTo(1.0)\n"
+    ns = {}
+    exec(compile(code, "README quick start", "exec"), ns)
+    readme = ns["tacman"].GetOutputPort("state").Eval(ns["tacman"].GetMyContextFromRoot(
+        ns["simulator"].get_context()))
+
+    diagram, _, controller, _ = build_episode_diagram(load_scenario("drawer", overlays=overlays), "tacman")
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(1.0)
+    built = controller.GetOutputPort("state").Eval(controller.GetMyContextFromRoot(simulator.get_context()))
+    assert np.array_equal(readme, built, equal_nan=True)
+    force = ns["tacman"].GetOutputPort("grasp_force").Eval(
+        ns["tacman"].GetMyContextFromRoot(ns["simulator"].get_context()))
+    assert force[0] <= 12.0  # the scenario's squeeze, not the default 16 N
+
+
+def test_the_architecture_pages_method_example_runs():
+    """docs/architecture.md's "adding a fifth method" script, run as it stands: it registers a
+    method, runs an episode with it and prints the record's termination and progress."""
+    import subprocess
+    import sys
+
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    blocks = [b for b in re.findall(r"^```python\n(.*?)^```", text, re.S | re.M) if "register_method(" in b]
+    assert len(blocks) == 1, "one method-registration script in docs/architecture.md"
+    proc = subprocess.run([sys.executable, "-c", blocks[0]], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    termination, progress = proc.stdout.split()[-2:]
+    assert termination == "completed" and abs(float(progress)) < 1e-3, proc.stdout

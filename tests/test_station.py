@@ -372,3 +372,19 @@ def test_monitor_sees_every_sample_and_the_state_the_record_reports():
     assert [c for _, c, _ in seen] == pytest.approx(times)  # the context is at the sample's time
     assert ObjectKinematics(scenario.object).progress(seen[-1][2]) == pytest.approx(record["progress"],
                                                                                    abs=1e-5)
+
+
+def test_the_architecture_page_lists_every_station_port(drawer_station):
+    # docs/architecture.md's port table names every port a user can connect (a user wiring a
+    # method by hand learns its inputs there: the frame stamps were missing once).
+    import re
+
+    from doc_pages import DOCS
+
+    _, station, _ = drawer_station
+    text = (DOCS / "architecture.md").read_text(encoding="utf-8")
+    table = "\n".join(line for line in text.splitlines() if line.startswith("| `"))
+    listed = set(re.findall(r"`([A-Za-z_]+)`", table))
+    ports = ({station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+             | {station.get_input_port(i).get_name() for i in range(station.num_input_ports())})
+    assert ports <= listed, sorted(ports - listed)
