@@ -137,7 +137,8 @@ def _yaml_path(name: str) -> Path:
 def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
               data: Optional[str] = None) -> Scenario:
     """``base`` with one YAML document (a file or text) laid over it by ``yaml_load_typed(...,
-    defaults=base)``; an empty or comment-only document leaves ``base`` as it is. ScenarioError
+    defaults=base)``; an empty or comment-only text (``data``) leaves ``base`` as it is, an empty
+    or comment-only file is an error. ScenarioError
     names ``source`` and the field (the schema check names the dotted path of the first unknown
     field or ill-typed scalar before Drake's loader sees the document)."""
     import yaml
@@ -151,10 +152,18 @@ def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
         raise ScenarioError(f"{source}: cannot read it ({e.strerror or e})") from None
     try:
         raw = yaml.load(text, Loader=_unique_key_loader())
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{source}: malformed YAML: {e}") from None
+    except yaml.YAMLError as e:  # one line: where, what (PyYAML's own text spans several)
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        what = " ".join(str(getattr(e, "problem", None) or e).split())
+        context = getattr(e, "context", None)
+        raise ScenarioError(f"{source}: malformed YAML{where}: {what}"
+                            + (f" ({' '.join(context.split())})" if context else "")) from None
     except _DuplicateKey as e:
         raise ScenarioError(f"{source}: {e}") from None
+    if raw is None and filename is not None:  # a file with nothing in it is a mistake, not the drawer
+        raise ScenarioError(f"{source}: an empty scenario file (no fields: name at least one, e.g. "
+                            "'name: my_drawer')")
     try:
         check_tree({} if raw is None else raw, Scenario, "")
     except ScenarioError as e:

@@ -33,7 +33,7 @@ def _number(kind, test, what):
 POSITIVE = _number(float, lambda v: v > 0, "a finite number > 0")
 NON_NEGATIVE = _number(float, lambda v: v >= 0, "a finite number >= 0")
 COUNT = _number(int, lambda v: v >= 1, "an integer >= 1")
-DEPTH = _number(int, lambda v: v >= 0, "an integer >= 0")
+NATURAL = _number(int, lambda v: v >= 0, "an integer >= 0")  # a seed, a depth
 PORT = _number(int, lambda v: 0 <= v <= 65535, "a port number 0-65535")
 
 def _cmd_scenarios(args) -> int:
@@ -107,8 +107,12 @@ def _cmd_run(args) -> int:
 
     scenario = _load(args)
     progress = None if args.quiet else stderr_progress(f"{scenario.name}/{args.method}")
-    record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress,
-                         stop_on_success=args.stop_on_success, log_path=args.log, html_path=args.html)
+    try:
+        record = run_episode(scenario, args.method, simulation_time=args.simulation_time, progress=progress,
+                             stop_on_success=args.stop_on_success, log_path=args.log, html_path=args.html)
+    finally:
+        if progress is not None:
+            progress.close()  # an episode that ended early leaves the bar's line open
     if args.json:
         print(json_line(record))
     else:
@@ -263,9 +267,14 @@ def _cmd_station(args) -> int:
 
     scenario = _load(args)
     T = args.simulation_time if args.simulation_time is not None else scenario.run.simulation_time
-    record = run_lcm_station(scenario, args.lcm, simulation_time=T, stop_on_success=args.stop_on_success,
-                             wait=args.wait, realtime_rate=args.realtime_rate, lockstep=args.lockstep,
-                             progress=None if args.quiet else stderr_progress(f"{scenario.name}/station"))
+    progress = None if args.quiet else stderr_progress(f"{scenario.name}/station")
+    try:
+        record = run_lcm_station(scenario, args.lcm, simulation_time=T, stop_on_success=args.stop_on_success,
+                                 wait=args.wait, realtime_rate=args.realtime_rate, lockstep=args.lockstep,
+                                 progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
     print(json_line(record))
     return 0 if record["success"] else 1
 
@@ -329,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="built-in scenario name (see `tacman-drake scenarios`) or a YAML path "
                             "(default: drawer)")
         p.add_argument("--time_step", type=POSITIVE, default=None, help="override plant time step, s")
-        p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed")
+        p.add_argument("--seed", type=NATURAL, default=None, help="episode and sensor-noise seed")
         p.add_argument("--simulation_time", type=POSITIVE, default=None, help="cap on simulated time, s")
         p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                        help="set a scenario field (a YAML overlay, e.g. sensor.profile=gelsight_mini); "
@@ -355,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS))
     p.add_argument("--svg", metavar="FILE.svg", default=None, help="write an SVG (Graphviz dot)")
     p.add_argument("--dot", metavar="FILE.dot", default=None, help="write the Graphviz source")
-    p.add_argument("--depth", type=DEPTH, default=2, help="how many diagram levels to expand")
+    p.add_argument("--depth", type=NATURAL, default=2, help="how many diagram levels to expand")
     p.set_defaults(func=_cmd_diagram)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
@@ -412,8 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default=None, metavar="M1,M2,...",
                    help=f"comma-separated methods (default: all, i.e. {','.join(METHODS)})")
     batch_flags(p, "EVAL", "episode", "results/eval_<suite>.jsonl", "markdown SR_W table")
-    p.add_argument("--seed", type=int, default=None, help="episode and sensor-noise seed of every episode "
-                                                          "(default: each scenario's own)")
+    p.add_argument("--seed", type=NATURAL, default=None,
+                   help="episode and sensor-noise seed of every episode (default: each scenario's own)")
     p.add_argument("--simulation_time", type=POSITIVE, default=None,
                    help="cap on simulated time per episode, s (default: each scenario's own)")
     subset = p.add_mutually_exclusive_group()

@@ -28,7 +28,7 @@ from tacman_drake.evaluator import (
     initial_accumulators,
 )
 from tacman_drake.gripper import reference_pad_body_name
-from tacman_drake.io import atomic_output, write_text_atomic
+from tacman_drake.io import atomic_output, check_output_path, write_text_atomic
 from tacman_drake.methods import DEFAULT_METHOD, get_method
 from tacman_drake.objects import ObjectKinematics, joint_type, progress_unit
 from tacman_drake.perturb import resolve_scenario
@@ -41,7 +41,7 @@ from tacman_drake.tactile import TACTILE_INPUTS
 
 __all__ = ["CONTACT_EPSILON", "EpisodeLog", "EpisodeMonitor", "EpisodeOutcome", "EpisodeView",
            "MethodReadout", "build_episode_diagram", "episode_record", "failure_kind", "make_method",
-           "method_readout", "run_episode", "station_scenario", "stderr_progress"]
+           "method_readout", "run_episode", "station_scenario", "stderr_progress", "StderrProgress"]
 
 MONITOR_PERIOD = EVALUATOR_PERIOD  # s: the evaluator samples ground truth, markers and the log this often
 
@@ -220,6 +220,9 @@ def run_episode(scenario: Scenario, method: str = DEFAULT_METHOD, *, seed: Optio
     T = scenario.run.simulation_time if simulation_time is None else simulation_time
     if not T > 0:
         raise ValueError(f"simulation_time must be > 0 s, got {T}")
+    for path in (log_path, html_path):  # a bad output path is said now, not after the run
+        if path is not None:
+            check_output_path(path)
     meshcat = _loopback_meshcat() if html_path is not None else None
     diagram, station, controller, info = build_episode_diagram(scenario, method, meshcat)
     simulator = Simulator(diagram)
@@ -517,18 +520,34 @@ def _sample(view: EpisodeView, tactile: bool, t: float, q: float) -> dict:
     )
 
 
-def stderr_progress(prefix: str):
-    """A one-line progress display on stderr: sim time and joint position."""
-    last = [0.0]
+class StderrProgress:
+    """A one-line progress display on stderr: sim time and joint position (``run_episode``'s
+    ``progress``). :meth:`close` ends the line when the episode ended before its time cap
+    (success, a stall), so what follows it starts on a line of its own."""
 
-    def report(t, t_end, q):
-        if t - last[0] >= 0.5 or t >= t_end - 1e-9:
-            last[0] = t
+    def __init__(self, prefix: str):
+        self._prefix = prefix
+        self._last = 0.0
+        self._open = False  # a line written and not yet ended
+
+    def __call__(self, t, t_end, q):
+        if t - self._last >= 0.5 or t >= t_end - 1e-9:
+            self._last = t
             bar = int(30 * t / t_end)
-            sys.stderr.write(f"\r{prefix} [{'#' * bar}{'.' * (30 - bar)}] "
+            sys.stderr.write(f"\r{self._prefix} [{'#' * bar}{'.' * (30 - bar)}] "
                              f"t={t:5.2f}/{t_end:.2f} s  q={q:+.4f}")
-            if t >= t_end - 1e-9:
+            self._open = t < t_end - 1e-9
+            if not self._open:
                 sys.stderr.write("\n")
             sys.stderr.flush()
 
-    return report
+    def close(self) -> None:
+        if self._open:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self._open = False
+
+
+def stderr_progress(prefix: str) -> StderrProgress:
+    """A :class:`StderrProgress` for ``prefix`` (close it when the episode is over)."""
+    return StderrProgress(prefix)

@@ -3,6 +3,7 @@
 Standard library only (the analysis scripts import it without pydrake).
 """
 
+import errno
 import json
 import math
 import os
@@ -12,6 +13,22 @@ from pathlib import Path
 from typing import Iterator
 
 
+def check_output_path(path) -> Path:
+    """``path`` as a Path, if a file can be written there: IsADirectoryError (naming ``path``) when
+    it is a directory, NotADirectoryError (naming the first ancestor that is a file) when its
+    folder cannot be one. Writers check their paths with it before a long run, so a bad path is
+    reported at once, not after the run."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(parent))
+            break
+    return path
+
+
 @contextmanager
 def atomic_output(path) -> Iterator[Path]:
     """Yields a temporary path beside ``path``; it replaces ``path`` only if the block finishes.
@@ -19,7 +36,7 @@ def atomic_output(path) -> Iterator[Path]:
     An interrupted or failing writer leaves the previous file (or none) and no temporary file.
     The result gets ordinary permissions (umask), not mkstemp's 0600.
     """
-    path = Path(path)
+    path = check_output_path(path)  # (a directory's own name in the error, not the temporary's)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)

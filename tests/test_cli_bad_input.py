@@ -38,6 +38,8 @@ def _fails(argv, capsys, rc=2) -> str:
     (["run", "--simulation_time", "inf"], "--simulation_time: expected a finite number > 0"),
     (["run", "--simulation_time", "0"], "--simulation_time: expected a finite number > 0"),
     (["run", "--time_step", "nan"], "--time_step: expected a finite number > 0"),
+    (["run", "--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
+    (["eval", "--suite", "smoke", "--seed", "-3"], "--seed: expected an integer >= 0"),
     (["diagram", "--depth", "-1"], "--depth: expected an integer >= 0"),
     (["station", "--lcm", "memq://", "--wait", "-1"], "--wait: expected a finite number > 0"),
     (["control", "--lcm", "memq://", "--wait", "0"], "--wait: expected a finite number > 0"),
@@ -84,6 +86,29 @@ def test_a_directory_as_scenario_or_output_names_it(tmp_path, capsys):
     d.mkdir()
     assert _fails(["run", str(d)], capsys) == f"tacman-drake: error: {d}: a directory, not a scenario file"
     assert _fails(["diagram", "--dot", str(d)], capsys) == f"tacman-drake: error: {d}: Is a directory"
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "drawer", "--log", "{d}"],
+    ["run", "drawer", "--html", "{d}"],
+    ["eval", "--suite", "smoke", "--only", "prismatic_0", "--methods", "tacman", "--out", "{tmp}/e.jsonl",
+     "--table", "{d}", "--quiet"],
+    ["sweep", "drawer", "--set", "grasp.force=12", "--out", "{tmp}/s.jsonl", "--table", "{d}", "--quiet"],
+])
+def test_an_output_path_that_is_a_directory_is_named_before_anything_runs(argv, tmp_path, capsys):
+    # (once named as the writer's temporary file, and only after the whole run: a new user's report)
+    d = tmp_path / "out_dir"
+    d.mkdir()
+    argv = [a.format(d=d, tmp=tmp_path) for a in argv]
+    assert _fails(argv, capsys) == f"tacman-drake: error: {d}: Is a directory"
+    assert not (tmp_path / "e.jsonl").exists() and not (tmp_path / "s.jsonl").exists()  # nothing ran
+
+
+def test_an_output_path_under_a_file_names_the_file(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("")
+    assert _fails(["run", "drawer", "--log", str(f / "run.npz")], capsys) == \
+        f"tacman-drake: error: {f}: Not a directory"
 
 
 def test_a_non_utf8_file_names_the_file(tmp_path):
@@ -148,3 +173,16 @@ def test_a_complete_line_that_is_not_json_is_not_called_an_interrupted_write(tmp
     assert [r["key"] for r in store.read_jsonl(f, repair=True, warn=said.append)] == ["a"]
     assert said == [f"{f}:2: not a JSON record, ignored"]
     assert f.read_text() == '{"key": "a"}\nnot json\n'  # repair cuts only an interrupted write
+
+
+def test_malformed_yaml_is_one_line_with_its_place_and_an_empty_file_is_an_error(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("grasp: {force: 12\n")  # an unclosed flow mapping: PyYAML's text is six lines
+    assert _fails(["run", str(bad)], capsys) == (
+        f"tacman-drake: error: {bad}: malformed YAML at line 2, column 1: expected ',' or '}}', "
+        "but got '<stream end>' (while parsing a flow mapping)")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# nothing yet\n")  # once ran as the default drawer, silently
+    assert _fails(["run", str(empty)], capsys).startswith(
+        f"tacman-drake: error: {empty}: an empty scenario file")
+    assert load_scenario(data="# no fields\n").name == "drawer"  # text laid over the defaults: nothing to lay

@@ -286,3 +286,24 @@ def test_scenarios_check_reach_applies_set(monkeypatch, capsys):
     assert capsys.readouterr().out.strip().endswith("2/2 reachable")
     assert cli.main(["scenarios", "--set", "arm.base_xyz=[-0.9,0,0]"]) == 2
     assert "--check_reach" in capsys.readouterr().err
+
+
+def test_the_progress_line_ends_when_an_episode_ends_early(monkeypatch, capsys):
+    # `run --json --stop_on_success` once printed its record on the progress bar's line: the bar
+    # ended its line only at the time cap (a new user's report).
+    from tacman_drake import evaluation
+
+    def early(scenario, method, *, progress=None, **kwargs):
+        for t in (0.0, 0.5, 1.0, 2.8):  # success at 2.8 s of a 60 s cap
+            progress(t, 60.0, 0.1 * t)
+        return {"success": True}
+
+    monkeypatch.setattr(evaluation, "run_episode", early)
+    assert cli.main(["run", "drawer", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.endswith("\n") and err.count("\n") == 1, repr(err)
+
+    p = evaluation.StderrProgress("x")
+    p(60.0, 60.0, 0.3)  # at the cap the line ends by itself; close adds nothing
+    p.close()
+    assert capsys.readouterr().err.count("\n") == 1

@@ -27,3 +27,21 @@ def test_failed_writer_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
 def test_permissions_follow_the_umask(tmp_path):
     path = write_text_atomic(tmp_path / "out.txt", "x")
     assert path.stat().st_mode & 0o644 == 0o644
+
+
+def test_a_directory_as_the_output_is_named_and_leaves_no_temporary(tmp_path):
+    from tacman_drake.io import check_output_path, write_text_atomic
+
+    d = tmp_path / "results.md"
+    d.mkdir()
+    with pytest.raises(IsADirectoryError) as e:
+        write_text_atomic(d, "x")
+    assert e.value.filename == str(d)
+    assert [p.name for p in tmp_path.iterdir()] == ["results.md"]  # no .results.md.*.tmp left
+    f = tmp_path / "plain"
+    f.write_text("")
+    with pytest.raises(NotADirectoryError) as e:
+        check_output_path(f / "deeper" / "x.json")
+    assert e.value.filename == str(f)
+    assert check_output_path(tmp_path / "new" / "x.json") == tmp_path / "new" / "x.json"
+    assert not (tmp_path / "new").exists()  # checking creates nothing

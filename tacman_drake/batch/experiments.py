@@ -153,10 +153,14 @@ def run_case(spec: dict) -> dict:
     its log to ``spec["log_path"]`` and, if set, a replay to ``spec["html_path"]``."""
     from tacman_drake.evaluation import run_episode, stderr_progress
 
-    return run_episode(spec["config"], spec["method"], simulation_time=spec["simulation_time"],
-                       stop_on_success=spec["stop_on_success"], log_path=spec["log_path"],
-                       html_path=spec["html_path"],
-                       progress=stderr_progress(spec["case"]) if spec["progress"] else None)
+    progress = stderr_progress(spec["case"]) if spec["progress"] else None
+    try:
+        return run_episode(spec["config"], spec["method"], simulation_time=spec["simulation_time"],
+                           stop_on_success=spec["stop_on_success"], log_path=spec["log_path"],
+                           html_path=spec["html_path"], progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
 
 
 def run_cases(experiment: str, cases: list, folder, *, html: bool = False, workers: int = 1,

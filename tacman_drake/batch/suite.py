@@ -39,6 +39,7 @@ from tacman_drake.batch import runner as jobs
 from tacman_drake.batch import store, tables
 from tacman_drake.batch.tables import markdown_table
 from tacman_drake.categories import CATEGORIES
+from tacman_drake.io import check_output_path
 from tacman_drake.methods import get_method, method_names
 
 KNOWN_SUITES = ("paper", "smoke", "robust")
@@ -139,7 +140,9 @@ def known_suites() -> tuple:
 
 
 def suite_names(suite: str) -> list:
-    """The scenario names of ``suite``, in the library's order."""
+    """The scenario names of ``suite``, in the library's order (SuiteError for an unknown one)."""
+    if suite not in known_suites():
+        raise SuiteError(f"unknown suite {suite!r}; choose from {', '.join(known_suites())}")
     if suite == "robust":
         names, taken = [], {}
         for name in _library().suite_names("paper"):
@@ -419,7 +422,7 @@ def run_suite(suite: str, methods=None, *, workers: Optional[int] = None, out=No
     if backend == "ray":
         jobs.import_ray()  # a clear error before the file is touched
     out = Path(out) if out is not None else default_out(suite)
-    table = Path(table) if table is not None else out.with_suffix(".md")
+    table = check_output_path(table if table is not None else out.with_suffix(".md"))  # said now, not after
     batch = jobs.run_batch(specs, runner or run_suite_episode, out, label="eval", noun="episodes",
                            workers=workers, backend=backend, decorate=_decorate,
                            head=lambda spec: f"{spec['category']} {_describe(spec)}",

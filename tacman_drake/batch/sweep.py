@@ -38,6 +38,7 @@ from tacman_drake.batch import runner as jobs
 from tacman_drake.batch import store, tables
 from tacman_drake.batch.tables import markdown_table
 from tacman_drake.catalog import load_scenario
+from tacman_drake.io import check_output_path
 
 class SweepError(store.JobError, overlay_mod.OverlayError):
     """Bad sweep input (path, value, grid cell or file); the message names what is wrong."""
@@ -203,7 +204,7 @@ def run_sweep(scenario: str, sets, *, method: str = "tacman", seeds=None, worker
                                           stop_on_success=stop_on_success)})
 
     out = Path(out) if out is not None else default_out(scenario)
-    table = Path(table) if table is not None else out.with_suffix(".md")
+    table = check_output_path(table if table is not None else out.with_suffix(".md"))  # said now, not after
     batch = jobs.run_batch(specs, runner or run_cell, out, label="sweep", noun="cells", workers=workers,
                            decorate=lambda spec, record: {**record, "cell": spec["cell"]},
                            head=lambda spec: format_cell(spec["cell"], spec["seed"]),
