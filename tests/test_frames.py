@@ -3,6 +3,7 @@ bookkeeping (tacman_drake.frames), the sensor's delivery through the station, an
 methods' handling of repeated, late, older-stamped and missing frames and of a stream that stops.
 """
 
+import json
 import math
 import re
 
@@ -16,7 +17,7 @@ from tacman_drake.frames import (SENSOR_PROFILES, FrameClock, PoseHistory, frame
                                  update_ticks)
 from tacman_drake.perturb import apply_perturbations
 
-from doc_pages import page_text, table_cells
+from doc_pages import committed_records, page_text, table_cells
 from tactile_inputs import GRASP_DONE, REST, X_GS, X_WG0, open_loop_station, pressed
 
 
@@ -294,6 +295,33 @@ _SENSOR_ROWS = {  # docs/robustness.md's sensor table: row label → the sensor 
                                                      frame_repeat=0.2),
     "`digit`": dict(profile="digit"),
 }
+
+
+_TABLE_ROWS = {  # the sensor table's rows: label → the sweep cell that made them
+    "`ideal`": {"sensor.profile": "ideal"},
+    "25 Hz, 40 ms late": {"sensor.period": 0.04, "sensor.latency": 0.04},
+    "25 Hz, 40 ms, ζ = 0.05 mm, 20 % repeated": {"sensor.period": 0.04, "sensor.latency": 0.04,
+                                                 "sensor.noise_std": 5e-5, "sensor.frame_repeat": 0.2},
+    "`gelsight_mini`": {"sensor.profile": "gelsight_mini"},
+    "`digit`": {"sensor.profile": "digit"},
+}
+
+
+def test_every_cell_of_the_sensor_table_is_its_committed_record():
+    # docs/robustness.md's sensor table, cell by cell, from docs/results/sensor_table.jsonl (the
+    # sweeps the page shows): time to success to its quoted digits, slip to its 0.01 mm. (The
+    # servo's drawer column was once quoted from before the first-pull ramp: 0.05–0.15 s short.)
+    records = {(r["scenario"], r["method"], json.dumps(r["cell"], sort_keys=True)): r
+               for r in committed_records("sensor_table.jsonl")}
+    assert len(records) == 20
+    columns = [("drawer", "tacman"), ("drawer", "servo"), ("cabinet_left", "tacman"), ("cabinet_left", "servo")]
+    for label, cell in _TABLE_ROWS.items():
+        cells = table_cells("robustness.md", label)[1:]
+        for (scenario, method), text in zip(columns, cells, strict=True):
+            r = records[(scenario, method, json.dumps(cell, sort_keys=True))]
+            time, slip = _quoted(text)
+            assert r["success"] and r["time_to_success_s"] == time, (label, scenario, method, r)
+            assert round(r["max_slip_mm"], 2) == slip, (label, scenario, method, r)
 
 
 def _quoted(text: str):

@@ -7,6 +7,7 @@ written there. A record changed without its sentence, or a sentence edited witho
 fails.
 """
 
+import math
 import statistics
 import sys
 from pathlib import Path
@@ -522,3 +523,68 @@ def test_the_baselines_noise_rows_are_the_paper_suites_records_but_for_the_marke
                 differ = {k for k in set(a) | set(r) if a.get(k) != r.get(k)} - set(RUN_FIELDS)
                 assert differ <= set(MARKER_FIELDS), (row, method, r["scenario"], differ)
     assert "The noise rows are a control" in page_text("robustness.md")
+
+
+def _cell_records(name):
+    """docs/results/NAME's sweep records by (scenario, method, the cell's settings as sorted items)."""
+    return {(r["scenario"], r["method"], tuple(sorted(r["cell"].items()))): r for r in _records(name)}
+
+
+def _sweep_row_claims():
+    """results.md's missing-markers row and limits.md's cabinet_bottom sweep, from their records
+    (once measured in prose only)."""
+    d = _cell_records("dropout_sweep.jsonl")
+    door = [d[("cabinet_left", "servo", (("sensor.dropout", v),))] for v in (0.0, 0.1, 0.2)]
+    drawer = d[("drawer", "servo", (("sensor.dropout", 0.2),))]
+    pert = tuple(sorted({"perturb.direction_deg": 20.0, "perturb.noise_mm": 0.05, "perturb.dropout": 0.2}.items()))
+    tac, servo = d[("cabinet_left", "tacman", pert)], d[("cabinet_left", "servo", pert)]
+    assert all(r["success"] for r in door + [drawer, tac, servo])
+    c = _cell_records("cabinet_bottom_tacman.jsonl")
+    light, heavy = (c[("cabinet_bottom", "tacman", (("object.moving_mass", m),))] for m in (0.05, 0.5))
+    tilt = [c[("cabinet_bottom", "tacman", (("controller.tilt_from_normal", v),))] for v in (True, False)]
+    assert light["success"] and not heavy["success"] and not any(r["success"] for r in tilt)
+    return [
+        ("results.md", "servo: 60° at " + " / ".join(f"{r['time_to_success_s']:g}" for r in door)
+         + " s, slip " + " / ".join(f"{r['max_slip_mm']:.2f}" for r in door) + " mm"),
+        ("results.md", f"--stop_on_success --out …`) {drawer['time_to_success_s']:g} s, as without"),
+        ("results.md", f"opens the door to 60° at {tac['sim_time_s']:g} s, {tac['cycles']} cycles, slip "
+                       f"{tac['max_slip_mm']:.2f} mm"),
+        ("results.md", f"`--method servo` at {servo['time_to_success_s']:g} s, slip {servo['max_slip_mm']:.2f} mm"),
+        ("limits.md", f"a 0.05 kg front opens (60° at {light['time_to_success_s']:g} s, {light['cycles']} cycles), "
+                      f"0.5 kg reaches {math.degrees(heavy['progress']):.0f}° (SR_W {heavy['sr_w']:.2f}) by "
+                      f"{heavy['sim_time_s']:g} s"),
+        ("limits.md", "stalls both ways (`stalled` at SR_W " + " / ".join(f"{r['sr_w']:.3f}" for r in tilt)
+         + ", " + " / ".join(str(r["cycles"]) for r in tilt) + " cycles)"),
+    ]
+
+
+@pytest.mark.parametrize("page, claim", _sweep_row_claims())
+def test_the_sweep_rows_quote_their_committed_records(page, claim):
+    assert claim in page_text(page), f"docs/{page} should say: {claim!r}"
+
+
+def _audit_claims():
+    """Sentences an audit found off their records (mended): the servo's camera door now, Tac-Man's
+    smoothed-2ζ doors against their ideal times, Tac-Man's robust-suite hours."""
+    servo = _latest(SERVO_ROBUST)
+    door = next(r for r in servo if r["row"] == "gelsight_mini" and r["scenario"] == "revolute_1")
+    ideal = _by_scenario(_records(SERVO_PAPER))["revolute_1"]
+    tac = _latest(TACMAN_ROBUST)
+    tac_ideal = _by_scenario(_records(TACMAN_PAPER))
+    doors = [r for r in tac if r["row"] == "noise_2zeta_smoothed" and r["category"] == "revolute"]
+    ratios = [r["time_to_success_s"] / tac_ideal[r["scenario"]]["time_to_success_s"] for r in doors]
+    ideal_t = [tac_ideal[r["scenario"]]["time_to_success_s"] for r in doors]
+    mine = [r for r in tac if r["method"] == "tacman"]
+    assert len(mine) == 624
+    return [
+        f"{door['time_to_success_s']:g} s against {ideal['time_to_success_s']:g} s now)",
+        f"(the doors take {min(r['time_to_success_s'] for r in doors):g}–{max(r['time_to_success_s'] for r in doors):g} s "
+        f"against {min(ideal_t):g}–{max(ideal_t):g} s ideal, {min(ratios):.2f}–{max(ratios):.2f}× door by door",
+        f"took {sum(r['wall_time_s'] for r in mine) / 3600:.1f} h of episode wall time for its 624 "
+        f"({sum(r['sim_time_s'] for r in mine) / 3600:.1f} h simulated",
+    ]
+
+
+@pytest.mark.parametrize("claim", _audit_claims())
+def test_the_audited_robustness_sentences_quote_their_records(claim):
+    assert claim in page_text("robustness.md"), f"docs/robustness.md should say: {claim!r}"
