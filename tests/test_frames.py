@@ -314,7 +314,8 @@ def test_every_cell_of_the_sensor_table_is_its_committed_record():
     records = {(r["scenario"], r["method"], json.dumps(r["cell"], sort_keys=True)): r
                for r in committed_records("sensor_table.jsonl")}
     assert len(records) == 20
-    columns = [("drawer", "tacman"), ("drawer", "servo"), ("cabinet_left", "tacman"), ("cabinet_left", "servo")]
+    columns = [("drawer", "tacman"), ("drawer", "servo"), ("cabinet_left", "tacman"),
+               ("cabinet_left", "servo")]
     for label, cell in _TABLE_ROWS.items():
         cells = table_cells("robustness.md", label)[1:]
         for (scenario, method), text in zip(columns, cells, strict=True):

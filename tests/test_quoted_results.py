@@ -536,7 +536,8 @@ def _sweep_row_claims():
     d = _cell_records("dropout_sweep.jsonl")
     door = [d[("cabinet_left", "servo", (("sensor.dropout", v),))] for v in (0.0, 0.1, 0.2)]
     drawer = d[("drawer", "servo", (("sensor.dropout", 0.2),))]
-    pert = tuple(sorted({"perturb.direction_deg": 20.0, "perturb.noise_mm": 0.05, "perturb.dropout": 0.2}.items()))
+    pert = tuple(sorted({"perturb.direction_deg": 20.0, "perturb.noise_mm": 0.05,
+                         "perturb.dropout": 0.2}.items()))
     tac, servo = d[("cabinet_left", "tacman", pert)], d[("cabinet_left", "servo", pert)]
     assert all(r["success"] for r in door + [drawer, tac, servo])
     c = _cell_records("cabinet_bottom_tacman.jsonl")
@@ -549,9 +550,11 @@ def _sweep_row_claims():
         ("results.md", f"--stop_on_success --out …`) {drawer['time_to_success_s']:g} s, as without"),
         ("results.md", f"opens the door to 60° at {tac['sim_time_s']:g} s, {tac['cycles']} cycles, slip "
                        f"{tac['max_slip_mm']:.2f} mm"),
-        ("results.md", f"`--method servo` at {servo['time_to_success_s']:g} s, slip {servo['max_slip_mm']:.2f} mm"),
-        ("limits.md", f"a 0.05 kg front opens (60° at {light['time_to_success_s']:g} s, {light['cycles']} cycles), "
-                      f"0.5 kg reaches {math.degrees(heavy['progress']):.0f}° (SR_W {heavy['sr_w']:.2f}) by "
+        ("results.md", f"`--method servo` at {servo['time_to_success_s']:g} s, "
+                       f"slip {servo['max_slip_mm']:.2f} mm"),
+        ("limits.md", f"a 0.05 kg front opens (60° at {light['time_to_success_s']:g} s, "
+                      f"{light['cycles']} cycles), 0.5 kg reaches {math.degrees(heavy['progress']):.0f}° "
+                      f"(SR_W {heavy['sr_w']:.2f}) by "
                       f"{heavy['sim_time_s']:g} s"),
         ("limits.md", "stalls both ways (`stalled` at SR_W " + " / ".join(f"{r['sr_w']:.3f}" for r in tilt)
          + ", " + " / ".join(str(r["cycles"]) for r in tilt) + " cycles)"),
@@ -576,10 +579,12 @@ def _audit_claims():
     ideal_t = [tac_ideal[r["scenario"]]["time_to_success_s"] for r in doors]
     mine = [r for r in tac if r["method"] == "tacman"]
     assert len(mine) == 624
+    took = [r["time_to_success_s"] for r in doors]
     return [
         f"{door['time_to_success_s']:g} s against {ideal['time_to_success_s']:g} s now)",
-        f"(the doors take {min(r['time_to_success_s'] for r in doors):g}–{max(r['time_to_success_s'] for r in doors):g} s "
-        f"against {min(ideal_t):g}–{max(ideal_t):g} s ideal, {min(ratios):.2f}–{max(ratios):.2f}× door by door",
+        f"(the doors take {min(took):g}–{max(took):g} s "
+        f"against {min(ideal_t):g}–{max(ideal_t):g} s ideal, "
+        f"{min(ratios):.2f}–{max(ratios):.2f}× door by door",
         f"took {sum(r['wall_time_s'] for r in mine) / 3600:.1f} h of episode wall time for its 624 "
         f"({sum(r['sim_time_s'] for r in mine) / 3600:.1f} h simulated",
     ]
