@@ -313,6 +313,10 @@ class Scenario:
         cfg = self.plant_config
         if not cfg.time_step > 0:
             raise ValueError("plant_config.time_step must be > 0 (a discrete plant is required)")
+        if cfg.time_step > self.arm.diff_ik_period + 1e-12:  # a step the 10 ms systems fall between
+            raise ValueError(f"plant_config.time_step must be <= arm.diff_ik_period "
+                             f"({self.arm.diff_ik_period} s: the arm is commanded at least once a step), "
+                             f"got {cfg.time_step}")
         if cfg.discrete_contact_approximation not in ("sap", "similar", "lagged"):
             raise ValueError("plant_config.discrete_contact_approximation must be sap, similar or "
                              f"lagged (PD shear joints and the finger coupler need SAP), got "

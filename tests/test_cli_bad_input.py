@@ -39,6 +39,7 @@ def _fails(argv, capsys, rc=2) -> str:
     (["run", "--simulation_time", "0"], "--simulation_time: expected a finite number > 0"),
     (["run", "--time_step", "nan"], "--time_step: expected a finite number > 0"),
     (["run", "--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
+    (["run", "--time_step", "0.5"], "plant_config.time_step must be <= arm.diff_ik_period (0.01 s"),
     (["eval", "--suite", "smoke", "--seed", "-3"], "--seed: expected an integer >= 0"),
     (["diagram", "--depth", "-1"], "--depth: expected an integer >= 0"),
     (["station", "--lcm", "memq://", "--wait", "-1"], "--wait: expected a finite number > 0"),
