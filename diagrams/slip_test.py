@@ -37,6 +37,8 @@ import numpy as np
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
 from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, SlipTrialParams, fit_delta0, run_slip_trial
+from tacman_drake.batch import store
+from tacman_drake.evaluation import code_versions
 from tacman_drake.io import atomic_output, json_line
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces
@@ -84,6 +86,10 @@ def main(argv=None) -> int:
                         help="plant time step, s (default the station's)")
     parser.add_argument("--pull_speed", type=positive, default=0.005, help="pull speed, m/s (default 0.005)")
     parser.add_argument("--quiet", action="store_true", help="print only the JSON line")
+    parser.add_argument("--jsonl", type=Path, default=None,
+                        help="also append the JSON line to this file (one whole line, fsynced), with "
+                             "the command line and the commit: the committed records of "
+                             "docs/results/slip_station.jsonl")
     parser.add_argument("--scenario", default="drawer",
                         help="built-in scenario or YAML path whose gel parameters are tested")
     args = parser.parse_args(argv)
@@ -129,7 +135,8 @@ def main(argv=None) -> int:
             f"{s['normal_force']:8.3f} {s['friction_force'] / s['normal_force']:7.4f} "
             f"{s['max_stuck_speed'] * 1e3:10.3f} {s['wall_time']:6.2f}")
 
-    record = {"block_mu": args.block_mu, "gel_mu": gel.mu, "forces": args.forces,
+    record = {"scenario": args.scenario, "shear_model": gel.shear_model, "marker_field": gel.marker_field,
+              "block_mu": args.block_mu, "gel_mu": gel.mu, "forces": args.forces,
               "pull_speed": args.pull_speed, "time_step": args.time_step,
               "paper_delta0": PAPER_DELTA0, "failures": failures, "sap_failures": retries}
     arrays = {}
@@ -171,6 +178,11 @@ def main(argv=None) -> int:
     save_npz_atomic(args.out, arrays)
     say(f"wrote {args.out}")
     print(json_line(record))
+    if args.jsonl is not None:
+        args.jsonl.parent.mkdir(parents=True, exist_ok=True)
+        with open(args.jsonl, "ab") as fh:
+            store.append_line(fh, {**record, "argv": list(sys.argv[1:] if argv is None else argv),
+                                   **code_versions()})
     return 0 if trials else 1
 
 

@@ -40,7 +40,8 @@ from tacman_drake.station import MakeTacManStation, station_info
 from tacman_drake.tactile import TACTILE_INPUTS
 
 __all__ = ["CONTACT_EPSILON", "EpisodeLog", "EpisodeMonitor", "EpisodeOutcome", "EpisodeView",
-           "MethodReadout", "build_episode_diagram", "episode_record", "failure_kind", "make_method",
+           "MethodReadout", "build_episode_diagram", "code_versions", "episode_record", "failure_kind",
+           "make_method",
            "method_readout", "run_episode", "station_scenario", "stderr_progress", "StderrProgress"]
 
 MONITOR_PERIOD = EVALUATOR_PERIOD  # s: the evaluator samples ground truth, markers and the log this often
@@ -53,7 +54,7 @@ def make_method(scenario: Scenario, method: str, X_WG0: RigidTransform):
 
 
 @functools.lru_cache(maxsize=1)
-def _code_versions() -> dict:
+def code_versions() -> dict:
     """The package's and Drake's versions and the git commit of the package's source tree
     ("unknown" outside a git checkout, e.g. an installed wheel; "+dirty" with uncommitted changes
     to tracked files outside ``docs/``)."""
@@ -453,7 +454,7 @@ def episode_record(scenario: Scenario, method: str, draws: dict, outcome: Episod
             t_push = readout.push_time
             draws["push_time_s"] = None if t_push is None else round(t_push, 4)  # None: never reached
         record["perturbation"] = draws
-    record.update(_code_versions())
+    record.update(code_versions())
     record["scenario_hash"] = scenario_hash(scenario)
     record["ik_holds"] = readout.ik_holds
     if readout.articulation is not None:
