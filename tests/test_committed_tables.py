@@ -73,6 +73,10 @@ def _regenerate(text: str) -> str:
         fst = _script(ROOT / "diagrams" / "fem_slip_test.py")
         lines = (RESULTS / m.group(1)).read_text(encoding="utf-8").splitlines()
         return fst.markdown([json.loads(line) for line in lines if line.strip()], m.group(1))
+    m = re.fullmatch(r"δ0 by pad model against the FEM pad: from (.+)", title)
+    if m:  # analysis/delta0_models.py
+        dm = _script(ROOT / "analysis" / "delta0_models.py")
+        return dm.table(dm.load(*[RESULTS / n for n in m.group(1).split(", ")]), title)
     raise AssertionError(f"no generator known for a table titled {title!r}")
 
 
