@@ -184,7 +184,6 @@ class EpisodeEvaluator(LeafSystem):
         if not period > 0:
             raise ValueError(f"period must be > 0 s, got {period}")
         self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()
         self._instance = object_instance
         self._pads = [b.index() for b in pads]
         self._handle = handle.index()

@@ -29,6 +29,7 @@ Cost: one call (both inputs evaluated, per pad) is O(contact polygons × markers
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -287,7 +288,6 @@ class GelSightSensor(LeafSystem):
         self._seed = int(seed)
         self._distributed = gel.distributed
         self._layer = LayerReadout(gel) if gel.marker_field == "layer" else None
-        self.last_layer_solution = None  # the layer's latest ContactSolution (marker_field layer)
         self._gel_mu = float(gel.mu)
         self._inspector = None if scene_graph is None else scene_graph.model_inspector()
         self._pair_mu_cache = {}
@@ -413,7 +413,7 @@ class GelSightSensor(LeafSystem):
                 other = surface.id_N() if surface.id_M() in pad else surface.id_M()
                 mu[deeper] = self._pair_mu(other)
         if layer is not None:
-            self.last_layer_solution = solution = layer.solve(
+            solution = layer.solve(
                 depth, press, X_SP.translation()[1:], _twist_about_x(X_SP.rotation().matrix()), mu)
             return (layer.markers(solution), press[layer.marker_nodes], X_WG.inverse() @ X_WS)
         p_SM = self._p_PM @ X_SP.rotation().matrix().T + X_SP.translation()
@@ -510,11 +510,14 @@ class GelSightSensor(LeafSystem):
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)  # slots is a view into x
 
     def _initialize(self, context, discrete_state):
-        """Frame 0, exposed at initialization and published at once (the tracker has seen nothing
-        older); nothing in flight."""
+        """The first frame, exposed at initialization (t0; frame 0 at t0 = 0) and published at once
+        (the tracker has seen nothing older), numbered as the last exposure instant at or before
+        t0; nothing in flight."""
         F = self._frame_size
+        t0 = context.get_time()
+        k0 = max(0, int(math.floor(t0 / self._period + 1e-9)))
         x = np.array(context.get_discrete_state(self._state).value(), copy=True)
-        x[:F] = self._frame(context, 0)
-        x[F : F + 3] = 0.0, 0.0, 0.0
+        x[:F] = self._frame(context, k0)
+        x[F : F + 3] = t0, k0, k0
         x[F + 3 :].reshape(self._slots, self._slot_size)[:, 0] = _EMPTY
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)

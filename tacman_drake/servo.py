@@ -198,7 +198,8 @@ class TacManServo(TactileMethod):
     Inputs and ``X_WG_command``, ``grasp_force``, ``stage``, ``constraints``, ``termination`` as
     :class:`~tacman_drake.tactile.TactileMethod` (``stage`` goes GRASP → EXECUTE → DONE or FAULT;
     there is no RECOVER). ``cycles`` is always 0 (no execute–recover cycles). ``grasp_force`` is
-    recomputed at every evaluation (``GRASP_FORCE_TRACKS_TIME``), not cached with the state.
+    recomputed whenever the time or the state changes (``GRASP_FORCE_TRACKS_TIME``), and like every
+    output has no direct feedthrough.
     ``articulation``: :meth:`tacman_drake.articulation.ArticulationEstimate.as_vector`.
     ``servo_state``: :data:`SERVO_STATE_NAMES`. ``state``: the whole working state, laid out by
     :func:`servo_state_codec`. All outputs are state, updated every ``servo.period``;

@@ -152,7 +152,8 @@ class HandlePush(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(plant.time_step(), 0.0, self._update)
         self.DeclareAbstractOutputPort("applied_spatial_force",
                                        lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._calc, prerequisites_of_calc={self.xd_ticket()})
+                                       self._calc,
+                                       prerequisites_of_calc={self.xd_ticket(), self.time_ticket()})
 
     def _update(self, context, discrete_state):
         if np.isfinite(context.get_discrete_state(self._t0).value()[0]):

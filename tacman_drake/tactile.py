@@ -368,15 +368,19 @@ class TactileMethod(LeafSystem):
     the object written is carried over to the next update as long as the vector is still the
     one it was written to (the same object the decode would give: no update pays for decoding
     what it wrote itself). The outputs read the vector alone, so they have no direct
-    feedthrough; ``grasp_force`` also reads the time, and is recomputed at every evaluation when
-    ``GRASP_FORCE_TRACKS_TIME`` (otherwise it is cached with the state). The subclass declares
+    feedthrough; ``grasp_force`` also reads the time, and is recomputed whenever the time changes
+    when ``GRASP_FORCE_TRACKS_TIME`` (its prerequisites: the state and the time). Otherwise (the
+    paper's controller, kept as its records were made) it is cached with the state: during the
+    grasp ramp its value is the ramp at the first read after each update, so a system that reads
+    it earlier than the plant does changes the ramp's staircase (a known limit: tracking the time
+    moves Tac-Man's smoke-suite playboard times by up to 0.8 s, docs/limits.md). The subclass declares
     its events and any further outputs (after these). The grasp: C_1 is recorded
     ``settle_time`` (s) after the ramp.
     """
 
     GRASP_FORCE_TRACKS_TIME = False
-    """Whether ``grasp_force`` depends on every source (recomputed at each evaluation) rather than
-    on the state alone (cached until the state changes)."""
+    """Whether ``grasp_force`` depends on the time and the state (recomputed when either changes)
+    rather than on the state alone (cached until the state changes)."""
     HAS_CYCLES = False
     """Whether the state has a ``cycles`` field (execute–recover cycles); otherwise ``cycles`` is 0."""
 
@@ -403,7 +407,9 @@ class TactileMethod(LeafSystem):
         self._force_scale = codec.slice("force_scale").start
         self.DeclareAbstractOutputPort("X_WG_command", lambda: AbstractValue.Make(RigidTransform()),
                                        self._calc_command, prerequisites_of_calc=deps)
-        force_deps = {self.all_sources_ticket()} if self.GRASP_FORCE_TRACKS_TIME else deps
+        # (the force is the state's scale on the ramp at the time: a function of both, and of no
+        # input, so no direct feedthrough)
+        force_deps = deps | {self.time_ticket()} if self.GRASP_FORCE_TRACKS_TIME else deps
         self.DeclareVectorOutputPort("grasp_force", 1, self._calc_force, prerequisites_of_calc=force_deps)
         self.declare_field_output("stage", "stage")
         self.declare_field_output("constraints", "constraints")

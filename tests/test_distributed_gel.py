@@ -16,6 +16,7 @@ from scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 FEM_RUN = ROOT / "docs" / "results" / "fem.npz"
+DISTRIBUTED_RUN = ROOT / "docs" / "results" / "fem_distributed.npz"  # this pad in the same rig
 FEM_TABLE = load_script(ROOT / "analysis" / "fem_table.py")
 
 
@@ -38,8 +39,13 @@ def test_shear_falls_off_from_the_contact_centre_to_the_trailing_corner():
     # Within 20 % of the FEM pad's centre and trailing corner, read from the committed FEM run
     # (docs/results/fem.npz, the FEM cross-check's table), not from a copy of its numbers.
     fem = FEM_TABLE.metrics(FEM_TABLE.load_run(FEM_RUN), "shear", "fem")
-    assert centre == pytest.approx(1e-3 * fem["dS_centre"], rel=0.2)
+    assert centre == pytest.approx(1e-3 * fem["dS_centre"], rel=0.2)  # the target
     assert trailing == pytest.approx(1e-3 * fem["dS_corner"], rel=0.2)
+    # and the committed distributed-pad run itself (fem.md's column), to its quoted 0.001 mm: the
+    # rig is deterministic (a 15 % stiffer cell foundation moves the centre by 0.04 mm)
+    committed = FEM_TABLE.metrics(FEM_TABLE.load_run(DISTRIBUTED_RUN), "shear", "hydro")
+    assert centre == pytest.approx(1e-3 * committed["dS_centre"], abs=5e-7)
+    assert trailing == pytest.approx(1e-3 * committed["dS_corner"], abs=5e-7)
     s = summarize(run, "shear", g, lp)
     assert s["kabsch_t"][1] < 0.85 * s["kabsch_covered_t"][1]  # Kabsch over all markers under-reads
     assert s["drift"] < 5e-6

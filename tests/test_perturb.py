@@ -223,14 +223,19 @@ def test_latency_is_unannounced_and_read_from_the_stamps():
 
 def test_servo_pairs_late_frames_with_the_pose_of_their_capture_time():
     """Frames 50 ms late, unannounced: the servo reads their age from the stamps, pairs each frame
-    with the gripper pose it measured at the capture and opens prismatic_0 at the pace it does
-    without latency (2.8 s measured; 3.1 s with the latency). Pairing them with the pose at arrival
-    (what the servo did before frames were stamped) stopped it at 77 %."""
+    with the gripper pose it measured at the capture and opens prismatic_0 at almost the pace it does
+    without latency (2.8 s; 2.85 s with it, the robust suite's `latency_50ms` record, to its 50 ms
+    sample and the slip's last digit). Pairing them with the pose at arrival (what the servo did
+    before frames were stamped) stopped it at 77 %."""
     from tacman_drake.evaluation import run_episode
+
+    from doc_pages import records_by_scenario
 
     s, _ = _resolved("prismatic_0", latency_ms=50)
     late = run_episode(s, "servo", stop_on_success=True)
-    assert late["success"] and late["time_to_success_s"] < 3.5, late
+    want = records_by_scenario("eval_robust_servo_9f42000.jsonl", row="latency_50ms")["prismatic_0"]
+    assert late["success"] and late["time_to_success_s"] == want["time_to_success_s"] == 2.85, late
+    assert late["max_slip_mm"] == want["max_slip_mm"], late  # (the servo is as it was at 9f42000 here)
 
 
 def test_cli_perturb_flag(capsys):

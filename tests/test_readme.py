@@ -146,6 +146,8 @@ def test_the_quick_start_script_opens_the_drawer(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     opened = float(re.search(r"drawer open (\d+) mm", proc.stdout).group(1))
     assert opened >= 250.0, proc.stdout  # the paper's success: 0.25 m
+    quoted = re.search(r"# (\d+) mm: 0.25 m", m.group(1))  # what the script's comment says it prints
+    assert quoted and opened == float(quoted.group(1)), proc.stdout  # deterministic: to the mm
 
 
 def test_the_scenario_example_loads_and_its_errors_are_as_shown(tmp_path):

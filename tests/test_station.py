@@ -8,6 +8,7 @@ Expensive builds and simulations live in module-scoped fixtures; the whole file 
 """
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -24,6 +25,8 @@ from tacman_drake.objects import FRONT_KINDS, OBJECT_KINDS, ObjectParams, joint_
 from tacman_drake.scenario import Scenario
 from tacman_drake.catalog import load_scenario
 from tacman_drake.station import MakeTacManStation, StationInfo, station_info
+
+from doc_pages import DOCS, table_cells
 
 N_MARKERS = 49
 CONTACT_EPSILON = 0.25e-3  # m, ΔN threshold of a marker "in contact"
@@ -337,7 +340,11 @@ def test_preplanned_drawer_episode(episode):
     assert r["method"] == "preplanned"
     assert r["seed"] == 0
     assert r["success"] is True
-    assert r["progress"] >= 0.25
+    # results.md's row, as `tacman-drake run drawer --method preplanned --json` gives it:
+    # deterministic, so to its quoted digits (the record's progress is rounded to 10 µm)
+    row = table_cells("results.md", "drawer, pre-planned on the true axis")[2]
+    opened, slip = re.search(r"success; (\d+) mm, max pad slip ([0-9.]+) mm", row).groups()
+    assert round(1e3 * r["progress"]) == int(opened) and round(r["max_slip_mm"], 2) == float(slip), r
     assert r["target"] == pytest.approx(0.25)
     assert r["sr_w"] == pytest.approx(1.0)
     assert r["termination"] == "completed"
@@ -346,7 +353,8 @@ def test_preplanned_drawer_episode(episode):
     ic = r["initial_contact"]
     assert {"n_markers_left", "n_markers_right", "dN_max_mm"} <= set(ic)
     assert ic["n_markers_left"] >= 8 and ic["n_markers_right"] >= 8
-    assert 0.6 <= ic["dN_max_mm"] <= 1.4
+    assert 0.6 <= ic["dN_max_mm"] <= 1.4  # (the grasp's physical range; the record pins it below)
+    assert (ic["n_markers_left"], ic["n_markers_right"], ic["dN_max_mm"]) == (35, 35, 0.9464), ic
 
 
 def test_unknown_method_is_rejected():
@@ -377,10 +385,6 @@ def test_monitor_sees_every_sample_and_the_state_the_record_reports():
 def test_the_architecture_page_lists_every_station_port(drawer_station):
     # docs/architecture.md's port table names every port a user can connect (a user wiring a
     # method by hand learns its inputs there: the frame stamps were missing once).
-    import re
-
-    from doc_pages import DOCS
-
     _, station, _ = drawer_station
     text = (DOCS / "architecture.md").read_text(encoding="utf-8")
     table = "\n".join(line for line in text.splitlines() if line.startswith("| `"))
