@@ -231,10 +231,10 @@ def test_robustness_quotes_tacman_and_the_smoke_suite_with_the_interpolated_refe
     assert not missing, missing
 
 
-def test_the_held_reference_reproduces_the_committed_smokecommitted_records():
-    """With ``hold`` (the default) the commit that added ``linear`` reproduces the tactile
-    methods' committed smoke records in every field but the run's own (commit, wall time, RTF,
-    the scenario hash, which counts the new field)."""
+def test_the_committed_held_reference_smoke_rerun_equals_the_earlier_records():
+    """A check of committed records (it runs nothing). With ``hold`` (the default) the commit that added
+    ``linear`` reproduces the tactile methods' committed smoke records in every field but the run's
+    own (commit, wall time, RTF, the scenario hash, which counts the new field)."""
     volatile = {"git_commit", "wall_time_s", "rtf", "scenario_hash", "key", "overlay"}
     rerun = committed_records("eval_smoke_hold_0f8b5e3.jsonl")
     held = {(r["method"], r["scenario"]): r for name, method in (("eval_smoke_b62a609.jsonl", "tacman"),

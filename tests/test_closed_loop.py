@@ -122,7 +122,7 @@ def test_servo_articulation_estimate_matches_ground_truth(servo_episode):
     _, _, axis_deg, radius_mm = SERVO_README[name]
     assert est["axis_error_deg"] == pytest.approx(axis_deg, abs=AXIS_TOLERANCE_DEG[name]), est
     if est["true_kind"] == "revolute":
-        assert est["radius_error_mm"] == pytest.approx(radius_mm, abs=0.05), est
+        assert est["radius_error_mm"] == pytest.approx(radius_mm, abs=0.005), est  # its last digit
 
 
 def test_servo_stops_by_itself_at_the_end_of_travel():
@@ -195,3 +195,7 @@ def test_the_servo_right_door_reach_limit_as_results_md_quotes_it():
     assert record["sim_time_s"] == _sample(float(m.group(1))), record
     assert math.degrees(record["progress"]) == pytest.approx(float(m.group(2)), abs=0.05), record
     assert record["ik_holds"] == int(m.group(3)), record
+    # SR_W of a failure is its progress over the target (a success's is 1): the only failed
+    # episode here whose SR_W is checked, 46.5° of 60°
+    assert not record["success"] and record["sr_w"] == round(record["progress"] / record["target"], 4)
+    assert 0.7 < record["sr_w"] < 0.8, record

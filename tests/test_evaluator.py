@@ -179,10 +179,11 @@ def _assert_equal_but(before: dict, after: dict, ignored: set):
         assert a == b, key
 
 
-def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
-    """The committed smoke records before (593701d: the hand-written polling loop) and after
-    (b62a609: EpisodeEvaluator and the simulator monitor), all four methods: every outcome is the
-    same; only the sampled maxima move (docs/architecture.md says why)."""
+def test_the_committed_smoke_records_around_the_evaluator_system_agree_in_every_outcome():
+    """A check of committed records (it runs nothing; today's code is pinned by the episode reruns of
+    test_closed_loop and the rest). The committed smoke records before (593701d: the hand-written
+    polling loop) and after (b62a609: EpisodeEvaluator and the simulator monitor), all four methods:
+    every outcome is the same; only the sampled maxima move (docs/architecture.md says why)."""
     before, after = _smoke_records("eval_smoke_593701d.jsonl"), _smoke_records("eval_smoke_b62a609.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in before.values()} == {"593701d"}
@@ -196,22 +197,23 @@ def test_the_evaluator_system_changed_no_outcome_of_the_smoke_suite():
             assert a["kind"] == b["kind"] and abs(a["n"] - b["n"]) <= 1, key
 
 
-def test_the_front_door_refactor_changed_no_record_of_the_smoke_suite():
-    """Issue 20's clean-up (the shared value checks, the handle link written once, the studies'
-    dataclasses, the port blocks from one list): the smoke suite's records at b36a41c equal those
-    at b62a609 in every field but the commit, wall time and real-time factor."""
+def test_the_committed_smoke_records_around_the_front_door_refactor_are_equal():
+    """A check of committed records (it runs nothing). Issue 20's clean-up (the shared value checks, the
+    handle link written once, the studies' dataclasses, the port blocks from one list): the smoke
+    suite's records at b36a41c equal those at b62a609 in every field but the commit, wall time and
+    real-time factor."""
     before, after = _smoke_records("eval_smoke_b62a609.jsonl"), _smoke_records("eval_smoke_b36a41c.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in after.values()} == {"b36a41c"}
     _assert_equal_but(before, after, {"git_commit", "wall_time_s", "rtf"})
 
 
-def test_the_cheaper_ticks_and_readout_changed_no_record_of_the_smoke_suite():
-    """Issue 19's overhead cut (the methods' ticks, the arm commander and the GelSight readout made
-    cheaper, bit for bit): the smoke suite's records at 9127dc8 equal those at b36a41c in every
-    field but the commit, wall time and real-time factor, for all four methods — and the scenario
-    hash: the gel gained fields between the two (issue 21's ``marker_field``, ``layer_grid``,
-    ``poissons_ratio``), whose defaults change no record."""
+def test_the_committed_smoke_records_around_the_overhead_cut_are_equal():
+    """A check of committed records (it runs nothing). Issue 19's overhead cut (the methods' ticks, the arm
+    commander and the GelSight readout made cheaper, bit for bit): the smoke suite's records at
+    9127dc8 equal those at b36a41c in every field but the commit, wall time and real-time factor,
+    for all four methods — and the scenario hash: the gel gained fields between the two (issue 21's
+    ``marker_field``, ``layer_grid``, ``poissons_ratio``), whose defaults change no record."""
     before, after = _smoke_records("eval_smoke_b36a41c.jsonl"), _smoke_records("eval_smoke_9127dc8.jsonl")
     assert set(before) == set(after) and len(before) == 24
     assert {r["git_commit"][:7] for r in after.values()} == {"9127dc8"}

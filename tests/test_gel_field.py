@@ -79,7 +79,8 @@ def test_stuck_patch_falloff_is_ordered_centre_ring_corner():
     ring = (np.abs(rest) > 0.008).any(axis=1)
     corner = (rest[:, 0] < -0.008) & (np.abs(rest[:, 1]) > 0.008)
     assert dS[24] > dS[ring].mean() > dS[corner].mean() > 0
-    assert u[stuck, 0].sum() * 0 + 2.0 / u[stuck][0, 0] > 49 * 0 + k[0] * stuck.sum()  # coupling stiffens
+    # coupling stiffens: the stuck patch under its 2 N is stiffer than its cells' own foundation
+    assert 2.0 / u[stuck][0, 0] > k[0] * stuck.sum()
 
 
 def test_cattaneo_mindlin_and_brush():

@@ -124,3 +124,27 @@ def test_the_readout_needs_the_markers_on_its_grid():
         GelParams(poissons_ratio=0.5).validate()
     with pytest.raises(ValueError, match="gripper.gel.marker_field must be one of rigid, layer"):
         GelParams(marker_field="fem").validate()
+
+
+def test_a_committed_layer_field_episode_reproduces_in_the_plant():
+    """The layer readout in the loop: Tac-Man's `revolute_0` of docs/results/eval_smoke_layer.jsonl
+    (9bc7ba6: the layer field with ε floor 0.08 mm; `contact_lost` at 2 %), rerun through the
+    station's sensors, equal in every outcome and marker field (the file's other episodes take
+    minutes; this one 1.8 s simulated). A sign error in the shear handed to the layer opened the
+    drawer 18 mm instead of 155 mm and passed every other layer test."""
+    import json
+    from pathlib import Path
+
+    from tacman_drake.batch.suite import episodes, run_suite_episode
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval_smoke_layer.jsonl"
+    (ref,) = [r for r in map(json.loads, path.read_text().splitlines())
+              if r["scenario"] == "revolute_0" and r["method"] == "tacman"]
+    overlay = {"controller.epsilon_floor": 8e-05, "gripper.gel.marker_field": "layer"}
+    (spec,) = episodes("smoke", ["tacman"], only=["revolute_0"], overlay=overlay)
+    assert spec["key"] == ref["key"]
+    got = run_suite_episode(spec)
+    for field in ("success", "termination", "sim_time_s", "cycles", "sr_w", "progress", "max_slip_mm",
+                  "max_twist_slip_deg", "max_dN_mm", "max_dS_mm", "initial_contact"):
+        assert got[field] == ref[field], (field, got[field], ref[field])
+    assert (ref["termination"], ref["sim_time_s"]) == ("contact_lost", 1.8)
