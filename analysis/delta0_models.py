@@ -30,29 +30,60 @@ MODELS = (("rigid", "rigid", "rigid pad"), ("distributed", "rigid", "distributed
 
 
 def _lines(path: Path) -> list:
+    """(line number, record) of every non-blank line; ValueError naming the file and the line."""
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    out = []
+    for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if line.strip():
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}:{k}: not a JSON record ({e.msg})") from None
+            if not isinstance(record, dict):
+                raise ValueError(f"{path}:{k}: not a JSON record (a {type(record).__name__})")
+            out.append((k, record))
+    return out
+
+
+def _field(path: Path, k: int, record: dict, name: str):
+    try:
+        return record[name]
+    except KeyError:
+        raise ValueError(f"{path}:{k}: no field {name!r}") from None
 
 
 def load(fem_path, station_path) -> dict:
-    """``{block μ: {"fem": (δ0, R²), model header: (δ0, R²)}}``; ValueError naming what is missing."""
+    """``{block μ: {"fem": (δ0, R²), model header: (δ0, R²)}}``: the FEM pad's fits and one slip
+    study per model and block μ. ValueError naming the file (and line) when a record is missing
+    or malformed, and when two studies of one model and μ are in the file (keep the one to show:
+    a rerun with other forces would otherwise replace the table's silently)."""
     fem_path, station_path = Path(fem_path), Path(station_path)
     out = {}
-    for r in _lines(fem_path):
+    for k, r in _lines(fem_path):
         if r.get("kind") == "fit" and "delta0_fit" in r:
-            out.setdefault(float(r["plate_mu"]), {})["fem"] = (r["delta0_fit"], r["r2"])
+            out.setdefault(float(_field(fem_path, k, r, "plate_mu")), {})["fem"] = (
+                _field(fem_path, k, r, "delta0_fit"), _field(fem_path, k, r, "r2"))
     if not out:
         raise ValueError(f"{fem_path}: no FEM fit record")
-    latest = {}
-    for r in _lines(station_path):  # a later record of the same model and μ wins
-        latest[(r["shear_model"], r["marker_field"], float(r["block_mu"]))] = r
+    studies = {}
+    for k, r in _lines(station_path):
+        key = (_field(station_path, k, r, "shear_model"), _field(station_path, k, r, "marker_field"),
+               float(_field(station_path, k, r, "block_mu")))
+        if key in studies:
+            raise ValueError(f"{station_path}:{k}: a second study of shear_model {key[0]}, marker_field "
+                             f"{key[1]} on block μ {key[2]:g} (the first on line {studies[key][0]}): "
+                             "keep one")
+        studies[key] = (k, r)
     for mu, row in out.items():
         for shear, field, header in MODELS:
-            r = latest.get((shear, field, mu))
-            if r is None or "delta0_fit" not in r:
+            k, r = studies.get((shear, field, mu), (None, None))
+            if r is None:
                 raise ValueError(f"{station_path}: no slip study of the {header} on block μ {mu:g}")
-            row[header] = (r["delta0_fit"], r["r2"])
+            if "delta0_fit" not in r:
+                raise ValueError(f"{station_path}:{k}: the {header}'s study on block μ {mu:g} has no "
+                                 f"fit (failures: {r.get('failures')})")
+            row[header] = (r["delta0_fit"], _field(station_path, k, r, "r2"))
     return out
 
 

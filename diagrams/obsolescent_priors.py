@@ -139,10 +139,15 @@ def run_case_monitored(spec: dict) -> dict:
     from tacman_drake.evaluation import stderr_progress
     from tacman_drake.io import atomic_output
 
-    record, series = run_monitored_episode(
-        spec["config"], spec["method"], simulation_time=spec["simulation_time"],
-        stop_on_success=spec["stop_on_success"], log_path=spec["log_path"], html_path=spec["html_path"],
-        progress=stderr_progress(spec["case"]) if spec["progress"] else None)
+    progress = stderr_progress(spec["case"]) if spec["progress"] else None
+    try:
+        record, series = run_monitored_episode(
+            spec["config"], spec["method"], simulation_time=spec["simulation_time"],
+            stop_on_success=spec["stop_on_success"], log_path=spec["log_path"], html_path=spec["html_path"],
+            progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
     with atomic_output(Path(spec["log_path"]).with_name(f"{spec['case']}_base.npz")) as tmp, \
             open(tmp, "wb") as f:
         np.savez_compressed(f, **series)

@@ -161,7 +161,7 @@ def _lay_yaml(base: Scenario, source: str, *, filename: Optional[str] = None,
                             + (f" ({' '.join(context.split())})" if context else "")) from None
     except _DuplicateKey as e:
         raise ScenarioError(f"{source}: {e}") from None
-    if raw is None and filename is not None:  # a file with nothing in it is a mistake, not the drawer
+    if (raw is None or raw == {}) and filename is not None:  # nothing in it: a mistake, not the drawer
         raise ScenarioError(f"{source}: an empty scenario file (no fields: name at least one, e.g. "
                             "'name: my_drawer')")
     try:

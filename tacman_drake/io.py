@@ -14,14 +14,17 @@ from typing import Iterator
 
 
 def check_output_path(path) -> Path:
-    """``path`` as a Path, if a file can be written there: IsADirectoryError (naming ``path``) when
-    it is a directory, NotADirectoryError (naming the first ancestor that is a file) when its
-    folder cannot be one. Writers check their paths with it before a long run, so a bad path is
-    reported at once, not after the run."""
+    """``path`` as a Path, unless it plainly cannot be a file: IsADirectoryError (naming ``path``)
+    when it is a directory, NotADirectoryError (naming the first ancestor that is a file) when its
+    folder cannot be one, FileNotFoundError (naming it) when an ancestor is a dangling symbolic
+    link. Writers check their paths with it before a long run, so such a path is reported at once,
+    not after the run (permissions and a full disk are still found when the file is written)."""
     path = Path(path)
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     for parent in path.parents:
+        if parent.is_symlink() and not parent.exists():
+            raise FileNotFoundError(errno.ENOENT, "a dangling symbolic link", str(parent))
         if parent.exists():
             if not parent.is_dir():
                 raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(parent))

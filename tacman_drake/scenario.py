@@ -109,8 +109,8 @@ class ArmParams:
         if self.command_interpolation not in ("hold", "linear"):
             raise ValueError("arm.command_interpolation must be hold or linear, got "
                              f"{self.command_interpolation!r}")
-        for name in ("impedance_translational_stiffness", "impedance_rotational_stiffness",
-                     "impedance_damping_ratio"):
+        for name in ("diff_ik_period", "joint_velocity_limit", "impedance_translational_stiffness",
+                     "impedance_rotational_stiffness", "impedance_damping_ratio"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"arm.{name} must be a positive number, got {value!r}")
@@ -311,18 +311,19 @@ class Scenario:
 
     def validate(self) -> None:
         cfg = self.plant_config
-        if not cfg.time_step > 0:
-            raise ValueError("plant_config.time_step must be > 0 (a discrete plant is required)")
-        if cfg.time_step > self.arm.diff_ik_period + 1e-12:  # a step the 10 ms systems fall between
-            raise ValueError(f"plant_config.time_step must be <= arm.diff_ik_period "
-                             f"({self.arm.diff_ik_period} s: the arm is commanded at least once a step), "
-                             f"got {cfg.time_step}")
+        if not (math.isfinite(cfg.time_step) and cfg.time_step > 0):
+            raise ValueError("plant_config.time_step must be a finite number > 0 (a discrete plant is "
+                             f"required), got {cfg.time_step}")
         if cfg.discrete_contact_approximation not in ("sap", "similar", "lagged"):
             raise ValueError("plant_config.discrete_contact_approximation must be sap, similar or "
                              f"lagged (PD shear joints and the finger coupler need SAP), got "
                              f"{cfg.discrete_contact_approximation!r}")
         self.gripper.validate()
         self.arm.validate()
+        if self.arm.control == "position" and not cfg.time_step <= self.arm.diff_ik_period + 1e-12:
+            raise ValueError(f"plant_config.time_step must be <= arm.diff_ik_period "
+                             f"({self.arm.diff_ik_period} s: differential IK commands the arm at least "
+                             f"once a plant step), got {cfg.time_step}")
         try:
             self.object.validate()
         except ValueError as e:

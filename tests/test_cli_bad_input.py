@@ -39,7 +39,6 @@ def _fails(argv, capsys, rc=2) -> str:
     (["run", "--simulation_time", "0"], "--simulation_time: expected a finite number > 0"),
     (["run", "--time_step", "nan"], "--time_step: expected a finite number > 0"),
     (["run", "--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
-    (["run", "--time_step", "0.5"], "plant_config.time_step must be <= arm.diff_ik_period (0.01 s"),
     (["eval", "--suite", "smoke", "--seed", "-3"], "--seed: expected an integer >= 0"),
     (["diagram", "--depth", "-1"], "--depth: expected an integer >= 0"),
     (["station", "--lcm", "memq://", "--wait", "-1"], "--wait: expected a finite number > 0"),
@@ -52,6 +51,14 @@ def _fails(argv, capsys, rc=2) -> str:
 ])
 def test_numbers_out_of_range_are_refused_by_the_parser(argv, says, capsys):
     assert says in _fails(argv, capsys)
+
+
+def test_a_plant_step_longer_than_differential_iks_period_is_refused_by_the_scenario(capsys):
+    # (it once ran, and ended fault_calibration)
+    assert "plant_config.time_step must be <= arm.diff_ik_period (0.01 s" in _fails(
+        ["run", "--time_step", "0.5"], capsys)
+    assert "arm.diff_ik_period must be a positive number, got 0.0" in _fails(
+        ["run", "--set", "arm.diff_ik_period=0"], capsys)
 
 
 def test_a_perturbation_out_of_range_names_the_flag(capsys):
@@ -184,6 +191,9 @@ def test_malformed_yaml_is_one_line_with_its_place_and_an_empty_file_is_an_error
         "but got '<stream end>' (while parsing a flow mapping)")
     empty = tmp_path / "empty.yaml"
     empty.write_text("# nothing yet\n")  # once ran as the default drawer, silently
+    assert _fails(["run", str(empty)], capsys).startswith(
+        f"tacman-drake: error: {empty}: an empty scenario file")
+    empty.write_text("{}\n")
     assert _fails(["run", str(empty)], capsys).startswith(
         f"tacman-drake: error: {empty}: an empty scenario file")
     assert load_scenario(data="# no fields\n").name == "drawer"  # text laid over the defaults: nothing to lay

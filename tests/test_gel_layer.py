@@ -130,8 +130,9 @@ def test_a_committed_layer_field_episode_reproduces_in_the_plant():
     """The layer readout in the loop: Tac-Man's `revolute_0` of docs/results/eval_smoke_layer.jsonl
     (9bc7ba6: the layer field with ε floor 0.08 mm; `contact_lost` at 2 %), rerun through the
     station's sensors, equal in every outcome and marker field (the file's other episodes take
-    minutes; this one 1.8 s simulated). A sign error in the shear handed to the layer opened the
-    drawer 18 mm instead of 155 mm and passed every other layer test."""
+    minutes; this one 1.8 s simulated). A sign error in the shear handed to the layer (which on a
+    2 s servo drawer run opens it 18 mm instead of 155 mm) passed every other layer test; here it
+    moves SR_W and the slip in their fourth digit."""
     import json
     from pathlib import Path
 

@@ -45,3 +45,12 @@ def test_a_directory_as_the_output_is_named_and_leaves_no_temporary(tmp_path):
     assert e.value.filename == str(f)
     assert check_output_path(tmp_path / "new" / "x.json") == tmp_path / "new" / "x.json"
     assert not (tmp_path / "new").exists()  # checking creates nothing
+
+
+def test_a_dangling_symbolic_link_on_the_way_is_named(tmp_path):
+    from tacman_drake.io import check_output_path
+
+    (tmp_path / "gone").symlink_to(tmp_path / "nowhere")
+    with pytest.raises(FileNotFoundError) as e:
+        check_output_path(tmp_path / "gone" / "x.md")
+    assert e.value.filename == str(tmp_path / "gone")

@@ -548,7 +548,8 @@ def _sweep_row_claims():
         ("results.md", "servo: 60° at " + " / ".join(f"{r['time_to_success_s']:g}" for r in door)
          + " s, slip " + " / ".join(f"{r['max_slip_mm']:.2f}" for r in door) + " mm"),
         ("results.md", f"--stop_on_success --out …`) {drawer['time_to_success_s']:g} s, as without"),
-        ("results.md", f"opens the door to 60° at {tac['sim_time_s']:g} s, {tac['cycles']} cycles, slip "
+        ("results.md", f"opens the door to 60° at {tac['time_to_success_s']:g} s, {tac['cycles']} cycles, "
+                       f"slip "
                        f"{tac['max_slip_mm']:.2f} mm"),
         ("results.md", f"`--method servo` at {servo['time_to_success_s']:g} s, "
                        f"slip {servo['max_slip_mm']:.2f} mm"),
@@ -622,6 +623,13 @@ def _delta0_model_claims():
         return f"{lo:.0f}–{hi:.0f} %"
 
     l4, r4 = layer["trials"][0], rigid["trials"][0]
+
+    def under(force):  # the layer's ΔN over the FEM's at one normal force (both ran it)
+        fem_n = next(r for r in fem
+                     if r["kind"] == "trial" and r["plate_mu"] == 0.4 and r["normal_force"] == force)
+        mine = next(t for t in layer["trials"] if t["grasp_force"] == force)
+        return mine["dN_mean_mm"] / fem_n["dN_mean_mm"]
+
     assert l4["grasp_force"] == r4["grasp_force"] == 4.0
     return [
         f"The rigid pad reads δ0 {span(err(('rigid', 'rigid')))} below the continuum, the distributed "
@@ -629,7 +637,8 @@ def _delta0_model_claims():
         f"{span(err(('distributed', 'rigid')))} below, the layer field {span(err(('rigid', 'layer')))} above",
         f"{l4['dN_mean_mm']:.3f} mm at 4 N on the μ 0.4 block against the FEM pad's "
         f"{fem4['dN_mean_mm']:.3f} mm "
-        f"(the rigid pad's Winkler gel {r4['dN_mean_mm']:.3f} mm)",
+        f"(the rigid pad's Winkler gel {r4['dN_mean_mm']:.3f} mm), "
+        + " and ".join(f"{100 * (1 - under(f)):.0f} %" for f in (8.0, 12.0)) + " under it at 8 and 12 N",
         f"its shear at slip is {100 * (l4['dM_mean_mm'] / fem4['dM_mean_mm'] - 1):.0f} % larger than "
         f"the FEM's "
         f"({l4['dM_mean_mm']:.3f} against {fem4['dM_mean_mm']:.3f} mm at 4 N), and its R² "
@@ -653,3 +662,18 @@ def test_the_fem_slip_scripts_station_values_are_the_committed_studies():
     for mu, values in fst.STATION_DELTA0.items():
         for model, value in values.items():
             assert round(station[(model, "rigid", mu)]["delta0_fit"], 3) == value, (mu, model)
+
+
+def test_the_slip_test_tables_rows_are_the_committed_studies():
+    # studies.md's two slip-test tables (the rigid pad; the rigid and distributed pads): δ0, R² and
+    # every per-trial ratio, from docs/results/slip_station.jsonl (a hand copy drifted once: 1.87
+    # where the study reads 1.8648)
+    text = (RESULTS.parent / "studies.md").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "**" in line]
+    for r in _study_lines("slip_station.jsonl"):
+        if r["marker_field"] != "rigid":
+            continue  # the layer field's study is in delta0_models.md, regenerated elsewhere
+        fragment = (f"**{r['delta0_fit']:.3f}** | {r['r2']:.3f} |",
+                    " ".join(f"{t['ratio']:.2f}" for t in r["trials"]))
+        hits = [row for row in rows if fragment[0] in row and row.rstrip(" |").endswith(fragment[1])]
+        assert hits, (r["shear_model"], r["block_mu"], fragment)
