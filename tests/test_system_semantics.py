@@ -102,3 +102,13 @@ def test_a_sensor_started_at_t0_stamps_its_first_frame_with_t0():
     assert np.array_equal(sensor.get_frame_stamp_output_port().Eval(sctx), [1.234, 123.0])
     simulator.AdvanceTo(1.2401)  # the next exposure instant, k = 124, a new frame
     assert np.array_equal(sensor.get_frame_stamp_output_port().Eval(sctx), [1.24, 124.0])
+
+
+@pytest.mark.parametrize("make", [TacManController, TacManServo,
+                                  lambda: MakeTacManStation(load_scenario("drawer"))],
+                         ids=["TacManController", "TacManServo", "station"])
+def test_the_systems_are_double_only_as_the_architecture_page_says(make):
+    system = make()
+    for convert in (system.ToAutoDiffXd, system.ToSymbolic):
+        with pytest.raises(RuntimeError, match="does not support scalar conversion"):
+            convert()
