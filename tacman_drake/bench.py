@@ -37,6 +37,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from tacman_drake.evaluation import run_episode, station_scenario
 from tacman_drake.scenario import Scenario
+from tacman_drake.sensor import contact_surface_in_pad
 from tacman_drake.station import MakeTacManStation, station_info
 from tacman_drake.validation import check_int
 
@@ -221,8 +222,24 @@ def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
         for _ in range(calls):
             sensor.read(contact, poses)
         blocks.append(1e3 * (time.perf_counter() - t0) / calls)
-    n_faces = [contact.hydroelastic_contact_info(k).contact_surface().num_faces()
-               for k in range(contact.num_hydroelastic_contacts())]
+    surfaces = [contact.hydroelastic_contact_info(k).contact_surface()
+                for k in range(contact.num_hydroelastic_contacts())]
+    n_faces = [s.num_faces() for s in surfaces]
+    # The part of a read that is pybind calls alone: the pad's contact surfaces fetched into the
+    # pad frame (one call per vertex: PolygonSurfaceMesh has no bulk accessor), as read() does.
+    pad = sensor.pad_geometries
+    mine = [s for s in surfaces if s.id_M() in pad or s.id_N() in pad]
+    X_PW = RigidTransform()
+    fetch = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            for surface in mine:
+                contact_surface_in_pad(surface, X_PW)
+        fetch.append(1e3 * (time.perf_counter() - t0) / calls)
     return {"bench": "sensor_read", "scenario": scenario.name,
             "per_call_ms": round(float(np.median(blocks)), 4),
-            "min_block_ms": round(min(blocks), 4), "calls": 5 * calls, "contact_faces": n_faces}
+            "min_block_ms": round(min(blocks), 4), "calls": 5 * calls, "contact_faces": n_faces,
+            "surface_fetch_ms": round(float(np.median(fetch)), 4),
+            "surface_vertices": [s.poly_mesh_W().num_vertices() if not s.is_triangle()
+                                 else s.tri_mesh_W().num_vertices() for s in mine]}

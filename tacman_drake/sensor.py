@@ -376,6 +376,11 @@ class GelSightSensor(LeafSystem):
         return self._stamp_port
 
     @property
+    def pad_geometries(self) -> frozenset:
+        """The pad's collision geometries (GeometryId): the contact surfaces this sensor reads."""
+        return frozenset(self._pad_geometries)
+
+    @property
     def marker_rest_positions(self) -> np.ndarray:
         """p_SM of the undeformed markers, (n, 3), m."""
         return self._p_PM.copy()

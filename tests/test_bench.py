@@ -23,6 +23,10 @@ def bench_lines():
 def test_bench_reports_sensor_episode_and_profile(bench_lines):
     sensor, episode = bench_lines
     assert sensor["bench"] == "sensor_read" and sensor["per_call_ms"] > 0 and sensor["calls"] == 100
+    # the pybind part of a read: the left pad's one contact surface, fetched as read() fetches it
+    # (its vertices are the grasp's polygon surface's, one per polygon corner: 178 on the drawer)
+    assert sensor["surface_vertices"] == [178]
+    assert 0 < sensor["surface_fetch_ms"] < sensor["per_call_ms"]
     assert episode["bench"] == "episode" and episode["method"] == "servo"
     assert episode["sim_time_s"] == pytest.approx(1.0)
     assert episode["rtf"] > 0 and episode["rtf_plant_only"] > 0
