@@ -7,6 +7,7 @@ written there. A record changed without its sentence, or a sentence edited witho
 fails.
 """
 
+import json
 import math
 import statistics
 import sys
@@ -677,3 +678,16 @@ def test_the_slip_test_tables_rows_are_the_committed_studies():
                     " ".join(f"{t['ratio']:.2f}" for t in r["trials"]))
         hits = [row for row in rows if fragment[0] in row and row.rstrip(" |").endswith(fragment[1])]
         assert hits, (r["shear_model"], r["block_mu"], fragment)
+
+
+def test_tacmans_uncapped_camera_run_on_pb5_3_quotes_its_record():
+    # robustness.md: the paper's method's PB-5 miss through gelsight_mini is its time cap, not a
+    # lost contact: the uncapped run's record against the paper suite's ideal-sensor record
+    (r,) = [json.loads(line) for line in (RESULTS / "pb5_3_tacman_gelsight_mini_uncapped.jsonl")
+            .read_text(encoding="utf-8").splitlines() if line.strip()]
+    ideal = _by_scenario(_records(TACMAN_PAPER))["pb5_3"]
+    assert r["success"] and r["cell"] == {"sensor.profile": "gelsight_mini"}
+    t, t_ideal = r["time_to_success_s"], ideal["time_to_success_s"]
+    claim = (f"it opens at {t:g} s, {r['cycles']} cycles, slip {r['max_slip_mm']:.2f} mm — "
+             f"{t / t_ideal:.2f}× its {t_ideal:g} s on the ideal sensor")
+    assert claim in page_text("robustness.md"), claim
