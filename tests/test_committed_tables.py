@@ -73,6 +73,12 @@ def _regenerate(text: str) -> str:
         fst = _script(ROOT / "diagrams" / "fem_slip_test.py")
         lines = (RESULTS / m.group(1)).read_text(encoding="utf-8").splitlines()
         return fst.markdown([json.loads(line) for line in lines if line.strip()], m.group(1))
+    m = re.fullmatch(r"Partial slip of the layer marker field against Cattaneo–Mindlin: from (\S+\.json)",
+                     title)
+    if m:  # diagrams/layer_partial_slip.py
+        lps = _script(ROOT / "diagrams" / "layer_partial_slip.py")
+        data = json.loads((RESULTS / m.group(1)).read_text(encoding="utf-8"))
+        return lps.table(data["runs"], data["command"], m.group(1))
     m = re.fullmatch(r"δ0 by pad model against the FEM pad: from (.+)", title)
     if m:  # analysis/delta0_models.py
         dm = _script(ROOT / "analysis" / "delta0_models.py")

@@ -149,3 +149,28 @@ def test_a_committed_layer_field_episode_reproduces_in_the_plant():
                   "max_twist_slip_deg", "max_dN_mm", "max_dS_mm", "initial_contact"):
         assert got[field] == ref[field], (field, got[field], ref[field])
     assert (ref["termination"], ref["sim_time_s"]) == ("contact_lost", 1.8)
+
+
+def test_the_layers_partial_slip_is_as_committed_and_as_gel_md_reads_it():
+    """docs/results/layer_partial_slip.json (diagrams/layer_partial_slip.py): the layer's stuck
+    fraction under a sphere at P = 8 N recomputed row by row, and gel.md's reading of it — within
+    0.1 of Cattaneo–Mindlin from q = 0.4 on but at q = 0.5, 0.10–0.24 under below, the rim ring
+    slipping first."""
+    import json
+    from pathlib import Path
+
+    from tacman_drake.studies.partial_slip import layer_stuck_fractions
+
+    from doc_pages import page_text
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "layer_partial_slip.json"
+    runs = {r["normal_force"]: r for r in json.loads(path.read_text())["runs"]}
+    assert layer_stuck_fractions(GelParams(), 8.0) == runs[8.0]
+    diffs = {(P, row["q"]): row["difference"] for P, r in runs.items() for row in r["rows"]}
+    over = sorted(k for k, d in diffs.items() if k[1] >= 0.4 and abs(d) > 0.1)
+    assert over == [(8.0, 0.5)] and diffs[(8.0, 0.5)] == -0.1131
+    low = [d for (P, q), d in diffs.items() if q < 0.4]
+    assert all(d < 0 for d in diffs.values())  # always under: the rim's nodes slip early
+    assert (round(-max(low), 2), round(-min(low), 2)) == (0.10, 0.24)
+    assert "from q = 0.4 on the stuck fraction is within 0.1 of (c/a)² but for P = 8 N at q = 0.5 (−0.113)" \
+        in page_text("gel.md")

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tacman_drake.gripper import GripperParams, cell_name, make_gripper_sdf
-from tacman_drake.validation import check_nonnegative, check_positive_fields, check_real
+from tacman_drake.validation import check_nonnegative, check_positive, check_positive_fields, check_real
 
 
 def brush_stick_fraction(q_ratio, contact_depths: np.ndarray, k_n: float, k_f: float,
@@ -330,3 +330,39 @@ def summarize(r: PartialSlipResult, gel, qs=(0.2, 0.4, 0.6, 0.8, 0.9, 0.95)) -> 
             "contact_cells": int(r.contact.sum()),
             "gross_slip_q": float(q_ratio[g]) if g >= 0 else math.nan,
             "wall_time": r.wall_time}
+
+
+def layer_stuck_fractions(gel, normal_force: float = 8.0, radius: float = 0.02,
+                          q_ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)) -> dict:
+    """Partial slip of the layer marker field (``gel.marker_field: layer``,
+    :mod:`tacman_drake.gel_layer`) under a sphere, as its readout solves it: the contact of a rigid
+    sphere of ``radius`` (m) pressed with ``normal_force`` P (N) into the rigid pad's Winkler gel
+    (penetration d0 − r²/2R with P = π·E·R·d0²/H, the plant's hydroelastic pad), handed to the
+    layer's contact solve with a tangential force Q = q·μP along S y for each ``q_ratios`` entry.
+    The layer sticks its contact as one rigid motion and lets a node slip once its shear passes μ
+    times its normal force; its stuck fraction (stuck contact nodes over contact nodes, each node
+    a 1.5 mm square) is set beside Cattaneo–Mindlin's area fraction (c/a)² = (1 − q)^(2/3).
+    Pure: no plant, no simulation (the readout's own solve, on the same influence functions)."""
+    from tacman_drake.gel_field import cattaneo_mindlin_stick_ratio
+    from tacman_drake.gel_layer import LayerReadout, solve_contact
+
+    check_positive("layer_stuck_fractions: normal_force", normal_force)
+    check_positive("layer_stuck_fractions: radius", radius)
+    readout = LayerReadout(gel)
+    grid = readout.grid
+    d0 = math.sqrt(normal_force * gel.thickness / (math.pi * gel.hydroelastic_modulus * radius))
+    depth = d0 - np.sum(grid**2, axis=1) / (2 * radius)
+    mu = gel.mu
+    rows = []
+    for q in q_ratios:
+        Q = q * mu * normal_force
+        sol = solve_contact(readout.C, grid, depth, mu, normal_force, np.array([Q, 0.0]), 0.0)
+        cm = float(cattaneo_mindlin_stick_ratio(Q, normal_force, mu) ** 2)
+        rows.append({"q": float(q), "stuck_fraction": round(float(sol.stuck_fraction), 4),
+                     "cattaneo_mindlin": round(cm, 4),
+                     "difference": round(float(sol.stuck_fraction) - cm, 4)})
+    return {"normal_force": float(normal_force), "radius": float(radius), "mu": mu,
+            "contact_radius_mm": round(1e3 * math.sqrt(2 * radius * d0), 3),
+            "contact_nodes": int((depth > 0).sum()),
+            "node_spacing_mm": round(1e3 * float(np.min(np.diff(np.unique(grid[:, 0])))), 3),
+            "rows": rows}
