@@ -27,13 +27,13 @@ def table(runs: list, command: str, source: str = "") -> str:
     """The markdown table of ``runs``; ``source``: the JSON's file name, named in the title (so
     tests/test_committed_tables.py can regenerate a committed table from it)."""
     lines = [f"### {TITLE}" + (f": from {source}" if source else ""), "",
-             f"`{command}`: stuck contact nodes / contact nodes (1.5 mm nodes) of the layer's solve at "
+             f"`{command}`: the layer's stuck nodes over the nodes the sphere presses (1.5 mm nodes) at "
              "Q = q·μP, against (c/a)² = (1 − q)^(2/3).", "",
-             "| P (N) | contact radius (mm) | contact nodes | " + " | ".join(
+             "| P (N) | contact radius (mm) | pressed nodes | " + " | ".join(
                  f"q {row['q']:g}" for row in runs[0]["rows"]) + " |",
              "|---|---|---|" + "---|" * len(runs[0]["rows"])]
     for run in runs:
-        lines.append(f"| {run['normal_force']:g} | {run['contact_radius_mm']:.1f} | {run['contact_nodes']} | "
+        lines.append(f"| {run['normal_force']:g} | {run['contact_radius_mm']:.1f} | {run['pressed_nodes']} | "
                      + " | ".join(f"{row['stuck_fraction']:.3f} ({row['difference']:+.3f})"
                                   for row in run["rows"]) + " |")
     lines += ["", "Each cell: the layer's stuck fraction (its difference from Cattaneo–Mindlin's). "
@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     try:
         forces = [float(x) for x in args.normal_forces.split(",") if x.strip()]
     except ValueError:
+        forces = []
+    if not forces:
         parser.error(f"--normal_forces: expected comma-separated numbers, got {args.normal_forces!r}")
     for path in (args.out, args.table):
         if path is not None:
@@ -61,8 +63,8 @@ def main(argv=None) -> int:
                 check_output_path(path)
             except OSError as e:
                 parser.error(f"{e.filename}: {e.strerror}")
-    gel = load_scenario(args.scenario).gel
     try:
+        gel = load_scenario(args.scenario).gel
         runs = [layer_stuck_fractions(gel, P, args.radius) for P in forces]
     except ValueError as e:
         parser.error(str(e))

@@ -204,7 +204,8 @@ def bench_episode(scenario: Scenario, method: str, *, simulation_time=None) -> d
 
 def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     """The sensor's readout on a settled grasp: median ms per call over five blocks of ``calls``
-    (≥ 1; ValueError otherwise)."""
+    (≥ 1; ValueError otherwise); ``surface_fetch_ms``, the part of a call that fetches the left
+    pad's contact surfaces (``surface_vertices`` of them; None without a hydroelastic surface)."""
     calls = check_int("sensor_read_cost: calls per block", calls, 1)
     station = MakeTacManStation(scenario)
     info = station_info(station)
@@ -225,8 +226,10 @@ def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     surfaces = [contact.hydroelastic_contact_info(k).contact_surface()
                 for k in range(contact.num_hydroelastic_contacts())]
     n_faces = [s.num_faces() for s in surfaces]
-    # The part of a read that is pybind calls alone: the pad's contact surfaces fetched into the
-    # pad frame (one call per vertex: PolygonSurfaceMesh has no bulk accessor), as read() does.
+    # The part of a read that fetches the pad's contact surfaces into the pad frame, as read() does:
+    # mostly pybind calls (one per vertex: PolygonSurfaceMesh has no bulk accessor), the rest one
+    # numpy transform; the pressures read later at the needed vertices are not in it. None when
+    # the pad reads no hydroelastic surface (a distributed pad: point contacts).
     pad = sensor.pad_geometries
     mine = [s for s in surfaces if s.id_M() in pad or s.id_N() in pad]
     X_PW = RigidTransform()
@@ -240,6 +243,6 @@ def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
     return {"bench": "sensor_read", "scenario": scenario.name,
             "per_call_ms": round(float(np.median(blocks)), 4),
             "min_block_ms": round(min(blocks), 4), "calls": 5 * calls, "contact_faces": n_faces,
-            "surface_fetch_ms": round(float(np.median(fetch)), 4),
+            "surface_fetch_ms": round(float(np.median(fetch)), 4) if mine else None,
             "surface_vertices": [s.poly_mesh_W().num_vertices() if not s.is_triangle()
                                  else s.tri_mesh_W().num_vertices() for s in mine]}

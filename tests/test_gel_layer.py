@@ -152,11 +152,11 @@ def test_a_committed_layer_field_episode_reproduces_in_the_plant():
 
 
 def test_the_layers_partial_slip_is_as_committed_and_as_gel_md_reads_it():
-    """docs/results/layer_partial_slip.json (diagrams/layer_partial_slip.py): the layer's stuck
-    fraction under a sphere at P = 8 N recomputed row by row, and gel.md's reading of it — within
-    0.1 of Cattaneo–Mindlin from q = 0.4 on but at q = 0.5, 0.10–0.24 under below, the rim ring
-    slipping first."""
+    """docs/results/layer_partial_slip.json (diagrams/layer_partial_slip.py): the 8 N run
+    recomputed row by row, and gel.md's reading of all three runs (under Cattaneo–Mindlin
+    everywhere, within 0.1 at 14 of 27 loads, all at q ≥ 0.4) and of the rim at q = 0.1."""
     import json
+    import math
     from pathlib import Path
 
     from tacman_drake.studies.partial_slip import layer_stuck_fractions
@@ -167,10 +167,25 @@ def test_the_layers_partial_slip_is_as_committed_and_as_gel_md_reads_it():
     runs = {r["normal_force"]: r for r in json.loads(path.read_text())["runs"]}
     assert layer_stuck_fractions(GelParams(), 8.0) == runs[8.0]
     diffs = {(P, row["q"]): row["difference"] for P, r in runs.items() for row in r["rows"]}
-    over = sorted(k for k, d in diffs.items() if k[1] >= 0.4 and abs(d) > 0.1)
-    assert over == [(8.0, 0.5)] and diffs[(8.0, 0.5)] == -0.1131
-    low = [d for (P, q), d in diffs.items() if q < 0.4]
-    assert all(d < 0 for d in diffs.values())  # always under: the rim's nodes slip early
-    assert (round(-max(low), 2), round(-min(low), 2)) == (0.10, 0.24)
-    assert "from q = 0.4 on the stuck fraction is within 0.1 of (c/a)² but for P = 8 N at q = 0.5 (−0.113)" \
-        in page_text("gel.md")
+    within = [k for k, d in diffs.items() if abs(d) <= 0.1]
+    lo, hi = -max(diffs.values()), -min(diffs.values())
+    lifted = runs[4.0]["pressed_nodes"] - min(row["contact_nodes"] for row in runs[4.0]["rows"])
+    # the rim at 8 N, q = 0.1: which nodes slip, how far out
+    gel = GelParams()
+    readout = LayerReadout(gel)
+    d0 = math.sqrt(8.0 * gel.thickness / (math.pi * gel.hydroelastic_modulus * 0.02))
+    depth = d0 - np.sum(readout.grid**2, axis=1) / (2 * 0.02)
+    sol = solve_contact(readout.C, readout.grid, depth, gel.mu, 8.0, np.array([0.64, 0.0]), 0.0)  # q 0.1
+    r = 1e3 * np.linalg.norm(readout.grid[sol.slipping], axis=1)
+    text = page_text("gel.md")
+    for claim in (f"under (c/a)² at every one of the {len(diffs)} loads, by {lo:.2f}–{hi:.2f}",
+                  f"within 0.1 at {len(within)} of them, all at q ≥ {min(q for _, q in within):g}, "
+                  "and at none below",
+                  f"{int(sol.slipping.sum())} of the {runs[8.0]['pressed_nodes']} pressed nodes slip, all "
+                  f"{r.min():.1f}–{r.max():.1f} mm from the centre of an "
+                  f"{runs[8.0]['contact_radius_mm']:.1f} mm contact",
+                  f"({lifted} of {runs[4.0]['pressed_nodes']} at 4 N)"):
+        assert claim in text, claim
+    assert all(d < 0 for d in diffs.values()) and all(q >= 0.4 for _, q in within)
+    assert not any(abs(d) <= 0.1 for (_, q), d in diffs.items() if q < 0.4)
+    assert np.all(r > 0.8 * runs[8.0]["contact_radius_mm"])  # the rim's ring

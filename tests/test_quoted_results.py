@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from tacman_drake.batch.suite import ROBUST_ROWS
-from doc_pages import committed_records as _records, page_text
+from doc_pages import committed_records as _records, page_text, records_by_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -691,3 +691,11 @@ def test_tacmans_uncapped_camera_run_on_pb5_3_quotes_its_record():
     claim = (f"it opens at {t:g} s, {r['cycles']} cycles, slip {r['max_slip_mm']:.2f} mm — "
              f"{t / t_ideal:.2f}× its {t_ideal:g} s on the ideal sensor")
     assert claim in page_text("robustness.md"), claim
+    # the same episode as the suite's: capped, the sweep reproduces the suite's record
+    (capped,) = [json.loads(line) for line in (RESULTS / "pb5_3_tacman_gelsight_mini_capped.jsonl")
+                 .read_text(encoding="utf-8").splitlines() if line.strip()]
+    suite = records_by_scenario("eval_robust_sensor_tacman.jsonl", row="gelsight_mini")["pb5_3"]
+    for field in ("success", "termination", "sim_time_s", "cycles", "sr_w", "progress"):  # the outcome
+        assert capped[field] == suite[field], field
+    assert (capped["max_slip_mm"], suite["max_slip_mm"]) == (0.9896, 0.9881)  # the sampled maximum, as quoted
+    assert capped["scenario_hash"] == r["scenario_hash"] and capped["sim_time_s"] == 130.0

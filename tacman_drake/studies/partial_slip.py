@@ -338,31 +338,46 @@ def layer_stuck_fractions(gel, normal_force: float = 8.0, radius: float = 0.02,
     :mod:`tacman_drake.gel_layer`) under a sphere, as its readout solves it: the contact of a rigid
     sphere of ``radius`` (m) pressed with ``normal_force`` P (N) into the rigid pad's Winkler gel
     (penetration d0 − r²/2R with P = π·E·R·d0²/H, the plant's hydroelastic pad), handed to the
-    layer's contact solve with a tangential force Q = q·μP along S y for each ``q_ratios`` entry.
-    The layer sticks its contact as one rigid motion and lets a node slip once its shear passes μ
-    times its normal force; its stuck fraction (stuck contact nodes over contact nodes, each node
-    a 1.5 mm square) is set beside Cattaneo–Mindlin's area fraction (c/a)² = (1 − q)^(2/3).
-    Pure: no plant, no simulation (the readout's own solve, on the same influence functions)."""
+    layer's contact solve with a tangential force Q = q·μP along S y for each ``q_ratios`` entry
+    (each in [0, 1)). The layer sticks its contact as one rigid motion and lets a node slip once
+    its shear passes μ times its normal force.
+
+    Each row's ``stuck_fraction`` is the stuck nodes over the contact's nodes (those the sphere
+    presses, depth > 0: the contact area Cattaneo–Mindlin's a bounds, each node a square of the
+    grid's pitch), set beside (c/a)² = (1 − q)^(2/3); ``contact_nodes`` is how many the solve kept
+    in contact at that load (the layer lets a node lift off). Pure: no plant, no simulation (the
+    readout's own solve, on the same influence functions). ValueError for a q outside [0, 1), a
+    contact of fewer than 7 nodes or one that reaches the pad's edge."""
     from tacman_drake.gel_field import cattaneo_mindlin_stick_ratio
     from tacman_drake.gel_layer import LayerReadout, solve_contact
 
     check_positive("layer_stuck_fractions: normal_force", normal_force)
     check_positive("layer_stuck_fractions: radius", radius)
+    q_ratios = [check_real("layer_stuck_fractions: q", q) for q in q_ratios]
+    if not q_ratios or any(not 0 <= q < 1 for q in q_ratios):
+        raise ValueError(f"layer_stuck_fractions: each q must be in [0, 1) (Q below μP), got {q_ratios}")
     readout = LayerReadout(gel)
     grid = readout.grid
     d0 = math.sqrt(normal_force * gel.thickness / (math.pi * gel.hydroelastic_modulus * radius))
+    a = math.sqrt(2 * radius * d0)
+    if a >= 0.5 * min(gel.width, gel.length):
+        raise ValueError(f"layer_stuck_fractions: the contact ({1e3 * a:.1f} mm radius) reaches the pad's "
+                         f"edge ({1e3 * gel.width / 2:g} mm): a smaller normal force or sphere")
     depth = d0 - np.sum(grid**2, axis=1) / (2 * radius)
+    pressed = int((depth > 0).sum())
+    if pressed < 7:
+        raise ValueError(f"layer_stuck_fractions: the contact covers {pressed} grid nodes (at least 7): "
+                         "a larger normal force or sphere")
     mu = gel.mu
     rows = []
     for q in q_ratios:
         Q = q * mu * normal_force
         sol = solve_contact(readout.C, grid, depth, mu, normal_force, np.array([Q, 0.0]), 0.0)
+        stuck = float((sol.contact & ~sol.slipping).sum()) / pressed
         cm = float(cattaneo_mindlin_stick_ratio(Q, normal_force, mu) ** 2)
-        rows.append({"q": float(q), "stuck_fraction": round(float(sol.stuck_fraction), 4),
-                     "cattaneo_mindlin": round(cm, 4),
-                     "difference": round(float(sol.stuck_fraction) - cm, 4)})
+        rows.append({"q": float(q), "stuck_fraction": round(stuck, 4), "cattaneo_mindlin": round(cm, 4),
+                     "difference": round(stuck - cm, 4), "contact_nodes": int(sol.contact.sum())})
     return {"normal_force": float(normal_force), "radius": float(radius), "mu": mu,
-            "contact_radius_mm": round(1e3 * math.sqrt(2 * radius * d0), 3),
-            "contact_nodes": int((depth > 0).sum()),
+            "contact_radius_mm": round(1e3 * a, 3), "pressed_nodes": pressed,
             "node_spacing_mm": round(1e3 * float(np.min(np.diff(np.unique(grid[:, 0])))), 3),
             "rows": rows}
