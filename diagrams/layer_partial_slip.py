@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from tacman_drake.catalog import load_scenario
-from tacman_drake.io import check_output_path, json_line, write_text_atomic
+from tacman_drake.io import output_path_problem, json_line, write_text_atomic
 from tacman_drake.studies.partial_slip import layer_stuck_fractions
 
 TITLE = "Partial slip of the layer marker field against Cattaneo–Mindlin"
@@ -57,12 +57,9 @@ def main(argv=None) -> int:
         forces = []
     if not forces:
         parser.error(f"--normal_forces: expected comma-separated numbers, got {args.normal_forces!r}")
-    for path in (args.out, args.table):
-        if path is not None:
-            try:
-                check_output_path(path)
-            except OSError as e:
-                parser.error(f"{e.filename}: {e.strerror}")
+    problem = output_path_problem(args.out, args.table)  # a bad output path is said now, not after the run
+    if problem:
+        parser.error(problem)
     try:
         gel = load_scenario(args.scenario).gel
         runs = [layer_stuck_fractions(gel, P, args.radius) for P in forces]

@@ -39,7 +39,7 @@ from tacman_drake.catalog import load_scenario
 from tacman_drake.studies.slip import PAPER_DELTA0, SlipTrial, SlipTrialParams, fit_delta0, run_slip_trial
 from tacman_drake.batch import store
 from tacman_drake.evaluation import code_versions
-from tacman_drake.io import atomic_output, check_output_path, json_line
+from tacman_drake.io import atomic_output, output_path_problem, json_line
 
 # Initial pad-to-block gap of each attempt, m. SAP fails to converge at a few squeeze forces
 # (deterministically, e.g. 7 N and 16 N on μ 0.4 with a 1 mm gap); closing from 1.1 mm instead
@@ -95,12 +95,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not (math.isfinite(args.block_mu) and args.block_mu >= 0):
         parser.error(f"--block_mu must be >= 0, got {args.block_mu}")
-    for path in (args.out, args.jsonl):  # a bad output path is said now, not after the study
-        if path is not None:
-            try:
-                check_output_path(path)
-            except OSError as e:
-                parser.error(f"{e.filename}: {e.strerror}")
+    problem = output_path_problem(args.out, args.jsonl)  # a bad output path is said now, not after the run
+    if problem:
+        parser.error(problem)
 
     try:
         gel = load_scenario(args.scenario).gel

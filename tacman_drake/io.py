@@ -32,6 +32,19 @@ def check_output_path(path) -> Path:
     return path
 
 
+def output_path_problem(*paths):
+    """The first of ``paths`` (None ones skipped) that :func:`check_output_path` refuses, as a
+    one-line message naming it (``"x: Is a directory"``), or None: for a script's argument check
+    before a long run (``parser.error(problem)``)."""
+    for path in paths:
+        if path is not None:
+            try:
+                check_output_path(path)
+            except OSError as e:
+                return f"{e.filename}: {e.strerror}"
+    return None
+
+
 @contextmanager
 def atomic_output(path) -> Iterator[Path]:
     """Yields a temporary path beside ``path``; it replaces ``path`` only if the block finishes.

@@ -54,3 +54,12 @@ def test_a_dangling_symbolic_link_on_the_way_is_named(tmp_path):
     with pytest.raises(FileNotFoundError) as e:
         check_output_path(tmp_path / "gone" / "x.md")
     assert e.value.filename == str(tmp_path / "gone")
+
+
+def test_output_path_problem_names_the_first_bad_path(tmp_path):
+    from tacman_drake.io import output_path_problem
+
+    d = tmp_path / "adir"
+    d.mkdir()
+    assert output_path_problem(None, tmp_path / "ok.json") is None
+    assert output_path_problem(tmp_path / "ok.json", None, d) == f"{d}: Is a directory"
