@@ -27,7 +27,8 @@ def table(runs: list, command: str, source: str = "") -> str:
     """The markdown table of ``runs``; ``source``: the JSON's file name, named in the title (so
     tests/test_committed_tables.py can regenerate a committed table from it)."""
     lines = [f"### {TITLE}" + (f": from {source}" if source else ""), "",
-             f"`{command}`: the layer's stuck nodes over the nodes the sphere presses (1.5 mm nodes) at "
+             f"`{command}`: the layer's stuck nodes over the nodes the sphere presses "
+             f"({runs[0]['node_spacing_mm']:g} mm nodes) at "
              "Q = q·μP, against (c/a)² = (1 − q)^(2/3).", "",
              "| P (N) | contact radius (mm) | pressed nodes | " + " | ".join(
                  f"q {row['q']:g}" for row in runs[0]["rows"]) + " |",

@@ -244,5 +244,4 @@ def sensor_read_cost(scenario: Scenario, calls: int) -> dict:
             "per_call_ms": round(float(np.median(blocks)), 4),
             "min_block_ms": round(min(blocks), 4), "calls": 5 * calls, "contact_faces": n_faces,
             "surface_fetch_ms": round(float(np.median(fetch)), 4) if mine else None,
-            "surface_vertices": [s.poly_mesh_W().num_vertices() if not s.is_triangle()
-                                 else s.tri_mesh_W().num_vertices() for s in mine]}
+            "surface_vertices": [s.num_vertices() for s in mine]}

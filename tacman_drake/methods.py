@@ -107,7 +107,6 @@ def parse_cases(text: str) -> list:
     return cases
 
 
-
 # -- the built-in methods ----------------------------------------------------------------------
 
 def _build_tacman(scenario, X_WG0):

@@ -235,7 +235,6 @@ class TacManServo(TactileMethod):
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._p.period, 0.0, self._update)
 
-
     @classmethod
     def from_scenario(cls, scenario) -> "TacManServo":
         """The servo a scenario describes: its ``controller`` bounds, its ``servo`` gains, its

@@ -396,8 +396,6 @@ def test_the_averaged_rows_prose_quotes_its_committed_records(claim):
 def _recovery_claims():
     """docs/robustness.md on Tac-Man's recoveries under noise, from the committed output of
     diagrams/recovery_under_noise.py."""
-    import json
-
     out = json.loads((RESULTS / "recovery_under_noise.json").read_text(encoding="utf-8"))
     cases = out["cases"]
     assert list(cases) == ["ideal", "2ζ, shear mean", "2ζ, shear mean + static average"]
@@ -599,8 +597,6 @@ def test_the_audited_robustness_sentences_quote_their_records(claim):
 
 def _study_lines(name):
     """A study's JSON lines (docs/results/NAME: records without an episode key, read as they are)."""
-    import json
-
     lines = (RESULTS / name).read_text(encoding="utf-8").splitlines()
     return [json.loads(line) for line in lines if line.strip()]
 
@@ -683,8 +679,7 @@ def test_the_slip_test_tables_rows_are_the_committed_studies():
 def test_tacmans_uncapped_camera_run_on_pb5_3_quotes_its_record():
     # robustness.md: the paper's method's PB-5 miss through gelsight_mini is its time cap, not a
     # lost contact: the uncapped run's record against the paper suite's ideal-sensor record
-    (r,) = [json.loads(line) for line in (RESULTS / "pb5_3_tacman_gelsight_mini_uncapped.jsonl")
-            .read_text(encoding="utf-8").splitlines() if line.strip()]
+    (r,) = _records("pb5_3_tacman_gelsight_mini_uncapped.jsonl")
     ideal = _by_scenario(_records(TACMAN_PAPER))["pb5_3"]
     assert r["success"] and r["cell"] == {"sensor.profile": "gelsight_mini"}
     t, t_ideal = r["time_to_success_s"], ideal["time_to_success_s"]
@@ -692,8 +687,7 @@ def test_tacmans_uncapped_camera_run_on_pb5_3_quotes_its_record():
              f"{t / t_ideal:.2f}× its {t_ideal:g} s on the ideal sensor")
     assert claim in page_text("robustness.md"), claim
     # the same episode as the suite's: capped, the sweep reproduces the suite's record
-    (capped,) = [json.loads(line) for line in (RESULTS / "pb5_3_tacman_gelsight_mini_capped.jsonl")
-                 .read_text(encoding="utf-8").splitlines() if line.strip()]
+    (capped,) = _records("pb5_3_tacman_gelsight_mini_capped.jsonl")
     suite = records_by_scenario("eval_robust_sensor_tacman.jsonl", row="gelsight_mini")["pb5_3"]
     for field in ("success", "termination", "sim_time_s", "cycles", "sr_w", "progress"):  # the outcome
         assert capped[field] == suite[field], field
